@@ -88,7 +88,7 @@ import numpy as np
 import torch
 import yaml
 
-from .evaluate import EVAL_SEED, evaluate_policy, mean_ci, resolve_policy
+from .evaluate import EVAL_SEED, evaluate_policy, mean_ci, reference_trace, resolve_policy
 from .runio import atomic_write_text, write_json, write_yaml
 from .train import ALGOS, RECURRENT_ALGOS, apply_sets, load_train_config, train
 
@@ -570,6 +570,30 @@ class Evaluator:
             self._policies[key] = pol
         return self._policies[key]
 
+    def reference(self, sc: Scenario) -> dict:
+        """The scenario's per-step oracle and static directivity (evaluate.reference_trace), solved once per
+        scenario and shared by every policy's cell; cached under ``<out>/cells/_reference``."""
+        exp = self.exp
+        cfg = exp.eval_env_config(sc)
+        key = {"env": cfg.to_dict(), "episodes": exp.episodes, "seed": exp.eval_seed}
+        digest = hashlib.sha1(json.dumps(key, sort_keys=True, default=str).encode()).hexdigest()[:10]
+        path = self.out / "cells" / "_reference" / f"{sc.label}-{digest}.json"
+        if path in self._memo:
+            return self._memo[path]
+        data = None
+        if path.is_file():
+            try:
+                data = json.loads(path.read_text())
+            except (OSError, json.JSONDecodeError):
+                data = None
+        if data is None:
+            t0 = time.perf_counter()
+            data = reference_trace(cfg, episodes=exp.episodes, seed=exp.eval_seed)
+            self.eval_seconds += time.perf_counter() - t0
+            write_json(path, data)
+        self._memo[path] = data
+        return data
+
     def cell(self, source, sc: Scenario) -> dict:
         """{"summary": ..., "episodes": [...]} of ``source`` (fixed name or RunSpec) on ``sc``."""
         exp = self.exp
@@ -592,10 +616,12 @@ class Evaluator:
             except (OSError, json.JSONDecodeError):
                 pass  # half-written files cannot exist (atomic writes); a corrupt one is redone
         pol = self._policy(source, cfg.n_uavs if cross else None)
+        ref = self.reference(sc)
         t0 = time.perf_counter()
         kw = {"refined_steps": []} if exp.refined_episodes == 0 else {"refined_episodes": exp.refined_episodes,
                                                                        "refined_sampler": exp.refined()}
-        res = evaluate_policy(pol, cfg, episodes=exp.episodes, seed=exp.eval_seed, keep_steps=False, **kw)
+        res = evaluate_policy(pol, cfg, episodes=exp.episodes, seed=exp.eval_seed, keep_steps=False,
+                              reference=ref, **kw)
         dt = time.perf_counter() - t0
         self.eval_seconds += dt
         self.evaluated += 1
@@ -961,19 +987,37 @@ class Comparison:
         cells = {seed: [self.ev.cell(src, sc) for sc in scenarios] for seed, src in sources.items()}
         return {k: aggregate(cells, k) for k in METRICS}
 
-    def run(self) -> Path:
+    def run(self, only_presets: Optional[list[str]] = None) -> Optional[Path]:
+        """Train, evaluate and write the report; returns its path. With ``only_presets``, a partial run
+        for one worker: the training runs, main-grid cells, noise and cross-wind cells and paper values of
+        those presets only, and no report (a later run without it reuses all of that and writes the
+        report). Workers on disjoint presets can share ``out`` at the same time: every file is written
+        atomically and each run or cell belongs to one preset."""
         exp, out = self.exp, self.out
+        if only_presets is not None:
+            bad = [p for p in only_presets if p not in exp.presets]
+            if bad:
+                raise ValueError(f"--presets {', '.join(bad)} not in the experiment's presets {exp.presets}")
         t_start = time.perf_counter()
         out.mkdir(parents=True, exist_ok=True)
         write_yaml(out / "experiment.yaml", exp.raw)
         torch.set_num_threads(exp.torch_threads)
         runs = exp.runs()
+        if only_presets is not None:
+            runs = [r for r in runs if r.preset in only_presets]
         self.log(f"[compare] {exp.name}: {len(runs)} training runs, presets {exp.presets}, seeds {exp.seeds}")
         t0 = time.perf_counter()
         for spec in runs:
             ensure_trained(exp, spec, out, self.log)
             torch.set_num_threads(exp.torch_threads)
         self.train_seconds = time.perf_counter() - t0
+        if only_presets is not None:
+            for p in only_presets:
+                self.evaluate_cells(p)
+            self.log(f"[compare] partial run for {', '.join(only_presets)} done ({self.ev.evaluated} cells "
+                     f"evaluated, {self.ev.reused} reused; {time.perf_counter() - t_start:.0f} s); run again "
+                     "without --presets to write the report")
+            return None
         res = {p: self.evaluate_preset(p) for p in exp.presets}
         gen = self.generalisation()
         paper = {p: paper_values(exp, p, out, self.log) for p in exp.presets}
@@ -984,6 +1028,20 @@ class Comparison:
         return report
 
     # ------------------------------------------------------------------ per preset
+    def evaluate_cells(self, preset: str) -> None:
+        """Evaluate (or find cached) every cell of ``preset`` that needs no other preset's runs."""
+        exp = self.exp
+        for p in self.policies():
+            self.agg(self.sources(p, preset), exp.grid(preset))
+        if exp.noise and exp.noise_policies:
+            for name in exp.noise_policies:
+                self.agg(self.sources(name, preset), exp.noise_scenarios(preset))
+        cw = exp.cross_wind
+        if cw and preset in cw["presets"]:
+            for tw in [None] + list(cw["winds"]):
+                self.agg({s: RunSpec(CROSS_WIND_ALGO, preset, s, tw) for s in cw["seeds"]}, exp.ref_scenarios(preset))
+        paper_values(exp, preset, self.out, self.log)
+
     def evaluate_preset(self, preset: str) -> dict:
         exp = self.exp
         pols = self.policies()
@@ -1297,6 +1355,10 @@ def main(argv=None) -> None:
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override, dotted keys, YAML values: --set eval.episodes=5 --set seeds=[0]")
     p.add_argument("--plan", action="store_true", help="print the runs and cell counts, do nothing")
+    p.add_argument("--presets", default=None, metavar="P1,P2",
+                   help="partial run for one worker: train and evaluate these presets only, no report; workers "
+                        "on disjoint presets may run at once on the same --out, then one run without it "
+                        "writes the report")
     a = p.parse_args(argv)
     try:
         exp = load_experiment(a.config, a.set)
@@ -1309,7 +1371,7 @@ def main(argv=None) -> None:
     cmp_ = Comparison(exp, out, log=lambda s: print(s, flush=True))
     cmp_.argv = list(argv if argv is not None else sys.argv[2:])
     try:
-        cmp_.run()
+        cmp_.run(only_presets=[x.strip() for x in a.presets.split(",") if x.strip()] if a.presets else None)
     except ValueError as e:
         raise SystemExit(f"marl-vaa compare: {e}")
 

@@ -72,17 +72,22 @@ def resolve_policy(spec: str | object, **kw):
 @torch.no_grad()
 def evaluate_policy(policy, env_config: EnvConfig, episodes: int = 20, seed: int = EVAL_SEED,
                     refined_steps: Optional[Sequence[int]] = None, refined_sampler=None,
-                    refined_episodes: Optional[int] = None, keep_steps: bool = True) -> dict:
+                    refined_episodes: Optional[int] = None, keep_steps: bool = True,
+                    reference: Optional[dict] = None) -> dict:
     """Run ``episodes`` full episodes in parallel; returns {"episodes": [...], "steps": [...], "summary": {...}}.
 
     ``refined_steps``: step indices at which M is also measured with the refined and the held-out
     samplers (default: the last step), on the first ``refined_episodes`` episodes (default all).
     The refined search costs ~1-3 s per swarm.
+    ``reference``: the output of :func:`reference_trace` for the same config, episodes and seed. The
+    oracle directivity (dB) per step is then taken from it instead of being solved again (it does not
+    depend on the policy: the core's motion and random stream ignore the actions); the static
+    directivity, computed anyway, is checked against it to catch a reference from other episodes.
     """
     from .envs.vector import SwarmVectorEnv
 
     # every policy returns weights in [0, 1]: evaluate in the continuous action mode (DQN trains on levels)
-    cfg = load_env_config(env_config, info_oracle=True, action_mode="continuous")
+    cfg = load_env_config(env_config, info_oracle=reference is None, action_mode="continuous")
     T = cfg.max_cycles
     refined_steps = sorted(set([T - 1] if refined_steps is None else refined_steps))
     refined_sampler = refined_sampler or RefinedSampler()
@@ -113,8 +118,12 @@ def evaluate_policy(policy, env_config: EnvConfig, episodes: int = 20, seed: int
         obs, state, reward, term, trunc, info = venv.step(w)
         per["reward"][t] = reward.float().cpu()
         for k in keys[1:]:
-            per[k][t] = info[k].float().cpu()
+            if k != "oracle_D_dB" or reference is None:
+                per[k][t] = info[k].float().cpu()
         starts = (term | trunc).float()
+    if reference is not None:
+        _check_reference(reference, per["static_D_dB"], T, episodes)
+        per["oracle_D_dB"] = torch.as_tensor(reference["oracle_D_dB"], dtype=torch.float32)
     n = cfg.n_uavs
     episodes_out = []
     for e in range(episodes):
@@ -152,6 +161,36 @@ def evaluate_policy(policy, env_config: EnvConfig, episodes: int = 20, seed: int
         out["steps"] = [{"episode": e, "step": t, **{k: float(per[k][t, e]) for k in keys}}
                         for e in range(episodes) for t in range(T)]
     return out
+
+
+@torch.no_grad()
+def reference_trace(env_config: EnvConfig, episodes: int = 20, seed: int = EVAL_SEED) -> dict:
+    """Per-step oracle and static directivity (dB), lists shaped [steps][episodes], of the episodes that
+    :func:`evaluate_policy` runs for this config and seed; pass it as ``reference=`` to evaluate many
+    policies on one scenario without solving the oracle for each (the oracle is ~2/3 of a cell's cost)."""
+    from .envs.vector import SwarmVectorEnv
+
+    cfg = load_env_config(env_config, info_oracle=True, action_mode="continuous")
+    venv = SwarmVectorEnv(cfg, num_envs=episodes, seed=seed)
+    venv.reset(seed=seed)
+    w = torch.ones(episodes, cfg.n_uavs, dtype=venv.core.dtype, device=venv.core.device)
+    oracle, static = [], []
+    for _ in range(cfg.max_cycles):
+        *_, info = venv.step(w)
+        oracle.append(info["oracle_D_dB"].double().cpu().tolist())
+        static.append(info["static_D_dB"].double().cpu().tolist())
+    return {"episodes": episodes, "seed": seed, "oracle_D_dB": oracle, "static_D_dB": static}
+
+
+def _check_reference(reference: dict, static_db: torch.Tensor, steps: int, episodes: int) -> None:
+    ref = torch.as_tensor(reference.get("static_D_dB", []), dtype=torch.float64)
+    if tuple(ref.shape) != (steps, episodes) or tuple(torch.as_tensor(reference.get("oracle_D_dB", [])).shape) != (steps, episodes):
+        raise ValueError(f"reference has shape {tuple(ref.shape)}, expected ({steps}, {episodes}) = (steps, episodes); "
+                         "build it with reference_trace for the same config, episodes and seed")
+    err = float((ref - static_db.double()).abs().max())
+    if err > 1e-3:
+        raise ValueError(f"reference is from other episodes (static directivity differs by up to {err:.3g} dB); "
+                         "build it with reference_trace for the same config, episodes and seed")
 
 
 def write_results(result: dict, out_dir: Path) -> None:

@@ -1,26 +1,33 @@
 # The full comparison for docs/results.md: every algorithm on paper-8 and paper-16, 3 training seeds,
 # randomised training wind, evaluation on 5 wind types x 3 speeds, generalisation questions.
-#   marl-vaa compare --config configs/experiments/paper.yaml --out out/paper
-# Resumable: rerun the same command after an interruption; finished runs and evaluated cells are reused.
 #
-# Cost estimate, 2 CPU cores, nothing else running (about 3 h in all):
-# - training: 2 presets x 3 seeds x (MAPPO 150 s + PPO-LA 150 s + 4 SB3 baselines x 90 s) = 6 x 660 s
-#   = 3960 s (66 min); wall-time caps bind (MAPPO/PPO-LA ~300-800 env steps/s: ~50-100k steps per run).
-# - cross-wind: 2 winds x 2 seeds x 150 s on paper-8 = 600 s (10 min).
-# - main evaluation: per preset (6 algos x 3 seeds + 3 fixed) = 21 policies x 15 scenarios = 315 cells;
-#   one cell = 20 episodes (~3 s at paper-8, ~4 s at paper-16, the oracle about twice that) + 2 refined
-#   episodes (~1.7 / 2.6 s each) => ~6.5 / ~9.5 s; 315 x (6.5 + 9.5) s = 5040 s (84 min).
-# - generalisation: cross-size 2 x 3 seeds x 5 winds = 30 cells (~4 min), cross-wind 4 runs x 5 winds
-#   = 20 cells (~2 min), noise 3 extra settings x 7 policy instances x 2 presets = 42 cells (~6 min).
-# - paper values: 20 swarms per preset (hemisphere directivity ~10 s, refined M ~2 s per swarm): ~2 min.
-# - figures and report: < 1 min.
-# Total ~ 66 + 10 + 84 + 12 + 3 = 175 min. On a shared machine expect up to ~1.5x.
+# Run it as two workers, one per swarm size, at the same time (one torch thread each: on 2 cores this
+# gets ~1.4x the throughput of one process with 2 threads), then one pass that reuses everything,
+# adds the cross-size cells and figures and writes the report:
+#   marl-vaa compare --config configs/experiments/paper.yaml --out out/paper --presets paper-8 &
+#   marl-vaa compare --config configs/experiments/paper.yaml --out out/paper --presets paper-16
+#   wait; marl-vaa compare --config configs/experiments/paper.yaml --out out/paper
+# (or simply the last command alone: the same numbers, about 1.4x slower). Resumable: rerun after an
+# interruption; finished runs and evaluated cells are reused.
+#
+# Budgets are in env steps, so the same config gives the same policies whatever the load on the machine
+# (max_wall_time_s is only a safety cap; the report lists steps and wall time of every run). They were
+# sized to finish in about 1.5 h on 2 cores (two workers) so that the whole experiment fits one working
+# session; docs/training.md shows that longer training helps PPO-LA most. Estimate per worker, measured
+# single-thread rates with both workers running (MAPPO ~310-500, PPO-LA ~830-1000 env-steps/s):
+# - training: 3 seeds x (MAPPO ~200-260 s + PPO-LA ~180 s + 4 SB3 baselines x ~70 s) ~ 36 min;
+#   the paper-8 worker also trains the cross-wind runs (2 winds x 2 seeds MAPPO, ~13 min).
+# - main evaluation: (6 algos x 3 seeds + 3 fixed) = 21 policies x 15 scenarios = 315 cells; the oracle is
+#   solved once per scenario (evaluate.reference_trace) and shared by all 21 policies, so a cell costs
+#   ~1.8 s (20 episodes) + ~2.5-3.5 s (1 refined episode) ~ 25-30 min per preset.
+# - noise: 4 scenarios x 7 policy instances; cross-wind 20 cells; paper values 20 swarms: ~6 min.
+# - final pass: cross-size 30 cells, episode traces for the figures, report: ~8 min.
 name: paper
 algos: [mappo, ppo_la, ppo, ddpg, sac, dqn]
 fixed_policies: [static, phase_rule, oracle]
 presets: [paper-8, paper-16]
 seeds: [0, 1, 2]
-torch_threads: 2
+torch_threads: 1                 # two workers share the 2 cores (see above)
 train_env:                       # randomised wind: type and speed drawn per episode
   motion: hold
   reward: db
@@ -31,17 +38,17 @@ train_env:                       # randomised wind: type and speed drawn per epi
     speed_range: [2.0, 10.0]
     type_params: {dryden: {intensity: moderate}}
 train_budget:                    # merged into the train block of configs/<algo>-<preset>.yaml
-  mappo: {max_wall_time_s: 150}
-  ppo_la: {max_wall_time_s: 150}
-  ppo: {max_wall_time_s: 90}
-  ddpg: {max_wall_time_s: 90}
-  sac: {max_wall_time_s: 90}
-  dqn: {max_wall_time_s: 90}
+  mappo: {total_env_steps: 96000, max_wall_time_s: 900}     # 60 updates of 32 envs x 50 steps
+  ppo_la: {total_env_steps: 160000, max_wall_time_s: 900}   # 100 updates
+  ppo: {total_env_steps: 40000, max_wall_time_s: 600}
+  ddpg: {total_env_steps: 24000, max_wall_time_s: 600}
+  sac: {total_env_steps: 24000, max_wall_time_s: 600}
+  dqn: {total_env_steps: 10000, max_wall_time_s: 600}
 eval:
   episodes: 20
   winds: [constant, shear, paper_turbulence, dryden, schedule]
   speeds: [3.0, 6.0, 9.0]
-  refined_episodes: 2
+  refined_episodes: 1            # refined / held-out M on the first episode of each cell (45 swarms per policy and size)
   wind_params:
     dryden: {intensity: moderate}
     schedule: {segments: [[0.0, constant], [33.0, shear], [66.0, dryden, {intensity: moderate}]]}
