@@ -12,11 +12,11 @@
 #
 # Budgets are in env steps, so the same config gives the same policies whatever the load on the machine
 # (max_wall_time_s is only a safety cap; the report lists steps and wall time of every run). They were
-# sized to finish in about 1.5 h on 2 cores (two workers) so that the whole experiment fits one working
+# sized to finish in about 1.6 h on 2 cores (two workers) so that the whole experiment fits one working
 # session; docs/training.md shows that longer training helps PPO-LA most. Estimate per worker, measured
 # single-thread rates with both workers running (MAPPO ~310-500, PPO-LA ~830-1000 env-steps/s):
-# - training: 3 seeds x (MAPPO ~200-260 s + PPO-LA ~180 s + 4 SB3 baselines x ~70 s) ~ 36 min;
-#   the paper-8 worker also trains the cross-wind runs (2 winds x 2 seeds MAPPO, ~13 min).
+# - training: 3 seeds x (MAPPO ~260-410 s + PPO-LA ~260-310 s + 4 SB3 baselines x ~80 s) ~ 40-52 min;
+#   the paper-8 worker also trains the cross-wind runs (2 winds x 2 seeds MAPPO, ~17 min).
 # - main evaluation: (6 algos x 3 seeds + 3 fixed) = 21 policies x 15 scenarios = 315 cells; the oracle is
 #   solved once per scenario (evaluate.reference_trace) and shared by all 21 policies, so a cell costs
 #   ~1.8 s (20 episodes) + ~2.5-3.5 s (1 refined episode) ~ 25-30 min per preset.
@@ -38,12 +38,12 @@ train_env:                       # randomised wind: type and speed drawn per epi
     speed_range: [2.0, 10.0]
     type_params: {dryden: {intensity: moderate}}
 train_budget:                    # merged into the train block of configs/<algo>-<preset>.yaml
-  mappo: {total_env_steps: 96000, max_wall_time_s: 900}     # 60 updates of 32 envs x 50 steps
-  ppo_la: {total_env_steps: 160000, max_wall_time_s: 900}   # 100 updates
-  ppo: {total_env_steps: 40000, max_wall_time_s: 600}
-  ddpg: {total_env_steps: 24000, max_wall_time_s: 600}
-  sac: {total_env_steps: 24000, max_wall_time_s: 600}
-  dqn: {total_env_steps: 10000, max_wall_time_s: 600}
+  mappo: {total_env_steps: 128000, max_wall_time_s: 1200}   # 80 updates of 32 envs x 50 steps
+  ppo_la: {total_env_steps: 256000, max_wall_time_s: 1200}  # 160 updates
+  ppo: {total_env_steps: 50000, max_wall_time_s: 900}
+  ddpg: {total_env_steps: 30000, max_wall_time_s: 900}
+  sac: {total_env_steps: 30000, max_wall_time_s: 900}
+  dqn: {total_env_steps: 12000, max_wall_time_s: 900}
 eval:
   episodes: 20
   winds: [constant, shear, paper_turbulence, dryden, schedule]
