@@ -140,3 +140,60 @@ def test_micro_experiment_end_to_end_then_reuses_runs_and_cells(tmp_path, monkey
     # a changed budget for a finished run is an error, not a silent reuse
     with pytest.raises(SystemExit, match="different config .*train.total_env_steps"):
         compare.main(["--config", str(cfg_path), "--out", str(out), "--set", "train_budget.mappo.total_env_steps=50"])
+
+
+def test_shared_oracle_reference_gives_the_same_cell_as_solving_it_per_policy():
+    from marl_vaa.config import load_env_config
+    from marl_vaa.evaluate import evaluate_policy, reference_trace, resolve_policy
+
+    cfg = load_env_config("paper-8", wind="dryden", wind_speed=6.0, motion="hold", reward="db", max_cycles=8,
+                          sampler_params={"n_points": 256, "antipodal": True})
+    ref = reference_trace(cfg, episodes=3, seed=11)
+    for name in ("phase_rule", "oracle"):
+        pol = resolve_policy(name)
+        a = evaluate_policy(pol, cfg, episodes=3, seed=11, refined_steps=[], keep_steps=False)["summary"]
+        b = evaluate_policy(pol, cfg, episodes=3, seed=11, refined_steps=[], keep_steps=False, reference=ref)["summary"]
+        for k in ("D_dB", "M_dB", "reward", "oracle_D_dB", "static_D_dB", "recovery_fraction"):
+            assert b[k] == pytest.approx(a[k], abs=1e-6), (name, k)
+    other = reference_trace(cfg, episodes=3, seed=12)
+    with pytest.raises(ValueError, match="reference is from other episodes"):
+        evaluate_policy(resolve_policy("static"), cfg, episodes=3, seed=11, refined_steps=[], reference=other)
+    with pytest.raises(ValueError, match=r"expected \(8, 2\) = \(steps, episodes\)"):
+        evaluate_policy(resolve_policy("static"), cfg, episodes=2, seed=11, refined_steps=[], reference=ref)
+
+
+def test_partial_runs_per_preset_then_report_reuses_them(tmp_path, monkeypatch):
+    d = copy.deepcopy(MICRO)
+    d["presets"] = ["paper-8", "paper-16"]
+    d["fixed_policies"] = ["static", "phase_rule"]
+    d["eval"]["refined_episodes"] = 0
+    d["paper_values"] = {"swarms": 0}
+    d["generalisation"]["cross_size"] = True
+    cfg_path = tmp_path / "two.yaml"
+    cfg_path.write_text(yaml.safe_dump(d))
+    out = tmp_path / "out"
+    with pytest.raises(SystemExit, match=r"--presets paper-32 not in the experiment's presets"):
+        compare.main(["--config", str(cfg_path), "--out", str(out), "--presets", "paper-32"])
+    compare.main(["--config", str(cfg_path), "--out", str(out), "--presets", "paper-8"])
+    assert (out / "runs" / "mappo-paper-8-s0" / "policy.pt").is_file()
+    assert not (out / "runs" / "mappo-paper-16-s0").exists() and not (out / "report.md").exists()
+    assert not any("paper-16" in c.name for c in (out / "cells").rglob("*.json"))
+    compare.main(["--config", str(cfg_path), "--out", str(out), "--presets", "paper-16"])
+    assert (out / "runs" / "mappo-paper-16-s0" / "policy.pt").is_file()
+
+    # the final pass trains nothing; only the cross-size cells (MAPPO of one size on the other) are new
+    def no_train(*a, **k):
+        raise AssertionError("train must not be called for a finished run")
+
+    seen = []
+    real = compare.evaluate_policy
+
+    def spy(policy, cfg, **k):
+        seen.append((getattr(policy, "name", ""), cfg.n_uavs))
+        return real(policy, cfg, **k)
+
+    monkeypatch.setattr(compare, "train", no_train)
+    monkeypatch.setattr(compare, "evaluate_policy", spy)
+    compare.main(["--config", str(cfg_path), "--out", str(out)])
+    assert (out / "report.md").is_file() and "## Generalisation" in (out / "report.md").read_text()
+    assert len(seen) == 2, seen  # MAPPO-8 on 16 and MAPPO-16 on 8, one wind at the reference speed each

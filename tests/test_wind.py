@@ -298,7 +298,9 @@ def test_factory_errors():
            ("shear", {"z0": 0.0, "profile": "log"}, "z0"), ("gust", {"gust_length": 0.0}, "gust_length"),
            ("gust", {"gust_start": (5.0, 1.0)}, "gust_start"), ("paper_turbulence", {"sigma_V": -1}, "sigma_V"),
            ("constant", {"direction": float("nan")}, "direction"),
-           ("random", {"speed_range": (3.0, 1.0)}, "speed_range"), ("random", {"types": ("tornado",)}, "allowed")]
+           ("random", {"speed_range": (3.0, 1.0)}, "speed_range"), ("random", {"types": ("tornado",)}, "allowed"),
+           ("dryden", {"intensity:moderate": None}, r"no parameter\(s\) 'intensity:moderate'; allowed: speed, direction, intensity"),
+           ("random", {"typs": ["dryden"]}, r"'random' has no parameter\(s\) 'typs'; allowed: types")]
     for name, params, word in bad:
         with pytest.raises(ValueError, match=word):
             make_wind(name, 2, 2, **params)

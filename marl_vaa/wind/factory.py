@@ -1,6 +1,8 @@
 """``make_wind``: build a wind model by name."""
 from __future__ import annotations
 
+import inspect
+
 import torch
 
 from .base import WindModel
@@ -60,4 +62,18 @@ def make_wind(name: str, n_envs: int, n_uavs: int, *, device="cpu", dtype=torch.
                 raise ValueError(f"random_schedule types must be basic models, got {n!r}")
             models.append(make_wind(n, n_envs, n_uavs, **kw, **{**params, **type_params.get(n, {})}))
         return RandomWindSchedule(models, **sched_kw)
+    _check_params(name, params)
     return WIND_MODELS[name](n_envs, n_uavs, **kw, **params)
+
+
+def _check_params(name: str, params: dict) -> None:
+    """ValueError naming the unknown parameters of wind model ``name`` and the ones it accepts."""
+    sig = inspect.signature(WIND_MODELS[name].__init__)
+    if any(p.kind is p.VAR_KEYWORD for p in sig.parameters.values()):
+        return
+    allowed = [k for k, p in sig.parameters.items()
+               if k not in ("self", "n_envs", "n_uavs", "device", "dtype") and p.kind is not p.VAR_POSITIONAL]
+    bad = [k for k in params if k not in allowed]
+    if bad:
+        raise ValueError(f"wind model {name!r} has no parameter(s) {', '.join(map(repr, bad))}; "
+                         f"allowed: {', '.join(allowed)}")
