@@ -1143,7 +1143,7 @@ class Comparison:
              f"Python {platform.python_version()}, torch {torch.__version__}, {exp.torch_threads} torch thread(s), CPU). "
              f"Wall time of this invocation {self.wall_seconds:.0f} s (training {self.train_seconds:.0f} s, "
              f"{self.ev.evaluated} cells evaluated in {self.ev.eval_seconds:.0f} s, {self.ev.reused} cells reused from "
-             f"the cache). The experiment config is in `experiment.yaml` beside this file.", "",
+             f"the cache). {self._stored_compute()} The experiment config is in `experiment.yaml` beside this file.", "",
              "Setup: learned policies " + (", ".join(LABELS[a] for a in exp.algos) or "none") +
              f", trained once per swarm size and seed (seeds {', '.join(map(str, exp.seeds))}) on the training env "
              f"`{json.dumps(_plain_yaml(exp.train_env))}`; fixed policies "
@@ -1189,9 +1189,42 @@ class Comparison:
                 meta = {}
             steps, wall = meta.get("env_steps"), meta.get("wall_time_s")
             sps = f"{steps / wall:.0f}" if steps and wall else "-"
+            budget = self.exp.train_config(spec, self.out).train
+            total, cap = budget.get("total_env_steps"), budget.get("max_wall_time_s")
+            if "stopped_by" in meta:
+                stop = meta["stopped_by"]
+            elif steps is not None and total is not None and steps >= total:
+                stop = f"env-step budget ({total})"
+            elif wall is not None and cap is not None and wall >= cap:
+                stop = f"wall-time cap ({cap:g} s): not reproducible"
+            else:
+                stop = "-"
             L.append(f"| {spec.label} | {steps if steps is not None else '-'} | {f'{wall:.0f}' if wall else '-'} | {sps} | "
-                     f"{meta.get('finished', '-')} | {meta.get('stopped_by', 'budget (wall time or steps)')} |")
+                     f"{meta.get('finished', '-')} | {stop} |")
         return L + [""]
+
+    def _stored_compute(self) -> str:
+        """Training and evaluation seconds summed over every run and cell in ``out`` (all invocations)."""
+        train_s, n_runs = 0.0, 0
+        for spec in self.exp.runs():
+            p = self.out / "runs" / spec.label / "policy.pt"
+            try:
+                wall = torch.load(p, map_location="cpu", weights_only=True).get("meta", {}).get("wall_time_s")
+            except Exception:
+                wall = None
+            if wall:
+                train_s, n_runs = train_s + float(wall), n_runs + 1
+        eval_s, n_cells = 0.0, 0
+        for c in (self.out / "cells").rglob("*.json"):
+            if c.parent.name in ("_reference", "paper_values"):
+                continue
+            try:
+                eval_s += float(json.loads(c.read_text()).get("eval_seconds", 0.0))
+                n_cells += 1
+            except (OSError, json.JSONDecodeError, TypeError, ValueError):
+                pass
+        return (f"Compute stored in this folder over all invocations: {n_runs} training runs, {train_s:.0f} s; "
+                f"{n_cells} evaluated cells, {eval_s:.0f} s (oracle references and paper values not counted).")
 
     def _preset_section(self, preset: str, r: dict) -> list[str]:
         exp = self.exp

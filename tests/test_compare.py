@@ -109,6 +109,8 @@ def test_micro_experiment_end_to_end_then_reuses_runs_and_cells(tmp_path, monkey
                     "### Noise robustness", "## The paper's values beside ours", "MAPPO"):
         assert heading in text, heading
     assert "1 training seeds" in text or "over the 1 training seeds" in text
+    assert "| mappo-paper-8-s0 | 40 |" in text and "env-step budget (40)" in text
+    assert "Compute stored in this folder over all invocations: 1 training runs" in text
     figs = {p.name for p in (out / "figures").glob("*.png")}
     assert {"training_curves_paper-8.png", "d_vs_m_paper-8.png", "speed_paper-8.png", "beam_paper-8.png",
             "displacement_paper-8.png"} <= figs
