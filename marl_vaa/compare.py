@@ -88,6 +88,7 @@ import numpy as np
 import torch
 import yaml
 
+from .algos.policies import retarget
 from .evaluate import EVAL_SEED, evaluate_policy, mean_ci, reference_trace, resolve_policy
 from .runio import atomic_write_text, write_json, write_yaml
 from .train import ALGOS, RECURRENT_ALGOS, apply_sets, load_train_config, train
@@ -521,18 +522,6 @@ def _sha1_file(path: Path) -> str:
         for chunk in iter(lambda: f.read(1 << 20), b""):
             h.update(chunk)
     return h.hexdigest()
-
-
-def retarget(policy, n_uavs: int):
-    """A copy of a MAPPO policy (one shared per-UAV actor) that acts for ``n_uavs`` UAVs."""
-    net = getattr(policy, "net", None)
-    if net is None or getattr(net, "wiring", None) != "mappo":
-        raise ValueError(f"only a MAPPO policy can run on another swarm size, got {policy!r}")
-    pol = copy.copy(policy)
-    pol.net = copy.deepcopy(net)
-    pol.net.n_agents = pol.net.rows = int(n_uavs)
-    pol.hc = None
-    return pol
 
 
 class Evaluator:

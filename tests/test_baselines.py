@@ -272,3 +272,23 @@ def test_wall_time_cap(tmp_path):
                          hyperparams={"learning_starts": 10**6, "buffer_size": 1000}, max_wall_time_s=0.5, tb_log=False)
     meta = load_policy(path).meta
     assert meta["stopped_by"] == "wall_time" and meta["env_steps"] < 10**6 and meta["wall_time_s"] < 20
+
+
+def test_retarget_runs_the_shared_mappo_actor_on_another_swarm_size():
+    from marl_vaa.algos import retarget
+
+    torch.manual_seed(0)
+    obs_dim = 9
+    net8 = ActorCritic("mappo", n_agents=8, obs_dim=obs_dim, state_dim=40, hidden=16)
+    pol8 = RecurrentPolicy(net8)
+    pol16 = retarget(pol8, 16)
+    assert pol16.net.n_agents == 16 and pol8.net.n_agents == 8  # a copy: the original is untouched
+    obs16 = torch.randn(3, 16, obs_dim)
+    starts = torch.ones(3)
+    w16 = pol16.act(obs16, torch.zeros(3, 1), None, starts)
+    w8 = pol8.act(obs16[:, 8:], torch.zeros(3, 1), None, starts)
+    assert w16.shape == (3, 16) and torch.allclose(w16[:, 8:], w8, atol=1e-6)  # each UAV acts on its own obs
+    with pytest.raises(ValueError, match="only a MAPPO policy"):
+        retarget(RecurrentPolicy(ActorCritic("ppo_la", n_agents=8, obs_dim=obs_dim, state_dim=40, hidden=16)), 16)
+    with pytest.raises(ValueError, match="n_uavs must be >= 1"):
+        retarget(pol8, 0)

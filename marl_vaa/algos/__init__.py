@@ -16,6 +16,7 @@ from .policies import (
     StaticPolicy,
     load_policy,
     make_policy,
+    retarget,
     save_policy,
 )
 from .ppo import WIRINGS, ActorCritic, PPOConfig, RecurrentPolicy, RecurrentPPO, compute_gae
@@ -33,4 +34,4 @@ def __getattr__(name):
 
 __all__ = ["PPOConfig", "RecurrentPPO", "RecurrentPolicy", "ActorCritic", "compute_gae", "WIRINGS", "Policy",
            "StaticPolicy", "PhaseRulePolicy", "OraclePolicy", "GradientOraclePolicy", "POLICY_NAMES", "make_policy",
-           "save_policy", "load_policy", *_SB3_NAMES]
+           "save_policy", "load_policy", "retarget", *_SB3_NAMES]

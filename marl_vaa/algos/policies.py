@@ -26,6 +26,7 @@ the model zip's bytes (self-contained; ``zip_name`` records the zip written next
 
 from __future__ import annotations
 
+import copy
 import io
 import math
 import os
@@ -38,7 +39,7 @@ import torch
 from ..physics import amplitude_oracle, inside_mainlobe
 
 __all__ = ["Policy", "StaticPolicy", "PhaseRulePolicy", "OraclePolicy", "GradientOraclePolicy", "POLICY_NAMES",
-           "make_policy", "save_policy", "load_policy", "POLICY_KINDS"]
+           "make_policy", "save_policy", "load_policy", "retarget", "POLICY_KINDS"]
 
 POLICY_KINDS = ("recurrent_ppo", "sb3")
 FORMAT_VERSION = 1
@@ -336,4 +337,23 @@ def load_policy(path, device="cpu", deterministic: bool = True):
         pol = SB3Policy.from_zip_bytes(data["zip"], data["algo"], n_agents=data["n_agents"],
                                        n_levels=data["n_levels"], discrete=data["discrete"], device=device)
     pol.meta = data.get("meta", {})
+    return pol
+
+
+def retarget(policy, n_uavs: int):
+    """A copy of a MAPPO policy (one shared per-UAV actor) that acts for a swarm of ``n_uavs`` UAVs.
+
+    Only the parameter-shared decentralised actor can change swarm size: each UAV's weight depends on
+    its own local observation, so the same network runs for any N (the centralised PPO-LA / SB3 actors
+    have N-sized inputs and outputs). The local observation must not include the agent id one-hot,
+    whose length is N; acting then fails with a shape error."""
+    net = getattr(policy, "net", None)
+    if net is None or getattr(net, "wiring", None) != "mappo":
+        raise ValueError(f"only a MAPPO policy can run on another swarm size, got {policy!r}")
+    if int(n_uavs) < 1:
+        raise ValueError(f"n_uavs must be >= 1, got {n_uavs}")
+    pol = copy.copy(policy)
+    pol.net = copy.deepcopy(net)
+    pol.net.n_agents = pol.net.rows = int(n_uavs)
+    pol.hc = None
     return pol
