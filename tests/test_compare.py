@@ -199,3 +199,29 @@ def test_partial_runs_per_preset_then_report_reuses_them(tmp_path, monkeypatch):
     compare.main(["--config", str(cfg_path), "--out", str(out)])
     assert (out / "report.md").is_file() and "## Generalisation" in (out / "report.md").read_text()
     assert len(seen) == 2, seen  # MAPPO-8 on 16 and MAPPO-16 on 8, one wind at the reference speed each
+
+
+def test_publish_report_keeps_the_summary_and_rewrites_figure_links(tmp_path):
+    import importlib.util
+    from pathlib import Path
+
+    spec = importlib.util.spec_from_file_location("publish_report", Path(__file__).parent.parent / "train" / "publish_report.py")
+    pub = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(pub)
+    out = tmp_path / "out" / "paper"
+    (out / "figures").mkdir(parents=True)
+    (out / "figures" / "beam_paper-8.png").write_bytes(b"png")
+    (out / "experiment.yaml").write_text("name: paper\n")
+    (out / "report.md").write_text("# Comparison: paper\n\nconfig in `experiment.yaml` beside this file.\n\n"
+                                   "### Overall (x)\n\n| a |\n|---|\n| 1 |\n\n## Figures\n\n"
+                                   "![beam](figures/beam_paper-8.png) [figures/beam_paper-8.png](figures/beam_paper-8.png)\n")
+    doc = tmp_path / "docs" / "results.md"
+    doc.parent.mkdir()
+    doc.write_text("# Results\n\nhand-written summary\n\n" + pub.MARKER + "\n\nold report\n")
+    pub.main([str(out), str(doc)])
+    text = doc.read_text()
+    assert "hand-written summary" in text and "old report" not in text and text.count(pub.MARKER) == 1
+    assert "![beam](results/paper/beam_paper-8.png) [results/paper/beam_paper-8.png](results/paper/beam_paper-8.png)" in text
+    assert "`results/paper/experiment.yaml`" in text and "## Comparison: paper" in text
+    assert (tmp_path / "docs" / "results" / "paper" / "beam_paper-8.png").read_bytes() == b"png"
+    assert pub.headline(text).startswith("### Overall (x)") and "## Figures" not in pub.headline(text)
