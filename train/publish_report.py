@@ -4,7 +4,8 @@
 
 Everything in ``docs/results.md`` above the marker line ``<!-- report: generated below -->`` is
 kept (the hand-written summary); everything below it is replaced by ``out/paper/report.md``, with
-its links ``figures/x.png`` rewritten to point at the copies under ``--assets``. The headline table
+its links ``figures/x.png`` rewritten to point at the copies under ``--assets`` (which also gets
+``experiment.yaml`` and any console logs in ``out/paper/logs/*.log``). The headline table
 for the README is printed (the overall table of each preset), so the README can be updated from the
 same numbers.
 """
@@ -27,6 +28,11 @@ def publish(out: Path, doc: Path, assets: Path) -> str:
     assets.mkdir(parents=True, exist_ok=True)
     for png in sorted((out / "figures").glob("*.png")):
         shutil.copy2(png, assets / png.name)
+    logs = sorted((out / "logs").glob("*.log"))  # the console logs of the invocations, if they were kept there
+    if logs:
+        (assets / "logs").mkdir(exist_ok=True)
+        for log in logs:
+            shutil.copy2(log, assets / "logs" / log.name)
     if (out / "experiment.yaml").is_file():
         shutil.copy2(out / "experiment.yaml", assets / "experiment.yaml")
     link = os.path.relpath(assets, doc.parent).replace(os.sep, "/")
@@ -48,7 +54,7 @@ def headline(body: str) -> str:
     for line in body.splitlines():
         if line.startswith("### Overall"):
             keep = True
-        elif keep and line.startswith("#"):
+        elif keep and (line.startswith(("#", "!", "Episodes per cell"))):
             keep = False
         if keep:
             out.append(line)
