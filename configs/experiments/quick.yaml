@@ -1,9 +1,9 @@
 # A quick comparison (under 15 min on 2 CPU cores): MAPPO, PPO-LA and SB3 PPO on paper-8, one seed,
 # 2 wind types x 2 speeds, 5 episodes. For a first look and for checking the pipeline.
 #   marl-vaa compare --config configs/experiments/quick.yaml --out out/quick
-# Estimate: training 3 x 120 s = 6 min; evaluation 6 policies x 4 scenarios = 24 cells x ~3 s
+# Estimate: training 3 x ~120 s = 6 min (budgets in env steps, so the numbers do not depend on the load); evaluation 6 policies x 4 scenarios = 24 cells x ~3 s
 # (5 episodes + 1 refined episode) + noise 2 x 3 cells ~ 1.5 min; paper values 5 swarms ~ 1 min;
-# figures < 1 min. Total ~ 9-10 min. With one seed every ± is over evaluation episodes (marked †).
+# figures < 1 min. Total ~ 9-10 min; measured 516 s (8 min 39 s wall for the command) on 2 cores on 2026-12-13. With one seed every ± is over evaluation episodes (marked †).
 name: quick
 algos: [mappo, ppo_la, ppo]
 fixed_policies: [static, phase_rule, oracle]
@@ -19,10 +19,10 @@ train_env:
     types: [constant, shear, paper_turbulence, dryden, gust]
     speed_range: [2.0, 10.0]
     type_params: {dryden: {intensity: moderate}}
-train_budget:
-  mappo: {max_wall_time_s: 120}
-  ppo_la: {max_wall_time_s: 120}
-  ppo: {max_wall_time_s: 120}
+train_budget:                    # env steps (reproducible); ~2 min each on 2 cores
+  mappo: {total_env_steps: 96000, max_wall_time_s: 600}
+  ppo_la: {total_env_steps: 160000, max_wall_time_s: 600}
+  ppo: {total_env_steps: 80000, max_wall_time_s: 600}
 eval:
   episodes: 5
   winds: [dryden, shear]
