@@ -1121,7 +1121,7 @@ class Comparison:
                 f"evaluation episodes per scenario). † marks values whose CI is over evaluation episodes instead "
                 f"(pooled over the scenarios of the cell): the fixed policies, which do not depend on a training "
                 f"seed, and learned ones when there is a single seed. M refined and M held-out are measured on the "
-                f"first {exp.refined_episodes} episodes of each cell at the last step only.")
+                + (f"first {exp.refined_episodes} episodes" if exp.refined_episodes != 1 else "first episode") + " of each cell at the last step only.")
 
     def write_report(self, res: dict, gen: dict, paper: dict) -> Path:
         exp, out = self.exp, self.out
