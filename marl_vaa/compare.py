@@ -461,16 +461,21 @@ def _plain_yaml(x):
     return json.loads(json.dumps(yaml.safe_load(yaml.safe_dump(x)), sort_keys=True, default=str))
 
 
-def run_finished(run_dir: Path) -> bool:
-    """True when ``run_dir/policy.pt`` exists and its meta says the training finished."""
+def run_meta(run_dir: Path) -> dict:
+    """The meta data saved with ``run_dir/policy.pt`` ({} when there is no readable policy file)."""
     p = Path(run_dir) / "policy.pt"
     if not p.is_file():
-        return False
+        return {}
     try:
         data = torch.load(p, map_location="cpu", weights_only=True)
     except Exception:  # a corrupt file is an unfinished run
-        return False
-    return bool(isinstance(data, dict) and data.get("meta", {}).get("finished"))
+        return {}
+    return data.get("meta", {}) if isinstance(data, dict) else {}
+
+
+def run_finished(run_dir: Path) -> bool:
+    """True when ``run_dir/policy.pt`` exists and its meta says the training finished."""
+    return bool(run_meta(run_dir).get("finished"))
 
 
 def _config_diff(run_dir: Path, tc) -> list[str]:
@@ -524,6 +529,22 @@ def _sha1_file(path: Path) -> str:
     return h.hexdigest()
 
 
+def _digest(key: dict) -> str:
+    """Short content hash of a cache key (JSON, sorted keys): part of a cached file's name."""
+    return hashlib.sha1(json.dumps(key, sort_keys=True, default=str).encode()).hexdigest()[:10]
+
+
+def _read_cached(path: Path) -> Optional[dict]:
+    """The JSON at ``path``, or None when it is missing or unreadable (writes are atomic, so a corrupt
+    file is one from elsewhere; it is recomputed and replaced)."""
+    if not path.is_file():
+        return None
+    try:
+        return json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError):
+        return None
+
+
 class Evaluator:
     """Evaluates (policy, scenario) cells, caching each as JSON under ``<out>/cells``."""
 
@@ -565,16 +586,10 @@ class Evaluator:
         exp = self.exp
         cfg = exp.eval_env_config(sc)
         key = {"env": cfg.to_dict(), "episodes": exp.episodes, "seed": exp.eval_seed}
-        digest = hashlib.sha1(json.dumps(key, sort_keys=True, default=str).encode()).hexdigest()[:10]
-        path = self.out / "cells" / "_reference" / f"{sc.label}-{digest}.json"
+        path = self.out / "cells" / "_reference" / f"{sc.label}-{_digest(key)}.json"
         if path in self._memo:
             return self._memo[path]
-        data = None
-        if path.is_file():
-            try:
-                data = json.loads(path.read_text())
-            except (OSError, json.JSONDecodeError):
-                data = None
+        data = _read_cached(path)
         if data is None:
             t0 = time.perf_counter()
             data = reference_trace(cfg, episodes=exp.episodes, seed=exp.eval_seed)
@@ -591,19 +606,15 @@ class Evaluator:
         key = {"env": cfg.to_dict(), "episodes": exp.episodes, "seed": exp.eval_seed,
                "refined_episodes": exp.refined_episodes, "refined_sampler": exp.refined().describe(),
                "policy": self._fingerprint(source), "n_uavs": cfg.n_uavs if cross else None}
-        digest = hashlib.sha1(json.dumps(key, sort_keys=True, default=str).encode()).hexdigest()[:10]
         label = self.policy_label(source, sc.preset if cross else None)
-        path = self.out / "cells" / label / f"{sc.label}-{digest}.json"
+        path = self.out / "cells" / label / f"{sc.label}-{_digest(key)}.json"
         if path in self._memo:
             return self._memo[path]
-        if path.is_file():
-            try:
-                data = json.loads(path.read_text())
-                self.reused += 1
-                self._memo[path] = data
-                return data
-            except (OSError, json.JSONDecodeError):
-                pass  # half-written files cannot exist (atomic writes); a corrupt one is redone
+        data = _read_cached(path)
+        if data is not None:
+            self.reused += 1
+            self._memo[path] = data
+            return data
         pol = self._policy(source, cfg.n_uavs if cross else None)
         ref = self.reference(sc)
         t0 = time.perf_counter()
@@ -712,10 +723,10 @@ def paper_values(exp: Experiment, preset: str, out: Path, log=print) -> Optional
     rs = exp.refined()
     key = {"env": cfg.to_dict(), "swarms": exp.paper_swarms, "seed": exp.paper_seed, "refined": rs.describe(),
            "version": 2}
-    digest = hashlib.sha1(json.dumps(key, sort_keys=True, default=str).encode()).hexdigest()[:10]
-    path = out / "cells" / "paper_values" / f"{preset}-{digest}.json"
-    if path.is_file():
-        return json.loads(path.read_text())
+    path = out / "cells" / "paper_values" / f"{preset}-{_digest(key)}.json"
+    cached = _read_cached(path)
+    if cached is not None:
+        return cached
     t0 = time.perf_counter()
     core = SwarmCore(cfg, n_envs=exp.paper_swarms, seed=exp.paper_seed)
     core.reset()
@@ -1171,11 +1182,7 @@ class Comparison:
         L = ["## Training runs", "", "| run | env steps | wall time (s) | env steps / s | finished | stopped by |",
              "|---|---|---|---|---|---|"]
         for spec in runs:
-            p = self.out / "runs" / spec.label / "policy.pt"
-            try:
-                meta = torch.load(p, map_location="cpu", weights_only=True).get("meta", {})
-            except Exception:
-                meta = {}
+            meta = run_meta(self.out / "runs" / spec.label)
             steps, wall = meta.get("env_steps"), meta.get("wall_time_s")
             sps = f"{steps / wall:.0f}" if steps and wall else "-"
             budget = self.exp.train_config(spec, self.out).train
@@ -1196,11 +1203,7 @@ class Comparison:
         """Training and evaluation seconds summed over every run and cell in ``out`` (all invocations)."""
         train_s, n_runs = 0.0, 0
         for spec in self.exp.runs():
-            p = self.out / "runs" / spec.label / "policy.pt"
-            try:
-                wall = torch.load(p, map_location="cpu", weights_only=True).get("meta", {}).get("wall_time_s")
-            except Exception:
-                wall = None
+            wall = run_meta(self.out / "runs" / spec.label).get("wall_time_s")
             if wall:
                 train_s, n_runs = train_s + float(wall), n_runs + 1
         eval_s, n_cells = 0.0, 0
