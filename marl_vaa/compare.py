@@ -89,7 +89,7 @@ import torch
 import yaml
 
 from .algos.policies import retarget
-from .evaluate import EVAL_SEED, evaluate_policy, mean_ci, reference_trace, resolve_policy
+from .evaluate import EVAL_SEED, MIN_GAP_DB, evaluate_policy, mean_ci, reference_trace, resolve_policy
 from .runio import atomic_write_text, write_json, write_yaml
 from .train import ALGOS, RECURRENT_ALGOS, apply_sets, load_train_config, train
 
@@ -641,38 +641,26 @@ class Agg:
     mean: float
     ci: float
     n_seeds: int
-    n_episodes: int
     basis: str  # "seeds" or "episodes"
 
 
-HEADROOM_DB = 0.1  #: recovery fraction only where the oracle gains at least this much over static (dB)
 
 
 def _finite(v) -> bool:
     return v is not None and isinstance(v, (int, float)) and math.isfinite(float(v))
 
 
-def _recovery(d, ds, do) -> float:
-    if not (_finite(d) and _finite(ds) and _finite(do)) or do - ds < HEADROOM_DB:
-        return float("nan")
-    return (d - ds) / (do - ds)
-
-
 def _cell_value(cell: dict, key: str) -> float:
-    s = cell["summary"]
-    if key == "recovery_fraction":  # ratio of the cell's mean dB values, not the mean of per-episode ratios
-        return _recovery(s.get("D_dB"), s.get("static_D_dB"), s.get("oracle_D_dB"))
-    v = s.get(key)
+    # the stored recovery fraction is the ratio of the cell's mean dB values (evaluate.recovery_fraction),
+    # not the mean of per-episode ratios
+    v = cell["summary"].get(key)
     return float(v) if _finite(v) else float("nan")
 
 
 def _episode_values(cell: dict, key: str) -> list[float]:
     if key == "latency_ms_per_decision":
         return [_cell_value(cell, key)]
-    if key == "recovery_fraction":
-        vals = [_recovery(e.get("D_dB"), e.get("static_D_dB"), e.get("oracle_D_dB")) for e in cell["episodes"]]
-    else:
-        vals = [e.get(key) for e in cell["episodes"]]
+    vals = [e.get(key) for e in cell["episodes"]]
     return [float(v) for v in vals if _finite(v)]
 
 
@@ -680,24 +668,22 @@ def aggregate(cells_by_seed: dict, key: str) -> Agg:
     """Mean and 95% CI of metric ``key`` over training seeds (each seed: the mean over its cells of the cell's
     episode mean); with one seed, over the pooled evaluation episodes of its cells. The recovery fraction of
     a cell is (D - D_static) / (D_oracle - D_static) of its mean dB values, left out (nan) where the oracle
-    gains less than HEADROOM_DB over static (there is nothing to recover and the ratio is noise)."""
-    per_seed, pooled, n_ep = [], [], 0
+    gains less than MIN_GAP_DB over static (there is nothing to recover and the ratio is noise)."""
+    per_seed, pooled = [], []
     for cells in cells_by_seed.values():
         vals = [v for v in (_cell_value(c, key) for c in cells) if math.isfinite(v)]
         if not vals:
             continue
         per_seed.append(float(np.mean(vals)))
         for c in cells:
-            ep = _episode_values(c, key)
-            pooled += ep
-            n_ep = max(n_ep, len(ep))
+            pooled += _episode_values(c, key)
     if not per_seed:
-        return Agg(float("nan"), float("nan"), 0, 0, "none")
+        return Agg(float("nan"), float("nan"), 0, "none")
     if len(per_seed) >= 2:
         m, ci = mean_ci(per_seed)
-        return Agg(m, ci, len(per_seed), n_ep, "seeds")
+        return Agg(m, ci, len(per_seed), "seeds")
     m, ci = mean_ci(pooled)
-    return Agg(m, ci, 1, n_ep, "episodes")
+    return Agg(m, ci, 1, "episodes")
 
 
 def fmt(a: Agg, digits: int = 2) -> str:
@@ -867,9 +853,9 @@ def fig_speed(rows: dict, policies: list, winds: list, speeds: list, preset: str
 
 
 @torch.no_grad()
-def episode_trace(policy, cfg, seed: int, beam_step: Optional[int] = None) -> dict:
+def episode_trace(policy, cfg, seed: int) -> dict:
     """One episode (env 0 of a 1-env vector env): positions [T+1, N, 3], D per step, and beam windows
-    before the wind (t = 0, calibrated weights), degraded (static weights) and with ``policy`` at ``beam_step``."""
+    before the wind (t = 0, calibrated weights), degraded (static weights) and with ``policy`` at the last step."""
     from .config import load_env_config
     from .envs.render import beam_window
     from .envs.vector import SwarmVectorEnv
@@ -877,7 +863,6 @@ def episode_trace(policy, cfg, seed: int, beam_step: Optional[int] = None) -> di
 
     cfg = load_env_config(cfg, info_oracle=False, action_mode="continuous")
     T = cfg.max_cycles
-    beam_step = T - 1 if beam_step is None else beam_step
     venv = SwarmVectorEnv(cfg, num_envs=1, seed=seed)
     obs, state, _ = venv.reset(seed=seed)
     core = venv.core
@@ -888,15 +873,15 @@ def episode_trace(policy, cfg, seed: int, beam_step: Optional[int] = None) -> di
         d = directivity(rel, torch.polar(w.double().unsqueeze(0), core.phases.double()), u0.double(), cfg.wavelength)
         return float(10 * torch.log10(d.clamp_min(1e-3))[0])
 
-    out = {"t": [], "positions": [core.positions[0].clone().numpy()], "u0": [], "D_dB": []}
+    out = {"t": [], "positions": [core.positions[0].cpu().clone().numpy()], "u0": [], "D_dB": []}
     off, before = beam_window(core, 0, weights=core.init_weights[0])
     out["offsets"], out["before"], out["before_D"] = off, before, d_db(core.init_weights[0])
     policy.reset(1, device=core.device)
     starts = torch.ones(1, device=core.device)
     for t in range(T):
         w = policy.act(obs, state, core, starts).to(core.dtype)
-        out["u0"].append(core.bs_direction(core.positions)[1][0].numpy())
-        if t == beam_step:
+        out["u0"].append(core.bs_direction(core.positions)[1][0].cpu().numpy())
+        if t == T - 1:
             out["degraded"] = beam_window(core, 0, weights=core.init_weights[0])[1]
             out["degraded_D"] = d_db(core.init_weights[0])
             out["after"] = beam_window(core, 0, weights=w[0])[1]
@@ -906,7 +891,7 @@ def episode_trace(policy, cfg, seed: int, beam_step: Optional[int] = None) -> di
         out["t"].append((t + 1) * cfg.dt)
         out["D_dB"].append(float(info["D_dB"][0]))
         if t < T - 1:
-            out["positions"].append(core.positions[0].clone().numpy())
+            out["positions"].append(core.positions[0].cpu().clone().numpy())
     out["positions"] = np.stack(out["positions"])
     return out
 
@@ -1155,7 +1140,7 @@ class Comparison:
              + ". D is the exact sphere directivity; M train sampler is the training env's sampler, M refined "
                f"`{exp.refined().describe()}`, M held-out a randomly rotated 4096-point Fibonacci set. "
                "Recovery fraction = (D - D_static) / (D_oracle - D_static) of a cell's mean dB values (n/a where the "
-               f"oracle gains less than {HEADROOM_DB:g} dB over static: nothing to recover).", "",
+               f"oracle gains less than {MIN_GAP_DB:g} dB over static: nothing to recover).", "",
              self._stats_note(), ""]
         L += self._training_table()
         for p in exp.presets:
@@ -1334,7 +1319,7 @@ class Comparison:
             if not d:
                 continue
             n, v = d["n_uavs"], d["values"]
-            mc = lambda k: fmt(Agg(*mean_ci(v[k]), len(v[k]), 0, "swarms"))
+            mc = lambda k: fmt(Agg(*mean_ci(v[k]), len(v[k]), "swarms"))
             rep = PAPER_REPORTED.get(n, {})
             L.append(f"| {n} | D (dB) | {rep.get('D_dB', 'n/a')} | {mc('D_hemisphere_dB')} | {mc('D_sphere_dB')} | - |")
             L.append(f"| {n} | M (dB) | {rep.get('M_dB', 'n/a')} | {mc('M_grid1_dB')} | {mc('M_refined_dB')} | "

@@ -33,6 +33,15 @@ HELDOUT_SAMPLER = FibonacciSampler(n_points=4096, seed=777)
 MIN_GAP_DB = 0.1  # recovery fraction is undefined where the oracle gains less than this over static
 
 
+def recovery_fraction(d_db: float, static_db: float, oracle_db: float) -> float:
+    """(D - D_static) / (D_oracle - D_static) of directivities in dB; nan where a value is missing or the
+    oracle gains less than MIN_GAP_DB over static (nothing to recover: the ratio would be noise)."""
+    vals = (d_db, static_db, oracle_db)
+    if any(v is None or not math.isfinite(float(v)) for v in vals) or oracle_db - static_db < MIN_GAP_DB:
+        return float("nan")
+    return (d_db - static_db) / (oracle_db - static_db)
+
+
 def mean_ci(x: Sequence[float]) -> tuple[float, float]:
     """Mean and half-width of the 95% confidence interval (Student t) of the samples ``x``."""
     a = np.asarray([v for v in x if v is not None and math.isfinite(v)], dtype=float)
@@ -110,11 +119,10 @@ def evaluate_policy(policy, env_config: EnvConfig, episodes: int = 20, seed: int
             c, u0 = core.bs_direction(core.positions[:k])
             rel = (core.positions[:k] - c.unsqueeze(1)).double()
             a = torch.polar(w[:k].clamp(0, 1).double(), core.phases[:k].double())
-            mlobe = None if cfg.mainlobe is None else cfg.mainlobe
             refined["M_refined_dB"].append(max_sidelobe_level(rel, a, u0.double(), cfg.wavelength,
-                                                              sampler=refined_sampler, mainlobe=mlobe))
+                                                              sampler=refined_sampler, mainlobe=cfg.mainlobe))
             refined["M_heldout_dB"].append(max_sidelobe_level(rel, a, u0.double(), cfg.wavelength,
-                                                              sampler=HELDOUT_SAMPLER, mainlobe=mlobe))
+                                                              sampler=HELDOUT_SAMPLER, mainlobe=cfg.mainlobe))
         obs, state, reward, term, trunc, info = venv.step(w)
         per["reward"][t] = reward.float().cpu()
         for k in keys[1:]:
@@ -131,7 +139,7 @@ def evaluate_policy(policy, env_config: EnvConfig, episodes: int = 20, seed: int
         row = {"episode": e, "seed": seed, "return": per["reward"][:, e].sum().item(),
                "reward": per["reward"][:, e].mean().item(), "D_dB": d, "M_dB": per["M_dB"][:, e].mean().item(),
                "static_D_dB": ds, "oracle_D_dB": do,
-               "recovery_fraction": (d - ds) / (do - ds) if do - ds > MIN_GAP_DB else float("nan"),
+               "recovery_fraction": recovery_fraction(d, ds, do),
                "separation_violations": per["separation_violations"][:, e].sum().item()}
         if refined["M_refined_dB"] and e < refined["M_refined_dB"][0].shape[0]:
             row["M_refined_dB"] = float(torch.stack([m[e] for m in refined["M_refined_dB"]]).mean())
@@ -154,8 +162,7 @@ def evaluate_policy(policy, env_config: EnvConfig, episodes: int = 20, seed: int
         summary[k + "_ci95"] = ci
     # the cell's recovery fraction from the mean dB values (a mean of per-episode ratios blows up where
     # the oracle gains almost nothing); the CI stays the per-episode one
-    gap = summary["oracle_D_dB"] - summary["static_D_dB"]
-    summary["recovery_fraction"] = (summary["D_dB"] - summary["static_D_dB"]) / gap if gap > MIN_GAP_DB else float("nan")
+    summary["recovery_fraction"] = recovery_fraction(summary["D_dB"], summary["static_D_dB"], summary["oracle_D_dB"])
     out = {"summary": summary, "episodes": episodes_out}
     if keep_steps:
         out["steps"] = [{"episode": e, "step": t, **{k: float(per[k][t, e]) for k in keys}}

@@ -16,7 +16,11 @@ import argparse
 import os
 import re
 import shutil
+import sys
 from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+from marl_vaa.runio import atomic_write_text  # noqa: E402
 
 MARKER = "<!-- report: generated below by train/publish_report.py; do not edit below this line -->"
 
@@ -42,9 +46,7 @@ def publish(out: Path, doc: Path, assets: Path) -> str:
     body = body.replace("`experiment.yaml` beside this file", f"`{link}/experiment.yaml`")
     body = re.sub(r"^# ", "## ", body, count=1, flags=re.M)  # the report's title becomes a section
     head = doc.read_text().split(MARKER)[0].rstrip() + "\n\n" if doc.is_file() else "# Results\n\n"
-    tmp = doc.with_suffix(doc.suffix + ".tmp")
-    tmp.write_text(head + MARKER + "\n\n" + body)
-    os.replace(tmp, doc)
+    atomic_write_text(doc, head + MARKER + "\n\n" + body)
     return body
 
 

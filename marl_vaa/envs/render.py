@@ -18,7 +18,7 @@ def beam_window(core, env: int = 0, half_width: float = 0.02, n: int = 121, weig
     u0 = core.bs.double() - c
     u0 = u0 / u0.norm()
     e1, e2 = tangent_basis(u0)
-    off = torch.linspace(-half_width, half_width, n, dtype=torch.float64)
+    off = torch.linspace(-half_width, half_width, n, dtype=torch.float64, device=pos.device)
     A, Bg = torch.meshgrid(off, off, indexing="ij")
     u = u0 + A[..., None] * e1 + Bg[..., None] * e2
     u = (u / u.norm(dim=-1, keepdim=True)).reshape(-1, 3)
@@ -26,7 +26,7 @@ def beam_window(core, env: int = 0, half_width: float = 0.02, n: int = 121, weig
     a = torch.polar(w, core.phases[env].double())
     p = array_factor(pos - c, a, u, core.config.wavelength).abs().square().reshape(n, n)
     ref = w.sum().square().clamp_min(1e-30)
-    return off.numpy(), (10 * torch.log10(p / ref + 1e-12)).numpy()
+    return off.cpu().numpy(), (10 * torch.log10(p / ref + 1e-12)).cpu().numpy()
 
 
 def render_rgb(core, env: int = 0) -> np.ndarray:
