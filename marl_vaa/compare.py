@@ -90,7 +90,8 @@ import yaml
 
 from .algos.policies import retarget
 from .evaluate import EVAL_SEED, MIN_GAP_DB, evaluate_policy, mean_ci, reference_trace, resolve_policy
-from .runio import atomic_write_text, write_json, write_yaml
+from .envs.render import offscreen_pyplot
+from .runio import atomic_write_text, read_progress, write_json, write_yaml
 from .train import ALGOS, RECURRENT_ALGOS, apply_sets, load_train_config, train
 
 TOP_KEYS = ("name", "algos", "fixed_policies", "presets", "seeds", "torch_threads", "base_configs", "train_env",
@@ -736,42 +737,14 @@ def paper_values(exp: Experiment, preset: str, out: Path, log=print) -> Optional
 
 
 # ====================================================================== figures
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 def _colours(names):
-    plt = _plt()
+    plt = offscreen_pyplot()
     cmap = plt.get_cmap("tab10")
     return {n: cmap(i % 10) for i, n in enumerate(names)}
 
 
-def read_progress(run_dir: Path) -> list[dict]:
-    import csv
-
-    p = run_dir / "progress.csv"
-    if not p.is_file():
-        return []
-    with open(p) as f:
-        rows = []
-        for r in csv.DictReader(f):
-            row = {}
-            for k, v in r.items():
-                try:
-                    row[k] = float(v)
-                except (TypeError, ValueError):
-                    row[k] = float("nan")
-            rows.append(row)
-        return rows
-
-
 def fig_training_curves(exp: Experiment, out: Path, preset: str, path: Path) -> bool:
-    plt = _plt()
+    plt = offscreen_pyplot()
     col = _colours(exp.algos)
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.2), dpi=90)
     drawn = False
@@ -801,7 +774,7 @@ def fig_training_curves(exp: Experiment, out: Path, preset: str, path: Path) -> 
 
 def fig_d_vs_m(rows: dict, policies: list, winds: list, preset: str, path: Path) -> None:
     """rows[(policy, wind)] = {metric: Agg}."""
-    plt = _plt()
+    plt = offscreen_pyplot()
     col = _colours(policies)
     markers = "osD^v<>ph*"
     fig, axes = plt.subplots(1, 2, figsize=(13, 5), dpi=90)
@@ -829,7 +802,7 @@ def fig_d_vs_m(rows: dict, policies: list, winds: list, preset: str, path: Path)
 
 def fig_speed(rows: dict, policies: list, winds: list, speeds: list, preset: str, path: Path) -> None:
     """rows[(policy, wind, speed)] = {metric: Agg}."""
-    plt = _plt()
+    plt = offscreen_pyplot()
     col = _colours(policies)
     fig, axes = plt.subplots(2, len(winds), figsize=(3.6 * len(winds) + 1, 6.5), dpi=90, squeeze=False)
     for j, w in enumerate(winds):
@@ -899,7 +872,7 @@ def episode_trace(policy, cfg, seed: int) -> dict:
 def fig_beam(traces: dict, cfg, preset: str, path: Path) -> None:
     """traces[label] = episode_trace(...) of the same episode for several policies (the first is used for
     'before' and 'degraded')."""
-    plt = _plt()
+    plt = offscreen_pyplot()
     first = next(iter(traces.values()))
     panels = [("before the wind (t = 0, calibrated weights)", first["before"], first["before_D"]),
               (f"degraded: static weights, t = {first['beam_t']:.1f} s", first["degraded"], first["degraded_D"])]
@@ -924,7 +897,7 @@ def fig_beam(traces: dict, cfg, preset: str, path: Path) -> None:
 
 
 def fig_displacement(trace: dict, cfg, preset: str, path: Path) -> None:
-    plt = _plt()
+    plt = offscreen_pyplot()
     pos = trace["positions"]  # [T, N, 3]
     t = np.arange(pos.shape[0]) * cfg.dt
     disp = pos - pos[0:1]

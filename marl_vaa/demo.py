@@ -60,10 +60,9 @@ def run_demo(preset: str = "paper-8", out_dir: str = "out/demo", seed: int = 0, 
 
 
 def _plot(cfg, seed, cores, out: Path) -> None:
-    import matplotlib
+    from .envs.render import offscreen_pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = offscreen_pyplot()
 
     from .envs.render import beam_window
 

@@ -14,6 +14,7 @@ from pathlib import Path
 import torch
 
 from .evaluate import evaluate_policy, resolve_policy, write_results
+from .runio import read_progress
 from .train import load_train_config, read_config_dir, train
 
 
@@ -49,12 +50,10 @@ def run(minutes: float = 2.0, episodes: int = 10, out: str = "out/quickstart", s
 
 
 def _plot(summaries: dict, out_dir: Path) -> None:
-    import csv
 
-    import matplotlib
+    from .envs.render import offscreen_pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = offscreen_pyplot()
 
     fig, axes = plt.subplots(1, 3, figsize=(15, 4), dpi=90)
     names = list(summaries)
@@ -63,10 +62,9 @@ def _plot(summaries: dict, out_dir: Path) -> None:
         ax.set_ylabel(label)
         ax.tick_params(axis="x", rotation=20)
     for algo in ("mappo", "ppo_la"):
-        p = out_dir / "runs" / algo / "progress.csv"
-        if p.exists():
-            rows = list(csv.DictReader(open(p)))
-            axes[2].plot([float(r["env_steps"]) for r in rows], [float(r["D_dB"]) for r in rows], label=algo)
+        rows = read_progress(out_dir / "runs" / algo)
+        if rows:
+            axes[2].plot([r["env_steps"] for r in rows], [r["D_dB"] for r in rows], label=algo)
     for ref in ("phase_rule", "oracle", "static"):
         axes[2].axhline(summaries[ref]["D_dB"], ls="--", lw=1, label=ref, color={"phase_rule": "g", "oracle": "k", "static": "r"}[ref])
     axes[2].set_xlabel("env steps")

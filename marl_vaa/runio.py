@@ -69,6 +69,25 @@ def write_csv(path: str | Path, rows: list[dict]) -> None:
     atomic_write_text(path, buf.getvalue())
 
 
+def read_progress(run_dir: str | Path) -> list[dict]:
+    """The rows of ``run_dir/progress.csv`` as floats (nan where a value is empty or not a number);
+    [] when the run has no progress file yet."""
+    p = Path(run_dir) / "progress.csv"
+    if not p.is_file():
+        return []
+    rows = []
+    with open(p, newline="") as f:
+        for r in csv.DictReader(f):
+            row = {}
+            for k, v in r.items():
+                try:
+                    row[k] = float(v)
+                except (TypeError, ValueError):
+                    row[k] = float("nan")
+            rows.append(row)
+    return rows
+
+
 def code_version() -> str:
     """Git commit (with '-dirty' if the tree has changes) or the package version."""
     from . import __version__

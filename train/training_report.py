@@ -14,7 +14,6 @@ reused with --reuse, so the report can be built in several sittings.
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import math
 import os
@@ -31,19 +30,11 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from marl_vaa.evaluate import evaluate_policy, resolve_policy  # noqa: E402
-from marl_vaa.runio import atomic_write_text, write_json  # noqa: E402
+from marl_vaa.runio import atomic_write_text, read_progress, write_json  # noqa: E402
 from marl_vaa.train import load_train_config, train  # noqa: E402
 
 LEARNED = ("mappo", "ppo_la", "ppo", "ddpg", "sac", "dqn")
 FIXED = ("static", "phase_rule", "oracle")
-
-
-def read_progress(run_dir: Path) -> list[dict]:
-    p = run_dir / "progress.csv"
-    if not p.exists():
-        return []
-    with open(p) as f:
-        return [{k: float(v) if v not in ("", None) else float("nan") for k, v in r.items()} for r in csv.DictReader(f)]
 
 
 def train_one(algo: str, preset: str, minutes: float, out: Path, reuse: bool, seed: int = 0) -> Path:
@@ -106,10 +97,9 @@ def first_crossing(rows: list[dict], key: str, level: float, window: int = 3):
 
 
 def plot_curves(curves: dict, preset: str, path: Path) -> None:
-    import matplotlib
+    from marl_vaa.envs.render import offscreen_pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = offscreen_pyplot()
 
     fig, axes = plt.subplots(2, 3, figsize=(15, 7.5), dpi=90)
     for algo, rows in curves.items():

@@ -29,13 +29,20 @@ def beam_window(core, env: int = 0, half_width: float = 0.02, n: int = 121, weig
     return off.cpu().numpy(), (10 * torch.log10(p / ref + 1e-12)).cpu().numpy()
 
 
-def render_rgb(core, env: int = 0) -> np.ndarray:
-    """An RGB image (H, W, 3) uint8: the swarm's displacement (left) and the beam around the BS (right)."""
+def offscreen_pyplot():
+    """matplotlib.pyplot on the non-interactive Agg backend (PNG output; no display needed). An
+    already chosen backend is kept (``force=False``): saving figures works with any of them."""
     import matplotlib
 
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
+    return plt
+
+
+def render_rgb(core, env: int = 0) -> np.ndarray:
+    """An RGB image (H, W, 3) uint8: the swarm's displacement (left) and the beam around the BS (right)."""
+    plt = offscreen_pyplot()
     fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(8, 3.6), dpi=80)
     p0 = core.init_positions[env].cpu().numpy()
     p = core.positions[env].cpu().numpy()
