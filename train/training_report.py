@@ -31,15 +31,16 @@ sys.path.insert(0, str(ROOT))
 
 from marl_vaa.evaluate import evaluate_policy, resolve_policy  # noqa: E402
 from marl_vaa.runio import atomic_write_text, read_progress, write_json  # noqa: E402
-from marl_vaa.train import load_train_config, train  # noqa: E402
+from marl_vaa.compare import RunSpec, run_finished  # noqa: E402
+from marl_vaa.train import ALGOS, load_train_config, train  # noqa: E402
 
-LEARNED = ("mappo", "ppo_la", "ppo", "ddpg", "sac", "dqn")
+LEARNED = ALGOS
 FIXED = ("static", "phase_rule", "oracle")
 
 
 def train_one(algo: str, preset: str, minutes: float, out: Path, reuse: bool, seed: int = 0) -> Path:
-    run_dir = out / f"{algo}-{preset}-s{seed}"
-    if reuse and (run_dir / "policy.pt").exists():
+    run_dir = out / RunSpec(algo, preset, seed).label
+    if reuse and run_finished(run_dir):
         return run_dir / "policy.pt"
     tc = load_train_config(ROOT / "configs" / f"{algo}-{preset}.yaml",
                            sets=[f"train.max_wall_time_s={minutes * 60}", f"run_dir={run_dir}", f"seed={seed}"])
@@ -162,7 +163,7 @@ def main(argv=None) -> None:
             res["curves"][algo] = read_progress(policy_path.parent)
         env_cfg = load_train_config(ROOT / "configs" / f"mappo-{preset}.yaml").env_config()
         for name in list(FIXED) + algos:
-            pol = resolve_policy(name if name in FIXED else str(out / f"{name}-{preset}-s0" / "policy.pt"))
+            pol = resolve_policy(name if name in FIXED else str(out / RunSpec(name, preset, 0).label / "policy.pt"))
             r = evaluate_policy(pol, env_config=env_cfg, episodes=a.episodes, refined_episodes=a.refined_episodes,
                                 keep_steps=False)
             res["eval"][name] = r["summary"]
