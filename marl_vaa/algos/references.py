@@ -1,0 +1,148 @@
+"""Clairvoyant references: what a policy could reach if it knew the true positions over the coming hold.
+
+They are ceilings, not policies a swarm could run: each reads the true positions at the K points where
+the held weights will be scored (``core.peek_hold_positions()``, [B, K, N, 3], without advancing the
+core). With ``beam_timing: decision`` the single point is the decision instant. Equations in
+docs/policies.md; delta_ik is UAV i's true phase error at point k (centroid phase centre).
+
+- ``clairvoyant_local``: w_i = max(0, mean_k cos delta_ik): the ceiling of a policy that uses no
+  other UAV's information.
+- ``clairvoyant_consensus``: w_i = max(0, mean_k cos(delta_ik - psi)), psi the phase of the
+  interval-mean phasor sum_k sum_i exp(j delta_ik): the ceiling with one shared number.
+- ``clairvoyant``: the maximiser of the interval-mean D over w in [0, 1]^N (projected Adam from the
+  two rules above and the decision-instant oracle; the best of the starts and the iterates by the
+  exact interval-mean D): the ceiling no causal policy reaches.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+
+from .policies import Policy
+
+__all__ = ["hold_phase_errors", "local_ceiling_weights", "consensus_ceiling_weights", "interval_optimum",
+           "ClairvoyantLocalPolicy", "ClairvoyantConsensusPolicy", "ClairvoyantPolicy", "REFERENCE_POLICIES"]
+
+
+def hold_phase_errors(path: torch.Tensor, phases: torch.Tensor, bs: torch.Tensor, wavelength: float) -> torch.Tensor:
+    """True delta_ik (rad) [B, K, N] at positions ``path`` [B, K, N, 3] (m), calibrated ``phases`` [B, N] rad,
+    phase centre the centroid at each point, BS at ``bs`` [3] (m)."""
+    c = path.mean(-2)
+    d = bs - c
+    u0 = d / d.norm(dim=-1, keepdim=True)
+    k = 2 * math.pi / wavelength
+    return phases.unsqueeze(1) + k * torch.einsum("bknc,bkc->bkn", path - c.unsqueeze(-2), u0)
+
+
+def local_ceiling_weights(delta: torch.Tensor) -> torch.Tensor:
+    """w_i = max(0, mean_k cos delta_ik): delta [B, K, N] rad -> [B, N]."""
+    return torch.cos(delta).mean(1).clamp_min(0.0)
+
+
+def consensus_ceiling_weights(delta: torch.Tensor) -> torch.Tensor:
+    """w_i = max(0, mean_k cos(delta_ik - psi)), psi = arg sum_k sum_i exp(j delta_ik): delta [B, K, N] -> [B, N]."""
+    psi = torch.atan2(torch.sin(delta).sum((1, 2)), torch.cos(delta).sum((1, 2)))
+    return torch.cos(delta - psi[:, None, None]).mean(1).clamp_min(0.0)
+
+
+def interval_optimum(score, starts: torch.Tensor, iters: int = 100, lr: float = 0.05) -> torch.Tensor:
+    """Maximise an interval score over w in [0, 1]^N by projected Adam from several starts.
+
+    ``score(w [B, S, N]) -> [B, S]`` (differentiable, scale-invariant in w, e.g. the interval-mean D);
+    ``starts`` [B, S, N]. Each step clamps w to [0, 1] and rescales it to max 1 (an all-zero row goes
+    back to its start). Returns the best [B, N] among the starts and every iterate, by ``score``.
+    """
+    B, S, N = starts.shape
+    w = starts.detach().clone().requires_grad_(True)
+    opt = torch.optim.Adam([w], lr=lr)
+    with torch.no_grad():
+        best_s = score(starts)
+        best_w = starts.clone()
+    for _ in range(int(iters)):
+        opt.zero_grad()
+        s = score(w)
+        (-torch.log(s.clamp_min(1e-30)).sum()).backward()
+        opt.step()
+        with torch.no_grad():
+            w.clamp_(0.0, 1.0)
+            dead = w.amax(-1, keepdim=True) <= 1e-6
+            w.copy_(torch.where(dead, starts, w / w.amax(-1, keepdim=True).clamp_min(1e-6)))
+            s = score(w)
+            better = s > best_s
+            best_s = torch.where(better, s, best_s)
+            best_w = torch.where(better.unsqueeze(-1), w.detach(), best_w)
+    idx = best_s.argmax(-1)
+    return best_w[torch.arange(B, device=starts.device), idx]
+
+
+def _hold(core) -> tuple[torch.Tensor, torch.Tensor]:
+    """(true positions over the coming hold [B, K, N, 3], true delta [B, K, N])."""
+    path = core.peek_hold_positions()
+    return path, hold_phase_errors(path, core.phases, core.bs, core.config.wavelength)
+
+
+class ClairvoyantLocalPolicy(Policy):
+    """w_i = max(0, mean over the hold of cos delta_i) with the true future (a ceiling, not causal)."""
+
+    name = "clairvoyant_local"
+
+    def act(self, obs, state, core, starts):
+        return local_ceiling_weights(_hold(core)[1]).to(core.dtype)
+
+
+class ClairvoyantConsensusPolicy(Policy):
+    """clairvoyant_local rotated by the interval-mean common phase (a ceiling, not causal)."""
+
+    name = "clairvoyant_consensus"
+
+    def act(self, obs, state, core, starts):
+        return consensus_ceiling_weights(_hold(core)[1]).to(core.dtype)
+
+
+class ClairvoyantPolicy(Policy):
+    """The optimum of the interval-mean D with the true future positions (a ceiling, not causal).
+
+    Projected Adam (``iters`` steps, ``lr``) on ln(mean_k D_k(w)) in float64 from clairvoyant_consensus,
+    clairvoyant_local and the decision-instant amplitude oracle; the best by the exact interval-mean D, so
+    never below any of the three. docs/policies.md measures how close to the optimum it gets."""
+
+    name = "clairvoyant"
+
+    def __init__(self, iters: int = 100, lr: float = 0.05):
+        if not isinstance(iters, int) or isinstance(iters, bool) or iters < 0:
+            raise ValueError(f"iters must be an integer >= 0, got {iters!r}")
+        if not (isinstance(lr, (int, float)) and math.isfinite(lr) and lr > 0):
+            raise ValueError(f"lr must be a finite number > 0, got {lr!r}")
+        self.iters, self.lr = iters, float(lr)
+
+    def act(self, obs, state, core, starts):
+        from ..physics.beam import oracle_weights
+
+        path, delta = _hold(core)
+        path, delta = path.double(), delta.double()
+        phases = core.phases.double()
+        w_oracle, _ = oracle_weights(core.positions.double(), phases, core.bs.double(), core.config.wavelength)
+        w0 = torch.stack([consensus_ceiling_weights(delta), local_ceiling_weights(delta), w_oracle], 1)  # [B, S, N]
+        score = _interval_d(core.meter, path, phases)
+        with torch.enable_grad():
+            w = interval_optimum(score, w0, iters=self.iters, lr=self.lr)
+        return w.to(core.dtype)
+
+
+def _interval_d(meter, path: torch.Tensor, phases: torch.Tensor):
+    """score(w [B, S, N]) -> interval-mean linear D [B, S] of w held over ``path`` [B, K, N, 3] (m), measured
+    by the environment's own ``meter`` (physics.beam.BeamMeter.hold_directivity, closed form, differentiable)."""
+    B, K, N, _ = path.shape
+
+    def score(w: torch.Tensor) -> torch.Tensor:
+        S = w.shape[1]
+        p = path.unsqueeze(1).expand(B, S, K, N, 3).reshape(B * S, K, N, 3)
+        ph = phases.unsqueeze(1).expand(B, S, N).reshape(B * S, N)
+        return meter.hold_directivity(p, ph, w.reshape(B * S, N)).mean(-1).reshape(B, S)
+
+    return score
+
+
+REFERENCE_POLICIES = {p.name: p for p in (ClairvoyantLocalPolicy, ClairvoyantConsensusPolicy, ClairvoyantPolicy)}

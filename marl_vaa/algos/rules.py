@@ -1,0 +1,217 @@
+"""Hand-made decentralised policies that use the same information as a learner's local row.
+
+Every UAV i decides from what it legitimately has: its own position and velocity estimates, its
+calibrated phase phase_i, the base-station position, the swarm's shared phase centre c_hat (the
+centroid of the estimates, which every UAV already receives and can track over time), the shared
+phasor (cos psi_hat, sin psi_hat, magnitude) where the swarm shares it, and the timing of the hold
+(when the beam will be scored). Policies (equations in docs/policies.md):
+
+- ``consensus_rule``: w_i = max(0, cos(delta_hat_i - psi_hat)).
+- ``velocity_rule``: the phase rule on delta_i predicted to the middle of the hold from the own
+  position and velocity estimates and the shared centre's velocity (a one-step difference); no filter.
+- ``kalman_rule``: per-UAV constant-velocity Kalman filters (own position + velocity estimates; the
+  shared centre), predicting delta_i at the hold's sub-step points with its variance s^2 and choosing
+  w_i = max(0, mean_k E[cos delta_i(tau_k)]), E[cos] = cos(mu) exp(-s^2 / 2) for a Gaussian phase.
+- ``kalman_consensus_rule``: the same rotated by psi_hat, E[cos(delta_i - psi_hat)].
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Optional
+
+import torch
+
+from ..estimation import constant_velocity, kalman_predict, kalman_update, predict_position
+from .policies import Policy
+
+__all__ = ["consensus_weights", "expected_cos_weights", "predicted_phase_errors", "ConsensusRulePolicy",
+           "VelocityRulePolicy", "KalmanRulePolicy", "KalmanConsensusRulePolicy", "DEFAULT_ACCEL_PSD"]
+
+#: acceleration noise spectral density q (m^2/s^3) of the constant-velocity model, per motion model
+DEFAULT_ACCEL_PSD = {"hold": 0.05, "drift": 0.05}
+
+
+# ---------------------------------------------------------------------- pure functions
+def consensus_weights(delta: torch.Tensor, psi: torch.Tensor) -> torch.Tensor:
+    """w_i = max(0, cos(delta_i - psi)): delta [..., N] rad, psi [...] rad -> weights [..., N]."""
+    return torch.cos(delta - psi.unsqueeze(-1)).clamp_min(0.0)
+
+
+def expected_cos_weights(mu: torch.Tensor, var: torch.Tensor, psi: Optional[torch.Tensor] = None) -> torch.Tensor:
+    """w_i = max(0, mean_k E[cos(delta_ik - psi)]) for Gaussian delta_ik ~ N(mu_ik, var_ik).
+
+    mu, var [..., K, N] (rad, rad^2) at the K sub-step points, psi [...] rad or None (0)
+    -> [..., N]. E[cos(delta - psi)] = cos(mu - psi) exp(-var / 2)."""
+    if psi is not None:
+        mu = mu - psi[..., None, None]
+    return (torch.cos(mu) * torch.exp(-0.5 * var)).mean(-2).clamp_min(0.0)
+
+
+def predicted_phase_errors(phases: torch.Tensor, positions: torch.Tensor, centroid: torch.Tensor,
+                           bs: torch.Tensor, wavelength: float) -> tuple[torch.Tensor, torch.Tensor]:
+    """delta_i = phase_i + k (r_i - c) . u0(c) and u0(c) for predicted positions.
+
+    phases [B, N] rad, positions [B, K, N, 3] m, centroid [B, K, 3] m (the phase centre), bs [3] m
+    -> (delta [B, K, N] rad, u0 [B, K, 3] unit vectors from c toward the base station)."""
+    d = bs - centroid
+    u0 = d / d.norm(dim=-1, keepdim=True)
+    k = 2 * math.pi / wavelength
+    delta = phases.unsqueeze(1) + k * torch.einsum("bknc,bkc->bkn", positions - centroid.unsqueeze(2), u0)
+    return delta, u0
+
+
+# ---------------------------------------------------------------------- what a UAV has
+def hold_horizons(core) -> torch.Tensor:
+    """Seconds from the instant of the estimates to each point where the coming hold is scored [K]."""
+    return core.hold_offsets() + core.config.obs_delay_steps * core.config.dt
+
+
+def own_estimates(core) -> tuple[torch.Tensor, torch.Tensor]:
+    """(position estimates [B, N, 3] m, velocity estimates [B, N, 3] m/s) each UAV acts on."""
+    return core.position_estimates(), core.velocity_estimates()
+
+
+def shared_psi(core) -> torch.Tensor:
+    """psi_hat [B] rad: the phase of the swarm's shared mean phasor of the estimated phase errors."""
+    ph = core.shared_phasor()  # [B, N, 3]: cos, sin, magnitude (the same in every row under exact mean)
+    return torch.atan2(ph[..., 1], ph[..., 0])
+
+
+# ---------------------------------------------------------------------- policies
+class ConsensusRulePolicy(Policy):
+    """w_i = max(0, cos(delta_hat_i - psi_hat_i)): the phase rule rotated by the common phase of the
+    swarm's mean phasor (psi_hat_i is UAV i's own consensus value; with exact averaging the same for all)."""
+
+    name = "consensus_rule"
+    decentralised = True
+
+    def act(self, obs, state, core, starts):
+        ph = core.shared_phasor()
+        psi = torch.atan2(ph[..., 1], ph[..., 0])  # [B, N]: each UAV's own consensus estimate
+        return torch.cos(core.estimated_phase_errors() - psi).clamp_min(0.0).to(core.dtype)
+
+
+class _CentroidMemory:
+    """The shared phase centre c_hat of the previous decision, per env (for a one-step velocity)."""
+
+    def __init__(self):
+        self.prev: Optional[torch.Tensor] = None
+
+    def velocity(self, c: torch.Tensor, starts: torch.Tensor, dt: float) -> torch.Tensor:
+        """(c - c_prev) / dt (m/s) [B, 3]; zero where there is no previous value (episode start)."""
+        if self.prev is None or self.prev.shape != c.shape:
+            v = torch.zeros_like(c)
+        else:
+            v = torch.where(starts.to(torch.bool).to(c.device)[:, None], torch.zeros_like(c), (c - self.prev) / dt)
+        self.prev = c.clone()
+        return v
+
+
+class VelocityRulePolicy(Policy):
+    """Phase rule on delta_i predicted to the middle of the hold: r_i = r_hat_i + v_hat_i h, c = c_hat + v_c h,
+    h = the mean of the hold's scoring offsets (plus the observation delay), v_c the one-step difference of the
+    shared phase centre. No filter: the estimates' noise goes straight into the prediction."""
+
+    name = "velocity_rule"
+    decentralised = True
+
+    def reset(self, n_envs, device="cpu"):
+        super().reset(n_envs, device)
+        self.centre = _CentroidMemory()
+
+    def act(self, obs, state, core, starts):
+        pos, vel = own_estimates(core)
+        c = pos.mean(1)
+        v_c = self.centre.velocity(c, starts, core.config.dt)
+        h = hold_horizons(core).to(pos.dtype).mean()
+        delta, _ = predicted_phase_errors(core.phases, (pos + vel * h).unsqueeze(1), (c + v_c * h).unsqueeze(1),
+                                          core.bs, core.config.wavelength)
+        return torch.cos(delta[:, 0]).clamp_min(0.0).to(core.dtype)
+
+
+class KalmanRulePolicy(Policy):
+    """Per-UAV constant-velocity Kalman filters predicting delta_i over the hold (see the module docstring).
+
+    Each UAV filters its own position estimate (white noise variance sigma_w^2 per axis) and velocity estimate
+    (sigma_v^2), and the shared phase centre (sigma_w^2 / N; its velocity is not measured), every axis
+    independently, with acceleration noise ``q`` (m^2/s^3; default per motion model, DEFAULT_ACCEL_PSD). The
+    predicted phase at a scoring point has mean mu = phase_i + k (m_i - m_c) . u0(m_c) and variance
+    s^2 = k^2 u0^T (P_i + P_c) u0 + k^2 sigma_b^2 (the slowly wandering receiver bias, which no filter on the
+    UAV's own estimates can remove)."""
+
+    name = "kalman_rule"
+    decentralised = True
+    consensus = False
+
+    def __init__(self, q: Optional[float] = None):
+        if q is not None and not (isinstance(q, (int, float)) and math.isfinite(q) and q >= 0):
+            raise ValueError(f"q must be a finite number >= 0 m^2/s^3, got {q!r}")
+        self.q = q
+
+    def reset(self, n_envs, device="cpu"):
+        super().reset(n_envs, device)
+        self.x = self.P = self.xc = self.Pc = None
+
+    def _noise(self, core) -> tuple[float, float, float]:
+        """(sigma_w, sigma_b, sigma_v): white and bias position noise (m), velocity noise (m/s) per axis."""
+        return core.estimate_noise_std()
+
+    def act(self, obs, state, core, starts):
+        cfg = core.config
+        q = DEFAULT_ACCEL_PSD.get(cfg.motion, 0.05) if self.q is None else float(self.q)
+        pos, vel = own_estimates(core)
+        pos, vel = pos.double(), vel.double()
+        B, N = pos.shape[:2]
+        sw, sb, sv = self._noise(core)
+        dev = pos.device
+        eye = torch.eye(2, dtype=torch.float64, device=dev)
+        H_c = eye[:1]
+        r_w, r_v = max(sw, 1e-4) ** 2, max(sv, 1e-3) ** 2
+        R = torch.diag(torch.tensor([r_w, r_v], dtype=torch.float64, device=dev))
+        R_c = torch.tensor([[r_w / N]], dtype=torch.float64, device=dev)
+        z = torch.stack([pos, vel], -1)                 # [B, N, 3, 2]
+        c = pos.mean(1)                                 # [B, 3]
+        new = starts.to(torch.bool).to(dev)
+        if self.x is None or self.x.shape[:2] != (B, N):
+            new = torch.ones(B, dtype=torch.bool, device=dev)
+            self.x, self.P = z.clone(), torch.zeros(B, N, 3, 2, 2, dtype=torch.float64, device=dev)
+            self.xc, self.Pc = torch.zeros(B, 3, 2, dtype=torch.float64, device=dev), \
+                torch.zeros(B, 3, 2, 2, dtype=torch.float64, device=dev)
+        F, Q = constant_velocity(cfg.dt, q, device=dev)
+        x, P = kalman_predict(self.x, self.P, F, Q)
+        x, P, _ = kalman_update(x, P, z, eye, R)
+        xc, Pc = kalman_predict(self.xc, self.Pc, F, Q / N)
+        xc, Pc, _ = kalman_update(xc, Pc, c.unsqueeze(-1), H_c, R_c)
+        # a new episode starts from its first measurement (the centre's velocity unknown: 1e2 m^2/s^2)
+        x0, P0 = z, torch.diag_embed(torch.tensor([r_w, r_v], dtype=torch.float64, device=dev)).expand(B, N, 3, 2, 2)
+        xc0 = torch.stack([c, torch.zeros_like(c)], -1)
+        Pc0 = torch.diag(torch.tensor([r_w / N, 1e2], dtype=torch.float64, device=dev)).expand(B, 3, 2, 2)
+        self.x = torch.where(new[:, None, None, None], x0, x)
+        self.P = torch.where(new[:, None, None, None, None], P0, P)
+        self.xc = torch.where(new[:, None, None], xc0, xc)
+        self.Pc = torch.where(new[:, None, None, None], Pc0, Pc)
+        h = hold_horizons(core).to(torch.float64).to(dev)   # [K]
+        m_i, v_i = predict_position(self.x, self.P, h, q)   # [B, N, 3, K]
+        m_c, v_c = predict_position(self.xc, self.Pc, h, q / N)  # [B, 3, K]
+        delta, u0 = predicted_phase_errors(core.phases.double(), m_i.permute(0, 3, 1, 2), m_c.permute(0, 2, 1),
+                                           core.bs.double(), cfg.wavelength)  # [B, K, N], [B, K, 3]
+        k = 2 * math.pi / cfg.wavelength
+        var = k * k * (torch.einsum("bkc,bnck->bkn", u0 * u0, v_i) + torch.einsum("bkc,bck->bk", u0 * u0, v_c)[..., None]
+                       + sb * sb)
+        psi = shared_psi(core).double() if self.consensus else None
+        if psi is not None and psi.dim() == 2:  # per-UAV consensus values [B, N]: each UAV uses its own
+            mu = delta - psi.unsqueeze(1)
+            return expected_cos_weights(mu, var).to(core.dtype)
+        return expected_cos_weights(delta, var, psi).to(core.dtype)
+
+
+class KalmanConsensusRulePolicy(KalmanRulePolicy):
+    """``kalman_rule`` rotated by the shared common phase: w_i = max(0, mean_k E[cos(delta_i(tau_k) - psi_hat_i)])."""
+
+    name = "kalman_consensus_rule"
+    consensus = True
+
+
+RULE_POLICIES = {p.name: p for p in (ConsensusRulePolicy, VelocityRulePolicy, KalmanRulePolicy,
+                                     KalmanConsensusRulePolicy)}
