@@ -24,6 +24,8 @@ REWARD_NAMES = ("ratio", "db")
 ACTION_NAMES = ("continuous", "discrete")
 DOMAIN_NAMES = ("sphere", "upper_hemisphere")
 DTYPE_NAMES = ("float32", "float64")
+BEAM_TIMING_NAMES = ("decision", "interval", "end")
+SHARED_NAMES = ("centroid", "phasor")
 
 
 @dataclass
@@ -59,6 +61,21 @@ class EnvConfig:
     mainlobe: Optional[float] = None  #: None = first-null region; a float = cone half-angle (rad)
     directivity_domain: str = "sphere"  #: "sphere" (exact) or "upper_hemisphere" (paper artefact)
     info_oracle: bool = True  #: compute the amplitude oracle's D every step (for info and metrics)
+    # when the beam is scored, estimation noise and swarm sharing (docs/model.md, sections 7 and 10)
+    beam_timing: str = "decision"  #: "decision" (at t), "interval" (mean over the hold t..t+dt), "end" (at t+dt)
+    beam_substeps: int = 5  #: K points of the hold interval, t + k dt / K (k = 1..K): interval / end timing only
+    sidelobe_substeps: Optional[int] = None  #: M measured at this many of the K points (null: all K)
+    obs_delay_steps: int = 0  #: the observation a UAV acts on is this many steps old
+    observe_velocity: bool = False  #: add the UAV's own velocity estimate (m/s) to its local observation
+    velocity_noise: float = 0.0  #: std of each UAV's own velocity estimate, white (m/s)
+    position_bias_sigma: float = 0.0  #: std of each UAV's Gauss-Markov position-estimate bias (m)
+    position_bias_tau: float = 30.0  #: correlation time of that bias (s)
+    wind_speed_bias_sigma: float = 0.0  #: std of the Gauss-Markov bias of the shared wind speed estimate (m/s)
+    wind_direction_bias_sigma: float = 0.0  #: std of the Gauss-Markov bias of the wind direction estimate (rad)
+    wind_bias_tau: float = 60.0  #: correlation time of the wind-estimate biases (s)
+    shared: str = "centroid"  #: "centroid" (shared phase centre) or "phasor" (plus the swarm's mean phasor)
+    consensus_rounds: Optional[int] = None  #: rounds of average consensus for the phasor (null: exact mean)
+    comm_range: float = 100.0  #: UAVs closer than this are neighbours of the consensus graph (m)
     device: str = "cpu"  #: torch device of the simulator core
     dtype: str = "float32"  #: simulator precision
 
@@ -113,7 +130,35 @@ class EnvConfig:
         for name in ("wind_params", "motion_params", "sampler_params"):
             if not isinstance(getattr(self, name), dict):
                 raise ValueError(f"{name} must be a mapping, got {getattr(self, name)!r}")
+        self._validate_timing_noise_sharing()
         return self
+
+    def _validate_timing_noise_sharing(self) -> None:
+        """Beam timing, estimation-noise and sharing fields (one clear error each)."""
+        _choice("beam_timing", self.beam_timing, BEAM_TIMING_NAMES)
+        _choice("shared", self.shared, SHARED_NAMES)
+        _integer("beam_substeps", self.beam_substeps, 1)
+        if self.sidelobe_substeps is not None:
+            _integer("sidelobe_substeps", self.sidelobe_substeps, 1, "null (every beam sub-step) or ")
+            if self.sidelobe_substeps > self.beam_substeps:
+                raise ValueError(f"sidelobe_substeps ({self.sidelobe_substeps}) must be <= beam_substeps "
+                                 f"({self.beam_substeps}) or null (every beam sub-step)")
+        _integer("obs_delay_steps", self.obs_delay_steps, 0)
+        if self.consensus_rounds is not None:
+            _integer("consensus_rounds", self.consensus_rounds, 0, "null (the exact mean) or ")
+        if not isinstance(self.observe_velocity, bool):
+            raise ValueError(f"observe_velocity must be true or false, got {self.observe_velocity!r}")
+        for name in ("velocity_noise", "position_bias_sigma", "wind_speed_bias_sigma", "wind_direction_bias_sigma"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise ValueError(f"{name} must be a finite number >= 0, got {v!r}")
+        for name in ("position_bias_tau", "wind_bias_tau"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be a finite number > 0 seconds, got {v!r}")
+        v = self.comm_range
+        if isinstance(v, bool) or not (isinstance(v, (int, float)) and v > 0 and not math.isnan(v)):
+            raise ValueError(f"comm_range must be a number > 0 metres (.inf: every pair), got {v!r}")
 
     def to_dict(self) -> dict:
         """Plain-data form (lists for tuples) suitable for YAML/JSON."""
@@ -127,6 +172,11 @@ class EnvConfig:
 def _choice(name: str, value: Any, allowed) -> None:
     if value not in allowed:
         raise ValueError(f"unknown {name} {value!r}; allowed: {', '.join(map(str, allowed))}")
+
+
+def _integer(name: str, value: Any, low: int, alternatives: str = "") -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or value < low:
+        raise ValueError(f"{name} must be {alternatives}an integer >= {low}, got {value!r}")
 
 
 def _positive(name: str, value: Any) -> None:
@@ -210,7 +260,8 @@ def load_env_config(preset: Optional[str] = None, path: Optional[str | Path] = N
         if k in fields and isinstance(fields[k], list):
             fields[k] = tuple(fields[k])
     for k in ("wind_speed", "wind_direction", "wavelength", "dt", "d_min", "position_noise", "wind_speed_noise",
-              "wind_direction_noise", "action_penalty"):
+              "wind_direction_noise", "action_penalty", "velocity_noise", "position_bias_sigma", "position_bias_tau",
+              "wind_speed_bias_sigma", "wind_direction_bias_sigma", "wind_bias_tau", "comm_range"):
         if isinstance(fields.get(k), int) and not isinstance(fields.get(k), bool):
             fields[k] = float(fields[k])
     return EnvConfig(**fields).validate()

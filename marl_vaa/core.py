@@ -1,19 +1,23 @@
 """The batched simulator core: B environments x N UAVs stepped at once on CPU or CUDA.
 
-All faces (PettingZoo, Gymnasium, the training vector env) are thin layers over ``SwarmCore``;
-it holds the only implementation of the beam physics and the swarm dynamics in the simulator.
+All faces (PettingZoo, Gymnasium, the training vector env) are thin layers over ``SwarmCore``; the
+beam itself is measured by :mod:`marl_vaa.physics.beam`, the only implementation of the measurement.
 
-Timing of one step (the paper's MDP): the weights chosen from the observation at t are applied,
-the beam (D, M) and the reward are measured at the decision instant t, then the wind moves the
-UAVs for dt seconds and the next observation is taken at t + dt. (Measuring at t + dt instead
-makes the problem nearly meaningless under turbulence: under moderate Dryden a holding UAV moves
-~8 cm rms per 0.5 s step, i.e. ~1.2 rad rms of phase at 0.1 m (docs/model.md, section 7), so what
-it observed at t says little about its phase at t + dt.)
+Timing of one step (``beam_timing``, docs/model.md section 7): the weights chosen from the observation
+at t are applied and held for dt seconds while the wind moves the UAVs; the next observation is taken
+at t + dt. ``decision`` (the paper's MDP) scores the beam (D, M, reward) at the decision instant t;
+``interval`` scores the mean of D_lin and M_lin over the K = ``beam_substeps`` points
+t + k dt / K (k = 1..K) of the hold, the motion being integrated in K pieces of dt / K; ``end`` scores
+it at t + dt. Under moderate Dryden a holding UAV moves ~8 cm rms per 0.5 s step, i.e. ~1.2 rad rms of
+phase at 0.1 m (docs/model.md, section 7), so what it observed at t says little about its phase at
+t + dt: ``interval`` and ``end`` make prediction part of the task.
 Tensors are shaped [B, N, ...].
 """
 
 from __future__ import annotations
 
+import copy
+import warnings
 from dataclasses import dataclass
 from typing import Optional
 
@@ -21,28 +25,31 @@ import torch
 
 from .config import EnvConfig
 from .motion import deploy_swarm, make_motion, separation_violations
-from .physics import (
-    amplitude_oracle,
-    coupling_matrix,
-    directivity,
-    inside_mainlobe,
-    mainlobe_radius,
-    make_sampler,
-    steering_phases,
-)
+from .physics import mainlobe_radius, make_sampler, steering_phases
 from .physics.array import wavenumber
+from .physics.beam import D_FLOOR, Beam, BeamMeter, BeamTerms, bs_direction, oracle_weights
+from .physics.consensus import average_consensus, comm_graph, is_connected, metropolis_weights
+from .physics.noise import gauss_markov_step
 from .wind import make_wind
 
-#: per-UAV features of the local observation, before the shared wind estimate (local mode)
+#: per-UAV features of the local observation, before the optional ones and the shared wind estimate
 LOCAL_FEATURES = ("dx", "dy", "dz", "altitude", "weight", "cos_delta", "sin_delta")
+VELOCITY_FEATURES = ("vx", "vy", "vz")  #: with observe_velocity: the UAV's own velocity estimate (m/s)
+PHASOR_FEATURES = ("cos_psi", "sin_psi", "phasor_magnitude")  #: with shared="phasor"
 WIND_FEATURES = ("wind_speed", "cos_wind_dir", "sin_wind_dir")
 PAPER_FEATURES = ("x", "y", "z", "weight")
-D_FLOOR = 1e-3  # linear directivity floor (-30 dB) so that an all-zero weight vector stays finite
+__all__ = ["SwarmCore", "BeamMetrics", "D_FLOOR", "LOCAL_FEATURES", "VELOCITY_FEATURES", "PHASOR_FEATURES",
+           "WIND_FEATURES", "PAPER_FEATURES"]
 
 
 @dataclass
 class BeamMetrics:
-    """Beam quality of every env after a step (all tensors [B])."""
+    """Beam quality of every env after a step (all tensors [B]).
+
+    D, M, static and oracle values are what the step scores (``beam_timing``): the decision instant, the
+    hold-interval mean or the end of the hold; ``D_decision_dB`` / ``M_decision_dB`` are always the
+    values at the decision instant (equal to ``D_dB`` / ``M_dB`` for ``decision`` timing).
+    """
 
     D_lin: torch.Tensor
     M_lin: torch.Tensor
@@ -52,6 +59,8 @@ class BeamMetrics:
     oracle_D_dB: torch.Tensor
     separation_violations: torch.Tensor
     penalty: torch.Tensor
+    D_decision_dB: torch.Tensor
+    M_decision_dB: torch.Tensor
 
 
 class SwarmCore:
@@ -81,13 +90,18 @@ class SwarmCore:
         self.motion = make_motion(cfg.motion, self.B, self.N, z_range=cfg.z_range, **kw, **cfg.motion_params)
         self.sampler = make_sampler(cfg.sampler, **cfg.sampler_params)
         self.directions = self.sampler.directions(self.device, self.dtype)  # [P, 3]
-        self._antipodal = bool(getattr(self.sampler, "antipodal", False))
-        half = self.directions[: self.directions.shape[0] // 2] if self._antipodal else self.directions
-        self._kU = (self.k * half).T.contiguous()  # [3, P] (or [3, P/2] for an antipodal sampler)
+        self.meter = BeamMeter(self.directions, bool(getattr(self.sampler, "antipodal", False)), cfg.wavelength,
+                               self.bs, cfg.directivity_domain)
         z = lambda *s: torch.zeros(*s, **kw)
         self.positions = z(self.B, self.N, 3)
+        self.velocities = z(self.B, self.N, 3)  # true velocity (m/s) at the current instant
         self.init_positions = z(self.B, self.N, 3)
-        self.estimates = z(self.B, self.N, 3)
+        self.estimates = z(self.B, self.N, 3)  # the position estimates the UAVs act on (m)
+        self._velocity_estimates = z(self.B, self.N, 3)  # the velocity estimates the UAVs act on (m/s)
+        self.wind_estimate = z(self.B, 2)  # shared (speed m/s, direction rad) the UAVs act on
+        self.position_bias = z(self.B, self.N, 3)  # Gauss-Markov bias of the position estimates (m)
+        self.wind_bias = z(self.B, 2)  # Gauss-Markov bias of the shared wind estimate (m/s, rad)
+        self._history: list = []  # the last obs_delay_steps + 1 estimate snapshots, oldest first
         self.phases = z(self.B, self.N)
         self.weights = z(self.B, self.N)
         self.init_weights = z(self.B, self.N)
@@ -97,6 +111,7 @@ class SwarmCore:
         self.last_wind = z(self.B, self.N, 3)
         self.steps = torch.zeros(self.B, dtype=torch.long, device=self.device)
         self.metrics: Optional[BeamMetrics] = None
+        self._warned_disconnected = False
 
     def __getstate__(self) -> dict:
         """Picklable state (the generator is stored as its state): checkpoints hold the whole core."""
@@ -110,27 +125,67 @@ class SwarmCore:
         self.generator = torch.Generator(device=self.device)
         self.generator.set_state(gen_state)
 
-    def oracle_D_dB(self) -> torch.Tensor:
-        """Amplitude-oracle directivity (dB) [B] at the current positions (the decision instant)."""
-        c, u0 = self.bs_direction(self.positions)
-        return self._oracle_db(self.positions - c.unsqueeze(1), u0)
-
-    def _oracle_db(self, rel: torch.Tensor, u0: torch.Tensor) -> torch.Tensor:
-        """Amplitude-oracle D (dB) [B] for centroid-relative positions ``rel`` toward ``u0``."""
-        _, d = amplitude_oracle(rel, self.phases, u0, self.config.wavelength)
-        return 10 * torch.log10(d.clamp_min(D_FLOOR))
-
     # ------------------------------------------------------------------ geometry helpers
     def bs_direction(self, positions: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Centroid [B, 3] (m) and unit direction [B, 3] from it to the base station."""
-        c = positions.mean(-2)
-        d = self.bs - c
-        return c, d / d.norm(dim=-1, keepdim=True)
+        return bs_direction(positions, self.bs)
 
     def phase_offsets(self, positions: torch.Tensor) -> torch.Tensor:
-        """delta_i (rad) [B, N]: each UAV's field phase at the BS relative to the swarm's phase centre."""
+        """delta_i (rad) [B, N]: each UAV's field phase at the BS relative to the swarm's phase centre
+        (the centroid of ``positions``)."""
         c, u0 = self.bs_direction(positions)
         return self.phases + self.k * torch.einsum("bnc,bc->bn", positions - c.unsqueeze(1), u0)
+
+    # ------------------------------------------------------------------ oracle and beam scores
+    def oracle_weights(self) -> torch.Tensor:
+        """Amplitude-oracle weights [B, N] at the current (true) positions: the D optimum of the instant."""
+        return oracle_weights(self.positions, self.phases, self.bs, self.config.wavelength)[0]
+
+    def oracle_D_dB(self) -> torch.Tensor:
+        """Amplitude-oracle directivity (dB) [B] at the current positions (the decision instant)."""
+        _, d = oracle_weights(self.positions, self.phases, self.bs, self.config.wavelength)
+        return 10 * torch.log10(d.clamp_min(D_FLOOR))
+
+    def instant_beam(self, weights: torch.Tensor) -> Beam:
+        """Linear D and M [B] of ``weights`` [B, N] at the current true positions (the decision instant),
+        measured as the step measures them."""
+        beam, _ = self.meter.measure(self.positions, self.phases, weights, self.mainlobe)
+        return beam
+
+    def beam_terms(self) -> BeamTerms:
+        """Differentiable ln D and ln M of weights at the current true positions (for the gradient oracle)."""
+        return BeamTerms(self.meter, self.positions, self.phases, self.mainlobe)
+
+    def score_hold(self, weights: torch.Tensor, path: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Hold-mean linear (D, M) [B] of ``weights`` [B, N] over true positions ``path`` [B, K, N, 3] (m),
+        M at ``sidelobe_substeps`` of the K points as the step measures it (e.g. with
+        :meth:`peek_hold_positions`)."""
+        m_pts = self.config.sidelobe_substeps
+        K = path.shape[1]
+        return self.meter.score_hold(path, self.phases, weights, self.mainlobe,
+                                     None if m_pts is None else min(int(m_pts), K))
+
+    def hold_offsets(self) -> torch.Tensor:
+        """Times (s) after the decision instant of the points where the coming step scores the beam [K']:
+        [0] for decision timing, dt k / K (k = 1..K) for interval, [dt] for end."""
+        cfg = self.config
+        kw = dict(device=self.device, dtype=self.dtype)
+        if cfg.beam_timing == "decision":
+            return torch.zeros(1, **kw)
+        if cfg.beam_timing == "end":
+            return torch.full((1,), float(cfg.dt), **kw)
+        K = cfg.beam_substeps
+        return torch.arange(1, K + 1, **kw) * (cfg.dt / K)
+
+    def peek_hold_positions(self) -> torch.Tensor:
+        """True positions (m) [B, K, N, 3] at the hold's sub-step points t + k dt / K (k = 1..K) of the coming
+        step, WITHOUT advancing the core (the step then flies exactly these positions). For decision timing
+        the hold is flown in one piece: K = 1, the positions at t + dt."""
+        gen = torch.Generator(device=self.device)
+        gen.set_state(self.generator.get_state())
+        wind, motion = copy.deepcopy(self.wind), copy.deepcopy(self.motion)
+        path, _ = self._fly_hold(wind, motion, gen)
+        return path
 
     # ------------------------------------------------------------------ reset
     def reset(self, env_mask: Optional[torch.Tensor] = None, seed: Optional[int] = None) -> None:
@@ -147,7 +202,7 @@ class SwarmCore:
                            generator=self.generator, device=self.device, dtype=self.dtype)
         c, u0 = self.bs_direction(pos)
         phases = steering_phases(pos, u0, cfg.wavelength, reference=c)
-        w0, _ = amplitude_oracle(pos - c.unsqueeze(1), phases, u0, cfg.wavelength)  # the optimum at t = 0
+        w0, _ = oracle_weights(pos, phases, self.bs, cfg.wavelength)  # the optimum at t = 0
         a0 = torch.polar(w0, phases)
         if cfg.mainlobe is None:
             radii = mainlobe_radius(pos - c.unsqueeze(1), a0, u0, cfg.wavelength)
@@ -166,8 +221,10 @@ class SwarmCore:
         self.motion.reset(mask, self.positions)
         now = self.wind(self.positions, self.t, 0.0, self.generator)  # dt = 0: does not advance the wind
         self.last_wind = torch.where(mask[:, None, None], now, self.last_wind)
-        self._estimate()
-        m = self.measure(self.positions, self.weights, self.estimate_penalty(None))
+        self._update_velocities()
+        self._reset_biases(mask)
+        self._push_estimates(self._draw_estimates(advance=False), mask)
+        m, _ = self._measure_instant(self.positions, self.weights, self.action_penalty(None))
         self.metrics = m if self.metrics is None else _merge_metrics(self.metrics, m, mask)
 
     # ------------------------------------------------------------------ step
@@ -180,16 +237,18 @@ class SwarmCore:
         else:
             raw = actions.to(self.dtype)
             w = raw.clamp(0.0, 1.0)
-        return w, self.estimate_penalty(raw)
+        return w, self.action_penalty(raw)
 
-    def estimate_penalty(self, raw: Optional[torch.Tensor]) -> torch.Tensor:
-        """p0 [B] = action_penalty * mean over UAVs of the distance of raw actions outside [0, 1]."""
+    def action_penalty(self, raw: Optional[torch.Tensor]) -> torch.Tensor:
+        """p0 [B] = action_penalty * mean over UAVs of the distance of raw actions outside [0, 1]
+        (zeros for ``raw=None``: weights already in [0, 1])."""
         if raw is None:
             return torch.zeros(self.B, device=self.device, dtype=self.dtype)
         return self.config.action_penalty * (raw - raw.clamp(0.0, 1.0)).abs().mean(-1)
 
     def step(self, actions: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """Apply weights, measure the beam, then fly dt seconds. Returns (reward [B], truncated [B] bool).
+        """Apply and hold the weights for dt seconds, score the beam (``beam_timing``) and observe at t + dt.
+        Returns (reward [B], truncated [B] bool).
 
         ``actions`` [B, N]: weights (continuous) or level indices (discrete). Non-finite values
         or a wrong shape raise ValueError. Metrics of the step are in ``self.metrics``.
@@ -201,13 +260,18 @@ class SwarmCore:
             bad = (~torch.isfinite(actions)).nonzero()[0].tolist()
             raise ValueError(f"non-finite action for env {bad[0]}, UAV {bad[1]} (uav_{bad[1]}); actions must be finite")
         weights, penalty = self.actions_to_weights(actions)
-        dt = self.config.dt
         self.weights = weights
-        self.metrics = m = self.measure(self.positions, self.weights, penalty)
-        self.positions = self.motion.step(self.positions, self._record_wind, self.t, dt, self.generator)
-        self.t = self.t + dt
+        timing = self.config.beam_timing
+        m, oracle_w = self._measure_instant(self.positions, self.weights, penalty, want_oracle=timing != "decision")
+        path, self.last_wind = self._fly_hold(self.wind, self.motion, self.generator)
+        self.positions = path[:, -1]
+        if timing != "decision":
+            m = self._measure_hold(path if timing == "interval" else path[:, -1:], m, oracle_w)
+        self.metrics = m
+        self.t = self.t + self.config.dt
         self.steps = self.steps + 1
-        self._estimate()
+        self._update_velocities()
+        self._push_estimates(self._draw_estimates(advance=True), None)
         if self.config.reward == "ratio":
             reward = m.D_lin / m.M_lin - penalty
         else:
@@ -215,119 +279,225 @@ class SwarmCore:
         truncated = self.steps >= self.config.max_cycles
         return reward, truncated
 
+    def _fly_hold(self, wind, motion, generator) -> tuple[torch.Tensor, torch.Tensor]:
+        """Fly the hold interval from the current state with the given wind, motion and generator:
+        (positions [B, K, N, 3] at t + k dt / K, k = 1..K (K = 1 for decision timing), last wind felt)."""
+        cfg = self.config
+        K = 1 if cfg.beam_timing == "decision" else cfg.beam_substeps
+        h = cfg.dt / K
+        felt = [self.last_wind]
+
+        def record(positions, t, dt, gen):  # the wind model, remembering the last velocity the UAVs felt
+            felt[0] = wind(positions, t, dt, gen)
+            return felt[0]
+
+        x, points = self.positions, []
+        for k in range(K):
+            x = motion.step(x, record, self.t + k * h, h, generator)
+            points.append(x)
+        return torch.stack(points, 1), felt[0]
+
     # ------------------------------------------------------------------ measurement
     def measure(self, positions: torch.Tensor, weights: torch.Tensor, penalty: torch.Tensor) -> BeamMetrics:
-        """Beam metrics [B] for ``weights`` [B, N] at ``positions`` [B, N, 3] with the calibrated phases."""
+        """Beam metrics [B] for ``weights`` [B, N] at the instant ``positions`` [B, N, 3] (m), with the
+        calibrated phases (the decision-timing step metric)."""
+        return self._measure_instant(positions, weights, penalty)[0]
+
+    def _measure_instant(self, positions, weights, penalty, want_oracle: bool = False):
+        """(BeamMetrics at one instant, oracle weights [B, N] if ``want_oracle`` and info_oracle, else None)."""
         cfg = self.config
-        c, u0 = self.bs_direction(positions)
-        rel = positions - c.unsqueeze(1)
-        delta = self.phases + self.k * torch.einsum("bnc,bc->bn", rel, u0)
-        p0 = _coherent_power(weights, delta)
-        if cfg.directivity_domain == "sphere":
-            # physics.directivity's closed form in real arithmetic, Q shared by the two weight vectors:
-            # ~8% of the step faster than two complex calls (tests/test_envs.py checks it against physics)
-            Q = coupling_matrix(rel, cfg.wavelength) * torch.cos(self.phases.unsqueeze(-1) - self.phases.unsqueeze(-2))
-            denom = torch.einsum("bi,bij,bj->b", weights, Q, weights)
-            d_lin = torch.where(denom > 0, p0 / denom.clamp_min(1e-30), torch.zeros_like(p0))
-            d_static = _coherent_power(self.init_weights, delta) / torch.einsum("bi,bij,bj->b", self.init_weights, Q,
-                                                                                  self.init_weights)
-        else:
-            d_lin = directivity(rel, torch.polar(weights, self.phases), u0, cfg.wavelength, domain=cfg.directivity_domain)
-            d_static = directivity(rel, torch.polar(self.init_weights, self.phases), u0, cfg.wavelength,
-                                   domain=cfg.directivity_domain)
-        d_lin = d_lin.clamp_min(D_FLOOR)
-        # sidelobes on the training sampler: phase = phase_i + k r_i . u_p for every direction
-        power = self._sample_power(rel, weights)  # [B, P]
-        # main lobe: only directions within the largest first-null angle need the azimuthal test
-        near = (u0 @ self.directions.T) > torch.cos(self.mainlobe.amax(-1, keepdim=True))  # [B, P]
-        pairs = near.nonzero()
-        if pairs.numel():
-            b, p = pairs[:, 0], pairs[:, 1]
-            inside_pairs = inside_mainlobe(self.directions[p].unsqueeze(1), u0[b], self.mainlobe[b]).squeeze(1)
-            near[b, p] = inside_pairs
-        side = torch.where(near, torch.zeros_like(power), power).amax(-1)
-        m_lin = (side / p0.clamp_min(1e-30)).clamp(1e-6, 1e6)
-        # an (all but) zero excitation has no beam: count its sidelobe level as 0 dB rather than letting
-        # 0 / 0 read as -60 dB, which would make "switch everything off" the best db / ratio reward
-        silent = weights.sum(-1) <= 1e-6
-        m_lin = torch.where(silent, torch.ones_like(m_lin), m_lin)
+        beam, d_static = self.meter.measure(positions, self.phases, weights, self.mainlobe, self.init_weights)
+        oracle_w = None
         if cfg.info_oracle:
-            oracle_db = self._oracle_db(rel, u0)
+            oracle_w, d_or = oracle_weights(positions, self.phases, self.bs, cfg.wavelength)
+            oracle_db = 10 * torch.log10(d_or.clamp_min(D_FLOOR))
+            oracle_w = oracle_w if want_oracle else None
         else:
-            oracle_db = torch.full_like(d_lin, float("nan"))
+            oracle_db = torch.full_like(beam.D_lin, float("nan"))
+        d_db, m_db = 10 * torch.log10(beam.D_lin), 10 * torch.log10(beam.M_lin)
+        return BeamMetrics(
+            D_lin=beam.D_lin, M_lin=beam.M_lin, D_dB=d_db, M_dB=m_db,
+            static_D_dB=10 * torch.log10(d_static.clamp_min(D_FLOOR)), oracle_D_dB=oracle_db,
+            separation_violations=separation_violations(positions, cfg.d_min), penalty=penalty,
+            D_decision_dB=d_db, M_decision_dB=m_db), oracle_w
+
+    def _measure_hold(self, path: torch.Tensor, instant: BeamMetrics, oracle_w: Optional[torch.Tensor]) -> BeamMetrics:
+        """Metrics of the held weights scored as the mean over ``path`` [B, K, N, 3]; decision-instant values,
+        separation and penalty from ``instant``."""
+        m_pts = self.config.sidelobe_substeps
+        K = path.shape[1]
+        extra = [self.init_weights] + ([oracle_w] if oracle_w is not None else [])
+        d_all = self.meter.hold_directivity(path, self.phases, self.weights, *extra)
+        d_lin = d_all[0].mean(-1)
+        m_lin = self.meter.score_sidelobes(path, self.phases, self.weights, self.mainlobe,
+                                           None if m_pts is None else min(int(m_pts), K))
+        oracle_db = (10 * torch.log10(d_all[2].mean(-1)) if oracle_w is not None
+                     else torch.full_like(d_lin, float("nan")))
         return BeamMetrics(
             D_lin=d_lin, M_lin=m_lin, D_dB=10 * torch.log10(d_lin), M_dB=10 * torch.log10(m_lin),
-            static_D_dB=10 * torch.log10(d_static.clamp_min(D_FLOOR)), oracle_D_dB=oracle_db,
-            separation_violations=separation_violations(positions, cfg.d_min), penalty=penalty)
+            static_D_dB=10 * torch.log10(d_all[1].mean(-1)), oracle_D_dB=oracle_db,
+            separation_violations=instant.separation_violations, penalty=instant.penalty,
+            D_decision_dB=instant.D_dB, M_decision_dB=instant.M_dB)
 
-    def _sample_power(self, rel: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:
-        """|AF|^2 [B, P] on the sampler's directions, positions ``rel`` relative to the centroid."""
-        if not self._antipodal:
-            phase = torch.baddbmm(self.phases.unsqueeze(-1), rel, self._kU.expand(self.B, 3, -1))  # [B, N, P]
-            w = weights.unsqueeze(1)
-            re = torch.bmm(w, torch.cos(phase)).squeeze(1)
-            im = torch.bmm(w, torch.sin(phase)).squeeze(1)
-            return re * re + im * im
-        # u and -u from one evaluation of theta = k r . u over the first half of the directions:
-        # AF(+-u) = sum (wc + j ws) (cos theta +- j sin theta), wc = w cos(phase), ws = w sin(phase)
-        theta = torch.bmm(rel, self._kU.expand(self.B, 3, -1))  # [B, N, P/2]
-        coef = torch.stack([weights * torch.cos(self.phases), weights * torch.sin(self.phases)], 1)  # [B, 2, N]
-        c = torch.bmm(coef, torch.cos(theta))  # [B, 2, P/2]: (wc.cos, ws.cos)
-        s = torch.bmm(coef, torch.sin(theta))  # (wc.sin, ws.sin)
-        re_p, im_p = c[:, 0] - s[:, 1], s[:, 0] + c[:, 1]
-        re_m, im_m = c[:, 0] + s[:, 1], c[:, 1] - s[:, 0]
-        return torch.cat([re_p * re_p + im_p * im_p, re_m * re_m + im_m * im_m], -1)
+    # ------------------------------------------------------------------ estimates
+    def _update_velocities(self) -> None:
+        """True velocities (m/s) [B, N, 3]: the motion's state (hold) or the wind that carries the UAVs (drift)."""
+        v = getattr(self.motion, "velocity", None)
+        self.velocities = v.clone() if isinstance(v, torch.Tensor) else self.last_wind.clone()
 
-    # ------------------------------------------------------------------ observations
-    def _estimate(self) -> None:
-        """Draw this step's noisy position estimates and the shared wind estimate."""
+    def _reset_biases(self, mask: torch.Tensor) -> None:
+        """Draw the estimate biases of the masked envs from their stationary distribution (only where enabled)."""
+        cfg, g = self.config, self.generator
+        if cfg.position_bias_sigma > 0:
+            b = cfg.position_bias_sigma * torch.randn(self.position_bias.shape, generator=g, device=self.device,
+                                                      dtype=self.dtype)
+            self.position_bias = torch.where(mask[:, None, None], b, self.position_bias)
+        sig = torch.tensor([cfg.wind_speed_bias_sigma, cfg.wind_direction_bias_sigma], device=self.device,
+                           dtype=self.dtype)
+        if bool((sig > 0).any()):
+            b = sig * torch.randn(self.wind_bias.shape, generator=g, device=self.device, dtype=self.dtype)
+            self.wind_bias = torch.where(mask[:, None], b, self.wind_bias)
+
+    def _draw_estimates(self, advance: bool) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Draw this instant's noisy estimates (position [B, N, 3], velocity [B, N, 3], wind [B, 2]); with
+        ``advance`` the Gauss-Markov biases first move on by dt. Noise draws happen only for enabled terms,
+        so the random stream of a configuration without them is unchanged."""
         cfg = self.config
         g = self.generator
         noise = torch.randn(self.positions.shape, generator=g, device=self.device, dtype=self.dtype)
-        self.estimates = self.positions + cfg.position_noise * noise
+        pos_est = self.positions + cfg.position_noise * noise
         wind_mean = self.last_wind.mean(1)  # [B, 3]
         speed = wind_mean[:, :2].norm(dim=-1)
         direction = torch.atan2(wind_mean[:, 1], wind_mean[:, 0])
         n2 = torch.randn(2, self.B, generator=g, device=self.device, dtype=self.dtype)
-        self.wind_estimate = torch.stack([(speed + cfg.wind_speed_noise * n2[0]).clamp_min(0.0),
-                                          direction + cfg.wind_direction_noise * n2[1]], -1)
+        if cfg.position_bias_sigma > 0:
+            if advance:
+                self.position_bias = gauss_markov_step(self.position_bias, cfg.position_bias_sigma,
+                                                       cfg.position_bias_tau, cfg.dt, g)
+            pos_est = pos_est + self.position_bias
+        vel_est = self.velocities
+        if cfg.velocity_noise > 0:
+            vel_est = vel_est + cfg.velocity_noise * torch.randn(vel_est.shape, generator=g, device=self.device,
+                                                                 dtype=self.dtype)
+        if cfg.wind_speed_bias_sigma > 0 or cfg.wind_direction_bias_sigma > 0:
+            if advance:
+                sig = torch.tensor([cfg.wind_speed_bias_sigma, cfg.wind_direction_bias_sigma], device=self.device,
+                                   dtype=self.dtype)
+                self.wind_bias = gauss_markov_step(self.wind_bias, sig, cfg.wind_bias_tau, cfg.dt, g)
+            wind_est = torch.stack([(speed + cfg.wind_speed_noise * n2[0] + self.wind_bias[:, 0]).clamp_min(0.0),
+                                    direction + cfg.wind_direction_noise * n2[1] + self.wind_bias[:, 1]], -1)
+        else:
+            wind_est = torch.stack([(speed + cfg.wind_speed_noise * n2[0]).clamp_min(0.0),
+                                    direction + cfg.wind_direction_noise * n2[1]], -1)
+        return pos_est, vel_est, wind_est
 
-    def _record_wind(self, positions, t, dt, generator) -> torch.Tensor:
-        """The wind model, remembering the last velocity (m/s) [B, N, 3] the UAVs felt."""
-        self.last_wind = self.wind(positions, t, dt, generator)
-        return self.last_wind
+    def _push_estimates(self, fresh: tuple, reset_mask: Optional[torch.Tensor]) -> None:
+        """Append a snapshot to the obs_delay_steps-long history (masked envs: fill it with ``fresh``) and set
+        the estimates the UAVs act on to the oldest snapshot."""
+        depth = self.config.obs_delay_steps + 1
+        if reset_mask is None:
+            self._history.append(fresh)
+            del self._history[:-depth]
+        else:
+            if len(self._history) < depth:
+                self._history = [fresh] * depth
+            m3, m2 = reset_mask[:, None, None], reset_mask[:, None]
+            masks = (m3, m3, m2)
+            self._history = [tuple(torch.where(mk, f, h) for mk, f, h in zip(masks, fresh, snap))
+                             for snap in self._history[:-1]] + [fresh]
+        self.estimates, self._velocity_estimates, self.wind_estimate = self._history[0]
+
+    # ------------------------------------------------------------------ what the UAVs know
+    def position_estimates(self) -> torch.Tensor:
+        """Position estimates (m) [B, N, 3] the UAVs act on (noisy, obs_delay_steps old)."""
+        return self.estimates
+
+    def velocity_estimates(self) -> torch.Tensor:
+        """Velocity estimates (m/s) [B, N, 3] the UAVs act on (noisy, obs_delay_steps old)."""
+        return self._velocity_estimates
+
+    def phase_error_estimates(self) -> torch.Tensor:
+        """delta_hat_i (rad, not wrapped) [B, N]: each UAV's phase error from its own position estimate,
+        relative to the shared phase centre (the centroid of the estimates)."""
+        return self.phase_offsets(self.estimates)
+
+    def shared_phasor(self) -> torch.Tensor:
+        """[B, N, 3]: (cos psi_hat, sin psi_hat, |z_hat|) per UAV, z_hat its consensus estimate of the swarm's
+        mean phasor (1/N) sum_i exp(j delta_hat_i) after ``consensus_rounds`` rounds over the communication
+        graph of the true positions (``comm_range``); ``consensus_rounds=None``: the exact mean."""
+        cfg = self.config
+        delta = self.phase_error_estimates()
+        z = torch.stack([torch.cos(delta), torch.sin(delta)], -1)  # [B, N, 2]
+        if cfg.consensus_rounds is None:
+            zbar = average_consensus(z, None, None)
+        else:
+            adj = comm_graph(self.positions, cfg.comm_range)
+            if not self._warned_disconnected and cfg.consensus_rounds > 0:
+                connected = is_connected(adj)
+                if not bool(connected.all()):
+                    self._warned_disconnected = True
+                    bad = int((~connected).nonzero()[0, 0])
+                    warnings.warn(f"the communication graph (comm_range {cfg.comm_range} m) is disconnected in env "
+                                  f"{bad}: consensus converges to each component's own mean, not the swarm's; "
+                                  f"raise comm_range or use consensus_rounds: null (exact mean)", RuntimeWarning,
+                                  stacklevel=2)
+            zbar = average_consensus(z, metropolis_weights(adj, self.dtype), cfg.consensus_rounds)
+        mag = zbar.norm(dim=-1)
+        safe = mag.clamp_min(1e-12)
+        cos_psi = torch.where(mag > 0, zbar[..., 0] / safe, torch.ones_like(mag))
+        sin_psi = torch.where(mag > 0, zbar[..., 1] / safe, torch.zeros_like(mag))
+        return torch.stack([cos_psi, sin_psi, mag], -1)
 
     def observe(self) -> torch.Tensor:
         """Local observations [B, N, obs_dim] (decentralised execution: UAV i's row uses only its own
-        estimates, the shared phase centre and the shared wind estimate)."""
+        estimates, the shared phase centre, the shared wind estimate and, with ``shared="phasor"``, its
+        consensus estimate of the swarm's mean phasor). Feature names: :meth:`feature_names`."""
         cfg = self.config
         ws, wd = self.wind_estimate[:, 0], self.wind_estimate[:, 1]
         wind = torch.stack([ws / 10.0, torch.cos(wd), torch.sin(wd)], -1).unsqueeze(1).expand(-1, self.N, -1)
         if cfg.observation == "paper":
-            feats = torch.cat([self.estimates, self.weights.unsqueeze(-1)], -1)
-            obs = torch.cat([feats, wind], -1)
+            parts = [self.estimates, self.weights.unsqueeze(-1)]
         else:
             disp = self.estimates - self.init_positions
             zmid = 0.5 * (cfg.z_range[0] + cfg.z_range[1])
             zhalf = 0.5 * (cfg.z_range[1] - cfg.z_range[0])
             alt = ((self.estimates[..., 2] - zmid) / zhalf).unsqueeze(-1)
             delta = self.phase_offsets(self.estimates)
-            obs = torch.cat([disp, alt, self.weights.unsqueeze(-1), torch.cos(delta).unsqueeze(-1),
-                             torch.sin(delta).unsqueeze(-1), wind], -1)
+            parts = [disp, alt, self.weights.unsqueeze(-1), torch.cos(delta).unsqueeze(-1),
+                     torch.sin(delta).unsqueeze(-1)]
+        if cfg.observe_velocity:
+            parts.append(self._velocity_estimates)
+        if cfg.shared == "phasor":
+            parts.append(self.shared_phasor())
+        obs = torch.cat(parts + [wind], -1)
         if cfg.agent_id:
             eye = torch.eye(self.N, device=self.device, dtype=self.dtype).expand(self.B, -1, -1)
             obs = torch.cat([obs, eye], -1)
         return obs
 
+    def feature_names(self) -> tuple[str, ...]:
+        """Names of the columns of one UAV's local observation row (the agent id as ``id_0`` ...)."""
+        cfg = self.config
+        names = PAPER_FEATURES if cfg.observation == "paper" else LOCAL_FEATURES
+        names += VELOCITY_FEATURES if cfg.observe_velocity else ()
+        names += PHASOR_FEATURES if cfg.shared == "phasor" else ()
+        return names + WIND_FEATURES + (tuple(f"id_{i}" for i in range(self.N)) if cfg.agent_id else ())
+
+    def _per_uav_dim(self) -> int:
+        cfg = self.config
+        base = len(PAPER_FEATURES) if cfg.observation == "paper" else len(LOCAL_FEATURES)
+        return (base + (len(VELOCITY_FEATURES) if cfg.observe_velocity else 0)
+                + (len(PHASOR_FEATURES) if cfg.shared == "phasor" else 0))
+
     @property
     def obs_dim(self) -> int:
         """Length of one UAV's local observation."""
-        base = len(PAPER_FEATURES) if self.config.observation == "paper" else len(LOCAL_FEATURES)
-        return base + len(WIND_FEATURES) + (self.N if self.config.agent_id else 0)
+        return self._per_uav_dim() + len(WIND_FEATURES) + (self.N if self.config.agent_id else 0)
 
     def state(self) -> torch.Tensor:
-        """Global state [B, state_dim]: every UAV's features (without id), the wind estimate, the current
-        D_dB/10 and M_dB/10, and the episode time fraction (for a centralised critic or agent)."""
+        """Global state [B, state_dim]: every UAV's features (without id; with observe_velocity every UAV's
+        velocity estimate), the wind estimate, the current D_dB/10 and M_dB/10, and the episode time
+        fraction (for a centralised critic or agent)."""
         obs = self.observe()[..., : self.obs_dim - (self.N if self.config.agent_id else 0)]
         n_wind = len(WIND_FEATURES)
         per_uav = obs[..., :-n_wind].reshape(self.B, -1)
@@ -339,13 +509,7 @@ class SwarmCore:
     @property
     def state_dim(self) -> int:
         """Length of the global state vector."""
-        base = len(PAPER_FEATURES) if self.config.observation == "paper" else len(LOCAL_FEATURES)
-        return self.N * base + len(WIND_FEATURES) + 3
-
-
-def _coherent_power(weights: torch.Tensor, delta: torch.Tensor) -> torch.Tensor:
-    """|sum_i w_i exp(j delta_i)|^2 [B]."""
-    return (weights * torch.cos(delta)).sum(-1) ** 2 + (weights * torch.sin(delta)).sum(-1) ** 2
+        return self.N * self._per_uav_dim() + len(WIND_FEATURES) + 3
 
 
 def _merge_metrics(old: BeamMetrics, new: BeamMetrics, mask: torch.Tensor) -> BeamMetrics:

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 from .config import load_env_config
 from .core import SwarmCore
-from .physics import amplitude_oracle, phase_rule_weights
+from .physics import phase_rule_weights
 
 
 def run_demo(preset: str = "paper-8", out_dir: str = "out/demo", seed: int = 0, every: int = 20, **overrides) -> dict:
@@ -34,8 +34,7 @@ def run_demo(preset: str = "paper-8", out_dir: str = "out/demo", seed: int = 0, 
                 delta = core.phase_offsets(core.estimates)
                 w = phase_rule_weights(delta)
             else:
-                c, u0 = core.bs_direction(core.positions)
-                w, _ = amplitude_oracle(core.positions - c.unsqueeze(1), core.phases, u0, cfg.wavelength)
+                w = core.oracle_weights()
             core.step(w)
             m = core.metrics
             rows["t"].append(float(core.t[0]) - cfg.dt)

@@ -26,22 +26,11 @@ import torch
 
 from .config import EnvConfig, load_env_config
 from .physics import FibonacciSampler, RefinedSampler, max_sidelobe_level
+from .physics.beam import MIN_GAP_DB, recovery_fraction  # noqa: F401  (the project's one definition)
 from .runio import write_csv, write_json
 
 EVAL_SEED = 1_000_003  # held-out: training seeds are small integers
 HELDOUT_SAMPLER = FibonacciSampler(n_points=4096, seed=777)
-MIN_GAP_DB = 0.1  # recovery fraction is undefined where the oracle gains less than this over static
-
-
-def recovery_fraction(d_db: float, static_db: float, oracle_db: float) -> float:
-    """(D - D_static) / (D_oracle - D_static) of directivities in dB; nan where a value is missing or the
-    oracle gains less than MIN_GAP_DB over static (nothing to recover: the ratio would be noise)."""
-    vals = (d_db, static_db, oracle_db)
-    if any(v is None or not math.isfinite(float(v)) for v in vals) or oracle_db - static_db < MIN_GAP_DB:
-        return float("nan")
-    return (d_db - static_db) / (oracle_db - static_db)
-
-
 def mean_ci(x: Sequence[float]) -> tuple[float, float]:
     """Mean and half-width of the 95% confidence interval (Student t) of the samples ``x``."""
     a = np.asarray([v for v in x if v is not None and math.isfinite(v)], dtype=float)

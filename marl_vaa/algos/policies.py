@@ -36,7 +36,6 @@ from typing import Any, Optional
 import numpy as np
 import torch
 
-from ..physics import amplitude_oracle, inside_mainlobe
 
 __all__ = ["Policy", "StaticPolicy", "PhaseRulePolicy", "OraclePolicy", "GradientOraclePolicy", "POLICY_NAMES",
            "make_policy", "save_policy", "load_policy", "retarget", "POLICY_KINDS"]
@@ -102,9 +101,8 @@ class PhaseRulePolicy(Policy):
 
 
 def _oracle_weights(core) -> torch.Tensor:
-    c, u0 = core.bs_direction(core.positions)
-    w, _ = amplitude_oracle(core.positions - c.unsqueeze(1), core.phases, u0, core.config.wavelength)
-    return w
+    """The amplitude-oracle weights [B, N] at the core's current true positions (physics.beam.oracle_weights)."""
+    return core.oracle_weights()
 
 
 class OraclePolicy(Policy):
@@ -156,7 +154,7 @@ class GradientOraclePolicy(Policy):
         return torch.where((r1 > r0).unsqueeze(-1), w_best, w0)
 
     def _optimise(self, core, w0: torch.Tensor) -> torch.Tensor:
-        beam = _BeamTerms(core)
+        beam = core.beam_terms()
         w = w0.detach().clone().requires_grad_(True)
         opt = torch.optim.Adam([w], lr=self.lr)
         best_w, best_r = w0.detach().clone(), torch.full((core.B,), -math.inf, device=w0.device, dtype=w0.dtype)
@@ -181,68 +179,14 @@ class GradientOraclePolicy(Policy):
         return best_w
 
 
-class _BeamTerms:
-    """Differentiable ln D and ln M of the core's measurement for fixed positions (the decision instant)."""
-
-    def __init__(self, core):
-        from ..core import D_FLOOR
-
-        self.core, cfg = core, core.config
-        self.d_floor = D_FLOOR
-        pos = core.positions
-        c, u0 = core.bs_direction(pos)
-        self.rel = pos - c.unsqueeze(1)
-        self.u0 = u0
-        self.delta = core.phases + core.k * torch.einsum("bnc,bc->bn", self.rel, u0)
-        if cfg.directivity_domain == "sphere":
-            from ..physics import coupling_matrix
-
-            self.Q = coupling_matrix(self.rel, cfg.wavelength) * torch.cos(
-                core.phases.unsqueeze(-1) - core.phases.unsqueeze(-2))
-        else:
-            self.Q = None
-        near = (u0 @ core.directions.T) > torch.cos(core.mainlobe.amax(-1, keepdim=True))  # same test as measure
-        pairs = near.nonzero()
-        if pairs.numel():
-            b, p = pairs[:, 0], pairs[:, 1]
-            near[b, p] = inside_mainlobe(core.directions[p].unsqueeze(1), u0[b], core.mainlobe[b]).squeeze(1)
-        self.inside = near
-
-    def log_ratio(self, w: torch.Tensor, temp: float) -> tuple[torch.Tensor, torch.Tensor]:
-        """(smooth ln(D/M) for the gradient, true ln(D/M) with the core's clamps) [B] for weights w [B, N]."""
-        core, cfg = self.core, self.core.config
-        p0 = (w * torch.cos(self.delta)).sum(-1) ** 2 + (w * torch.sin(self.delta)).sum(-1) ** 2
-        if self.Q is not None:
-            denom = torch.einsum("bi,bij,bj->b", w, self.Q, w)
-            d_lin = p0 / denom.clamp_min(1e-30)
-        else:
-            from ..physics import directivity
-
-            d_lin = directivity(self.rel, torch.polar(w, core.phases), self.u0, cfg.wavelength,
-                                domain=cfg.directivity_domain)
-        power = core._sample_power(self.rel, w)  # [B, P]
-        log_side = torch.log(power.clamp_min(1e-30)).masked_fill(self.inside, -math.inf)
-        log_p0 = torch.log(p0.clamp_min(1e-30))
-        smooth_m = temp * torch.logsumexp(log_side / temp, -1) - log_p0
-        smooth = torch.log(d_lin.clamp_min(self.d_floor)) - smooth_m
-        with torch.no_grad():
-            m_lin = (torch.exp(log_side.amax(-1)) / p0.clamp_min(1e-30)).clamp(1e-6, 1e6)
-            hard = torch.log(d_lin.detach().clamp_min(self.d_floor)) - torch.log(m_lin)
-        return smooth, hard
-
-
 def true_reward(core, weights: torch.Tensor) -> torch.Tensor:
-    """The configured step reward [B] (no action penalty: weights in [0, 1]) of ``weights`` at the
-    current positions, measured exactly as ``core.step`` does (the oracle info is skipped)."""
-    cfg = core.config
-    saved = cfg.info_oracle
-    cfg.info_oracle = False
-    try:
-        with torch.no_grad():
-            m = core.measure(core.positions, weights.detach(), core.estimate_penalty(None))
-    finally:
-        cfg.info_oracle = saved
-    return m.D_lin / m.M_lin if cfg.reward == "ratio" else m.D_dB - m.M_dB
+    """The configured reward [B] (no action penalty: weights in [0, 1]) of ``weights`` at the decision instant,
+    measured by the core's beam meter as the decision-timing step measures it."""
+    with torch.no_grad():
+        beam = core.instant_beam(weights.detach())
+    if core.config.reward == "ratio":
+        return beam.D_lin / beam.M_lin
+    return 10 * torch.log10(beam.D_lin) - 10 * torch.log10(beam.M_lin)
 
 
 # ---------------------------------------------------------------------- factory

@@ -26,6 +26,8 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
+from ..physics.beam import recovery_fraction
+
 WIRINGS = ("mappo", "ppo_la")
 LR_SCHEDULES = ("constant", "linear", "kl_adaptive")
 
@@ -398,8 +400,8 @@ class RecurrentPPO:
             out["episodic_return"] = sum(stats["episode_returns"]) / len(stats["episode_returns"])
         out["reward_mean"] = float(storage["rewards"].mean())
         if "oracle_D_dB" in out:
-            gap = out["oracle_D_dB"] - out["oracle_static_D_dB"]
-            out["recovery_fraction"] = (out["oracle_policy_D_dB"] - out["oracle_static_D_dB"]) / gap if abs(gap) > 1e-6 else float("nan")
+            out["recovery_fraction"] = recovery_fraction(out["oracle_policy_D_dB"], out["oracle_static_D_dB"],
+                                                         out["oracle_D_dB"])
         out.update({f"loss/{k}": v for k, v in losses.items()})
         out["learning_rate"] = self.lr
         return out

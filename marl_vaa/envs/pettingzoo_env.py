@@ -14,7 +14,8 @@ from pettingzoo.utils import parallel_to_aec
 from ..config import EnvConfig, load_env_config
 from ..core import SwarmCore
 
-INFO_KEYS = ("D_dB", "M_dB", "oracle_D_dB", "static_D_dB", "separation_violations", "penalty")
+INFO_KEYS = ("D_dB", "M_dB", "oracle_D_dB", "static_D_dB", "separation_violations", "penalty", "D_decision_dB",
+             "M_decision_dB")
 
 
 def metrics_info(core: SwarmCore, env: int = 0) -> dict:

@@ -16,7 +16,8 @@ import torch
 from ..config import EnvConfig, load_env_config
 from ..core import SwarmCore
 
-METRIC_KEYS = ("D_dB", "M_dB", "oracle_D_dB", "static_D_dB", "separation_violations", "penalty")
+METRIC_KEYS = ("D_dB", "M_dB", "oracle_D_dB", "static_D_dB", "separation_violations", "penalty", "D_decision_dB",
+               "M_decision_dB")
 
 
 class SwarmVectorEnv:

@@ -1,0 +1,273 @@
+"""The one beam measurement of the simulator: D (closed form) and M (training sampler) of weights, batched.
+
+Everything that scores a weight vector the way the environment does goes through this module: the
+core's step metrics, the oracle weights, the gradient oracle's differentiable terms and the
+clairvoyant references' interval scores. Tensors are torch, shaped [B, N, ...] (positions in metres,
+phases in radians, weights in [0, 1]); D and M are linear power ratios unless a name says dB.
+
+The phases are the ones calibrated at t = 0; the phase centre is the swarm's centroid at the instant
+measured (docs/model.md, sections 2-4 and 7).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Optional
+
+import torch
+
+from .array import coupling_matrix, directivity
+from .oracle import amplitude_oracle
+from .sidelobes import inside_mainlobe
+
+__all__ = ["D_FLOOR", "BeamMeter", "BeamTerms", "bs_direction", "phase_offsets", "coherent_power",
+           "oracle_weights", "recovery_fraction", "MIN_GAP_DB"]
+
+D_FLOOR = 1e-3  #: linear directivity floor (-30 dB) so that an all-zero weight vector stays finite
+MIN_GAP_DB = 0.1  #: recovery fraction is undefined where the oracle gains less than this (dB) over static
+
+
+def bs_direction(positions: torch.Tensor, bs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Centroid [..., 3] (m) of ``positions`` [..., N, 3] and the unit direction [..., 3] from it to ``bs`` (m)."""
+    c = positions.mean(-2)
+    d = bs - c
+    return c, d / d.norm(dim=-1, keepdim=True)
+
+
+def phase_offsets(positions: torch.Tensor, phases: torch.Tensor, bs: torch.Tensor, k: float) -> torch.Tensor:
+    """delta_i (rad, not wrapped) [..., N]: each element's field phase at the BS relative to the centroid.
+
+    ``positions`` [..., N, 3] m, calibrated ``phases`` [..., N] rad, ``bs`` [3] m, wavenumber ``k`` rad/m.
+    """
+    c, u0 = bs_direction(positions, bs)
+    return phases + k * torch.einsum("...nc,...c->...n", positions - c.unsqueeze(-2), u0)
+
+
+def coherent_power(weights: torch.Tensor, delta: torch.Tensor) -> torch.Tensor:
+    """|sum_i w_i exp(j delta_i)|^2 [...] for weights and phase offsets (rad) [..., N]."""
+    return (weights * torch.cos(delta)).sum(-1) ** 2 + (weights * torch.sin(delta)).sum(-1) ** 2
+
+
+def oracle_weights(positions: torch.Tensor, phases: torch.Tensor, bs: torch.Tensor,
+                   wavelength: float) -> tuple[torch.Tensor, torch.Tensor]:
+    """Amplitude-oracle weights [..., N] (max 1) and their linear sphere D [...] at ``positions`` (m).
+
+    The best amplitudes for D with the calibrated ``phases`` (rad) held fixed, the phase centre at the
+    centroid and the BS at ``bs`` (m): physics.oracle.amplitude_oracle on centroid-relative positions.
+    """
+    c, u0 = bs_direction(positions, bs)
+    return amplitude_oracle(positions - c.unsqueeze(-2), phases, u0, wavelength)
+
+
+def recovery_fraction(d_db: float, static_db: float, oracle_db: float) -> float:
+    """(D - D_static) / (D_oracle - D_static) of directivities in dB; nan where a value is missing or the
+    oracle gains less than MIN_GAP_DB over static (nothing to recover: the ratio would be noise)."""
+    vals = (d_db, static_db, oracle_db)
+    if any(v is None or not math.isfinite(float(v)) for v in vals) or oracle_db - static_db < MIN_GAP_DB:
+        return float("nan")
+    return (d_db - static_db) / (oracle_db - static_db)
+
+
+@dataclass
+class Beam:
+    """Beam of one weight vector per env, at one instant or as a mean over points (tensors [B])."""
+
+    D_lin: torch.Tensor
+    M_lin: torch.Tensor
+    p0: torch.Tensor  #: coherent power toward the BS, |AF(u0)|^2 (at the last point for a mean)
+
+
+class BeamMeter:
+    """Measures D and M the way the environment does, for a fixed training sampler.
+
+    Args:
+        directions: the sampler's unit directions [P, 3] (for an antipodal sampler: the first half,
+            then their antipodes, in that order).
+        antipodal: whether ``directions`` has that antipodal layout (one evaluation serves u and -u).
+        wavelength: carrier wavelength (m).
+        bs: base-station position [3] (m).
+        domain: "sphere" (exact closed form) or "upper_hemisphere" (the paper's convention).
+    """
+
+    def __init__(self, directions: torch.Tensor, antipodal: bool, wavelength: float, bs: torch.Tensor,
+                 domain: str = "sphere"):
+        self.directions, self.antipodal = directions, bool(antipodal)
+        self.wavelength, self.bs, self.domain = float(wavelength), bs, domain
+        self.k = 2.0 * math.pi / self.wavelength
+        half = directions[: directions.shape[0] // 2] if self.antipodal else directions
+        self._kU = (self.k * half).T.contiguous()  # [3, P] (or [3, P/2] for an antipodal sampler)
+
+    # ---------------------------------------------------------------- pieces
+    def geometry(self, positions: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """(centroid-relative positions [B, N, 3] (m), unit BS direction u0 [B, 3], centroid [B, 3] (m))."""
+        c, u0 = bs_direction(positions, self.bs)
+        return positions - c.unsqueeze(1), u0, c
+
+    def delta(self, rel: torch.Tensor, u0: torch.Tensor, phases: torch.Tensor) -> torch.Tensor:
+        """delta_i (rad) [B, N] for centroid-relative positions ``rel`` [B, N, 3] toward ``u0`` [B, 3]."""
+        return phases + self.k * torch.einsum("bnc,bc->bn", rel, u0)
+
+    def coupling(self, rel: torch.Tensor, phases: torch.Tensor) -> torch.Tensor:
+        """Q_ij = sinc(k |r_i - r_j|) cos(phase_i - phase_j) [B, N, N] (sphere domain only)."""
+        return coupling_matrix(rel, self.wavelength) * torch.cos(phases.unsqueeze(-1) - phases.unsqueeze(-2))
+
+    def directivity(self, rel, u0, phases, weights, p0, Q=None) -> torch.Tensor:
+        """Linear D [B] of ``weights`` [B, N] (no floor); ``Q`` from :meth:`coupling` (sphere domain)."""
+        if self.domain == "sphere":
+            Q = self.coupling(rel, phases) if Q is None else Q
+            denom = torch.einsum("bi,bij,bj->b", weights, Q, weights)
+            return torch.where(denom > 0, p0 / denom.clamp_min(1e-30), torch.zeros_like(p0))
+        return directivity(rel, torch.polar(weights, phases), u0, self.wavelength, domain=self.domain)
+
+    def sample_power(self, rel: torch.Tensor, phases: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:
+        """|AF|^2 [B, P] on the sampler's directions, positions ``rel`` [B, N, 3] relative to the centroid."""
+        B = rel.shape[0]
+        if not self.antipodal:
+            phase = torch.baddbmm(phases.unsqueeze(-1), rel, self._kU.expand(B, 3, -1))  # [B, N, P]
+            w = weights.unsqueeze(1)
+            re = torch.bmm(w, torch.cos(phase)).squeeze(1)
+            im = torch.bmm(w, torch.sin(phase)).squeeze(1)
+            return re * re + im * im
+        # u and -u from one evaluation of theta = k r . u over the first half of the directions:
+        # AF(+-u) = sum (wc + j ws) (cos theta +- j sin theta), wc = w cos(phase), ws = w sin(phase)
+        theta = torch.bmm(rel, self._kU.expand(B, 3, -1))  # [B, N, P/2]
+        coef = torch.stack([weights * torch.cos(phases), weights * torch.sin(phases)], 1)  # [B, 2, N]
+        c = torch.bmm(coef, torch.cos(theta))  # [B, 2, P/2]: (wc.cos, ws.cos)
+        s = torch.bmm(coef, torch.sin(theta))  # (wc.sin, ws.sin)
+        re_p, im_p = c[:, 0] - s[:, 1], s[:, 0] + c[:, 1]
+        re_m, im_m = c[:, 0] + s[:, 1], c[:, 1] - s[:, 0]
+        return torch.cat([re_p * re_p + im_p * im_p, re_m * re_m + im_m * im_m], -1)
+
+    def mainlobe_mask(self, u0: torch.Tensor, mainlobe: torch.Tensor) -> torch.Tensor:
+        """[B, P] bool: sampler directions inside the main lobe around ``u0`` (radii ``mainlobe`` [B, C] rad)."""
+        # only directions within the largest first-null angle need the azimuthal test
+        near = (u0 @ self.directions.T) > torch.cos(mainlobe.amax(-1, keepdim=True))  # [B, P]
+        pairs = near.nonzero()
+        if pairs.numel():
+            b, p = pairs[:, 0], pairs[:, 1]
+            near[b, p] = inside_mainlobe(self.directions[p].unsqueeze(1), u0[b], mainlobe[b]).squeeze(1)
+        return near
+
+    def sidelobe_ratio(self, rel, u0, phases, weights, p0, mainlobe) -> torch.Tensor:
+        """Linear M [B]: max sidelobe power outside the main lobe over |AF(u0)|^2, clamped to [1e-6, 1e6];
+        an (all but) zero excitation counts as M = 1 (0 dB)."""
+        power = self.sample_power(rel, phases, weights)  # [B, P]
+        side = torch.where(self.mainlobe_mask(u0, mainlobe), torch.zeros_like(power), power).amax(-1)
+        m_lin = (side / p0.clamp_min(1e-30)).clamp(1e-6, 1e6)
+        # an (all but) zero excitation has no beam: count its sidelobe level as 0 dB rather than letting
+        # 0 / 0 read as -60 dB, which would make "switch everything off" the best db / ratio reward
+        silent = weights.sum(-1) <= 1e-6
+        return torch.where(silent, torch.ones_like(m_lin), m_lin)
+
+    # ---------------------------------------------------------------- whole measurements
+    def measure(self, positions: torch.Tensor, phases: torch.Tensor, weights: torch.Tensor, mainlobe: torch.Tensor,
+                static_weights: Optional[torch.Tensor] = None) -> tuple[Beam, Optional[torch.Tensor]]:
+        """Beam of ``weights`` [B, N] at ``positions`` [B, N, 3] (D floored at D_FLOOR) and, if given, the
+        linear D [B] of ``static_weights`` at the same instant (unfloored)."""
+        rel, u0, _ = self.geometry(positions)
+        delta = self.delta(rel, u0, phases)
+        p0 = coherent_power(weights, delta)
+        d_static = None
+        if self.domain == "sphere":
+            # one Q for both weight vectors (physics.directivity's closed form in real arithmetic)
+            Q = self.coupling(rel, phases)
+            d_lin = self.directivity(rel, u0, phases, weights, p0, Q)
+            if static_weights is not None:
+                d_static = coherent_power(static_weights, delta) / torch.einsum(
+                    "bi,bij,bj->b", static_weights, Q, static_weights)
+        else:
+            d_lin = self.directivity(rel, u0, phases, weights, p0)
+            if static_weights is not None:
+                d_static = self.directivity(rel, u0, phases, static_weights, None)
+        d_lin = d_lin.clamp_min(D_FLOOR)
+        m_lin = self.sidelobe_ratio(rel, u0, phases, weights, p0, mainlobe)
+        return Beam(D_lin=d_lin, M_lin=m_lin, p0=p0), d_static
+
+    def hold_directivity(self, path: torch.Tensor, phases: torch.Tensor, *weights: torch.Tensor) -> list:
+        """Linear D [B, K] (floored at D_FLOOR) of each weight vector [B, N] held over positions ``path``
+        [B, K, N, 3] (m), one coupling matrix per point shared by all of them."""
+        B, K, N, _ = path.shape
+        flat = path.reshape(B * K, N, 3)
+        ph = phases.unsqueeze(1).expand(B, K, N).reshape(B * K, N)
+        rel, u0, _ = self.geometry(flat)
+        delta = self.delta(rel, u0, ph)
+        Q = self.coupling(rel, ph) if self.domain == "sphere" else None
+        out = []
+        for w in weights:
+            w = w.unsqueeze(1).expand(B, K, N).reshape(B * K, N)
+            d = self.directivity(rel, u0, ph, w, coherent_power(w, delta), Q)
+            out.append(d.clamp_min(D_FLOOR).reshape(B, K))
+        return out
+
+    def hold_sidelobes(self, path: torch.Tensor, phases: torch.Tensor, weights: torch.Tensor,
+                       mainlobe: torch.Tensor) -> torch.Tensor:
+        """Linear M [B, K] of ``weights`` [B, N] held over positions ``path`` [B, K, N, 3] (m)."""
+        B, K, N, _ = path.shape
+        flat = path.reshape(B * K, N, 3)
+        ph = phases.unsqueeze(1).expand(B, K, N).reshape(B * K, N)
+        w = weights.unsqueeze(1).expand(B, K, N).reshape(B * K, N)
+        ml = mainlobe.unsqueeze(1).expand(B, K, mainlobe.shape[-1]).reshape(B * K, -1)
+        rel, u0, _ = self.geometry(flat)
+        p0 = coherent_power(w, self.delta(rel, u0, ph))
+        return self.sidelobe_ratio(rel, u0, ph, w, p0, ml).reshape(B, K)
+
+    def score_sidelobes(self, path: torch.Tensor, phases: torch.Tensor, weights: torch.Tensor, mainlobe: torch.Tensor,
+                        m_points: Optional[int] = None) -> torch.Tensor:
+        """Mean linear M [B] of ``weights`` held over ``path`` [B, K, N, 3], measured at ``m_points`` of the K
+        points (None: all), see :func:`sidelobe_points`."""
+        K = path.shape[1]
+        idx = sidelobe_points(K, K if m_points is None else m_points)
+        return self.hold_sidelobes(path[:, idx], phases, weights, mainlobe).mean(-1)
+
+    def score_hold(self, path: torch.Tensor, phases: torch.Tensor, weights: torch.Tensor, mainlobe: torch.Tensor,
+                   m_points: Optional[int] = None) -> tuple[torch.Tensor, torch.Tensor]:
+        """Hold-mean linear (D, M) [B] of ``weights`` [B, N] held over ``path`` [B, K, N, 3] (m).
+
+        D is the mean of the closed-form D (floored at D_FLOOR) at all K points, M the mean of the linear
+        sidelobe ratio at ``m_points`` of them (None: all K). The clairvoyant references score with this.
+        """
+        d = self.hold_directivity(path, phases, weights)[0].mean(-1)
+        return d, self.score_sidelobes(path, phases, weights, mainlobe, m_points)
+
+
+def sidelobe_points(n_points: int, m_points: int) -> list[int]:
+    """Indices of the ``m_points`` of ``n_points`` hold sub-steps where M is measured: evenly spread,
+    always including the last (the end of the interval): round((j + 1) K / m) - 1, j = 0..m-1."""
+    if not 1 <= m_points <= n_points:
+        raise ValueError(f"m_points must be in [1, {n_points}], got {m_points!r}")
+    return [int(round((j + 1) * n_points / m_points)) - 1 for j in range(m_points)]
+
+
+class BeamTerms:
+    """Differentiable ln D and ln M of a :class:`BeamMeter`'s measurement for fixed positions.
+
+    ``positions`` [B, N, 3] m, ``phases`` [B, N] rad, ``mainlobe`` [B, C] rad. :meth:`log_ratio` gives a
+    smooth ln(D/M) (log-sum-exp over the sidelobe directions) for gradients and the exact one.
+    """
+
+    def __init__(self, meter: BeamMeter, positions: torch.Tensor, phases: torch.Tensor, mainlobe: torch.Tensor):
+        self.meter, self.phases = meter, phases
+        self.rel, self.u0, _ = meter.geometry(positions)
+        self.delta = meter.delta(self.rel, self.u0, phases)
+        self.Q = meter.coupling(self.rel, phases) if meter.domain == "sphere" else None
+        self.inside = meter.mainlobe_mask(self.u0, mainlobe)
+
+    def log_ratio(self, w: torch.Tensor, temp: float) -> tuple[torch.Tensor, torch.Tensor]:
+        """(smooth ln(D/M) for the gradient, true ln(D/M) with the measurement's clamps) [B] for weights w [B, N]
+        at log-sum-exp temperature ``temp`` (natural-log units)."""
+        p0 = coherent_power(w, self.delta)
+        if self.Q is not None:
+            denom = torch.einsum("bi,bij,bj->b", w, self.Q, w)
+            d_lin = p0 / denom.clamp_min(1e-30)
+        else:
+            d_lin = self.meter.directivity(self.rel, self.u0, self.phases, w, p0)
+        power = self.meter.sample_power(self.rel, self.phases, w)  # [B, P]
+        log_side = torch.log(power.clamp_min(1e-30)).masked_fill(self.inside, -math.inf)
+        log_p0 = torch.log(p0.clamp_min(1e-30))
+        smooth_m = temp * torch.logsumexp(log_side / temp, -1) - log_p0
+        smooth = torch.log(d_lin.clamp_min(D_FLOOR)) - smooth_m
+        with torch.no_grad():
+            m_lin = (torch.exp(log_side.amax(-1)) / p0.clamp_min(1e-30)).clamp(1e-6, 1e6)
+            hard = torch.log(d_lin.detach().clamp_min(D_FLOOR)) - torch.log(m_lin)
+        return smooth, hard
