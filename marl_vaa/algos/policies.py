@@ -192,6 +192,12 @@ def true_reward(core, weights: torch.Tensor) -> torch.Tensor:
 # ---------------------------------------------------------------------- factory
 POLICY_NAMES = {"static": StaticPolicy, "phase_rule": PhaseRulePolicy, "oracle": OraclePolicy,
                 "gradient_oracle": GradientOraclePolicy}
+# the hand-made rules and the clairvoyant references (they subclass Policy, defined above)
+from .references import REFERENCE_POLICIES  # noqa: E402
+from .rules import RULE_POLICIES  # noqa: E402
+
+POLICY_NAMES.update(RULE_POLICIES)
+POLICY_NAMES.update(REFERENCE_POLICIES)
 
 
 def make_policy(name_or_path, **kw) -> Policy:

@@ -78,8 +78,9 @@ def interval_optimum(score, starts: torch.Tensor, iters: int = 100, lr: float = 
 
 
 def _hold(core) -> tuple[torch.Tensor, torch.Tensor]:
-    """(true positions over the coming hold [B, K, N, 3], true delta [B, K, N])."""
-    path = core.peek_hold_positions()
+    """(true positions [B, K, N, 3] at the points where the coming step scores the beam, true delta [B, K, N]):
+    the decision instant for ``beam_timing: decision``, else the hold's sub-step points."""
+    path = core.positions.unsqueeze(1) if core.config.beam_timing == "decision" else core.peek_hold_positions()
     return path, hold_phase_errors(path, core.phases, core.bs, core.config.wavelength)
 
 
@@ -118,12 +119,10 @@ class ClairvoyantPolicy(Policy):
         self.iters, self.lr = iters, float(lr)
 
     def act(self, obs, state, core, starts):
-        from ..physics.beam import oracle_weights
-
         path, delta = _hold(core)
         path, delta = path.double(), delta.double()
         phases = core.phases.double()
-        w_oracle, _ = oracle_weights(core.positions.double(), phases, core.bs.double(), core.config.wavelength)
+        w_oracle = core.oracle_weights().double()
         w0 = torch.stack([consensus_ceiling_weights(delta), local_ceiling_weights(delta), w_oracle], 1)  # [B, S, N]
         score = _interval_d(core.meter, path, phases)
         with torch.enable_grad():
@@ -140,7 +139,7 @@ def _interval_d(meter, path: torch.Tensor, phases: torch.Tensor):
         S = w.shape[1]
         p = path.unsqueeze(1).expand(B, S, K, N, 3).reshape(B * S, K, N, 3)
         ph = phases.unsqueeze(1).expand(B, S, N).reshape(B * S, N)
-        return meter.hold_directivity(p, ph, w.reshape(B * S, N)).mean(-1).reshape(B, S)
+        return meter.hold_directivity(p, ph, w.reshape(B * S, N))[0].mean(-1).reshape(B, S)
 
     return score
 

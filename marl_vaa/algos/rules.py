@@ -29,7 +29,7 @@ __all__ = ["consensus_weights", "expected_cos_weights", "predicted_phase_errors"
            "VelocityRulePolicy", "KalmanRulePolicy", "KalmanConsensusRulePolicy", "DEFAULT_ACCEL_PSD"]
 
 #: acceleration noise spectral density q (m^2/s^3) of the constant-velocity model, per motion model
-DEFAULT_ACCEL_PSD = {"hold": 0.05, "drift": 0.05}
+DEFAULT_ACCEL_PSD = {"hold": 1.5e-3, "drift": 1e-4}
 
 
 # ---------------------------------------------------------------------- pure functions
@@ -73,8 +73,9 @@ def own_estimates(core) -> tuple[torch.Tensor, torch.Tensor]:
 
 
 def shared_psi(core) -> torch.Tensor:
-    """psi_hat [B] rad: the phase of the swarm's shared mean phasor of the estimated phase errors."""
-    ph = core.shared_phasor()  # [B, N, 3]: cos, sin, magnitude (the same in every row under exact mean)
+    """psi_hat [B, N] rad: each UAV's consensus value of the phase of the swarm's mean phasor of the
+    estimated phase errors (the same in every row with ``consensus_rounds: null``)."""
+    ph = core.shared_phasor()  # [B, N, 3]: cos, sin, magnitude
     return torch.atan2(ph[..., 1], ph[..., 0])
 
 
@@ -87,9 +88,7 @@ class ConsensusRulePolicy(Policy):
     decentralised = True
 
     def act(self, obs, state, core, starts):
-        ph = core.shared_phasor()
-        psi = torch.atan2(ph[..., 1], ph[..., 0])  # [B, N]: each UAV's own consensus estimate
-        return torch.cos(core.estimated_phase_errors() - psi).clamp_min(0.0).to(core.dtype)
+        return torch.cos(core.phase_error_estimates() - shared_psi(core)).clamp_min(0.0).to(core.dtype)
 
 
 class _CentroidMemory:
@@ -153,9 +152,12 @@ class KalmanRulePolicy(Policy):
         super().reset(n_envs, device)
         self.x = self.P = self.xc = self.Pc = None
 
-    def _noise(self, core) -> tuple[float, float, float]:
-        """(sigma_w, sigma_b, sigma_v): white and bias position noise (m), velocity noise (m/s) per axis."""
-        return core.estimate_noise_std()
+    @staticmethod
+    def _noise(core) -> tuple[float, float, float]:
+        """(sigma_w, sigma_b, sigma_v): the receiver's white and bias position noise (m) and velocity noise (m/s)
+        per axis, from its specification (the config)."""
+        cfg = core.config
+        return float(cfg.position_noise), float(cfg.position_bias_sigma), float(cfg.velocity_noise)
 
     def act(self, obs, state, core, starts):
         cfg = core.config
@@ -197,13 +199,14 @@ class KalmanRulePolicy(Policy):
         delta, u0 = predicted_phase_errors(core.phases.double(), m_i.permute(0, 3, 1, 2), m_c.permute(0, 2, 1),
                                            core.bs.double(), cfg.wavelength)  # [B, K, N], [B, K, 3]
         k = 2 * math.pi / cfg.wavelength
-        var = k * k * (torch.einsum("bkc,bnck->bkn", u0 * u0, v_i) + torch.einsum("bkc,bck->bk", u0 * u0, v_c)[..., None]
-                       + sb * sb)
-        psi = shared_psi(core).double() if self.consensus else None
-        if psi is not None and psi.dim() == 2:  # per-UAV consensus values [B, N]: each UAV uses its own
-            mu = delta - psi.unsqueeze(1)
-            return expected_cos_weights(mu, var).to(core.dtype)
-        return expected_cos_weights(delta, var, psi).to(core.dtype)
+        common = k * k * (torch.einsum("bkc,bck->bk", u0 * u0, v_c) + sb * sb)  # [B, K]: the same for every UAV
+        # a factor common to every UAV scales all weights alike, which D and M do not see; divide out its value at
+        # the first point so that a large common variance (a new episode's unknown centre velocity) cannot
+        # underflow every weight to 0
+        var = k * k * torch.einsum("bkc,bnck->bkn", u0 * u0, v_i) + (common - common[:, :1]).unsqueeze(-1)
+        if self.consensus:  # each UAV rotates by its own consensus value psi_hat_i [B, N]
+            delta = delta - shared_psi(core).double().unsqueeze(1)
+        return expected_cos_weights(delta, var).to(core.dtype)
 
 
 class KalmanConsensusRulePolicy(KalmanRulePolicy):
