@@ -63,6 +63,21 @@ def scenario_config(preset: str, scenario: str, steps: int):
     return load_env_config(preset, **SCENARIOS[scenario], shared="phasor", max_cycles=int(steps))
 
 
+def run_reference(preset: str, scenario: str, cfg, episodes: int, seed: int, out: Path) -> dict:
+    """The column's per-step oracle and static D (``evaluate.reference_trace``), cached like the cells."""
+    path = out / "refs" / f"{preset}-{scenario}.json"
+    key = json.loads(json.dumps({"config": cfg.to_dict(), "episodes": episodes, "seed": seed}))
+    if path.exists():
+        old = json.loads(path.read_text())
+        if old.get("key") == key:
+            return old
+    t0 = time.perf_counter()
+    ref = {**reference_trace(cfg, episodes=episodes, seed=seed), "key": key}
+    ref["wall_s"] = time.perf_counter() - t0
+    write_json(path, ref)
+    return ref
+
+
 def run_cell(preset: str, scenario: str, policy: str, cfg, episodes: int, seed: int, ref: dict, out: Path) -> dict:
     """Evaluate one policy on one column, reusing ``<out>/cells/...json`` if it matches."""
     path = out / "cells" / f"{preset}-{scenario}-{policy}.json"
@@ -72,6 +87,7 @@ def run_cell(preset: str, scenario: str, policy: str, cfg, episodes: int, seed: 
         if old.get("key") == json.loads(json.dumps(key)):
             return old
     t0 = time.perf_counter()
+    ref = {k: ref[k] for k in ("episodes", "seed", "oracle_D_dB", "static_D_dB")}
     res = evaluate_policy(make_policy(policy), cfg, episodes=episodes, seed=seed, refined_episodes=0,
                           keep_steps=False, reference=ref)
     s = res["summary"]
@@ -92,7 +108,7 @@ def write_page(cells: dict, args, wall_s: float, page: Path) -> None:
          "under `beam_timing: interval` (realistic presets), at the decision instant under `decision` (paper "
          "presets). Policies and their equations: [policies.md](policies.md).", "",
          f"Produced by `{' '.join(['python', 'train/fixed_policies.py'] + args.argv)}` (one torch thread, "
-         f"{wall_s / 60:.1f} min wall time on this machine's CPU, code {code_version()}, "
+         f"{wall_s / 60:.1f} min of wall time summed over the cells, on this machine's shared 2-core CPU, code {code_version()}, "
          f"{datetime.now(timezone.utc):%Y-%m-%d}). Every column runs with `shared: phasor` so that the consensus "
          "rules have the swarm's mean phasor; no other policy reads it. Rows marked **ceiling** use information "
          "no UAV has (true positions, or the future): they bound what any causal policy can reach.", ""]
@@ -144,24 +160,25 @@ def main(argv=None) -> None:
         raise SystemExit("fixed_policies: --episodes must be >= 2 (for a CI) and --steps >= 1")
     torch.set_num_threads(args.threads)
     out = Path(args.out)
-    cells, t_all = {}, time.perf_counter()
+    cells, ref_wall, t_all = {}, {}, time.perf_counter()
     for preset in args.presets:
         for scenario in args.scenarios:
             try:
                 cfg = scenario_config(preset, scenario, args.steps)
             except ValueError as e:
                 raise SystemExit(f"fixed_policies: {e}")
-            t0 = time.perf_counter()
-            ref = reference_trace(cfg, episodes=args.episodes, seed=args.seed)
-            print(f"{preset} {scenario}: reference {time.perf_counter() - t0:.0f} s", flush=True)
+            ref = run_reference(preset, scenario, cfg, args.episodes, args.seed, out)
+            ref_wall[(preset, scenario)] = ref["wall_s"]
+            print(f"{preset} {scenario}: reference {ref['wall_s']:.0f} s", flush=True)
             for pol in args.policies:
                 c = run_cell(preset, scenario, pol, cfg, args.episodes, args.seed, ref, out)
                 cells[(preset, scenario, pol)] = c
                 print(f"  {pol:<22} D {c['D_dB']:6.2f} ± {c['D_dB_ci95']:.2f}  M {c['M_dB']:6.2f} ± "
                       f"{c['M_dB_ci95']:.2f}  ({c['wall_s']:.0f} s)", flush=True)
-            write_page(cells, args, time.perf_counter() - t_all, Path(args.page))
-    write_page(cells, args, time.perf_counter() - t_all, Path(args.page))
-    print(f"wrote {args.page} ({(time.perf_counter() - t_all) / 60:.1f} min)")
+            write_page(cells, args, sum(c["wall_s"] for c in cells.values()) + sum(ref_wall.values()), Path(args.page))
+    compute = sum(c["wall_s"] for c in cells.values()) + sum(ref_wall.values())
+    write_page(cells, args, compute, Path(args.page))
+    print(f"wrote {args.page} ({compute / 60:.1f} min of cells, {(time.perf_counter() - t_all) / 60:.1f} min this run)")
 
 
 if __name__ == "__main__":

@@ -111,7 +111,7 @@ class ClairvoyantPolicy(Policy):
 
     name = "clairvoyant"
 
-    def __init__(self, iters: int = 100, lr: float = 0.05):
+    def __init__(self, iters: int = 50, lr: float = 0.05):
         if not isinstance(iters, int) or isinstance(iters, bool) or iters < 0:
             raise ValueError(f"iters must be an integer >= 0, got {iters!r}")
         if not (isinstance(lr, (int, float)) and math.isfinite(lr) and lr > 0):
