@@ -88,7 +88,7 @@ import numpy as np
 import torch
 import yaml
 
-from .algos.policies import retarget
+from .algos.policies import POLICY_NAMES, retarget
 from .evaluate import EVAL_SEED, MIN_GAP_DB, evaluate_policy, mean_ci, reference_trace, resolve_policy
 from .envs.render import offscreen_pyplot
 from .runio import atomic_write_text, read_progress, write_json, write_yaml
@@ -104,7 +104,7 @@ NOISE_KEYS = ("position_noise", "wind_speed_noise")
 PAPER_KEYS = ("swarms", "seed")
 WIND_KEYS = ("wind", "wind_speed", "wind_params")
 ALGO_ENV_KEYS = ("action_mode", "n_levels", "info_oracle")  # kept from the base config's env
-FIXED_POLICIES = ("static", "phase_rule", "oracle", "gradient_oracle")
+FIXED_POLICIES = tuple(POLICY_NAMES)  # every non-learning policy of the registry
 CROSS_SIZE_ALGOS = ("mappo",)  # decentralised with an N-independent observation
 CROSS_WIND_ALGO = "mappo"
 DEFAULT_WIND_PARAMS = {

@@ -19,8 +19,14 @@ from .train import load_train_config, read_config_dir, train
 
 
 def run(minutes: float = 2.0, episodes: int = 10, out: str = "out/quickstart", seed: int = 0,
-        refined_episodes: int = 2) -> dict:
-    """Train both recurrent wirings for ``minutes`` each, evaluate, print, plot. Returns the summaries."""
+        refined_episodes: int = 2, fixed=("static", "phase_rule", "oracle")) -> dict:
+    """Train both recurrent wirings for ``minutes`` each, evaluate them beside the non-learning policies
+    ``fixed`` (names of ``algos.policies.POLICY_NAMES``), print, plot. Returns the summaries."""
+    from .algos.policies import POLICY_NAMES
+
+    bad = [f for f in fixed if f not in POLICY_NAMES]
+    if bad:
+        raise ValueError(f"unknown fixed policy {bad[0]!r}; allowed: {', '.join(POLICY_NAMES)}")
     out_dir = Path(out)
     configs = read_config_dir()
     summaries = {}
@@ -32,16 +38,16 @@ def run(minutes: float = 2.0, episodes: int = 10, out: str = "out/quickstart", s
         env_cfg = tc.env_config()
         print(f"training {algo} for up to {minutes:g} min ({tc.run_dir}) ...", flush=True)
         train(tc, progress=True)
-    for name in ("static", "phase_rule", "oracle", "mappo", "ppo_la"):
-        spec = name if name in ("static", "phase_rule", "oracle") else str(out_dir / "runs" / name)
+    for name in (*fixed, "mappo", "ppo_la"):
+        spec = name if name in fixed else str(out_dir / "runs" / name)
         res = evaluate_policy(resolve_policy(spec), env_cfg, episodes=episodes, refined_episodes=refined_episodes)
         write_results(res, out_dir / "eval" / name)
         summaries[name] = res["summary"]
     print(f"\nevaluation: paper-8, moderate Dryden, hold, {episodes} held-out episodes (95% CI over episodes); "
-          f"M on {summaries['static']['sampler']}, M refined on {refined_episodes} episodes at the last step")
-    print(f"{'policy':<11} {'D (dB)':>14} {'M (dB)':>14} {'M refined':>10} {'reward':>15} {'recovery':>9}")
+          f"M on {summaries['mappo']['sampler']}, M refined on {refined_episodes} episodes at the last step")
+    print(f"{'policy':<21} {'D (dB)':>14} {'M (dB)':>14} {'M refined':>10} {'reward':>15} {'recovery':>9}")
     for name, s in summaries.items():
-        print(f"{name:<11} {s['D_dB']:7.2f} ± {s['D_dB_ci95']:4.2f} {s['M_dB']:7.2f} ± {s['M_dB_ci95']:4.2f} "
+        print(f"{name:<21} {s['D_dB']:7.2f} ± {s['D_dB_ci95']:4.2f} {s['M_dB']:7.2f} ± {s['M_dB_ci95']:4.2f} "
               f"{s.get('M_refined_dB', float('nan')):10.2f} {s['reward']:8.3f} ± {s['reward_ci95']:4.2f} "
               f"{s['recovery_fraction']:9.2f}")
     _plot(summaries, out_dir)
@@ -65,7 +71,7 @@ def _plot(summaries: dict, out_dir: Path) -> None:
         rows = read_progress(out_dir / "runs" / algo)
         if rows:
             axes[2].plot([r["env_steps"] for r in rows], [r["D_dB"] for r in rows], label=algo)
-    for ref in ("phase_rule", "oracle", "static"):
+    for ref in [r for r in ("phase_rule", "oracle", "static") if r in summaries]:
         axes[2].axhline(summaries[ref]["D_dB"], ls="--", lw=1, label=ref, color={"phase_rule": "g", "oracle": "k", "static": "r"}[ref])
     axes[2].set_xlabel("env steps")
     axes[2].set_ylabel("training D (dB)")
@@ -82,9 +88,16 @@ def main(argv=None) -> None:
     p.add_argument("--episodes", type=int, default=10)
     p.add_argument("--out", default="out/quickstart")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--fixed", nargs="+", default=["static", "phase_rule", "oracle"], metavar="POLICY",
+                   help="non-learning policies evaluated beside the two learners (default: static phase_rule oracle)")
     a = p.parse_args(argv)
     torch.set_num_threads(2)
-    run(a.minutes, a.episodes, a.out, a.seed)
+    from .algos.policies import POLICY_NAMES
+
+    bad = [f for f in a.fixed if f not in POLICY_NAMES]
+    if bad:
+        raise SystemExit(f"marl-vaa quickstart: unknown --fixed policy {bad[0]!r}; allowed: {', '.join(POLICY_NAMES)}")
+    run(a.minutes, a.episodes, a.out, a.seed, fixed=tuple(a.fixed))
 
 
 if __name__ == "__main__":

@@ -55,8 +55,12 @@ def test_every_policy_returns_weights_in_unit_box_on_the_core_device(preset, ext
 
 
 def test_names_are_registered_and_parameters_checked():
+    from marl_vaa.compare import FIXED_POLICIES
+    from marl_vaa.evaluate import resolve_policy
+
     for n in NEW:
-        assert make_policy(n).name == n
+        assert make_policy(n).name == n and resolve_policy(n).name == n
+        assert n in FIXED_POLICIES
     with pytest.raises(ValueError, match="q must be"):
         KalmanRulePolicy(q=-1.0)
     with pytest.raises(ValueError, match="iters must be"):
