@@ -6,9 +6,9 @@ beam itself is measured by :mod:`marl_vaa.physics.beam`, the only implementation
 Timing of one step (``beam_timing``, docs/model.md section 7): the weights chosen from the observation
 at t are applied and held for dt seconds while the wind moves the UAVs; the next observation is taken
 at t + dt. ``decision`` (the paper's MDP) scores the beam (D, M, reward) at the decision instant t;
-``interval`` scores the mean of D_lin and M_lin over the K = ``beam_substeps`` points
-t + k dt / K (k = 1..K) of the hold, the motion being integrated in K pieces of dt / K; ``end`` scores
-it at t + dt. Under moderate Dryden a holding UAV moves ~8 cm rms per 0.5 s step, i.e. ~1.2 rad rms of
+``interval`` scores the mean of D_lin and M_lin over the hold, the trapezoid rule on the points
+t + k dt / K (k = 0..K, K = ``beam_substeps``), the motion being integrated in K pieces of dt / K;
+``end`` scores it at t + dt. Under moderate Dryden a holding UAV moves ~8 cm rms per 0.5 s step, i.e. ~1.2 rad rms of
 phase at 0.1 m (docs/model.md, section 7), so what it observed at t says little about its phase at
 t + dt: ``interval`` and ``end`` make prediction part of the task.
 Tensors are shaped [B, N, ...].
@@ -27,7 +27,7 @@ from .config import EnvConfig
 from .motion import deploy_swarm, make_motion, separation_violations
 from .physics import mainlobe_radius, make_sampler, steering_phases
 from .physics.array import wavenumber
-from .physics.beam import D_FLOOR, Beam, BeamMeter, BeamTerms, bs_direction, oracle_weights
+from .physics.beam import D_FLOOR, Beam, BeamMeter, BeamTerms, bs_direction, hold_mean, oracle_weights, sidelobe_points
 from .physics.consensus import average_consensus, comm_graph, is_connected, metropolis_weights
 from .physics.noise import gauss_markov_step
 from .wind import make_wind
@@ -88,6 +88,10 @@ class SwarmCore:
         self.wind = make_wind(cfg.wind, self.B, self.N, speed=cfg.wind_speed, direction=cfg.wind_direction,
                               **kw, **cfg.wind_params)
         self.motion = make_motion(cfg.motion, self.B, self.N, z_range=cfg.z_range, **kw, **cfg.motion_params)
+        if cfg.beam_timing != "decision":
+            # the hold is flown in K pieces: integrate each with ceil(substeps / K) motion substeps, so the
+            # integration is at least as fine as with decision timing and the wind is not evaluated K times more
+            self.motion.substeps = -(-self.motion.substeps // cfg.beam_substeps)
         self.sampler = make_sampler(cfg.sampler, **cfg.sampler_params)
         self.directions = self.sampler.directions(self.device, self.dtype)  # [P, 3]
         self.meter = BeamMeter(self.directions, bool(getattr(self.sampler, "antipodal", False)), cfg.wavelength,
@@ -157,17 +161,21 @@ class SwarmCore:
         return BeamTerms(self.meter, self.positions, self.phases, self.mainlobe)
 
     def score_hold(self, weights: torch.Tensor, path: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """Hold-mean linear (D, M) [B] of ``weights`` [B, N] over true positions ``path`` [B, K, N, 3] (m),
-        M at ``sidelobe_substeps`` of the K points as the step measures it (e.g. with
-        :meth:`peek_hold_positions`)."""
-        m_pts = self.config.sidelobe_substeps
-        K = path.shape[1]
-        return self.meter.score_hold(path, self.phases, weights, self.mainlobe,
-                                     None if m_pts is None else min(int(m_pts), K))
+        """Linear (D, M) [B] the coming step would score for ``weights`` [B, N] if the UAVs flew ``path``
+        [B, K, N, 3] (m, e.g. :meth:`peek_hold_positions`): decision timing: at the current positions (``path``
+        unused); interval: the hold mean over the current positions and ``path``; end: at ``path[:, -1]``."""
+        cfg = self.config
+        if cfg.beam_timing == "decision":
+            beam = self.instant_beam(weights)
+            return beam.D_lin, beam.M_lin
+        if cfg.beam_timing == "end":
+            return self.meter.score_hold(path[:, -1:], self.phases, weights, self.mainlobe, None)
+        full = torch.cat([self.positions.unsqueeze(1), path], 1)
+        return self.meter.score_hold(full, self.phases, weights, self.mainlobe, cfg.sidelobe_substeps)
 
     def hold_offsets(self) -> torch.Tensor:
-        """Times (s) after the decision instant of the points where the coming step scores the beam [K']:
-        [0] for decision timing, dt k / K (k = 1..K) for interval, [dt] for end."""
+        """Times (s) after the decision instant of the points where the coming step scores the beam:
+        [0] for decision timing, dt k / K (k = 0..K, trapezoid weights) for interval, [dt] for end."""
         cfg = self.config
         kw = dict(device=self.device, dtype=self.dtype)
         if cfg.beam_timing == "decision":
@@ -175,7 +183,7 @@ class SwarmCore:
         if cfg.beam_timing == "end":
             return torch.full((1,), float(cfg.dt), **kw)
         K = cfg.beam_substeps
-        return torch.arange(1, K + 1, **kw) * (cfg.dt / K)
+        return torch.arange(0, K + 1, **kw) * (cfg.dt / K)
 
     def peek_hold_positions(self) -> torch.Tensor:
         """True positions (m) [B, K, N, 3] at the hold's sub-step points t + k dt / K (k = 1..K) of the coming
@@ -262,11 +270,11 @@ class SwarmCore:
         weights, penalty = self.actions_to_weights(actions)
         self.weights = weights
         timing = self.config.beam_timing
-        m, oracle_w = self._measure_instant(self.positions, self.weights, penalty, want_oracle=timing != "decision")
+        m, at_t = self._measure_instant(self.positions, self.weights, penalty, want_oracle=timing != "decision")
         path, self.last_wind = self._fly_hold(self.wind, self.motion, self.generator)
         self.positions = path[:, -1]
         if timing != "decision":
-            m = self._measure_hold(path if timing == "interval" else path[:, -1:], m, oracle_w)
+            m = self._measure_hold(path, m, at_t)
         self.metrics = m
         self.t = self.t + self.config.dt
         self.steps = self.steps + 1
@@ -304,38 +312,58 @@ class SwarmCore:
         return self._measure_instant(positions, weights, penalty)[0]
 
     def _measure_instant(self, positions, weights, penalty, want_oracle: bool = False):
-        """(BeamMetrics at one instant, oracle weights [B, N] if ``want_oracle`` and info_oracle, else None)."""
+        """(BeamMetrics at one instant, (linear static D [B], oracle weights [B, N] or None, their linear D [B]
+        or None) if ``want_oracle`` else None; the oracle only with info_oracle)."""
         cfg = self.config
         beam, d_static = self.meter.measure(positions, self.phases, weights, self.mainlobe, self.init_weights)
         oracle_w = None
         if cfg.info_oracle:
             oracle_w, d_or = oracle_weights(positions, self.phases, self.bs, cfg.wavelength)
             oracle_db = 10 * torch.log10(d_or.clamp_min(D_FLOOR))
-            oracle_w = oracle_w if want_oracle else None
         else:
             oracle_db = torch.full_like(beam.D_lin, float("nan"))
+            d_or = None
         d_db, m_db = 10 * torch.log10(beam.D_lin), 10 * torch.log10(beam.M_lin)
-        return BeamMetrics(
+        d_static = d_static.clamp_min(D_FLOOR)
+        metrics = BeamMetrics(
             D_lin=beam.D_lin, M_lin=beam.M_lin, D_dB=d_db, M_dB=m_db,
-            static_D_dB=10 * torch.log10(d_static.clamp_min(D_FLOOR)), oracle_D_dB=oracle_db,
+            static_D_dB=10 * torch.log10(d_static), oracle_D_dB=oracle_db,
             separation_violations=separation_violations(positions, cfg.d_min), penalty=penalty,
-            D_decision_dB=d_db, M_decision_dB=m_db), oracle_w
+            D_decision_dB=d_db, M_decision_dB=m_db)
+        if not want_oracle:
+            return metrics, None
+        return metrics, (d_static, oracle_w, None if d_or is None else d_or.clamp_min(D_FLOOR))
 
-    def _measure_hold(self, path: torch.Tensor, instant: BeamMetrics, oracle_w: Optional[torch.Tensor]) -> BeamMetrics:
-        """Metrics of the held weights scored as the mean over ``path`` [B, K, N, 3]; decision-instant values,
-        separation and penalty from ``instant``."""
-        m_pts = self.config.sidelobe_substeps
-        K = path.shape[1]
-        extra = [self.init_weights] + ([oracle_w] if oracle_w is not None else [])
-        d_all = self.meter.hold_directivity(path, self.phases, self.weights, *extra)
-        d_lin = d_all[0].mean(-1)
-        m_lin = self.meter.score_sidelobes(path, self.phases, self.weights, self.mainlobe,
-                                           None if m_pts is None else min(int(m_pts), K))
-        oracle_db = (10 * torch.log10(d_all[2].mean(-1)) if oracle_w is not None
-                     else torch.full_like(d_lin, float("nan")))
+    def _measure_hold(self, path: torch.Tensor, instant: BeamMetrics, at_t: tuple) -> BeamMetrics:
+        """Metrics of the held weights scored over the hold: interval timing (``path`` [B, K, N, 3], the
+        sub-step points): the trapezoid mean over the decision instant (values from ``instant``) and the K
+        points, M at ``sidelobe_substeps`` of them; end timing (``path`` [B, 1, N, 3]): at the end.
+        Decision-instant values, separation and penalty from ``instant``; ``at_t``: (static D, oracle weights,
+        oracle D) at the decision instant (linear; the oracle ones None without info_oracle)."""
+        cfg = self.config
+        d_static, oracle_w, d_oracle = at_t
+        oracle = oracle_w is not None
+        extra = [self.init_weights] + ([oracle_w] if oracle else [])
+        if cfg.beam_timing == "end":
+            d_all = [d[:, 0] for d in self.meter.hold_directivity(path[:, -1:], self.phases, self.weights, *extra)]
+            m_lin = self.meter.hold_sidelobes(path[:, -1:], self.phases, self.weights, self.mainlobe)[:, 0]
+        else:
+            K = path.shape[1]
+            d_sub = self.meter.hold_directivity(path, self.phases, self.weights, *extra)  # each [B, K]
+            d0 = [instant.D_lin, d_static] + ([d_oracle] if oracle else [])
+            d_all = [hold_mean(torch.cat([a.unsqueeze(1), d], 1)) for a, d in zip(d0, d_sub)]
+            idx = sidelobe_points(K, K if cfg.sidelobe_substeps is None else cfg.sidelobe_substeps)
+            if len(idx) == 1:  # sidelobe_substeps 0: M at the decision instant only
+                m_lin = instant.M_lin
+            else:
+                m_sub = self.meter.hold_sidelobes(path[:, [i - 1 for i in idx[1:]]], self.phases, self.weights,
+                                                  self.mainlobe)
+                m_lin = hold_mean(torch.cat([instant.M_lin.unsqueeze(1), m_sub], 1))
+        d_lin = d_all[0]
+        oracle_db = 10 * torch.log10(d_all[2]) if oracle else torch.full_like(d_lin, float("nan"))
         return BeamMetrics(
             D_lin=d_lin, M_lin=m_lin, D_dB=10 * torch.log10(d_lin), M_dB=10 * torch.log10(m_lin),
-            static_D_dB=10 * torch.log10(d_all[1].mean(-1)), oracle_D_dB=oracle_db,
+            static_D_dB=10 * torch.log10(d_all[1]), oracle_D_dB=oracle_db,
             separation_violations=instant.separation_violations, penalty=instant.penalty,
             D_decision_dB=instant.D_dB, M_decision_dB=instant.M_dB)
 

@@ -22,7 +22,7 @@ from .oracle import amplitude_oracle
 from .sidelobes import inside_mainlobe
 
 __all__ = ["D_FLOOR", "BeamMeter", "BeamTerms", "bs_direction", "phase_offsets", "coherent_power",
-           "oracle_weights", "recovery_fraction", "MIN_GAP_DB"]
+           "oracle_weights", "recovery_fraction", "MIN_GAP_DB", "hold_mean", "sidelobe_points"]
 
 D_FLOOR = 1e-3  #: linear directivity floor (-30 dB) so that an all-zero weight vector stays finite
 MIN_GAP_DB = 0.1  #: recovery fraction is undefined where the oracle gains less than this (dB) over static
@@ -212,31 +212,40 @@ class BeamMeter:
         p0 = coherent_power(w, self.delta(rel, u0, ph))
         return self.sidelobe_ratio(rel, u0, ph, w, p0, ml).reshape(B, K)
 
-    def score_sidelobes(self, path: torch.Tensor, phases: torch.Tensor, weights: torch.Tensor, mainlobe: torch.Tensor,
-                        m_points: Optional[int] = None) -> torch.Tensor:
-        """Mean linear M [B] of ``weights`` held over ``path`` [B, K, N, 3], measured at ``m_points`` of the K
-        points (None: all), see :func:`sidelobe_points`."""
-        K = path.shape[1]
-        idx = sidelobe_points(K, K if m_points is None else m_points)
-        return self.hold_sidelobes(path[:, idx], phases, weights, mainlobe).mean(-1)
-
     def score_hold(self, path: torch.Tensor, phases: torch.Tensor, weights: torch.Tensor, mainlobe: torch.Tensor,
                    m_points: Optional[int] = None) -> tuple[torch.Tensor, torch.Tensor]:
-        """Hold-mean linear (D, M) [B] of ``weights`` [B, N] held over ``path`` [B, K, N, 3] (m).
+        """Hold-interval mean linear (D, M) [B] of ``weights`` [B, N] held over ``path`` [B, K + 1, N, 3] (m):
+        the decision instant t, then the K sub-step points t + k dt / K (k = 1..K); a single point [B, 1, N, 3]
+        scores that instant.
 
-        D is the mean of the closed-form D (floored at D_FLOOR) at all K points, M the mean of the linear
-        sidelobe ratio at ``m_points`` of them (None: all K). The clairvoyant references score with this.
+        D is the trapezoid mean (:func:`hold_mean`) of the closed-form D (floored at D_FLOOR) at all K + 1
+        points; M the trapezoid mean of the linear sidelobe ratio at the decision instant and ``m_points`` of
+        the sub-steps (None: all K), see :func:`sidelobe_points`. The clairvoyant references score with this.
         """
-        d = self.hold_directivity(path, phases, weights)[0].mean(-1)
-        return d, self.score_sidelobes(path, phases, weights, mainlobe, m_points)
+        K = path.shape[1] - 1
+        d = hold_mean(self.hold_directivity(path, phases, weights)[0])
+        idx = [0] if K == 0 else sidelobe_points(K, K if m_points is None else m_points)
+        m = hold_mean(self.hold_sidelobes(path[:, idx], phases, weights, mainlobe))
+        return d, m
 
 
-def sidelobe_points(n_points: int, m_points: int) -> list[int]:
-    """Indices of the ``m_points`` of ``n_points`` hold sub-steps where M is measured: evenly spread,
-    always including the last (the end of the interval): round((j + 1) K / m) - 1, j = 0..m-1."""
-    if not 1 <= m_points <= n_points:
-        raise ValueError(f"m_points must be in [1, {n_points}], got {m_points!r}")
-    return [int(round((j + 1) * n_points / m_points)) - 1 for j in range(m_points)]
+def hold_mean(x: torch.Tensor) -> torch.Tensor:
+    """Trapezoid mean [B] over evenly spaced points [B, K + 1] of the hold (first: the decision instant,
+    last: the end); a single point [B, 1] is its own mean."""
+    if x.shape[-1] == 1:
+        return x[..., 0]
+    return (x[..., 1:-1].sum(-1) + 0.5 * (x[..., 0] + x[..., -1])) / (x.shape[-1] - 1)
+
+
+def sidelobe_points(n_substeps: int, m_points: int) -> list[int]:
+    """Indices into the K + 1 hold points (0 = the decision instant) where M is measured: the decision
+    instant and ``m_points`` evenly spaced sub-steps ending at the end of the hold, 0, K/m, 2K/m, ..., K
+    (``m_points`` must divide K); ``m_points=0``: the decision instant only."""
+    if m_points == 0:
+        return [0]
+    if not (1 <= m_points <= n_substeps and n_substeps % m_points == 0):
+        raise ValueError(f"m_points must be 0 or divide the {n_substeps} hold sub-steps, got {m_points!r}")
+    return [j * (n_substeps // m_points) for j in range(m_points + 1)]
 
 
 class BeamTerms:

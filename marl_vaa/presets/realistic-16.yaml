@@ -4,6 +4,7 @@
 # multirotors in position hold, the beam scored as the mean over the 0.5 s the weights are held, and
 # RTK-GNSS-like estimates (1 cm white + 1 cm Gauss-Markov bias with a 30 s correlation time per axis,
 # 0.05 m/s velocity noise) and a shared wind estimate with 0.5 m/s / 0.1 rad white noise and bias.
+# M is measured at the decision instant and at the end of the hold (sidelobe_substeps: 1; cost).
 n_uavs: 16
 wavelength: 0.1
 x_range: [0.0, 50.0]
@@ -22,6 +23,7 @@ observation: local
 reward: ratio
 beam_timing: interval
 beam_substeps: 5
+sidelobe_substeps: 1
 obs_delay_steps: 0
 observe_velocity: true
 position_noise: 0.01
