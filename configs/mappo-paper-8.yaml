@@ -1,4 +1,4 @@
-# mappo on paper-8: moderate Dryden turbulence, position hold (the issue-4 headline scenario).
+# mappo on paper-8: moderate Dryden turbulence, position hold (the headline training scenario).
 # Train: marl-vaa train --config configs/mappo-paper-8.yaml
 algo: mappo
 seed: 0

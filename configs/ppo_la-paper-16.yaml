@@ -1,4 +1,4 @@
-# ppo_la on paper-16: moderate Dryden turbulence, position hold (the issue-4 headline scenario).
+# ppo_la on paper-16: moderate Dryden turbulence, position hold (the headline training scenario).
 # Train: marl-vaa train --config configs/ppo_la-paper-16.yaml
 algo: ppo_la
 seed: 0

@@ -12,8 +12,8 @@
 #
 # Budgets are in env steps, so the same config gives the same policies whatever the load on the machine
 # (max_wall_time_s is only a safety cap; the report lists steps and wall time of every run). They were
-# sized to finish in about 1.6 h on 2 cores (two workers) so that the whole experiment fits one working
-# session; docs/training.md shows that longer training helps PPO-LA most. Estimate per worker, measured
+# sized to finish in about 1.6 h on 2 cores (two workers), so that the whole experiment runs in one
+# sitting on a 2-core machine; docs/training.md shows that longer training helps PPO-LA most. Estimate per worker, measured
 # single-thread rates with both workers running (MAPPO ~310-500, PPO-LA ~830-1000 env-steps/s):
 # - training: 3 seeds x (MAPPO ~260-410 s + PPO-LA ~260-310 s + 4 SB3 baselines x ~80 s) ~ 40-52 min;
 #   the paper-8 worker also trains the cross-wind runs (2 winds x 2 seeds MAPPO, ~17 min).
