@@ -61,7 +61,7 @@ class EnvConfig:
     mainlobe: Optional[float] = None  #: None = first-null region; a float = cone half-angle (rad)
     directivity_domain: str = "sphere"  #: "sphere" (exact) or "upper_hemisphere" (paper artefact)
     info_oracle: bool = True  #: compute the amplitude oracle's D every step (for info and metrics)
-    # when the beam is scored, estimation noise and swarm sharing (docs/model.md, sections 7 and 10)
+    # when the beam is scored, estimation noise and swarm sharing (docs/model.md, section 7)
     beam_timing: str = "decision"  #: "decision" (at t), "interval" (mean over the hold t..t+dt), "end" (at t+dt)
     beam_substeps: int = 5  #: K sub-steps of the hold: points t + k dt / K, k = 0..K (interval / end timing only)
     sidelobe_substeps: Optional[int] = None  #: M at t and at this many of the K sub-steps (null: all K; 0: t only)

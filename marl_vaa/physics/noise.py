@@ -2,7 +2,7 @@
 
 A first-order Gauss-Markov (Ornstein-Uhlenbeck) process db = -b / tau dt + sigma sqrt(2 / tau) dW has the
 stationary std ``sigma`` and the autocorrelation E[b(t) b(t + s)] = sigma^2 exp(-|s| / tau); sampled every
-dt seconds it is exactly the AR(1) recursion below (docs/model.md, section 10).
+dt seconds it is exactly the AR(1) recursion below (docs/model.md, section 7).
 """
 
 from __future__ import annotations

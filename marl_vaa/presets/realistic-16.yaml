@@ -1,6 +1,6 @@
 # The paper's geometry (Sun et al. 2025, Section V: 16 UAVs in a 50 x 50 x 50 m airspace at 30..50 m,
 # 3 GHz, d_min 0.5 m, 100 s in 0.5 s steps, BS 300 m away on the ground) with what a real link and real
-# receivers see (docs/model.md, sections 7 and 10): moderate Dryden turbulence on a 5 m/s mean wind,
+# receivers see (docs/model.md, section 7): moderate Dryden turbulence on a 5 m/s mean wind,
 # multirotors in position hold, the beam scored as the mean over the 0.5 s the weights are held, and
 # RTK-GNSS-like estimates (1 cm white + 1 cm Gauss-Markov bias with a 30 s correlation time per axis,
 # 0.05 m/s velocity noise) and a shared wind estimate with 0.5 m/s / 0.1 rad white noise and bias.
