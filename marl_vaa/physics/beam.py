@@ -192,11 +192,20 @@ class BeamMeter:
         ph = phases.unsqueeze(1).expand(B, K, N).reshape(B * K, N)
         rel, u0, _ = self.geometry(flat)
         delta = self.delta(rel, u0, ph)
-        Q = self.coupling(rel, ph) if self.domain == "sphere" else None
         out = []
+        if self.domain == "sphere":
+            # Q = sinc(k |r_i - r_j|) cos(phase_i - phase_j): the phase factor is the same at every point
+            S = torch.sinc(torch.cdist(rel, rel, compute_mode="donot_use_mm_for_euclid_dist") * (self.k / math.pi))
+            cos_ph = torch.cos(phases.unsqueeze(-1) - phases.unsqueeze(-2)).unsqueeze(1)  # [B, 1, N, N]
+            Q = (S.reshape(B, K, N, N) * cos_ph).reshape(B * K, N, N)
         for w in weights:
             w = w.unsqueeze(1).expand(B, K, N).reshape(B * K, N)
-            d = self.directivity(rel, u0, ph, w, coherent_power(w, delta), Q)
+            p0 = coherent_power(w, delta)
+            if self.domain == "sphere":
+                denom = (torch.bmm(Q, w.unsqueeze(-1)).squeeze(-1) * w).sum(-1)
+                d = torch.where(denom > 0, p0 / denom.clamp_min(1e-30), torch.zeros_like(p0))
+            else:
+                d = self.directivity(rel, u0, ph, w, p0)
             out.append(d.clamp_min(D_FLOOR).reshape(B, K))
         return out
 
