@@ -64,7 +64,7 @@ class EnvConfig:
     # when the beam is scored, estimation noise and swarm sharing (docs/model.md, section 7)
     beam_timing: str = "decision"  #: "decision" (at t), "interval" (mean over the hold t..t+dt), "end" (at t+dt)
     beam_substeps: int = 5  #: K sub-steps of the hold: points t + k dt / K, k = 0..K (interval / end timing only)
-    sidelobe_substeps: Optional[int] = None  #: M at t and at this many of the K sub-steps (null: all K; 0: t only)
+    sidelobe_substeps: Optional[int] = None  #: M at t and at this many of the K sub-steps (null: all K)
     obs_delay_steps: int = 0  #: the observation a UAV acts on is this many steps old
     observe_velocity: bool = False  #: add the UAV's own velocity estimate (m/s) to its local observation
     velocity_noise: float = 0.0  #: std of each UAV's own velocity estimate, white (m/s)
@@ -139,11 +139,10 @@ class EnvConfig:
         _choice("shared", self.shared, SHARED_NAMES)
         _integer("beam_substeps", self.beam_substeps, 1)
         if self.sidelobe_substeps is not None:
-            _integer("sidelobe_substeps", self.sidelobe_substeps, 0, "null (every beam sub-step) or ")
-            if self.sidelobe_substeps and self.beam_substeps % self.sidelobe_substeps:
+            _integer("sidelobe_substeps", self.sidelobe_substeps, 1, "null (every beam sub-step) or ")
+            if self.beam_substeps % self.sidelobe_substeps:
                 raise ValueError(f"sidelobe_substeps ({self.sidelobe_substeps}) must divide beam_substeps "
-                                 f"({self.beam_substeps}), be 0 (M at the decision instant only) or null "
-                                 f"(every beam sub-step)")
+                                 f"({self.beam_substeps}) or be null (every beam sub-step)")
         _integer("obs_delay_steps", self.obs_delay_steps, 0)
         if self.consensus_rounds is not None:
             _integer("consensus_rounds", self.consensus_rounds, 0, "null (the exact mean) or ")

@@ -116,11 +116,13 @@ class SwarmCore:
         self.steps = torch.zeros(self.B, dtype=torch.long, device=self.device)
         self.metrics: Optional[BeamMetrics] = None
         self._warned_disconnected = False
+        self._pattern = None  # the sidelobe Pattern of the current positions, if the last step computed it
 
     def __getstate__(self) -> dict:
         """Picklable state (the generator is stored as its state): checkpoints hold the whole core."""
         d = dict(self.__dict__)
         d["generator"] = self.generator.get_state()
+        d["_pattern"] = None  # a cache (recomputed to the same numbers when needed)
         return d
 
     def __setstate__(self, d: dict) -> None:
@@ -153,7 +155,7 @@ class SwarmCore:
     def instant_beam(self, weights: torch.Tensor) -> Beam:
         """Linear D and M [B] of ``weights`` [B, N] at the current true positions (the decision instant),
         measured as the step measures them."""
-        beam, _ = self.meter.measure(self.positions, self.phases, weights, self.mainlobe)
+        beam, _ = self.meter.measure(self.positions, self.phases, weights, self.mainlobe, pattern=self._pattern)
         return beam
 
     def beam_terms(self) -> BeamTerms:
@@ -216,6 +218,7 @@ class SwarmCore:
             radii = mainlobe_radius(pos - c.unsqueeze(1), a0, u0, cfg.wavelength)
         else:
             radii = torch.full((n, 1), float(cfg.mainlobe), device=self.device, dtype=self.dtype)
+        self._pattern = None  # the positions (and phases) change
         self.positions[idx] = pos
         self.init_positions[idx] = pos
         self.init_centroid[idx] = c
@@ -272,7 +275,7 @@ class SwarmCore:
         timing = self.config.beam_timing
         m, at_t = self._measure_instant(self.positions, self.weights, penalty, want_oracle=timing != "decision")
         path, self.last_wind = self._fly_hold(self.wind, self.motion, self.generator)
-        self.positions = path[:, -1]
+        self.positions, self._pattern = path[:, -1], None
         if timing != "decision":
             m = self._measure_hold(path, m, at_t)
         self.metrics = m
@@ -315,7 +318,8 @@ class SwarmCore:
         """(BeamMetrics at one instant, (linear static D [B], oracle weights [B, N] or None, their linear D [B]
         or None) if ``want_oracle`` else None; the oracle only with info_oracle)."""
         cfg = self.config
-        beam, d_static = self.meter.measure(positions, self.phases, weights, self.mainlobe, self.init_weights)
+        pattern = self._pattern if positions is self.positions else None
+        beam, d_static = self.meter.measure(positions, self.phases, weights, self.mainlobe, self.init_weights, pattern)
         oracle_w = None
         if cfg.info_oracle:
             oracle_w, d_or = oracle_weights(positions, self.phases, self.bs, cfg.wavelength)
@@ -344,21 +348,22 @@ class SwarmCore:
         d_static, oracle_w, d_oracle = at_t
         oracle = oracle_w is not None
         extra = [self.init_weights] + ([oracle_w] if oracle else [])
+        # M at the end of the hold: its weight-independent part is kept for the next decision instant, where the
+        # UAVs are at the same positions (self._pattern, valid until the positions change)
+        m_end, self._pattern = self.meter.hold_sidelobes(path[:, -1:], self.phases, self.weights, self.mainlobe,
+                                                         keep_pattern=True)
         if cfg.beam_timing == "end":
             d_all = [d[:, 0] for d in self.meter.hold_directivity(path[:, -1:], self.phases, self.weights, *extra)]
-            m_lin = self.meter.hold_sidelobes(path[:, -1:], self.phases, self.weights, self.mainlobe)[:, 0]
+            m_lin = m_end[:, 0]
         else:
             K = path.shape[1]
             d_sub = self.meter.hold_directivity(path, self.phases, self.weights, *extra)  # each [B, K]
             d0 = [instant.D_lin, d_static] + ([d_oracle] if oracle else [])
             d_all = [hold_mean(torch.cat([a.unsqueeze(1), d], 1)) for a, d in zip(d0, d_sub)]
             idx = sidelobe_points(K, K if cfg.sidelobe_substeps is None else cfg.sidelobe_substeps)
-            if len(idx) == 1:  # sidelobe_substeps 0: M at the decision instant only
-                m_lin = instant.M_lin
-            else:
-                m_sub = self.meter.hold_sidelobes(path[:, [i - 1 for i in idx[1:]]], self.phases, self.weights,
-                                                  self.mainlobe)
-                m_lin = hold_mean(torch.cat([instant.M_lin.unsqueeze(1), m_sub], 1))
+            inner = [i - 1 for i in idx[1:-1]]
+            m_sub = [self.meter.hold_sidelobes(path[:, inner], self.phases, self.weights, self.mainlobe)] if inner else []
+            m_lin = hold_mean(torch.cat([instant.M_lin.unsqueeze(1)] + m_sub + [m_end], 1))
         d_lin = d_all[0]
         oracle_db = 10 * torch.log10(d_all[2]) if oracle else torch.full_like(d_lin, float("nan"))
         return BeamMetrics(

@@ -115,11 +115,22 @@ def test_score_hold_matches_the_step_score():
     torch.testing.assert_close(m, core.metrics.M_lin, rtol=1e-12, atol=0)
 
 
+@pytest.mark.parametrize("timing", ["interval", "end"])
+def test_decision_instant_after_a_hold_is_measured_as_from_scratch(timing):
+    """The sidelobe terms kept from the end of a hold give the same decision-instant M as a fresh measurement."""
+    core = _core(beam_timing=timing, beam_substeps=2, sidelobe_substeps=1, **TURB)
+    for _ in range(3):
+        w = _rule(core)
+        fresh = core.measure(core.positions.clone(), w, core.action_penalty(None))
+        core.step(w)
+        torch.testing.assert_close(core.metrics.M_decision_dB, fresh.M_dB, rtol=1e-12, atol=1e-12)
+        torch.testing.assert_close(core.metrics.D_decision_dB, fresh.D_dB, rtol=1e-12, atol=1e-12)
+
+
 def test_sidelobe_points_and_hold_mean():
     assert sidelobe_points(6, 6) == [0, 1, 2, 3, 4, 5, 6]
     assert sidelobe_points(6, 2) == [0, 3, 6]
     assert sidelobe_points(6, 1) == [0, 6]
-    assert sidelobe_points(6, 0) == [0]
     with pytest.raises(ValueError, match="divide"):
         sidelobe_points(6, 4)
     x = torch.tensor([[1.0, 2.0, 3.0]])  # linear in time: the trapezoid mean is exact
@@ -260,7 +271,7 @@ def test_info_keys_stable_across_reset_and_step(timing):
     ("beam_substeps", 0, r"beam_substeps must be an integer >= 1"),
     ("beam_substeps", 2.5, r"beam_substeps must be an integer >= 1"),
     ("sidelobe_substeps", 3, r"sidelobe_substeps \(3\) must divide beam_substeps \(5\)"),
-    ("sidelobe_substeps", -1, r"sidelobe_substeps must be null \(every beam sub-step\) or an integer >= 0"),
+    ("sidelobe_substeps", 0, r"sidelobe_substeps must be null \(every beam sub-step\) or an integer >= 1"),
     ("obs_delay_steps", -1, r"obs_delay_steps must be an integer >= 0"),
     ("observe_velocity", "yes", r"observe_velocity must be true or false"),
     ("velocity_noise", -0.1, r"velocity_noise must be a finite number >= 0"),

@@ -19,7 +19,6 @@ VARIANTS = {
     "decision": {},
     "interval, M at every sub-step": dict(beam_timing="interval", beam_substeps=5),
     "interval, M at t and t + dt": dict(beam_timing="interval", beam_substeps=5, sidelobe_substeps=1),
-    "interval, M at t only": dict(beam_timing="interval", beam_substeps=5, sidelobe_substeps=0),
     "interval, M at t and t + dt, phasor": dict(beam_timing="interval", beam_substeps=5, sidelobe_substeps=1,
                                                 shared="phasor"),
     "decision, phasor over 5 rounds": dict(shared="phasor", consensus_rounds=5, comm_range=30.0),

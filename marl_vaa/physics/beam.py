@@ -21,7 +21,7 @@ from .array import coupling_matrix, directivity
 from .oracle import amplitude_oracle
 from .sidelobes import inside_mainlobe
 
-__all__ = ["D_FLOOR", "BeamMeter", "BeamTerms", "bs_direction", "phase_offsets", "coherent_power",
+__all__ = ["D_FLOOR", "BeamMeter", "Pattern", "BeamTerms", "bs_direction", "phase_offsets", "coherent_power",
            "oracle_weights", "recovery_fraction", "MIN_GAP_DB", "hold_mean", "sidelobe_points"]
 
 D_FLOOR = 1e-3  #: linear directivity floor (-30 dB) so that an all-zero weight vector stays finite
@@ -78,6 +78,16 @@ class Beam:
     p0: torch.Tensor  #: coherent power toward the BS, |AF(u0)|^2 (at the last point for a mean)
 
 
+@dataclass
+class Pattern:
+    """Weight-independent sidelobe terms at one instant: cos / sin [B, N, P'] of the element phases toward the
+    sampler's directions (P' = P/2 for an antipodal sampler) and the main-lobe mask [B, P] bool."""
+
+    cos: torch.Tensor
+    sin: torch.Tensor
+    inside: torch.Tensor
+
+
 class BeamMeter:
     """Measures D and M the way the environment does, for a fixed training sampler.
 
@@ -120,21 +130,42 @@ class BeamMeter:
             return torch.where(denom > 0, p0 / denom.clamp_min(1e-30), torch.zeros_like(p0))
         return directivity(rel, torch.polar(weights, phases), u0, self.wavelength, domain=self.domain)
 
-    def sample_power(self, rel: torch.Tensor, phases: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:
-        """|AF|^2 [B, P] on the sampler's directions, positions ``rel`` [B, N, 3] relative to the centroid."""
+    def pattern(self, rel: torch.Tensor, u0: torch.Tensor, phases: torch.Tensor, mainlobe: torch.Tensor) -> "Pattern":
+        """The weight-independent part of the sidelobe measurement at one instant: cos and sin of the element
+        phases toward the sampler's directions and the main-lobe mask (reusable for several weight vectors at
+        the same positions)."""
+        B = rel.shape[0]
+        if self.antipodal:
+            arg = torch.bmm(rel, self._kU.expand(B, 3, -1))  # theta = k r . u, [B, N, P/2]
+        else:
+            arg = torch.baddbmm(phases.unsqueeze(-1), rel, self._kU.expand(B, 3, -1))  # [B, N, P]
+        return Pattern(torch.cos(arg), torch.sin(arg), self.mainlobe_mask(u0, mainlobe))
+
+    def sample_power(self, rel: torch.Tensor, phases: torch.Tensor, weights: torch.Tensor,
+                     pattern: Optional["Pattern"] = None) -> torch.Tensor:
+        """|AF|^2 [B, P] on the sampler's directions, positions ``rel`` [B, N, 3] relative to the centroid
+        (``pattern``: the precomputed :meth:`pattern` of these positions, else computed here)."""
         B = rel.shape[0]
         if not self.antipodal:
-            phase = torch.baddbmm(phases.unsqueeze(-1), rel, self._kU.expand(B, 3, -1))  # [B, N, P]
+            if pattern is None:
+                phase = torch.baddbmm(phases.unsqueeze(-1), rel, self._kU.expand(B, 3, -1))  # [B, N, P]
+                cos, sin = torch.cos(phase), torch.sin(phase)
+            else:
+                cos, sin = pattern.cos, pattern.sin
             w = weights.unsqueeze(1)
-            re = torch.bmm(w, torch.cos(phase)).squeeze(1)
-            im = torch.bmm(w, torch.sin(phase)).squeeze(1)
+            re = torch.bmm(w, cos).squeeze(1)
+            im = torch.bmm(w, sin).squeeze(1)
             return re * re + im * im
         # u and -u from one evaluation of theta = k r . u over the first half of the directions:
         # AF(+-u) = sum (wc + j ws) (cos theta +- j sin theta), wc = w cos(phase), ws = w sin(phase)
-        theta = torch.bmm(rel, self._kU.expand(B, 3, -1))  # [B, N, P/2]
+        if pattern is None:
+            theta = torch.bmm(rel, self._kU.expand(B, 3, -1))  # [B, N, P/2]
+            cos, sin = torch.cos(theta), torch.sin(theta)
+        else:
+            cos, sin = pattern.cos, pattern.sin
         coef = torch.stack([weights * torch.cos(phases), weights * torch.sin(phases)], 1)  # [B, 2, N]
-        c = torch.bmm(coef, torch.cos(theta))  # [B, 2, P/2]: (wc.cos, ws.cos)
-        s = torch.bmm(coef, torch.sin(theta))  # (wc.sin, ws.sin)
+        c = torch.bmm(coef, cos)  # [B, 2, P/2]: (wc.cos, ws.cos)
+        s = torch.bmm(coef, sin)  # (wc.sin, ws.sin)
         re_p, im_p = c[:, 0] - s[:, 1], s[:, 0] + c[:, 1]
         re_m, im_m = c[:, 0] + s[:, 1], c[:, 1] - s[:, 0]
         return torch.cat([re_p * re_p + im_p * im_p, re_m * re_m + im_m * im_m], -1)
@@ -149,11 +180,12 @@ class BeamMeter:
             near[b, p] = inside_mainlobe(self.directions[p].unsqueeze(1), u0[b], mainlobe[b]).squeeze(1)
         return near
 
-    def sidelobe_ratio(self, rel, u0, phases, weights, p0, mainlobe) -> torch.Tensor:
+    def sidelobe_ratio(self, rel, u0, phases, weights, p0, mainlobe, pattern: Optional["Pattern"] = None) -> torch.Tensor:
         """Linear M [B]: max sidelobe power outside the main lobe over |AF(u0)|^2, clamped to [1e-6, 1e6];
-        an (all but) zero excitation counts as M = 1 (0 dB)."""
-        power = self.sample_power(rel, phases, weights)  # [B, P]
-        side = torch.where(self.mainlobe_mask(u0, mainlobe), torch.zeros_like(power), power).amax(-1)
+        an (all but) zero excitation counts as M = 1 (0 dB). ``pattern``: :meth:`pattern` of these positions."""
+        power = self.sample_power(rel, phases, weights, pattern)  # [B, P]
+        inside = self.mainlobe_mask(u0, mainlobe) if pattern is None else pattern.inside
+        side = torch.where(inside, torch.zeros_like(power), power).amax(-1)
         m_lin = (side / p0.clamp_min(1e-30)).clamp(1e-6, 1e6)
         # an (all but) zero excitation has no beam: count its sidelobe level as 0 dB rather than letting
         # 0 / 0 read as -60 dB, which would make "switch everything off" the best db / ratio reward
@@ -162,9 +194,11 @@ class BeamMeter:
 
     # ---------------------------------------------------------------- whole measurements
     def measure(self, positions: torch.Tensor, phases: torch.Tensor, weights: torch.Tensor, mainlobe: torch.Tensor,
-                static_weights: Optional[torch.Tensor] = None) -> tuple[Beam, Optional[torch.Tensor]]:
+                static_weights: Optional[torch.Tensor] = None,
+                pattern: Optional["Pattern"] = None) -> tuple[Beam, Optional[torch.Tensor]]:
         """Beam of ``weights`` [B, N] at ``positions`` [B, N, 3] (D floored at D_FLOOR) and, if given, the
-        linear D [B] of ``static_weights`` at the same instant (unfloored)."""
+        linear D [B] of ``static_weights`` at the same instant (unfloored). ``pattern``: :meth:`pattern` of
+        these positions if already computed (the result is the same)."""
         rel, u0, _ = self.geometry(positions)
         delta = self.delta(rel, u0, phases)
         p0 = coherent_power(weights, delta)
@@ -181,7 +215,7 @@ class BeamMeter:
             if static_weights is not None:
                 d_static = self.directivity(rel, u0, phases, static_weights, None)
         d_lin = d_lin.clamp_min(D_FLOOR)
-        m_lin = self.sidelobe_ratio(rel, u0, phases, weights, p0, mainlobe)
+        m_lin = self.sidelobe_ratio(rel, u0, phases, weights, p0, mainlobe, pattern)
         return Beam(D_lin=d_lin, M_lin=m_lin, p0=p0), d_static
 
     def hold_directivity(self, path: torch.Tensor, phases: torch.Tensor, *weights: torch.Tensor) -> list:
@@ -210,8 +244,9 @@ class BeamMeter:
         return out
 
     def hold_sidelobes(self, path: torch.Tensor, phases: torch.Tensor, weights: torch.Tensor,
-                       mainlobe: torch.Tensor) -> torch.Tensor:
-        """Linear M [B, K] of ``weights`` [B, N] held over positions ``path`` [B, K, N, 3] (m)."""
+                       mainlobe: torch.Tensor, keep_pattern: bool = False):
+        """Linear M [B, K] of ``weights`` [B, N] held over positions ``path`` [B, K, N, 3] (m); with
+        ``keep_pattern`` also the :class:`Pattern` of the points (flattened to B * K rows)."""
         B, K, N, _ = path.shape
         flat = path.reshape(B * K, N, 3)
         ph = phases.unsqueeze(1).expand(B, K, N).reshape(B * K, N)
@@ -219,7 +254,9 @@ class BeamMeter:
         ml = mainlobe.unsqueeze(1).expand(B, K, mainlobe.shape[-1]).reshape(B * K, -1)
         rel, u0, _ = self.geometry(flat)
         p0 = coherent_power(w, self.delta(rel, u0, ph))
-        return self.sidelobe_ratio(rel, u0, ph, w, p0, ml).reshape(B, K)
+        pattern = self.pattern(rel, u0, ph, ml) if keep_pattern else None
+        m = self.sidelobe_ratio(rel, u0, ph, w, p0, ml, pattern).reshape(B, K)
+        return (m, pattern) if keep_pattern else m
 
     def score_hold(self, path: torch.Tensor, phases: torch.Tensor, weights: torch.Tensor, mainlobe: torch.Tensor,
                    m_points: Optional[int] = None) -> tuple[torch.Tensor, torch.Tensor]:
@@ -249,11 +286,9 @@ def hold_mean(x: torch.Tensor) -> torch.Tensor:
 def sidelobe_points(n_substeps: int, m_points: int) -> list[int]:
     """Indices into the K + 1 hold points (0 = the decision instant) where M is measured: the decision
     instant and ``m_points`` evenly spaced sub-steps ending at the end of the hold, 0, K/m, 2K/m, ..., K
-    (``m_points`` must divide K); ``m_points=0``: the decision instant only."""
-    if m_points == 0:
-        return [0]
+    (``m_points`` must divide K)."""
     if not (1 <= m_points <= n_substeps and n_substeps % m_points == 0):
-        raise ValueError(f"m_points must be 0 or divide the {n_substeps} hold sub-steps, got {m_points!r}")
+        raise ValueError(f"m_points must divide the {n_substeps} hold sub-steps, got {m_points!r}")
     return [j * (n_substeps // m_points) for j in range(m_points + 1)]
 
 
