@@ -127,9 +127,10 @@ class GradientOraclePolicy(Policy):
     ``temp_start`` to ``temp_end`` (natural-log units). ln(D/M) is monotone in both reward modes
     (ratio and dB), so one objective serves both. Every iterate is scored with the true (hard) max
     and the best is kept; finally the best iterate and the oracle weights are measured with
-    ``core.measure`` (the exact step metric) and the better one is returned, so its reward is never
-    below the oracle's. It optimises against the *training* sampler's directions; its M on a
-    refined or held-out sampler can be worse.
+    ``core.instant_beam`` (the decision-instant step metric, :mod:`marl_vaa.physics.beam`) and the better
+    one is returned, so its decision-instant reward is never below the oracle's. Like ``oracle`` it
+    optimises the decision instant (with interval or end timing the weights are then held). It optimises
+    against the *training* sampler's directions; its M on a refined or held-out sampler can be worse.
     """
 
     name = "gradient_oracle"
