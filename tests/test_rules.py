@@ -6,7 +6,7 @@ import pytest
 import torch
 
 from marl_vaa.algos.policies import POLICY_NAMES, make_policy
-from marl_vaa.algos.references import ClairvoyantPolicy, consensus_ceiling_weights, hold_phase_errors
+from marl_vaa.algos.references import ClairvoyantPolicy, consensus_ceiling_weights, hold_phase_errors, scoring_path
 from marl_vaa.algos.rules import KalmanRulePolicy, consensus_weights, expected_cos_weights
 from marl_vaa.config import load_env_config
 from marl_vaa.core import SwarmCore
@@ -93,15 +93,18 @@ def test_consensus_rule_with_exact_mean_is_near_the_oracle_at_the_decision_insta
 
 def test_prediction_is_exact_under_linear_shear_drift_without_noise():
     # drift in a linear shear: every UAV flies at a constant velocity, which the constant-velocity model
-    # predicts exactly; velocity_rule then equals the phase rule on the true phase at mid-hold (t + 0.3 s)
+    # predicts exactly; velocity_rule then equals the phase rule on the true phase at mid-hold (t + 0.25 s)
     # and kalman_rule the clairvoyant local ceiling
     core = _core(B=4, **SHEAR_DRIFT, **QUIET)
 
     def check(t, path, ws):
         if t < 3:  # the shared centre's velocity needs two decisions
             return
-        delta = hold_phase_errors(path, core.phases, core.bs, core.config.wavelength)
-        assert torch.allclose(ws["velocity_rule"], torch.cos(delta[:, 2]).clamp_min(0), atol=0.05)
+        full = scoring_path(core)  # t, t + 0.1, ..., t + 0.5 s
+        assert torch.allclose(full[:, 1:], path)
+        mid = 0.5 * (full[:, 2] + full[:, 3])  # t + 0.25 s (exact: constant velocities)
+        delta = hold_phase_errors(mid.unsqueeze(1), core.phases, core.bs, core.config.wavelength)[:, 0]
+        assert torch.allclose(ws["velocity_rule"], torch.cos(delta).clamp_min(0), atol=0.05)
         assert torch.allclose(ws["kalman_rule"], ws["clairvoyant_local"], atol=0.05)
 
     _run(core, ["velocity_rule", "kalman_rule", "clairvoyant_local"], 6, check)
@@ -125,10 +128,12 @@ def test_reference_orderings_hold():
 
 
 def test_consensus_ceiling_rotation_is_the_interval_mean_phase():
-    delta = torch.tensor([[[0.1, 0.3, 2.0], [0.2, 0.4, 2.2]]])  # [B=1, K=2, N=3]
-    psi = math.atan2(float(torch.sin(delta).sum()), float(torch.cos(delta).sum()))
-    expect = torch.cos(delta - psi).mean(1).clamp_min(0)
-    assert torch.allclose(consensus_ceiling_weights(delta), expect)
+    delta = torch.tensor([[[0.1, 0.3, 2.0], [0.2, 0.4, 2.2], [0.5, 0.1, 1.0]]])  # [B=1, K=3, N=3]
+    a = torch.tensor([0.25, 0.5, 0.25])  # the trapezoid weights of three points
+    z = (a[:, None] * torch.exp(1j * delta[0])).sum()
+    expect = (a[:, None] * torch.cos(delta[0] - torch.angle(z))).sum(0).clamp_min(0)
+    assert torch.allclose(consensus_ceiling_weights(delta, a)[0], expect, atol=1e-6)
+    assert torch.allclose(consensus_ceiling_weights(delta), consensus_ceiling_weights(delta, torch.ones(3) / 3))
 
 
 def test_kalman_rule_beats_phase_rule_under_interval_timing_with_noise():
@@ -138,7 +143,7 @@ def test_kalman_rule_beats_phase_rule_under_interval_timing_with_noise():
 
     def score(t, path, ws):
         for n in d:
-            d[n].append(10 * torch.log10(core.meter.hold_directivity(path, core.phases, ws[n])[0].mean(-1)))
+            d[n].append(10 * torch.log10(core.score_hold(ws[n], path)[0]))
 
     _run(core, list(d), 30, score)
     gain = torch.stack(d["kalman_rule"][3:]) - torch.stack(d["phase_rule"][3:])

@@ -78,20 +78,22 @@ def run_reference(preset: str, scenario: str, cfg, episodes: int, seed: int, out
     return ref
 
 
-def run_cell(preset: str, scenario: str, policy: str, cfg, episodes: int, seed: int, ref: dict, out: Path) -> dict:
-    """Evaluate one policy on one column, reusing ``<out>/cells/...json`` if it matches."""
+def run_cell(preset: str, scenario: str, policy: str, cfg, episodes: int, seed: int, ref: dict, out: Path,
+             code: str) -> dict:
+    """Evaluate one policy on one column, reusing ``<out>/cells/...json`` if its config, episodes and seed match
+    (the cell records the code version, ``runio.code_version``, that computed it; the page lists them)."""
     path = out / "cells" / f"{preset}-{scenario}-{policy}.json"
     key = {"config": cfg.to_dict(), "episodes": episodes, "seed": seed, "policy": policy}
     if path.exists():
         old = json.loads(path.read_text())
-        if old.get("key") == json.loads(json.dumps(key)):
+        if old.get("key") == json.loads(json.dumps(key)) and "code" in old:
             return old
     t0 = time.perf_counter()
     ref = {k: ref[k] for k in ("episodes", "seed", "oracle_D_dB", "static_D_dB")}
     res = evaluate_policy(make_policy(policy), cfg, episodes=episodes, seed=seed, refined_episodes=0,
                           keep_steps=False, reference=ref)
     s = res["summary"]
-    cell = {"key": key, "wall_s": time.perf_counter() - t0,
+    cell = {"key": key, "code": code, "wall_s": time.perf_counter() - t0,
             **{k: s[k] for k in ("D_dB", "D_dB_ci95", "M_dB", "M_dB_ci95", "reward", "reward_ci95",
                                  "oracle_D_dB", "static_D_dB", "recovery_fraction", "latency_ms_per_decision")}}
     write_json(path, cell)
@@ -108,8 +110,8 @@ def write_page(cells: dict, args, wall_s: float, page: Path) -> None:
          "under `beam_timing: interval` (realistic presets), at the decision instant under `decision` (paper "
          "presets). Policies and their equations: [policies.md](policies.md).", "",
          f"Produced by `{' '.join(['python', 'train/fixed_policies.py'] + args.argv)}` (one torch thread, "
-         f"{wall_s / 60:.1f} min of wall time summed over the cells, on this machine's shared 2-core CPU, code {code_version()}, "
-         f"{datetime.now(timezone.utc):%Y-%m-%d}). Every column runs with `shared: phasor` so that the consensus "
+         f"{wall_s / 60:.1f} min of wall time summed over the cells, on this machine's shared 2-core CPU, cells computed "
+         f"by {', '.join(sorted({c['code'] for c in cells.values()}))}, page written {datetime.now(timezone.utc):%Y-%m-%d}). Every column runs with `shared: phasor` so that the consensus "
          "rules have the swarm's mean phasor; no other policy reads it. Rows marked **ceiling** use information "
          "no UAV has (true positions, or the future): they bound what any causal policy can reach.", ""]
     for preset in args.presets:
@@ -161,6 +163,9 @@ def main(argv=None) -> None:
     torch.set_num_threads(args.threads)
     out = Path(args.out)
     cells, ref_wall, t_all = {}, {}, time.perf_counter()
+    code = code_version()
+    if code.endswith("-dirty"):
+        print(f"warning: {code}: uncommitted changes; the cells cannot name the code that produced them", flush=True)
     for preset in args.presets:
         for scenario in args.scenarios:
             try:
@@ -171,7 +176,7 @@ def main(argv=None) -> None:
             ref_wall[(preset, scenario)] = ref["wall_s"]
             print(f"{preset} {scenario}: reference {ref['wall_s']:.0f} s", flush=True)
             for pol in args.policies:
-                c = run_cell(preset, scenario, pol, cfg, args.episodes, args.seed, ref, out)
+                c = run_cell(preset, scenario, pol, cfg, args.episodes, args.seed, ref, out, code)
                 cells[(preset, scenario, pol)] = c
                 print(f"  {pol:<22} D {c['D_dB']:6.2f} ± {c['D_dB_ci95']:.2f}  M {c['M_dB']:6.2f} ± "
                       f"{c['M_dB_ci95']:.2f}  ({c['wall_s']:.0f} s)", flush=True)

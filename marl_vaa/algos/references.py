@@ -18,9 +18,12 @@ from __future__ import annotations
 
 import math
 
+from typing import Optional
+
 import torch
 
 from .policies import Policy
+from .rules import hold_point_weights
 
 __all__ = ["hold_phase_errors", "local_ceiling_weights", "consensus_ceiling_weights", "interval_optimum",
            "ClairvoyantLocalPolicy", "ClairvoyantConsensusPolicy", "ClairvoyantPolicy", "REFERENCE_POLICIES"]
@@ -36,15 +39,22 @@ def hold_phase_errors(path: torch.Tensor, phases: torch.Tensor, bs: torch.Tensor
     return phases.unsqueeze(1) + k * torch.einsum("bknc,bkc->bkn", path - c.unsqueeze(-2), u0)
 
 
-def local_ceiling_weights(delta: torch.Tensor) -> torch.Tensor:
-    """w_i = max(0, mean_k cos delta_ik): delta [B, K, N] rad -> [B, N]."""
-    return torch.cos(delta).mean(1).clamp_min(0.0)
+def _point_mean(x: torch.Tensor, a: Optional[torch.Tensor]) -> torch.Tensor:
+    """sum_k a_k x[:, k] over the points axis 1 of x [B, K, ...] (a None: the plain mean)."""
+    return x.mean(1) if a is None else torch.einsum("bk...,k->b...", x, a.to(x.dtype))
 
 
-def consensus_ceiling_weights(delta: torch.Tensor) -> torch.Tensor:
-    """w_i = max(0, mean_k cos(delta_ik - psi)), psi = arg sum_k sum_i exp(j delta_ik): delta [B, K, N] -> [B, N]."""
-    psi = torch.atan2(torch.sin(delta).sum((1, 2)), torch.cos(delta).sum((1, 2)))
-    return torch.cos(delta - psi[:, None, None]).mean(1).clamp_min(0.0)
+def local_ceiling_weights(delta: torch.Tensor, a: Optional[torch.Tensor] = None) -> torch.Tensor:
+    """w_i = max(0, sum_k a_k cos delta_ik): delta [B, K, N] rad, point weights a [K] (sum 1; None: 1/K)
+    -> [B, N]."""
+    return _point_mean(torch.cos(delta), a).clamp_min(0.0)
+
+
+def consensus_ceiling_weights(delta: torch.Tensor, a: Optional[torch.Tensor] = None) -> torch.Tensor:
+    """w_i = max(0, sum_k a_k cos(delta_ik - psi)), psi = arg sum_k a_k sum_i exp(j delta_ik): delta [B, K, N]
+    rad, point weights a [K] (sum 1; None: 1/K) -> [B, N]."""
+    psi = torch.atan2(_point_mean(torch.sin(delta), a).sum(-1), _point_mean(torch.cos(delta), a).sum(-1))
+    return _point_mean(torch.cos(delta - psi[:, None, None]), a).clamp_min(0.0)
 
 
 def interval_optimum(score, starts: torch.Tensor, iters: int = 100, lr: float = 0.05) -> torch.Tensor:
@@ -77,11 +87,21 @@ def interval_optimum(score, starts: torch.Tensor, iters: int = 100, lr: float = 
     return best_w[torch.arange(B, device=starts.device), idx]
 
 
-def _hold(core) -> tuple[torch.Tensor, torch.Tensor]:
-    """(true positions [B, K, N, 3] at the points where the coming step scores the beam, true delta [B, K, N]):
-    the decision instant for ``beam_timing: decision``, else the hold's sub-step points."""
-    path = core.positions.unsqueeze(1) if core.config.beam_timing == "decision" else core.peek_hold_positions()
-    return path, hold_phase_errors(path, core.phases, core.bs, core.config.wavelength)
+def scoring_path(core) -> torch.Tensor:
+    """True positions (m) [B, K, N, 3] at the points where the coming step scores the beam, the same points
+    as ``core.hold_offsets()``: the decision instant (decision timing), the end of the hold (end), or the
+    decision instant and the K sub-steps of the hold (interval; ``core.peek_hold_positions()``)."""
+    timing = core.config.beam_timing
+    if timing == "decision":
+        return core.positions.unsqueeze(1)
+    path = core.peek_hold_positions()
+    return path[:, -1:] if timing == "end" else torch.cat([core.positions.unsqueeze(1), path], 1)
+
+
+def _hold(core) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """(scoring path [B, K, N, 3], true delta there [B, K, N], the score's point weights [K])."""
+    path = scoring_path(core)
+    return path, hold_phase_errors(path, core.phases, core.bs, core.config.wavelength), hold_point_weights(core)
 
 
 class ClairvoyantLocalPolicy(Policy):
@@ -90,7 +110,8 @@ class ClairvoyantLocalPolicy(Policy):
     name = "clairvoyant_local"
 
     def act(self, obs, state, core, starts):
-        return local_ceiling_weights(_hold(core)[1]).to(core.dtype)
+        _, delta, a = _hold(core)
+        return local_ceiling_weights(delta, a).to(core.dtype)
 
 
 class ClairvoyantConsensusPolicy(Policy):
@@ -99,7 +120,8 @@ class ClairvoyantConsensusPolicy(Policy):
     name = "clairvoyant_consensus"
 
     def act(self, obs, state, core, starts):
-        return consensus_ceiling_weights(_hold(core)[1]).to(core.dtype)
+        _, delta, a = _hold(core)
+        return consensus_ceiling_weights(delta, a).to(core.dtype)
 
 
 class ClairvoyantPolicy(Policy):
@@ -119,11 +141,11 @@ class ClairvoyantPolicy(Policy):
         self.iters, self.lr = iters, float(lr)
 
     def act(self, obs, state, core, starts):
-        path, delta = _hold(core)
+        path, delta, a = _hold(core)
         path, delta = path.double(), delta.double()
         phases = core.phases.double()
         w_oracle = core.oracle_weights().double()
-        w0 = torch.stack([consensus_ceiling_weights(delta), local_ceiling_weights(delta), w_oracle], 1)  # [B, S, N]
+        w0 = torch.stack([consensus_ceiling_weights(delta, a), local_ceiling_weights(delta, a), w_oracle], 1)  # [B, S, N]
         score = _interval_d(core.meter, path, phases)
         with torch.enable_grad():
             w = interval_optimum(score, w0, iters=self.iters, lr=self.lr)
@@ -131,15 +153,18 @@ class ClairvoyantPolicy(Policy):
 
 
 def _interval_d(meter, path: torch.Tensor, phases: torch.Tensor):
-    """score(w [B, S, N]) -> interval-mean linear D [B, S] of w held over ``path`` [B, K, N, 3] (m), measured
-    by the environment's own ``meter`` (physics.beam.BeamMeter.hold_directivity, closed form, differentiable)."""
+    """score(w [B, S, N]) -> linear D [B, S] of w held over the scoring ``path`` [B, K, N, 3] (m) as the step
+    scores it: the environment's own ``meter`` (physics.beam.BeamMeter.hold_directivity, closed form,
+    differentiable) and its trapezoid mean over the points (physics.beam.hold_mean; one point: itself)."""
+    from ..physics.beam import hold_mean
+
     B, K, N, _ = path.shape
 
     def score(w: torch.Tensor) -> torch.Tensor:
         S = w.shape[1]
         p = path.unsqueeze(1).expand(B, S, K, N, 3).reshape(B * S, K, N, 3)
         ph = phases.unsqueeze(1).expand(B, S, N).reshape(B * S, N)
-        return meter.hold_directivity(p, ph, w.reshape(B * S, N))[0].mean(-1).reshape(B, S)
+        return hold_mean(meter.hold_directivity(p, ph, w.reshape(B * S, N))[0]).reshape(B, S)
 
     return score
 

@@ -10,8 +10,9 @@ phasor (cos psi_hat, sin psi_hat, magnitude) where the swarm shares it, and the 
 - ``velocity_rule``: the phase rule on delta_i predicted to the middle of the hold from the own
   position and velocity estimates and the shared centre's velocity (a one-step difference); no filter.
 - ``kalman_rule``: per-UAV constant-velocity Kalman filters (own position + velocity estimates; the
-  shared centre), predicting delta_i at the hold's sub-step points with its variance s^2 and choosing
-  w_i = max(0, mean_k E[cos delta_i(tau_k)]), E[cos] = cos(mu) exp(-s^2 / 2) for a Gaussian phase.
+  shared centre), predicting delta_i at the points where the hold is scored with its variance s^2 and
+  choosing w_i = max(0, sum_k a_k E[cos delta_i(tau_k)]) (a_k: the score's trapezoid weights),
+  E[cos] = cos(mu) exp(-s^2 / 2) for a Gaussian phase.
 - ``kalman_consensus_rule``: the same rotated by psi_hat, E[cos(delta_i - psi_hat)].
 """
 
@@ -25,7 +26,8 @@ import torch
 from ..estimation import constant_velocity, kalman_predict, kalman_update, predict_position
 from .policies import Policy
 
-__all__ = ["consensus_weights", "expected_cos_weights", "predicted_phase_errors", "ConsensusRulePolicy",
+__all__ = ["consensus_weights", "expected_cos_weights", "predicted_phase_errors", "hold_horizons",
+           "hold_point_weights", "ConsensusRulePolicy",
            "VelocityRulePolicy", "KalmanRulePolicy", "KalmanConsensusRulePolicy", "DEFAULT_ACCEL_PSD"]
 
 #: acceleration noise spectral density q (m^2/s^3) of the constant-velocity model, per motion model
@@ -38,14 +40,18 @@ def consensus_weights(delta: torch.Tensor, psi: torch.Tensor) -> torch.Tensor:
     return torch.cos(delta - psi.unsqueeze(-1)).clamp_min(0.0)
 
 
-def expected_cos_weights(mu: torch.Tensor, var: torch.Tensor, psi: Optional[torch.Tensor] = None) -> torch.Tensor:
-    """w_i = max(0, mean_k E[cos(delta_ik - psi)]) for Gaussian delta_ik ~ N(mu_ik, var_ik).
+def expected_cos_weights(mu: torch.Tensor, var: torch.Tensor, psi: Optional[torch.Tensor] = None,
+                         point_weights: Optional[torch.Tensor] = None) -> torch.Tensor:
+    """w_i = max(0, sum_k a_k E[cos(delta_ik - psi)]) for Gaussian delta_ik ~ N(mu_ik, var_ik).
 
-    mu, var [..., K, N] (rad, rad^2) at the K sub-step points, psi [...] rad or None (0)
-    -> [..., N]. E[cos(delta - psi)] = cos(mu - psi) exp(-var / 2)."""
+    mu, var [..., K, N] (rad, rad^2) at the K scoring points, psi [...] rad or None (0), ``point_weights``
+    a_k [K] summing to 1 (None: 1/K) -> [..., N]. E[cos(delta - psi)] = cos(mu - psi) exp(-var / 2)."""
     if psi is not None:
         mu = mu - psi[..., None, None]
-    return (torch.cos(mu) * torch.exp(-0.5 * var)).mean(-2).clamp_min(0.0)
+    e = torch.cos(mu) * torch.exp(-0.5 * var)
+    if point_weights is None:
+        return e.mean(-2).clamp_min(0.0)
+    return torch.einsum("...kn,k->...n", e, point_weights.to(e.dtype)).clamp_min(0.0)
 
 
 def predicted_phase_errors(phases: torch.Tensor, positions: torch.Tensor, centroid: torch.Tensor,
@@ -63,8 +69,19 @@ def predicted_phase_errors(phases: torch.Tensor, positions: torch.Tensor, centro
 
 # ---------------------------------------------------------------------- what a UAV has
 def hold_horizons(core) -> torch.Tensor:
-    """Seconds from the instant of the estimates to each point where the coming hold is scored [K]."""
+    """Seconds from the instant of the estimates to each point where the coming step scores the beam [K]
+    (``core.hold_offsets()`` plus the observation delay)."""
     return core.hold_offsets() + core.config.obs_delay_steps * core.config.dt
+
+
+def hold_point_weights(core) -> torch.Tensor:
+    """Weights [K] (sum 1) of those points in the step's score: the trapezoid rule over the K + 1 points of
+    ``beam_timing: interval`` (physics.beam.hold_mean), 1 for a single point."""
+    n = core.hold_offsets().shape[0]
+    a = torch.ones(n, device=core.device, dtype=torch.float64)
+    if n > 1:
+        a[0] = a[-1] = 0.5
+    return a / a.sum()
 
 
 def own_estimates(core) -> tuple[torch.Tensor, torch.Tensor]:
@@ -123,7 +140,7 @@ class VelocityRulePolicy(Policy):
         pos, vel = own_estimates(core)
         c = pos.mean(1)
         v_c = self.centre.velocity(c, starts, core.config.dt)
-        h = hold_horizons(core).to(pos.dtype).mean()
+        h = (hold_horizons(core).double() * hold_point_weights(core)).sum().to(pos.dtype)  # the middle of the hold
         delta, _ = predicted_phase_errors(core.phases, (pos + vel * h).unsqueeze(1), (c + v_c * h).unsqueeze(1),
                                           core.bs, core.config.wavelength)
         return torch.cos(delta[:, 0]).clamp_min(0.0).to(core.dtype)
@@ -206,7 +223,7 @@ class KalmanRulePolicy(Policy):
         var = k * k * torch.einsum("bkc,bnck->bkn", u0 * u0, v_i) + (common - common[:, :1]).unsqueeze(-1)
         if self.consensus:  # each UAV rotates by its own consensus value psi_hat_i [B, N]
             delta = delta - shared_psi(core).double().unsqueeze(1)
-        return expected_cos_weights(delta, var).to(core.dtype)
+        return expected_cos_weights(delta, var, point_weights=hold_point_weights(core)).to(core.dtype)
 
 
 class KalmanConsensusRulePolicy(KalmanRulePolicy):
