@@ -39,7 +39,7 @@ def main(argv=None) -> None:
                               velocity_noise=0.0)
         core = SwarmCore(cfg, a.envs, seed=0)
         core.reset()
-        offsets = core.hold_offsets().tolist()
+        offsets = core.hold_offsets().tolist()[1:]  # the sub-steps t + k dt / K, k = 1..K (peek_hold_positions)
         errs = {h: [] for h in offsets}
         for t in range(a.steps):
             p0, v0 = core.positions.clone(), core.velocities.clone()
@@ -48,8 +48,8 @@ def main(argv=None) -> None:
                 for j, h in enumerate(offsets):
                     errs[h].append(path[:, j] - (p0 + v0 * h))
             core.step(torch.ones(a.envs, core.N))
-        for j, h in enumerate(offsets):
-            if j % 2:
+        for h in offsets:
+            if round(h * 10) % 2 == 0:  # h = 0 (the decision instant), 0.2 and 0.4 s: skipped
                 continue
             var = float(torch.cat(errs[h]).pow(2).mean())
             print(f"{a.preset}, {label}: h = {h:.1f} s, rms error {var ** 0.5 * 1e3:.3f} mm per axis, "
