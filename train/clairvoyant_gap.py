@@ -3,7 +3,7 @@
     python train/clairvoyant_gap.py [--preset realistic-8] [--envs 8] [--steps 8] [--restarts 16] [--iters 300]
 
 On ``--envs`` swarms over ``--steps`` holds (moderate Dryden, position hold: the preset's scenario),
-compares the interval-mean D of ``ClairvoyantPolicy()`` (its default starts and Adam steps) with the best
+compares the hold-mean D (the step's trapezoid score) of ``ClairvoyantPolicy()`` (its default starts and Adam steps) with the best
 found by a much wider search: ``--restarts`` uniform random starts plus the policy's own answer, each
 run for ``--iters`` projected Adam steps at a smaller step size. Prints the mean and the largest gap
 in dB (the wider search's D over the policy's). Seeded: same arguments, same numbers.
@@ -43,7 +43,7 @@ def main(argv=None) -> None:
     gaps, t_pol = [], 0.0
     for _ in range(a.steps):
         core.step(torch.ones(a.envs, core.N))  # let the wind move the swarm first
-        path, _ = _hold(core)
+        path, _, _ = _hold(core)
         score = _interval_d(core.meter, path.double(), core.phases.double())
         t0 = time.perf_counter()
         w = pol.act(None, None, core, None).double()
