@@ -1,17 +1,19 @@
 """Clairvoyant references: what a policy could reach if it knew the true positions over the coming hold.
 
 They are ceilings, not policies a swarm could run: each reads the true positions at the K points where
-the held weights will be scored (``core.peek_hold_positions()``, [B, K, N, 3], without advancing the
-core). With ``beam_timing: decision`` the single point is the decision instant. Equations in
-docs/policies.md; delta_ik is UAV i's true phase error at point k (centroid phase centre).
+the held weights will be scored (:func:`scoring_path`: the decision instant and the hold's sub-steps from
+``core.peek_hold_positions()``, which does not advance the core; the decision instant alone with
+``beam_timing: decision``). delta_ik is UAV i's true phase error at point k (centroid phase centre) and
+a_k the point's weight in the step's score (trapezoid rule, ``rules.hold_point_weights``). Equations in
+docs/policies.md.
 
-- ``clairvoyant_local``: w_i = max(0, mean_k cos delta_ik): the ceiling of a policy that uses no
+- ``clairvoyant_local``: w_i = max(0, sum_k a_k cos delta_ik): the ceiling of a policy that uses no
   other UAV's information.
-- ``clairvoyant_consensus``: w_i = max(0, mean_k cos(delta_ik - psi)), psi the phase of the
-  interval-mean phasor sum_k sum_i exp(j delta_ik): the ceiling with one shared number.
-- ``clairvoyant``: the maximiser of the interval-mean D over w in [0, 1]^N (projected Adam from the
-  two rules above and the decision-instant oracle; the best of the starts and the iterates by the
-  exact interval-mean D): the ceiling no causal policy reaches.
+- ``clairvoyant_consensus``: w_i = max(0, sum_k a_k cos(delta_ik - psi)), psi the phase of the
+  hold-mean phasor sum_k a_k sum_i exp(j delta_ik): the ceiling with one shared number.
+- ``clairvoyant``: the maximiser of the hold-mean D over w in [0, 1]^N (projected Adam from the two
+  rules above and the decision-instant oracle; the best of the starts and the iterates by the exact
+  hold-mean D): the ceiling no causal policy reaches.
 """
 
 from __future__ import annotations
