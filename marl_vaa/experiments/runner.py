@@ -1,0 +1,105 @@
+"""Run an experiment: train (or reuse) every run, then evaluate (or reuse) every cell.
+
+The trainer and the evaluation function are passed in (``marl_vaa.train.train`` and
+``marl_vaa.evaluate.evaluate_policy`` by default), so tests inject fakes. The runner writes no
+report: :mod:`marl_vaa.report.comparison` reads its results back from the cell cache.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Optional
+
+import torch
+
+from ..evaluate import evaluate_policy, reference_trace
+from ..runio import write_yaml
+from ..train import train
+from .cells import CellCache
+from .paper_values import paper_values
+from .plan import cross_size_cells, preset_cells
+from .runs import Trainer, ensure_trained
+from .spec import Experiment
+
+
+def progress_bar(total: int, desc: str, enabled: bool):
+    """A tqdm bar (``unit`` = items) that is silent when ``enabled`` is False."""
+    from tqdm.auto import tqdm
+
+    return tqdm(total=total, desc=desc, disable=not enabled, dynamic_ncols=True, leave=False)
+
+
+@dataclass
+class RunTimes:
+    """Seconds spent by one invocation: training, and everything (training, evaluation, measurement)."""
+
+    train_seconds: float = 0.0
+    wall_seconds: float = 0.0
+
+
+class Runner:
+    """Trains and evaluates an experiment into ``out`` (see ``marl_vaa.experiments`` for the layout)."""
+
+    def __init__(self, exp: Experiment, out: Path, trainer: Trainer = train,
+                 evaluate: Callable[..., dict] = evaluate_policy, reference: Callable[..., dict] = reference_trace,
+                 log: Callable[[str], None] = print, progress: bool = False):
+        self.exp, self.out, self.log, self.progress = exp, Path(out), log, progress
+        self.trainer = trainer
+        self.cells = CellCache(exp, self.out, log, evaluate=evaluate, reference=reference)
+        self.times = RunTimes()
+
+    def check_presets(self, only_presets: Optional[list[str]]) -> None:
+        """Raise ValueError when ``only_presets`` names a preset that is not in the experiment."""
+        if only_presets is not None:
+            bad = [p for p in only_presets if p not in self.exp.presets]
+            if bad:
+                raise ValueError(f"--presets {', '.join(bad)} not in the experiment's presets {self.exp.presets}")
+
+    def train_all(self, only_presets: Optional[list[str]] = None) -> None:
+        """Train (or reuse, or resume) every run of the experiment, or of ``only_presets``."""
+        exp = self.exp
+        runs = exp.runs()
+        if only_presets is not None:
+            runs = [r for r in runs if r.preset in only_presets]
+        self.log(f"[compare] {exp.name}: {len(runs)} training runs, presets {exp.presets}, seeds {exp.seeds}")
+        t0 = time.perf_counter()
+        with progress_bar(len(runs), "training runs", self.progress) as bar:
+            for spec in runs:
+                bar.set_postfix_str(spec.label)
+                ensure_trained(exp, spec, self.out, self.trainer, self.log)
+                torch.set_num_threads(exp.torch_threads)
+                bar.update()
+        self.times.train_seconds = time.perf_counter() - t0
+
+    def evaluate_all(self, presets: list[str], cross_size: bool) -> None:
+        """Evaluate (or find cached) every cell of ``presets``, the paper values, and with ``cross_size``
+        the cross-size cells (which need every preset's runs)."""
+        todo = [c for p in presets for c in preset_cells(self.exp, p)]
+        if cross_size:
+            todo += cross_size_cells(self.exp)
+        todo = list(dict.fromkeys(todo))
+        with progress_bar(len(todo) + len(presets), "evaluation cells", self.progress) as bar:
+            for src, sc in todo:
+                self.cells.ensure(src, sc)
+                bar.update()
+            for p in presets:
+                paper_values(self.exp, p, self.out, self.log)
+                bar.update()
+
+    def run(self, only_presets: Optional[list[str]] = None) -> RunTimes:
+        """Train and evaluate everything (or, with ``only_presets``, a partial run for one worker: those
+        presets' runs, cells and paper values; workers on disjoint presets can share ``out`` at once:
+        every file is written atomically and each run or cell belongs to one preset)."""
+        exp = self.exp
+        self.check_presets(only_presets)
+        t_start = time.perf_counter()
+        self.out.mkdir(parents=True, exist_ok=True)
+        write_yaml(self.out / "experiment.yaml", exp.raw)
+        torch.set_num_threads(exp.torch_threads)
+        self.train_all(only_presets)
+        presets = exp.presets if only_presets is None else list(only_presets)
+        self.evaluate_all(presets, cross_size=only_presets is None)
+        self.times.wall_seconds = time.perf_counter() - t_start
+        return self.times

@@ -1,0 +1,119 @@
+"""Training runs of an experiment: which are finished, which differ from what the experiment asks
+for, and training (or resuming) the rest with a trainer that is passed in.
+
+A run (``<out>/runs/<algo>-<preset>-s<seed>``) is finished when its ``policy.pt`` has
+``meta["finished"]`` true; an unfinished recurrent run with a checkpoint is resumed, any other
+unfinished run is trained again. A finished run whose saved config differs from what the
+experiment asks for is an error (delete it or use another ``--out``), never silently reused.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+from typing import Callable, Optional
+
+import torch
+import yaml
+
+from ..train import RECURRENT_ALGOS, TrainConfig
+from .spec import Experiment, RunSpec
+
+# trainer(train_config, resume_dir=None, progress=False) -> policy path; marl_vaa.train.train is one
+Trainer = Callable[..., Path]
+
+
+def plain_yaml(x):
+    """``x`` as plain JSON-compatible data, the way it reads back from a YAML file (for comparisons)."""
+    return json.loads(json.dumps(yaml.safe_load(yaml.safe_dump(x)), sort_keys=True, default=str))
+
+
+def run_meta(run_dir: Path) -> dict:
+    """The meta data saved with ``run_dir/policy.pt`` ({} when there is no readable policy file)."""
+    p = Path(run_dir) / "policy.pt"
+    if not p.is_file():
+        return {}
+    try:
+        data = torch.load(p, map_location="cpu", weights_only=True)
+    except Exception:  # a corrupt file is an unfinished run
+        return {}
+    return data.get("meta", {}) if isinstance(data, dict) else {}
+
+
+def run_finished(run_dir: Path) -> bool:
+    """True when ``run_dir/policy.pt`` exists and its meta says the training finished."""
+    return bool(run_meta(run_dir).get("finished"))
+
+
+def config_diff(run_dir: Path, tc: TrainConfig) -> list[str]:
+    """Keys (dotted) where the run's saved config.yaml differs from ``tc``; [] if equal or no saved config."""
+    p = Path(run_dir) / "config.yaml"
+    if not p.is_file():
+        return []
+    saved = yaml.safe_load(p.read_text()) or {}
+    want = tc.to_dict()
+    diffs = []
+    for k in ("algo", "seed", "env", "train"):
+        a, b = plain_yaml(saved.get(k)), plain_yaml(want.get(k))
+        if a == b:
+            continue
+        if isinstance(a, dict) and isinstance(b, dict):
+            diffs += [f"{k}.{kk}" for kk in sorted(set(a) | set(b)) if a.get(kk) != b.get(kk)]
+        else:
+            diffs.append(k)
+    return diffs
+
+
+def ensure_trained(exp: Experiment, spec: RunSpec, out: Path, trainer: Trainer, log: Callable[[str], None] = print,
+                   progress: bool = False) -> Path:
+    """Train ``spec`` with ``trainer`` unless its run directory already holds a finished run (resume an
+    unfinished recurrent run from its checkpoint); returns the run directory. Raises ValueError when a
+    finished run was trained with a different config."""
+    tc = exp.train_config(spec, out)
+    run_dir = Path(tc.run_dir)
+    diff = config_diff(run_dir, tc)
+    if run_finished(run_dir):
+        if diff:
+            raise ValueError(f"{run_dir} holds a finished run trained with a different config (differs in "
+                             f"{', '.join(diff)}); delete it or use another --out")
+        log(f"[train] {spec.label}: finished run reused")
+        return run_dir
+    t0 = time.perf_counter()
+    ckpt = run_dir / "checkpoints" / "latest.pt"
+    if spec.algo in RECURRENT_ALGOS and ckpt.is_file() and not diff:
+        log(f"[train] {spec.label}: resuming from {ckpt}")
+        trainer(tc, resume_dir=run_dir, progress=progress)
+    else:
+        log(f"[train] {spec.label}: training ({', '.join(f'{k}={v}' for k, v in exp.train_budget.get(spec.algo, {}).items())})")
+        trainer(tc, progress=progress)
+    log(f"[train] {spec.label}: done in {time.perf_counter() - t0:.0f} s")
+    return run_dir
+
+
+def stop_reason(meta: dict, budget: dict) -> str:
+    """Why a run stopped, from its policy meta and its train block: the saved ``stopped_by``, else the
+    env-step budget or the wall-time cap it reached, else ``-``."""
+    steps, wall = meta.get("env_steps"), meta.get("wall_time_s")
+    total, cap = budget.get("total_env_steps"), budget.get("max_wall_time_s")
+    if "stopped_by" in meta:
+        return str(meta["stopped_by"])
+    if steps is not None and total is not None and steps >= total:
+        return f"env-step budget ({total})"
+    if wall is not None and cap is not None and wall >= cap:
+        return f"wall-time cap ({cap:g} s): not reproducible"
+    return "-"
+
+
+def stored_train_seconds(exp: Experiment, out: Path) -> tuple[int, float]:
+    """(runs with a wall time, their summed training seconds) over every run of ``exp`` stored in ``out``."""
+    n, total = 0, 0.0
+    for spec in exp.runs():
+        wall = run_meta(Path(out) / "runs" / spec.label).get("wall_time_s")
+        if wall:
+            n, total = n + 1, total + float(wall)
+    return n, total
+
+
+__all__ = ["Trainer", "plain_yaml", "run_meta", "run_finished", "config_diff", "ensure_trained", "stop_reason",
+           "stored_train_seconds"]

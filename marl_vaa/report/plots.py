@@ -1,0 +1,153 @@
+"""matplotlib helpers on plain numbers: the off-screen backend, colours, the one training-curve plot,
+the beam image around the base station and the swarm frame of ``env.render()``.
+
+Nothing here imports the rest of the package: every function takes arrays, lists of dicts or
+numbers, so the faces (``render()``), the quickstart, the training study and the comparison all
+draw the same way.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Optional, Sequence
+
+import numpy as np
+
+# the training-curve quantities, their axis labels and which way is better
+CURVE_LABELS = {
+    "reward_mean": "reward per step (higher is better)",
+    "D_dB": "D toward the BS (dB, higher is better)",
+    "M_dB": "M, training sampler (dB, lower is better)",
+}
+X_LABELS = {"env_steps": "env steps", "wall_time_s": "wall time (s)"}
+BEAM_OFFSET_LABEL = "angular offset from the BS direction (mrad)"
+
+
+def offscreen_pyplot():
+    """matplotlib.pyplot on the non-interactive Agg backend (PNG output; no display needed). An
+    already chosen backend is kept (``force=False``): saving figures works with any of them."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def colours(names: Sequence[str]) -> dict:
+    """A distinct tab10 colour per name, in order."""
+    cmap = offscreen_pyplot().get_cmap("tab10")
+    return {n: cmap(i % 10) for i, n in enumerate(names)}
+
+
+def rolling_mean(values: Sequence[float], window: int) -> np.ndarray:
+    """Trailing mean over the last ``window`` finite values at each point (nan where there are none yet)."""
+    v = np.asarray(values, dtype=float)
+    out = np.full(v.shape, np.nan)
+    for i in range(len(v)):
+        seg = v[max(0, i - window + 1): i + 1]
+        seg = seg[np.isfinite(seg)]
+        if seg.size:
+            out[i] = seg.mean()
+    return out
+
+
+def default_window(n_points: int) -> int:
+    """Rolling-mean window (progress rows) for a curve of ``n_points``: about a twentieth of it, 1 to 50."""
+    return int(min(50, max(1, n_points // 20)))
+
+
+def draw_training_curves(axes, curves: dict, keys: Sequence[str] = ("reward_mean", "D_dB", "M_dB"),
+                         x: str = "env_steps", window: Optional[int] = None,
+                         references: Optional[dict] = None) -> bool:
+    """Draw training curves on ``axes`` (one per key): the raw progress rows thin and faint, their
+    rolling mean bold (the training wind is drawn anew each episode, so the raw curve is noisy).
+
+    ``curves``: {label: [rows, ...]} with one list of progress rows (dicts, ``runio.read_progress``) per
+    run (one per seed). ``x``: ``env_steps`` or ``wall_time_s``. ``references``: {label: D_dB} drawn as
+    dashed horizontal lines on the ``D_dB`` axis. Returns True when at least one curve was drawn.
+    """
+    col = colours(list(curves) + list(references or {}))
+    drawn = False
+    for label, runs in curves.items():
+        for i, rows in enumerate(runs):
+            if not rows:
+                continue
+            xs = np.array([r.get(x, float("nan")) for r in rows], dtype=float)
+            if x == "wall_time_s":
+                xs = xs / 60.0
+            w = window or default_window(len(rows))
+            for ax, k in zip(axes, keys):
+                y = [r.get(k, float("nan")) for r in rows]
+                ax.plot(xs, y, color=col[label], alpha=0.25, lw=0.7)
+                ax.plot(xs, rolling_mean(y, w), color=col[label], lw=1.8, label=label if i == 0 else None)
+            drawn = True
+    for ax, k in zip(axes, keys):
+        if k == "D_dB":
+            for ref, d in (references or {}).items():
+                if d is not None and math.isfinite(d):
+                    ax.axhline(d, ls="--", lw=1, color=col[ref], label=f"{ref} (evaluation)")
+        ax.set_xlabel("wall time (min)" if x == "wall_time_s" else X_LABELS.get(x, x))
+        ax.set_ylabel(CURVE_LABELS.get(k, k))
+        ax.grid(alpha=0.3)
+    return drawn
+
+
+def training_curves_figure(curves: dict, path, title: str, keys: Sequence[str] = ("reward_mean", "D_dB", "M_dB"),
+                           x_keys: Sequence[str] = ("env_steps",), window: Optional[int] = None,
+                           references: Optional[dict] = None) -> bool:
+    """The project's training-curve figure: one row per x axis (``x_keys``), one column per quantity, the
+    legend below the panels. Writes ``path`` (PNG) and returns True when a curve was drawn (the file
+    is written either way)."""
+    plt = offscreen_pyplot()
+    fig, axes = plt.subplots(len(x_keys), len(keys), figsize=(5 * len(keys), 3.6 * len(x_keys) + 0.8), dpi=90,
+                             squeeze=False)
+    drawn = False
+    for row, xk in zip(axes, x_keys):
+        drawn = draw_training_curves(row, curves, keys, x=xk, window=window, references=references) or drawn
+    fig.suptitle(title, fontsize=10)
+    if drawn:
+        handles, labels = axes[0, list(keys).index("D_dB") if "D_dB" in keys else 0].get_legend_handles_labels()
+        fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 6), fontsize=8, frameon=False)
+    fig.tight_layout(rect=(0, 0.07, 1, 0.95))
+    fig.savefig(path)
+    plt.close(fig)
+    return drawn
+
+
+def beam_image(ax, offsets: np.ndarray, pattern_db: np.ndarray, title: str = ""):
+    """The beam window (``physics.pattern.beam_window``) as an image on ``ax``: offsets in mrad, -30 to
+    0 dB relative to full coherence, the BS direction marked with a cyan +. Returns the image."""
+    off = np.asarray(offsets) * 1e3
+    im = ax.imshow(np.asarray(pattern_db).T, origin="lower", extent=[off[0], off[-1], off[0], off[-1]], vmin=-30, vmax=0,
+                   cmap="magma")
+    ax.plot([0], [0], "c+", ms=10)
+    if title:
+        ax.set_title(title, fontsize=9)
+    ax.set_xlabel(BEAM_OFFSET_LABEL, fontsize=8)
+    ax.set_ylabel(BEAM_OFFSET_LABEL, fontsize=8)
+    return im
+
+
+def swarm_frame(start_xy: np.ndarray, now_xy: np.ndarray, weights: np.ndarray, t_s: float, offsets: np.ndarray,
+                pattern_db: np.ndarray, d_db: float, m_db: float) -> np.ndarray:
+    """An RGB image (H, W, 3) uint8 for ``render()``: the swarm seen from above (start and now, colour =
+    weight; positions in m) and the beam window around the BS with D and M (dB) in the title."""
+    plt = offscreen_pyplot()
+    fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(8, 3.6), dpi=80)
+    ax0.scatter(start_xy[:, 0], start_xy[:, 1], s=18, facecolors="none", edgecolors="grey", label="start")
+    sc = ax0.scatter(now_xy[:, 0], now_xy[:, 1], c=weights, cmap="viridis", vmin=0, vmax=1, s=22,
+                     label="now (colour = weight)")
+    ax0.set_xlabel("x (m)")
+    ax0.set_ylabel("y (m)")
+    ax0.set_title(f"swarm, t = {t_s:.1f} s")
+    ax0.legend(fontsize=6, loc="upper right")
+    fig.colorbar(sc, ax=ax0, fraction=0.046)
+    im = beam_image(ax1, offsets, pattern_db, f"beam at BS: D {d_db:.1f} dB, M {m_db:.1f} dB")
+    ax1.set_ylabel("")
+    fig.colorbar(im, ax=ax1, fraction=0.046, label="dB rel. coherent")
+    fig.tight_layout()
+    fig.canvas.draw()
+    img = np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
+    plt.close(fig)
+    return img
