@@ -14,6 +14,8 @@ import numpy as np
 from .config import load_env_config
 from .core import SwarmCore
 from .physics import amplitude_oracle, phase_rule_weights
+from .physics.pattern import beam_window
+from .report.demo import beam_panels_figure
 
 
 def run_demo(preset: str = "paper-8", out_dir: str = "out/demo", seed: int = 0, every: int = 20, **overrides) -> dict:
@@ -60,28 +62,14 @@ def run_demo(preset: str = "paper-8", out_dir: str = "out/demo", seed: int = 0, 
 
 
 def _plot(cfg, seed, cores, out: Path) -> None:
-    from .envs.render import offscreen_pyplot
-
-    plt = offscreen_pyplot()
-
-    from .envs.render import beam_window
-
     start = SwarmCore(cfg, n_envs=1, seed=seed)
     start.reset(seed=seed)
-    panels = [("before the wind", start, None), ("after, static weights", cores["static"], None),
-              ("after, phase rule", cores["phase_rule"], None), ("after, oracle", cores["oracle"], None)]
-    fig, axes = plt.subplots(1, 4, figsize=(15, 3.8), dpi=90)
-    for ax, (title, core, w) in zip(axes, panels):
-        off, pat = beam_window(core, weights=w)
-        im = ax.imshow(pat.T, origin="lower", vmin=-30, vmax=0, cmap="magma",
-                       extent=[off[0] * 1e3, off[-1] * 1e3, off[0] * 1e3, off[-1] * 1e3])
-        ax.plot([0], [0], "c+", ms=10)
-        ax.set_title(f"{title}\nD {float(core.metrics.D_dB[0]):.2f} dB", fontsize=9)
-        ax.set_xlabel("offset from BS direction (mrad)")
-    axes[0].set_ylabel("offset (mrad)")
-    fig.colorbar(im, ax=axes, fraction=0.02, label="power rel. full coherence (dB)")
-    fig.savefig(out / "beam_before_after.png", bbox_inches="tight")
-    plt.close(fig)
+    panels = [("before the wind", start), ("after, static weights", cores["static"]),
+              ("after, phase rule", cores["phase_rule"]), ("after, oracle", cores["oracle"])]
+    beam_panels_figure([(title, *beam_window(core), float(core.metrics.D_dB[0]), float(core.t[0]))
+                        for title, core in panels], out / "beam_before_after.png",
+                       f"Beam around the base station (cyan +), {cfg.n_uavs} UAVs, {cfg.wind} wind at "
+                       f"{cfg.wind_speed:g} m/s, seed {seed}")
 
 
 def main(argv=None) -> None:

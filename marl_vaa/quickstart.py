@@ -14,6 +14,7 @@ from pathlib import Path
 import torch
 
 from .evaluate import evaluate_policy, resolve_policy, write_results
+from .report.quickstart import quickstart_figure, summary_table
 from .runio import read_progress
 from .train import load_train_config, read_config_dir, train
 
@@ -39,41 +40,16 @@ def run(minutes: float = 2.0, episodes: int = 10, out: str = "out/quickstart", s
         summaries[name] = res["summary"]
     print(f"\nevaluation: paper-8, moderate Dryden, hold, {episodes} held-out episodes (95% CI over episodes); "
           f"M on {summaries['static']['sampler']}, M refined on {refined_episodes} episodes at the last step")
-    print(f"{'policy':<11} {'D (dB)':>14} {'M (dB)':>14} {'M refined':>10} {'reward':>15} {'recovery':>9}")
-    for name, s in summaries.items():
-        print(f"{name:<11} {s['D_dB']:7.2f} ± {s['D_dB_ci95']:4.2f} {s['M_dB']:7.2f} ± {s['M_dB_ci95']:4.2f} "
-              f"{s.get('M_refined_dB', float('nan')):10.2f} {s['reward']:8.3f} ± {s['reward_ci95']:4.2f} "
-              f"{s['recovery_fraction']:9.2f}")
+    print(summary_table(summaries))
     _plot(summaries, out_dir)
     print(f"wrote {out_dir / 'quickstart.png'}")
     return summaries
 
 
 def _plot(summaries: dict, out_dir: Path) -> None:
-
-    from .envs.render import offscreen_pyplot
-
-    plt = offscreen_pyplot()
-
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4), dpi=90)
-    names = list(summaries)
-    for ax, key, label in ((axes[0], "D_dB", "D (dB), exact"), (axes[1], "M_dB", "M (dB), training sampler")):
-        ax.bar(names, [summaries[n][key] for n in names], yerr=[summaries[n][key + "_ci95"] for n in names], capsize=3)
-        ax.set_ylabel(label)
-        ax.tick_params(axis="x", rotation=20)
-    for algo in ("mappo", "ppo_la"):
-        rows = read_progress(out_dir / "runs" / algo)
-        if rows:
-            axes[2].plot([r["env_steps"] for r in rows], [r["D_dB"] for r in rows], label=algo)
-    for ref in ("phase_rule", "oracle", "static"):
-        axes[2].axhline(summaries[ref]["D_dB"], ls="--", lw=1, label=ref, color={"phase_rule": "g", "oracle": "k", "static": "r"}[ref])
-    axes[2].set_xlabel("env steps")
-    axes[2].set_ylabel("training D (dB)")
-    axes[2].legend(fontsize=8)
-    fig.suptitle("marl-vaa quickstart: paper-8, moderate Dryden turbulence, position hold")
-    fig.tight_layout()
-    fig.savefig(out_dir / "quickstart.png")
-    plt.close(fig)
+    curves = {algo: [read_progress(out_dir / "runs" / algo)] for algo in ("mappo", "ppo_la")}
+    quickstart_figure(summaries, curves, out_dir / "quickstart.png",
+                      "marl-vaa quickstart: paper-8, moderate Dryden turbulence, position hold")
 
 
 def main(argv=None) -> None:
