@@ -2,13 +2,16 @@
 
 import copy
 import json
+from pathlib import Path
 
 import pytest
 import torch
 import yaml
 
 from marl_vaa import compare
-from marl_vaa.compare import load_experiment
+from marl_vaa.evaluate import evaluate_policy
+from marl_vaa.experiments import Runner, RunSpec, Scenario, load_experiment, run_finished
+from marl_vaa.report.comparison import write_report
 
 torch.set_num_threads(1)
 
@@ -81,43 +84,51 @@ def test_missing_keys_and_set_overrides():
 
 def test_training_config_is_base_config_plus_train_env_and_budget():
     exp = _exp(algos=["mappo", "dqn"], **{"train_budget.dqn": {"max_wall_time_s": 7}})
-    from pathlib import Path
-
-    tc = exp.train_config(compare.RunSpec("dqn", "paper-8", 4), Path("/tmp/x"))
+    tc = exp.train_config(RunSpec("dqn", "paper-8", 4), Path("/tmp/x"))
     assert tc.seed == 4 and tc.run_dir == "/tmp/x/runs/dqn-paper-8-s4"
     assert tc.env["wind"] == "random" and tc.env["action_mode"] == "discrete" and tc.env["preset"] == "paper-8"
     assert tc.train["max_wall_time_s"] == 7 and tc.train["num_envs"] == 8  # base kept
     # a single-wind (cross-wind) variant keeps the speed randomisation, fixes the type
-    tcw = exp.train_config(compare.RunSpec("mappo", "paper-8", 0, "dryden"), Path("/tmp/x"))
+    tcw = exp.train_config(RunSpec("mappo", "paper-8", 0, "dryden"), Path("/tmp/x"))
     assert tcw.env["wind_params"]["types"] == ["dryden"] and tcw.run_dir.endswith("mappo-paper-8-wind_dryden-s0")
     # evaluation env: train_env without its wind + the scenario; schedule gets default segments
-    cfg = exp.eval_env_config(compare.Scenario("paper-8", "schedule", 4.0))
+    cfg = exp.eval_env_config(Scenario("paper-8", "schedule", 4.0))
     assert cfg.wind == "schedule" and cfg.wind_speed == 4.0 and cfg.max_cycles == 10
     assert [s[1] for s in cfg.wind_params["segments"]] == ["constant", "shear", "dryden"]
-    assert exp.eval_env_config(compare.Scenario("paper-8", "dryden", 4.0)).wind_params == {"intensity": "moderate"}
+    assert exp.eval_env_config(Scenario("paper-8", "dryden", 4.0)).wind_params == {"intensity": "moderate"}
 
 
-def test_micro_experiment_end_to_end_then_reuses_runs_and_cells(tmp_path, monkeypatch):
+def no_train(*a, **k):
+    raise AssertionError("train must not be called for a finished run")
+
+
+def no_eval(*a, **k):
+    raise AssertionError("cached cells must not be re-evaluated")
+
+
+def test_micro_experiment_end_to_end_then_reuses_runs_and_cells(tmp_path):
     cfg_path = tmp_path / "micro.yaml"
     cfg_path.write_text(yaml.safe_dump(MICRO))
     out = tmp_path / "out"
-    compare.main(["--config", str(cfg_path), "--out", str(out)])
+    compare.main(["--config", str(cfg_path), "--out", str(out), "--no-progress"])
     report = out / "report.md"
     assert report.is_file()
     text = report.read_text()
-    for heading in ("## paper-8", "### D (dB) by policy and wind type", "### Overall", "## Generalisation",
+    for heading in ("## paper-8", "### D (dB, higher better) by policy and wind type", "### Overall", "## Generalisation",
                     "### Noise robustness", "## The paper's values beside ours", "MAPPO"):
         assert heading in text, heading
     assert "1 training seeds" in text or "over the 1 training seeds" in text
     assert "| mappo-paper-8-s0 | 40 |" in text and "env-step budget (40)" in text
     assert "Compute stored in this folder over all invocations: 1 training runs" in text
+    assert f"Produced by `marl-vaa compare --config {cfg_path} --out {out} --no-progress`" in text
+    assert "M > 0 dB means a sidelobe stronger than the beam toward the BS" in text and "docs/model.md, section 9" in text
     figs = {p.name for p in (out / "figures").glob("*.png")}
-    assert {"training_curves_paper-8.png", "d_vs_m_paper-8.png", "speed_paper-8.png", "beam_paper-8.png",
-            "displacement_paper-8.png"} <= figs
+    assert {"training_curves_paper-8.png", "d_vs_m_paper-8.png", "speed_paper-8.png", "speed_all_paper-8.png",
+            "beam_paper-8.png", "displacement_paper-8.png"} <= figs
     for f in figs:
         assert (out / "figures" / f).stat().st_size > 5000, f
     policy = out / "runs" / "mappo-paper-8-s0" / "policy.pt"
-    assert compare.run_finished(policy.parent)
+    assert run_finished(policy.parent)
     mtime = policy.stat().st_mtime_ns
     cells = sorted((out / "cells").rglob("*.json"))
     assert len(cells) >= 4 + 2  # 4 policies x 1 scenario, + noise cells, + paper values
@@ -125,23 +136,19 @@ def test_micro_experiment_end_to_end_then_reuses_runs_and_cells(tmp_path, monkey
     assert one["summary"]["episodes"] == 2 and "M_refined_dB" in one["summary"]
     cell_mtimes = {c: c.stat().st_mtime_ns for c in cells}
 
-    # second run: nothing trained, nothing re-evaluated
-    def no_train(*a, **k):
-        raise AssertionError("train must not be called for a finished run")
-
-    def no_eval(*a, **k):
-        raise AssertionError("cached cells must not be re-evaluated")
-
-    monkeypatch.setattr(compare, "train", no_train)
-    monkeypatch.setattr(compare, "evaluate_policy", no_eval)
-    compare.main(["--config", str(cfg_path), "--out", str(out)])
+    # second run with a trainer and an evaluator that fail: nothing trained, nothing re-evaluated
+    exp = load_experiment(cfg_path)
+    runner = Runner(exp, out, trainer=no_train, evaluate=no_eval, reference=no_eval, log=lambda s: None)
+    times = runner.run()
+    write_report(exp, out, runner.cells, times, "marl-vaa compare --config micro.yaml", log=lambda s: None)
     assert policy.stat().st_mtime_ns == mtime
     assert {c: c.stat().st_mtime_ns for c in sorted((out / "cells").rglob("*.json"))} == cell_mtimes
-    assert "0 cells evaluated" in report.read_text()
+    assert "0 cells evaluated" in report.read_text() and runner.cells.evaluated == 0
 
     # a changed budget for a finished run is an error, not a silent reuse
     with pytest.raises(SystemExit, match="different config .*train.total_env_steps"):
-        compare.main(["--config", str(cfg_path), "--out", str(out), "--set", "train_budget.mappo.total_env_steps=50"])
+        compare.main(["--config", str(cfg_path), "--out", str(out), "--no-progress",
+                      "--set", "train_budget.mappo.total_env_steps=50"])
 
 
 def test_shared_oracle_reference_gives_the_same_cell_as_solving_it_per_policy():
@@ -164,7 +171,7 @@ def test_shared_oracle_reference_gives_the_same_cell_as_solving_it_per_policy():
         evaluate_policy(resolve_policy("static"), cfg, episodes=2, seed=11, refined_steps=[], reference=ref)
 
 
-def test_partial_runs_per_preset_then_report_reuses_them(tmp_path, monkeypatch):
+def test_partial_runs_per_preset_then_report_reuses_them(tmp_path):
     d = copy.deepcopy(MICRO)
     d["presets"] = ["paper-8", "paper-16"]
     d["fixed_policies"] = ["static", "phase_rule"]
@@ -176,38 +183,32 @@ def test_partial_runs_per_preset_then_report_reuses_them(tmp_path, monkeypatch):
     out = tmp_path / "out"
     with pytest.raises(SystemExit, match=r"--presets paper-32 not in the experiment's presets"):
         compare.main(["--config", str(cfg_path), "--out", str(out), "--presets", "paper-32"])
-    compare.main(["--config", str(cfg_path), "--out", str(out), "--presets", "paper-8"])
+    compare.main(["--config", str(cfg_path), "--out", str(out), "--presets", "paper-8", "--no-progress"])
     assert (out / "runs" / "mappo-paper-8-s0" / "policy.pt").is_file()
     assert not (out / "runs" / "mappo-paper-16-s0").exists() and not (out / "report.md").exists()
     assert not any("paper-16" in c.name for c in (out / "cells").rglob("*.json"))
-    compare.main(["--config", str(cfg_path), "--out", str(out), "--presets", "paper-16"])
+    compare.main(["--config", str(cfg_path), "--out", str(out), "--presets", "paper-16", "--no-progress"])
     assert (out / "runs" / "mappo-paper-16-s0" / "policy.pt").is_file()
 
     # the final pass trains nothing; only the cross-size cells (MAPPO of one size on the other) are new
-    def no_train(*a, **k):
-        raise AssertionError("train must not be called for a finished run")
-
     seen = []
-    real = compare.evaluate_policy
 
     def spy(policy, cfg, **k):
         seen.append((getattr(policy, "name", ""), cfg.n_uavs))
-        return real(policy, cfg, **k)
+        return evaluate_policy(policy, cfg, **k)
 
-    monkeypatch.setattr(compare, "train", no_train)
-    monkeypatch.setattr(compare, "evaluate_policy", spy)
-    compare.main(["--config", str(cfg_path), "--out", str(out)])
-    assert (out / "report.md").is_file() and "## Generalisation" in (out / "report.md").read_text()
+    exp = load_experiment(cfg_path)
+    runner = Runner(exp, out, trainer=no_train, evaluate=spy, log=lambda s: None)
+    times = runner.run()
     assert len(seen) == 2, seen  # MAPPO-8 on 16 and MAPPO-16 on 8, one wind at the reference speed each
+    write_report(exp, out, runner.cells, times, "marl-vaa compare", log=lambda s: None)
+    assert (out / "report.md").is_file() and "## Generalisation" in (out / "report.md").read_text()
+    assert "MAPPO | paper-8 | paper-16" in (out / "report.md").read_text()
 
 
 def test_publish_report_keeps_the_summary_and_rewrites_figure_links(tmp_path):
-    import importlib.util
-    from pathlib import Path
+    from train import publish_report as pub
 
-    spec = importlib.util.spec_from_file_location("publish_report", Path(__file__).parent.parent / "train" / "publish_report.py")
-    pub = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(pub)
     out = tmp_path / "out" / "paper"
     (out / "figures").mkdir(parents=True)
     (out / "figures" / "beam_paper-8.png").write_bytes(b"png")

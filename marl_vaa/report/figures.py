@@ -66,8 +66,16 @@ def d_vs_m(rows: dict, policies: list, winds: list, preset: str, path: Path) -> 
 
 def d_m_vs_speed(rows: dict, policies: list, winds: list, speeds: list, preset: str, path: Path,
                  title: str = "") -> None:
+    """Write :func:`speed_figure` to ``path`` (PNG)."""
+    plt = offscreen_pyplot()
+    fig = speed_figure(rows, policies, winds, speeds, preset, title)
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def speed_figure(rows: dict, policies: list, winds: list, speeds: list, preset: str, title: str = ""):
     """D (top row) and M (bottom row) against mean wind speed, one column per wind type, shared y scales per
-    row, the legend outside the panels; ``rows[(policy, wind, speed)] = {metric: estimate}``."""
+    row, the legend outside the panels; ``rows[(policy, wind, speed)] = {metric: estimate}``. Returns the figure."""
     plt = offscreen_pyplot()
     col = colours(policies)
     fig, axes = plt.subplots(2, len(winds), figsize=(3.4 * len(winds) + 1.6, 6.5), dpi=90, squeeze=False,
@@ -94,8 +102,7 @@ def d_m_vs_speed(rows: dict, policies: list, winds: list, speeds: list, preset: 
     fig.suptitle(title or f"D and M against wind speed, {preset} (error bars: 95% CI, over seeds where there are "
                           "several)", fontsize=10)
     fig.tight_layout(rect=(0, 0, 1.0 - 1.6 / (3.4 * len(winds) + 1.6), 0.95))
-    fig.savefig(path)
-    plt.close(fig)
+    return fig
 
 
 def beam(traces: dict, cfg, preset: str, path: Path) -> None:

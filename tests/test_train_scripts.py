@@ -1,0 +1,70 @@
+"""The scripts of the top-level train/ folder, imported as modules: training entry points and reports."""
+
+import json
+
+import pytest
+import torch
+import yaml
+
+from train import experiment_runs, recurrent_ppo, sb3_baselines, training_report
+
+torch.set_num_threads(1)
+
+TINY = ["--set", "train.num_envs=2", "--set", "train.rollout_steps=10", "--set", "train.bptt_chunk=5",
+        "--set", "train.epochs=1", "--set", "train.total_env_steps=40", "--set", "env.max_cycles=10",
+        "--set", "env.sampler_params={n_points: 256, antipodal: true}", "--set", "torch_threads=1"]
+
+
+def test_recurrent_ppo_trains_one_run(tmp_path, capsys):
+    policy = recurrent_ppo.main(["--algo", "ppo_la", "--preset", "paper-8", "--seed", "3", "--run-dir",
+                                 str(tmp_path / "run"), "--no-progress"] + TINY)
+    assert policy.is_file() and "policy written to" in capsys.readouterr().out
+    saved = yaml.safe_load((tmp_path / "run" / "config.yaml").read_text())
+    assert saved["algo"] == "ppo_la" and saved["seed"] == 3 and saved["train"]["total_env_steps"] == 40
+
+
+def test_training_scripts_refuse_other_families_and_bad_configs(tmp_path, capsys):
+    with pytest.raises(SystemExit):
+        sb3_baselines.main(["--algo", "mappo"])
+    assert "invalid choice: 'mappo'" in capsys.readouterr().err
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text(yaml.safe_dump({"algo": "mappo", "env": {"preset": "paper-8"}}))
+    with pytest.raises(SystemExit, match="trains mappo, not --algo ppo_la"):
+        recurrent_ppo.main(["--algo", "ppo_la", "--config", str(cfg)])
+    with pytest.raises(SystemExit, match=r"python -m train.recurrent_ppo: .*unknown"):
+        recurrent_ppo.main(["--algo", "mappo", "--set", "trian.lr=1"])
+
+
+def test_experiment_runs_trains_then_reuses(tmp_path, capsys):
+    exp = {"name": "tiny", "algos": ["mappo"], "fixed_policies": ["static"], "presets": ["paper-8"], "seeds": [0],
+           "torch_threads": 1,
+           "train_env": {"max_cycles": 10, "sampler_params": {"n_points": 256, "antipodal": True}},
+           "train_budget": {"mappo": {"num_envs": 2, "rollout_steps": 10, "bptt_chunk": 5, "epochs": 1,
+                                      "total_env_steps": 40}},
+           "eval": {"episodes": 2, "winds": ["dryden"], "speeds": [5.0]}, "paper_values": {"swarms": 0}}
+    cfg = tmp_path / "tiny.yaml"
+    cfg.write_text(yaml.safe_dump(exp))
+    out = experiment_runs.main(["--config", str(cfg), "--out", str(tmp_path / "out"), "--no-progress"])
+    assert (out / "runs" / "mappo-paper-8-s0" / "policy.pt").is_file() and not (out / "cells").exists()
+    capsys.readouterr()
+    experiment_runs.main(["--config", str(cfg), "--out", str(out), "--no-progress"])
+    assert "finished run reused" in capsys.readouterr().out
+
+
+def test_training_report_rewrites_the_page_from_json(tmp_path):
+    s = {"D_dB": 5.0, "D_dB_ci95": 0.5, "M_dB": 1.0, "M_dB_ci95": 0.2, "reward": 3.0, "reward_ci95": 0.1,
+         "recovery_fraction": 0.4, "recovery_fraction_ci95": 0.1, "latency_ms_per_decision": 0.01}
+    results = {"paper-8": {"eval": {"phase_rule": s, "mappo": {**s, "D_dB": 5.1, "reward": 3.5}},
+                           "train": {"mappo": {"env_steps": 1000, "wall_time_s": 10.0, "finished": True}},
+                           "curves": {"mappo": []}}}
+    out = tmp_path / "runs"
+    out.mkdir()
+    (out / "training_report.json").write_text(json.dumps({"args": {"minutes": 5.0, "episodes": 20},
+                                                          "results": results}))
+    doc = tmp_path / "training.md"
+    training_report.main(["--out", str(out), "--doc", str(doc), "--from-json"])
+    text = doc.read_text()
+    assert text.startswith("# Training results\n\nProduced by `python -m train.training_report --minutes 5 ")
+    assert "M > 0 dB means some sidelobe is stronger than the beam toward the base station" in text
+    assert "| mappo | 5.10 ± 0.50 | 1.00 ± 0.20 | n/a | n/a | 3.500 ± 0.100 | 0.40 ± 0.10 | 1000 | 10 | 100 |" in text
+    assert "MAPPO beats `phase_rule` on mean reward: **met**" in text
