@@ -58,10 +58,10 @@ from typing import Optional
 
 import yaml
 
-from ..config import FIELD_NAMES, load_env_config, preset_names
+from ..config import FIELD_NAMES, EnvConfig, load_env_config, preset_names
 from ..evaluate import EVAL_SEED
 from ..physics import RefinedSampler
-from ..train import ALGOS, apply_sets, load_train_config
+from ..train import ALGOS, TrainConfig, apply_sets, load_train_config
 from ..wind import WIND_MODELS
 
 TOP_KEYS = ("name", "algos", "fixed_policies", "presets", "seeds", "torch_threads", "base_configs", "train_env",
@@ -201,6 +201,7 @@ class Experiment:
 
     # ------------------------------------------------------------------ training
     def base_config(self, algo: str, preset: str) -> dict:
+        """The raw ``<base_configs>/<algo>-<preset>.yaml`` mapping (ValueError when missing or for another algo)."""
         path = self.base_configs / f"{algo}-{preset}.yaml"
         if not path.is_file():
             raise ValueError(f"no base training config {path} for algo {algo!r} on preset {preset!r} "
@@ -211,7 +212,8 @@ class Experiment:
             raise ValueError(f"{path}: algo is {data.get('algo')!r}, expected {algo!r}")
         return data
 
-    def train_config(self, spec: RunSpec, out: Path):
+    def train_config(self, spec: RunSpec, out: Path) -> TrainConfig:
+        """The validated training config of run ``spec`` with its run directory under ``out/runs``."""
         base = self.base_config(spec.algo, spec.preset)
         base_env = base.get("env") or {}
         env = {"preset": spec.preset, **{k: base_env[k] for k in ALGO_ENV_KEYS if k in base_env},
@@ -245,6 +247,7 @@ class Experiment:
         return env
 
     def runs(self) -> list[RunSpec]:
+        """Every training run: each algorithm x preset x seed, then the cross-wind variants."""
         out = [RunSpec(a, p, s) for p in self.presets for a in self.algos for s in self.seeds]
         cw = self.cross_wind
         if cw:
@@ -253,9 +256,11 @@ class Experiment:
 
     # ------------------------------------------------------------------ evaluation
     def wind_params_for(self, wind: str) -> dict:
+        """Evaluation wind parameters of a wind type: the defaults updated by ``eval.wind_params``."""
         return copy.deepcopy({**DEFAULT_WIND_PARAMS.get(wind, {}), **self.wind_params.get(wind, {})})
 
-    def eval_env_config(self, sc: Scenario):
+    def eval_env_config(self, sc: Scenario) -> EnvConfig:
+        """The EnvConfig of an evaluation scenario (see the module docstring for how it is built)."""
         env = {k: v for k, v in copy.deepcopy(self.train_env).items() if k not in WIND_KEYS}
         env.update(copy.deepcopy(self.eval_env))
         env.update(wind=sc.wind, wind_speed=float(sc.speed), wind_params=self.wind_params_for(sc.wind))
@@ -265,9 +270,11 @@ class Experiment:
         return load_env_config(sc.preset, **env)
 
     def base_noise(self, key: str) -> float:
+        """The train_env / eval.env value of a noise key (m for position_noise, m/s for wind_speed_noise)."""
         return float({**self.train_env, **self.eval_env}.get(key, 0.0))
 
     def grid(self, preset: str) -> list[Scenario]:
+        """The main evaluation grid of ``preset``: every wind type x mean speed (m/s)."""
         return [Scenario(preset, w, v) for w in self.winds for v in self.speeds]
 
     def ref_scenarios(self, preset: str) -> list[Scenario]:

@@ -17,12 +17,11 @@ import numpy as np
 
 from ..evaluate import evaluate_policy, resolve_policy
 from ..runio import read_progress
-from ..train import load_train_config, read_config_dir, train
+from ..train import RECURRENT_ALGOS, load_train_config, read_config_dir, train  # recurrent: --minutes, SB3: --baseline-minutes
 from .runs import Trainer, run_finished
 from .spec import RunSpec
 
 FIXED = ("static", "phase_rule", "oracle")
-RECURRENT_MINUTES_KEY = ("mappo", "ppo_la")  # these use --minutes, the SB3 baselines --baseline-minutes
 
 
 def train_one(algo: str, preset: str, minutes: float, out: Path, reuse: bool, seed: int = 0,
@@ -99,7 +98,7 @@ def study_preset(preset: str, algos: list, minutes: float, baseline_minutes: flo
     configs = Path(configs or read_config_dir())
     res = {"eval": {}, "curves": {}, "train": {}}
     for algo in algos:
-        m = minutes if algo in RECURRENT_MINUTES_KEY else baseline_minutes
+        m = minutes if algo in RECURRENT_ALGOS else baseline_minutes
         policy_path = train_one(algo, preset, m, out, reuse, configs=configs, trainer=trainer)
         pol = resolve_policy(str(policy_path))
         res["train"][algo] = {k: pol.meta.get(k) for k in ("env_steps", "wall_time_s", "finished")}

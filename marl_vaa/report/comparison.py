@@ -9,7 +9,7 @@ from __future__ import annotations
 import json
 import os
 from pathlib import Path
-from typing import Callable, Optional
+from typing import Callable
 
 from ..evaluate import MIN_GAP_DB
 from ..experiments.cells import CellCache
