@@ -79,7 +79,7 @@ class ComparisonReport:
         f = self.fig_dir / f"speed_{preset}.png"
         figures.d_m_vs_speed(tables["by_ws"], head, exp.winds, exp.speeds, preset, f,
                              title=f"D and M against wind speed, {preset}: the best learned policy, the best hand-made "
-                                   "policy and the oracle (error bars: 95% CI)")
+                                   "policy and the oracle (error bars: 95% CI)", names=figures.headline_names(head))
         figs["speed"] = f
         f = self.fig_dir / f"speed_all_{preset}.png"
         figures.d_m_vs_speed(tables["by_ws"], pols, exp.winds, exp.speeds, preset, f)

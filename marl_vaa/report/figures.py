@@ -5,7 +5,9 @@ writes one PNG."""
 from __future__ import annotations
 
 import math
+import textwrap
 from pathlib import Path
+from typing import Optional
 
 import numpy as np
 
@@ -20,6 +22,14 @@ HAND_MADE = ("static", "phase_rule")  # the non-learning policies a deployment c
 def label(name: str) -> str:
     """The display name of a policy."""
     return LABELS.get(name, name)
+
+
+def headline_names(policies: list) -> dict:
+    """Legend names of the headline series: the policy and its role."""
+    def role(p):
+        return "upper bound" if p == "oracle" else "best hand-made" if p in HAND_MADE else "best learned"
+
+    return {p: f"{label(p)} ({role(p)})" for p in policies}
 
 
 def headline_policies(overall: dict, learned: list, fixed: list) -> list:
@@ -65,20 +75,23 @@ def d_vs_m(rows: dict, policies: list, winds: list, preset: str, path: Path) -> 
 
 
 def d_m_vs_speed(rows: dict, policies: list, winds: list, speeds: list, preset: str, path: Path,
-                 title: str = "") -> None:
+                 title: str = "", names: Optional[dict] = None) -> None:
     """Write :func:`speed_figure` to ``path`` (PNG)."""
     plt = offscreen_pyplot()
-    fig = speed_figure(rows, policies, winds, speeds, preset, title)
-    fig.savefig(path)
+    fig = speed_figure(rows, policies, winds, speeds, preset, title, names)
+    fig.savefig(path, bbox_inches="tight")  # the legend sits outside the panels
     plt.close(fig)
 
 
-def speed_figure(rows: dict, policies: list, winds: list, speeds: list, preset: str, title: str = ""):
+def speed_figure(rows: dict, policies: list, winds: list, speeds: list, preset: str, title: str = "",
+                 names: Optional[dict] = None):
     """D (top row) and M (bottom row) against mean wind speed, one column per wind type, shared y scales per
-    row, the legend outside the panels; ``rows[(policy, wind, speed)] = {metric: estimate}``. Returns the figure."""
+    row, the legend outside the panels; ``rows[(policy, wind, speed)] = {metric: estimate}``; ``names``:
+    legend names by policy (default: the display names). Returns the figure."""
+    names = names or {}
     plt = offscreen_pyplot()
     col = colours(policies)
-    fig, axes = plt.subplots(2, len(winds), figsize=(3.4 * len(winds) + 1.6, 6.5), dpi=90, squeeze=False,
+    fig, axes = plt.subplots(2, len(winds), figsize=(3.4 * len(winds) + 1.6, 6.8), dpi=90, squeeze=False,
                              sharey="row", sharex=True)
     for j, w in enumerate(winds):
         for i, mk in enumerate(("D_dB", "M_dB")):
@@ -87,7 +100,7 @@ def speed_figure(rows: dict, policies: list, winds: list, speeds: list, preset: 
                 m = [rows[(p, w, v)][mk].mean if (p, w, v) in rows else float("nan") for v in speeds]
                 e = [rows[(p, w, v)][mk].ci if (p, w, v) in rows else float("nan") for v in speeds]
                 e = [x if math.isfinite(x) else 0.0 for x in e]
-                ax.errorbar(speeds, m, yerr=e, color=col[p], marker="o", ms=3, capsize=2, lw=1.4, label=label(p))
+                ax.errorbar(speeds, m, yerr=e, color=col[p], marker="o", ms=3, capsize=2, lw=1.4, label=names.get(p, label(p)))
             if i == 0:
                 ax.set_title(w)
             else:
@@ -97,11 +110,11 @@ def speed_figure(rows: dict, policies: list, winds: list, speeds: list, preset: 
         axes[0, 0].set_ylabel("D toward the BS (dB)\nhigher is better")
         axes[1, 0].set_ylabel("M, training sampler (dB)\nlower is better; > 0: sidelobe above beam")
     handles, labels_ = axes[0, 0].get_legend_handles_labels()
-    fig.legend(handles, labels_, loc="center left", bbox_to_anchor=(1.0 - 1.5 / (3.4 * len(winds) + 1.6), 0.5),
-               fontsize=8, frameon=False)
-    fig.suptitle(title or f"D and M against wind speed, {preset} (error bars: 95% CI, over seeds where there are "
-                          "several)", fontsize=10)
-    fig.tight_layout(rect=(0, 0, 1.0 - 1.6 / (3.4 * len(winds) + 1.6), 0.95))
+    width = 3.4 * len(winds) + 1.6
+    fig.suptitle(textwrap.fill(title or f"D and M against wind speed, {preset} (error bars: 95% CI, over seeds where "
+                                        "there are several)", width=int(width * 11)), fontsize=10)
+    fig.tight_layout(rect=(0, 0, 1, 0.93))
+    fig.legend(handles, labels_, loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize=8, frameon=False)
     return fig
 
 
