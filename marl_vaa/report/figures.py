@@ -66,9 +66,9 @@ def d_vs_m(rows: dict, policies: list, winds: list, preset: str, path: Path) -> 
     h = [Line2D([], [], color=col[p], marker="o", ls="", label=label(p)) for p in policies]
     h += [Line2D([], [], color="grey", marker=markers[j % len(markers)], ls="", label=w) for j, w in enumerate(winds)]
     fig.legend(handles=h, fontsize=8, loc="center left", bbox_to_anchor=(0.86, 0.5), frameon=False)
-    fig.suptitle(f"D against M per policy (colour) and wind type (marker), {preset}; mean over speeds and seeds; "
-                 "upper left is better; right of the dotted line (M > 0 dB) a sidelobe is stronger than the beam "
-                 "toward the BS", fontsize=9)
+    fig.suptitle(textwrap.fill(f"D against M per policy (colour) and wind type (marker), {preset}; mean over speeds and "
+                               "seeds; upper left is better; right of the dotted line (M > 0 dB) a sidelobe is stronger "
+                               "than the beam toward the BS", width=130), fontsize=9)
     fig.tight_layout(rect=(0, 0, 0.85, 0.95))
     fig.savefig(path)
     plt.close(fig)
