@@ -226,3 +226,15 @@ def test_publish_report_keeps_the_summary_and_rewrites_figure_links(tmp_path):
     assert "`results/paper/experiment.yaml`" in text and "## Comparison: paper" in text
     assert (tmp_path / "docs" / "results" / "paper" / "beam_paper-8.png").read_bytes() == b"png"
     assert pub.headline(text).startswith("### Overall (x)") and "## Figures" not in pub.headline(text)
+
+
+def test_cli_help_is_plain_text_with_every_default(capsys):
+    with pytest.raises(SystemExit):
+        compare.main(["--help"])
+    text = capsys.readouterr().out
+    assert "``" not in text and ":func:" not in text
+    options = [line.split()[0] for line in text.splitlines() if line.startswith("  --")]
+    assert options == ["--config", "--out", "--set", "--plan", "--presets", "--no-progress"]
+    for opt in options:
+        block = text.split("  " + opt, 1)[1].split("\n  --", 1)[0]
+        assert "(default" in block or "(required)" in block, opt

@@ -61,7 +61,7 @@ import yaml
 from ..config import FIELD_NAMES, EnvConfig, load_env_config, preset_names
 from ..evaluate import EVAL_SEED
 from ..physics import RefinedSampler
-from ..train import ALGOS, TrainConfig, apply_sets, load_train_config
+from ..train import ALGOS, TrainConfig, apply_sets, load_train_config, read_config_dir
 from ..wind import WIND_MODELS
 
 TOP_KEYS = ("name", "algos", "fixed_policies", "presets", "seeds", "torch_threads", "base_configs", "train_env",
@@ -88,8 +88,11 @@ def n_uavs_of(preset: str) -> int:
 
 
 def _default_base_configs() -> Path:
-    repo = Path(__file__).resolve().parent.parent / "configs"
-    return repo if repo.is_dir() else Path("configs")
+    """The package's training configs (``train.read_config_dir``), else ``configs`` in the cwd (checked when used)."""
+    try:
+        return read_config_dir()
+    except FileNotFoundError:
+        return Path("configs")
 
 
 def _list(where: str, value, allowed=None, *, unique: bool = True, allow_empty: bool = False) -> list:
