@@ -105,3 +105,24 @@ def test_changed_setting_is_a_new_cell(tmp_path):
     with pytest.raises(MissingCell):
         b.get("static", sc)
     assert a.get("static", sc)["summary"]["episodes"] == 3
+
+
+def test_experiments_and_report_import_only_downward_and_no_private_names():
+    import ast
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent / "marl_vaa"
+    above = {"experiments": ("report", "compare", "cli", "quickstart", "demo"),
+             "report": ("compare", "cli", "quickstart", "demo")}
+    for pkg, banned in above.items():
+        for f in (root / pkg).glob("*.py"):
+            for node in ast.walk(ast.parse(f.read_text())):
+                if not isinstance(node, ast.ImportFrom):
+                    continue
+                base = {0: "", 1: f"marl_vaa.{pkg}.", 2: "marl_vaa."}[node.level]
+                mod = base + (node.module or "")
+                layer = mod.split(".")[1] if mod.startswith("marl_vaa.") else ""
+                assert layer not in banned, f"{f.name} imports {mod} (a layer above {pkg})"
+                assert not [a.name for a in node.names if a.name.startswith("_")], f"{f.name}: private import from {mod}"
+    pattern = (root / "physics" / "pattern.py").read_text()
+    assert "core" not in [n.module for n in ast.walk(ast.parse(pattern)) if isinstance(n, ast.ImportFrom)]
