@@ -55,7 +55,7 @@ def test_every_policy_returns_weights_in_unit_box_on_the_core_device(preset, ext
 
 
 def test_names_are_registered_and_parameters_checked():
-    from marl_vaa.compare import FIXED_POLICIES
+    from marl_vaa.experiments.spec import FIXED_POLICIES
     from marl_vaa.evaluate import resolve_policy
 
     for n in NEW:
