@@ -61,6 +61,13 @@ def test_names_are_registered_and_parameters_checked():
     for n in NEW:
         assert make_policy(n).name == n and resolve_policy(n).name == n
         assert n in FIXED_POLICIES
+    core = SwarmCore(load_env_config("realistic-8", shared="centroid", info_oracle=False), 2, seed=0)
+    core.reset()
+    for n in ("consensus_rule", "kalman_consensus_rule"):
+        pol = make_policy(n)
+        pol.reset(2)
+        with pytest.raises(ValueError, match="shared: phasor"):
+            pol.act(core.observe(), None, core, torch.ones(2))
     with pytest.raises(ValueError, match="q must be"):
         KalmanRulePolicy(q=-1.0)
     with pytest.raises(ValueError, match="iters must be"):

@@ -89,9 +89,13 @@ def own_estimates(core) -> tuple[torch.Tensor, torch.Tensor]:
     return core.position_estimates(), core.velocity_estimates()
 
 
-def shared_psi(core) -> torch.Tensor:
+def shared_psi(core, who: str = "this policy") -> torch.Tensor:
     """psi_hat [B, N] rad: each UAV's consensus value of the phase of the swarm's mean phasor of the
-    estimated phase errors (the same in every row with ``consensus_rounds: null``)."""
+    estimated phase errors (the same in every row with ``consensus_rounds: null``). ValueError unless the
+    swarm shares it (``shared: phasor``): otherwise no UAV has it."""
+    if core.config.shared != "phasor":
+        raise ValueError(f"{who} needs the swarm's shared mean phasor, which shared={core.config.shared!r} does "
+                         f"not give the UAVs; set shared: phasor (allowed: centroid, phasor)")
     ph = core.shared_phasor()  # [B, N, 3]: cos, sin, magnitude
     return torch.atan2(ph[..., 1], ph[..., 0])
 
@@ -105,7 +109,7 @@ class ConsensusRulePolicy(Policy):
     decentralised = True
 
     def act(self, obs, state, core, starts):
-        return torch.cos(core.phase_error_estimates() - shared_psi(core)).clamp_min(0.0).to(core.dtype)
+        return torch.cos(core.phase_error_estimates() - shared_psi(core, self.name)).clamp_min(0.0).to(core.dtype)
 
 
 class _CentroidMemory:
@@ -222,7 +226,7 @@ class KalmanRulePolicy(Policy):
         # underflow every weight to 0
         var = k * k * torch.einsum("bkc,bnck->bkn", u0 * u0, v_i) + (common - common[:, :1]).unsqueeze(-1)
         if self.consensus:  # each UAV rotates by its own consensus value psi_hat_i [B, N]
-            delta = delta - shared_psi(core).double().unsqueeze(1)
+            delta = delta - shared_psi(core, self.name).double().unsqueeze(1)
         return expected_cos_weights(delta, var, point_weights=hold_point_weights(core)).to(core.dtype)
 
 
