@@ -36,6 +36,7 @@ from marl_vaa.evaluate import EVAL_SEED, evaluate_policy, reference_trace  # noq
 from marl_vaa.runio import atomic_write_text, code_version, write_json  # noqa: E402
 
 PRESETS = ("realistic-8", "realistic-16", "paper-8", "paper-16")
+PRESET_STEPS = 200  #: max_cycles of every bundled preset (100 s in 0.5 s steps)
 SCENARIOS = {
     "dryden-hold": {"wind": "dryden", "wind_params": {"intensity": "moderate"}, "motion": "hold"},
     "shear-drift": {"wind": "shear", "wind_params": {"profile": "linear"}, "motion": "drift"},
@@ -104,7 +105,9 @@ def write_page(cells: dict, args, wall_s: float, page: Path) -> None:
     """The markdown page: one table per preset x scenario column."""
     L = ["# Fixed-policy baselines: the bar for the learners", "",
          "Every hand-made policy and every reference on the same held-out episodes. D and M in dB, mean and 95% "
-         f"confidence interval over {args.episodes} episodes of {args.steps} steps (evaluation seed {args.seed}); "
+         f"confidence interval over {args.episodes} episodes of {args.steps} steps (evaluation seed {args.seed}"
+         + (f"; the presets' episodes have {PRESET_STEPS} steps, shortened here to fit the run on a shared 2-core "
+            "machine" if args.steps != PRESET_STEPS else "") + "); "
          "D is the exact sphere directivity and M the maximum sidelobe level on the training sampler (the "
          "antipodal 4096-point Fibonacci set), both as the step info reports them: the mean over the hold interval "
          "under `beam_timing: interval` (realistic presets), at the decision instant under `decision` (paper "
@@ -113,7 +116,11 @@ def write_page(cells: dict, args, wall_s: float, page: Path) -> None:
          f"{wall_s / 60:.1f} min of wall time summed over the cells, on this machine's shared 2-core CPU, cells computed "
          f"by {', '.join(sorted({c['code'] for c in cells.values()}))}, page written {datetime.now(timezone.utc):%Y-%m-%d}). Every column runs with `shared: phasor` so that the consensus "
          "rules have the swarm's mean phasor; no other policy reads it. Rows marked **ceiling** use information "
-         "no UAV has (true positions, or the future): they bound what any causal policy can reach.", ""]
+         "no UAV has (true positions, or the future): they bound what any causal policy can reach. The bar a "
+         "learner must clear in a column is its best causal row; a learner whose UAVs see only their own row and "
+         "the shared centre (`shared: centroid`) competes with the rules that do not read the phasor "
+         "(phase_rule, velocity_rule, kalman_rule), one with `shared: phasor` with all of them. Higher D is "
+         "better, lower M is better; M > 0 dB means a sidelobe stronger than the beam toward the base station.", ""]
     for preset in args.presets:
         for scenario in args.scenarios:
             col = {p: cells.get((preset, scenario, p)) for p in args.policies}
