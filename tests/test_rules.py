@@ -66,7 +66,7 @@ def test_names_are_registered_and_parameters_checked():
     for n in ("consensus_rule", "kalman_consensus_rule"):
         pol = make_policy(n)
         pol.reset(2)
-        with pytest.raises(ValueError, match="shared: phasor"):
+        with pytest.warns(RuntimeWarning, match="shared: phasor"):
             pol.act(core.observe(), None, core, torch.ones(2))
     with pytest.raises(ValueError, match="q must be"):
         KalmanRulePolicy(q=-1.0)

@@ -19,6 +19,7 @@ phasor (cos psi_hat, sin psi_hat, magnitude) where the swarm shares it, and the 
 from __future__ import annotations
 
 import math
+import warnings
 from typing import Optional
 
 import torch
@@ -89,15 +90,21 @@ def own_estimates(core) -> tuple[torch.Tensor, torch.Tensor]:
     return core.position_estimates(), core.velocity_estimates()
 
 
-def shared_psi(core, who: str = "this policy") -> torch.Tensor:
+def shared_psi(core) -> torch.Tensor:
     """psi_hat [B, N] rad: each UAV's consensus value of the phase of the swarm's mean phasor of the
-    estimated phase errors (the same in every row with ``consensus_rounds: null``). ValueError unless the
-    swarm shares it (``shared: phasor``): otherwise no UAV has it."""
-    if core.config.shared != "phasor":
-        raise ValueError(f"{who} needs the swarm's shared mean phasor, which shared={core.config.shared!r} does "
-                         f"not give the UAVs; set shared: phasor (allowed: centroid, phasor)")
+    estimated phase errors (the same in every row with ``consensus_rounds: null``)."""
     ph = core.shared_phasor()  # [B, N, 3]: cos, sin, magnitude
     return torch.atan2(ph[..., 1], ph[..., 0])
+
+
+def warn_unless_shared(policy, core) -> None:
+    """Warn (once per policy object) that the swarm does not share its mean phasor (``shared`` is not
+    ``phasor``): then no UAV has psi_hat, and the policy's result is what it would reach with sharing."""
+    if core.config.shared != "phasor" and not getattr(policy, "_warned_unshared", False):
+        policy._warned_unshared = True
+        warnings.warn(f"{policy.name} reads the swarm's shared mean phasor, which shared={core.config.shared!r} "
+                      f"does not give the UAVs: its result is what they would reach with shared: phasor",
+                      RuntimeWarning, stacklevel=3)
 
 
 # ---------------------------------------------------------------------- policies
@@ -109,7 +116,8 @@ class ConsensusRulePolicy(Policy):
     decentralised = True
 
     def act(self, obs, state, core, starts):
-        return torch.cos(core.phase_error_estimates() - shared_psi(core, self.name)).clamp_min(0.0).to(core.dtype)
+        warn_unless_shared(self, core)
+        return torch.cos(core.phase_error_estimates() - shared_psi(core)).clamp_min(0.0).to(core.dtype)
 
 
 class _CentroidMemory:
@@ -226,7 +234,8 @@ class KalmanRulePolicy(Policy):
         # underflow every weight to 0
         var = k * k * torch.einsum("bkc,bnck->bkn", u0 * u0, v_i) + (common - common[:, :1]).unsqueeze(-1)
         if self.consensus:  # each UAV rotates by its own consensus value psi_hat_i [B, N]
-            delta = delta - shared_psi(core, self.name).double().unsqueeze(1)
+            warn_unless_shared(self, core)
+            delta = delta - shared_psi(core).double().unsqueeze(1)
         return expected_cos_weights(delta, var, point_weights=hold_point_weights(core)).to(core.dtype)
 
 
