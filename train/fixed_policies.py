@@ -129,7 +129,10 @@ def write_page(cells: dict, args, wall_s: float, page: Path) -> None:
             cfg = scenario_config(preset, scenario, args.steps)
             L += [f"## {preset}, {SCENARIO_LABELS[scenario]}", "",
                   f"N = {cfg.n_uavs}, `beam_timing: {cfg.beam_timing}`"
-                  + (f" ({cfg.beam_substeps} points per hold)" if cfg.beam_timing != "decision" else "")
+                  + (f" (D: trapezoid mean over the decision instant and {cfg.beam_substeps} sub-steps of the hold; "
+                     f"M: the same over the decision instant and "
+                     f"{cfg.sidelobe_substeps or cfg.beam_substeps} evenly spaced sub-step(s) ending at the end of the hold)"
+                     if cfg.beam_timing == "interval" else "")
                   + f", wind {cfg.wind} {cfg.wind_speed:g} m/s, motion {cfg.motion}, position noise "
                   f"{cfg.position_noise:g} m white + {cfg.position_bias_sigma:g} m bias, velocity noise "
                   f"{cfg.velocity_noise:g} m/s.", "",
