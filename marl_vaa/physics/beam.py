@@ -21,7 +21,7 @@ from .array import coupling_matrix, directivity
 from .oracle import amplitude_oracle
 from .sidelobes import inside_mainlobe
 
-__all__ = ["D_FLOOR", "BeamMeter", "Pattern", "BeamTerms", "bs_direction", "phase_offsets", "coherent_power",
+__all__ = ["D_FLOOR", "BeamMeter", "SidelobeTerms", "BeamTerms", "bs_direction", "phase_offsets", "coherent_power",
            "oracle_weights", "recovery_fraction", "MIN_GAP_DB", "hold_mean", "sidelobe_points"]
 
 D_FLOOR = 1e-3  #: linear directivity floor (-30 dB) so that an all-zero weight vector stays finite
@@ -79,7 +79,7 @@ class Beam:
 
 
 @dataclass
-class Pattern:
+class SidelobeTerms:
     """Weight-independent sidelobe terms at one instant: cos / sin [B, N, P'] of the element phases toward the
     sampler's directions (P' = P/2 for an antipodal sampler) and the main-lobe mask [B, P] bool."""
 
@@ -130,7 +130,8 @@ class BeamMeter:
             return torch.where(denom > 0, p0 / denom.clamp_min(1e-30), torch.zeros_like(p0))
         return directivity(rel, torch.polar(weights, phases), u0, self.wavelength, domain=self.domain)
 
-    def pattern(self, rel: torch.Tensor, u0: torch.Tensor, phases: torch.Tensor, mainlobe: torch.Tensor) -> "Pattern":
+    def sidelobe_terms(self, rel: torch.Tensor, u0: torch.Tensor, phases: torch.Tensor,
+                       mainlobe: torch.Tensor) -> "SidelobeTerms":
         """The weight-independent part of the sidelobe measurement at one instant: cos and sin of the element
         phases toward the sampler's directions and the main-lobe mask (reusable for several weight vectors at
         the same positions)."""
@@ -139,30 +140,30 @@ class BeamMeter:
             arg = torch.bmm(rel, self._kU.expand(B, 3, -1))  # theta = k r . u, [B, N, P/2]
         else:
             arg = torch.baddbmm(phases.unsqueeze(-1), rel, self._kU.expand(B, 3, -1))  # [B, N, P]
-        return Pattern(torch.cos(arg), torch.sin(arg), self.mainlobe_mask(u0, mainlobe))
+        return SidelobeTerms(torch.cos(arg), torch.sin(arg), self.mainlobe_mask(u0, mainlobe))
 
     def sample_power(self, rel: torch.Tensor, phases: torch.Tensor, weights: torch.Tensor,
-                     pattern: Optional["Pattern"] = None) -> torch.Tensor:
+                     terms: Optional["SidelobeTerms"] = None) -> torch.Tensor:
         """|AF|^2 [B, P] on the sampler's directions, positions ``rel`` [B, N, 3] relative to the centroid
-        (``pattern``: the precomputed :meth:`pattern` of these positions, else computed here)."""
+        (``terms``: the precomputed :meth:`sidelobe_terms` of these positions, else computed here)."""
         B = rel.shape[0]
         if not self.antipodal:
-            if pattern is None:
+            if terms is None:
                 phase = torch.baddbmm(phases.unsqueeze(-1), rel, self._kU.expand(B, 3, -1))  # [B, N, P]
                 cos, sin = torch.cos(phase), torch.sin(phase)
             else:
-                cos, sin = pattern.cos, pattern.sin
+                cos, sin = terms.cos, terms.sin
             w = weights.unsqueeze(1)
             re = torch.bmm(w, cos).squeeze(1)
             im = torch.bmm(w, sin).squeeze(1)
             return re * re + im * im
         # u and -u from one evaluation of theta = k r . u over the first half of the directions:
         # AF(+-u) = sum (wc + j ws) (cos theta +- j sin theta), wc = w cos(phase), ws = w sin(phase)
-        if pattern is None:
+        if terms is None:
             theta = torch.bmm(rel, self._kU.expand(B, 3, -1))  # [B, N, P/2]
             cos, sin = torch.cos(theta), torch.sin(theta)
         else:
-            cos, sin = pattern.cos, pattern.sin
+            cos, sin = terms.cos, terms.sin
         coef = torch.stack([weights * torch.cos(phases), weights * torch.sin(phases)], 1)  # [B, 2, N]
         c = torch.bmm(coef, cos)  # [B, 2, P/2]: (wc.cos, ws.cos)
         s = torch.bmm(coef, sin)  # (wc.sin, ws.sin)
@@ -180,11 +181,12 @@ class BeamMeter:
             near[b, p] = inside_mainlobe(self.directions[p].unsqueeze(1), u0[b], mainlobe[b]).squeeze(1)
         return near
 
-    def sidelobe_ratio(self, rel, u0, phases, weights, p0, mainlobe, pattern: Optional["Pattern"] = None) -> torch.Tensor:
+    def sidelobe_ratio(self, rel, u0, phases, weights, p0, mainlobe,
+                       terms: Optional["SidelobeTerms"] = None) -> torch.Tensor:
         """Linear M [B]: max sidelobe power outside the main lobe over |AF(u0)|^2, clamped to [1e-6, 1e6];
-        an (all but) zero excitation counts as M = 1 (0 dB). ``pattern``: :meth:`pattern` of these positions."""
-        power = self.sample_power(rel, phases, weights, pattern)  # [B, P]
-        inside = self.mainlobe_mask(u0, mainlobe) if pattern is None else pattern.inside
+        an (all but) zero excitation counts as M = 1 (0 dB). ``terms``: :meth:`sidelobe_terms` of these positions."""
+        power = self.sample_power(rel, phases, weights, terms)  # [B, P]
+        inside = self.mainlobe_mask(u0, mainlobe) if terms is None else terms.inside
         side = torch.where(inside, torch.zeros_like(power), power).amax(-1)
         m_lin = (side / p0.clamp_min(1e-30)).clamp(1e-6, 1e6)
         # an (all but) zero excitation has no beam: count its sidelobe level as 0 dB rather than letting
@@ -195,9 +197,9 @@ class BeamMeter:
     # ---------------------------------------------------------------- whole measurements
     def measure(self, positions: torch.Tensor, phases: torch.Tensor, weights: torch.Tensor, mainlobe: torch.Tensor,
                 static_weights: Optional[torch.Tensor] = None,
-                pattern: Optional["Pattern"] = None) -> tuple[Beam, Optional[torch.Tensor]]:
+                terms: Optional["SidelobeTerms"] = None) -> tuple[Beam, Optional[torch.Tensor]]:
         """Beam of ``weights`` [B, N] at ``positions`` [B, N, 3] (D floored at D_FLOOR) and, if given, the
-        linear D [B] of ``static_weights`` at the same instant (unfloored). ``pattern``: :meth:`pattern` of
+        linear D [B] of ``static_weights`` at the same instant (unfloored). ``terms``: :meth:`sidelobe_terms` of
         these positions if already computed (the result is the same)."""
         rel, u0, _ = self.geometry(positions)
         delta = self.delta(rel, u0, phases)
@@ -215,7 +217,7 @@ class BeamMeter:
             if static_weights is not None:
                 d_static = self.directivity(rel, u0, phases, static_weights, None)
         d_lin = d_lin.clamp_min(D_FLOOR)
-        m_lin = self.sidelobe_ratio(rel, u0, phases, weights, p0, mainlobe, pattern)
+        m_lin = self.sidelobe_ratio(rel, u0, phases, weights, p0, mainlobe, terms)
         return Beam(D_lin=d_lin, M_lin=m_lin, p0=p0), d_static
 
     def hold_directivity(self, path: torch.Tensor, phases: torch.Tensor, *weights: torch.Tensor) -> list:
@@ -244,9 +246,9 @@ class BeamMeter:
         return out
 
     def hold_sidelobes(self, path: torch.Tensor, phases: torch.Tensor, weights: torch.Tensor,
-                       mainlobe: torch.Tensor, keep_pattern: bool = False):
+                       mainlobe: torch.Tensor, keep_terms: bool = False):
         """Linear M [B, K] of ``weights`` [B, N] held over positions ``path`` [B, K, N, 3] (m); with
-        ``keep_pattern`` also the :class:`Pattern` of the points (flattened to B * K rows)."""
+        ``keep_terms`` also the :class:`SidelobeTerms` of the points (flattened to B * K rows)."""
         B, K, N, _ = path.shape
         flat = path.reshape(B * K, N, 3)
         ph = phases.unsqueeze(1).expand(B, K, N).reshape(B * K, N)
@@ -254,9 +256,9 @@ class BeamMeter:
         ml = mainlobe.unsqueeze(1).expand(B, K, mainlobe.shape[-1]).reshape(B * K, -1)
         rel, u0, _ = self.geometry(flat)
         p0 = coherent_power(w, self.delta(rel, u0, ph))
-        pattern = self.pattern(rel, u0, ph, ml) if keep_pattern else None
-        m = self.sidelobe_ratio(rel, u0, ph, w, p0, ml, pattern).reshape(B, K)
-        return (m, pattern) if keep_pattern else m
+        terms = self.sidelobe_terms(rel, u0, ph, ml) if keep_terms else None
+        m = self.sidelobe_ratio(rel, u0, ph, w, p0, ml, terms).reshape(B, K)
+        return (m, terms) if keep_terms else m
 
     def score_hold(self, path: torch.Tensor, phases: torch.Tensor, weights: torch.Tensor, mainlobe: torch.Tensor,
                    m_points: Optional[int] = None) -> tuple[torch.Tensor, torch.Tensor]:
