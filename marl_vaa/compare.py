@@ -516,7 +516,7 @@ def ensure_trained(exp: Experiment, spec: RunSpec, out: Path, log=print) -> Path
         train(tc, resume_dir=run_dir, progress=False)
     else:
         log(f"[train] {spec.label}: training ({', '.join(f'{k}={v}' for k, v in exp.train_budget.get(spec.algo, {}).items())})")
-        train(tc, progress=False)
+        train(tc, progress=False, overwrite=True)  # an unfinished or stale run of this cell: start again
     log(f"[train] {spec.label}: done in {time.perf_counter() - t0:.0f} s")
     return run_dir
 

@@ -16,7 +16,9 @@ from __future__ import annotations
 import argparse
 import copy
 import dataclasses
+import io
 import math
+import shutil
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -26,7 +28,8 @@ import torch
 import yaml
 
 from .config import load_env_config
-from .runio import atomic_torch_save, code_version, torch_load, write_csv, write_yaml
+from .artifacts import (RUN_ARTEFACTS, atomic_write_text, code_version, read_checkpoint, write_checkpoint,
+                        write_csv, write_yaml)
 
 RECURRENT_ALGOS = ("mappo", "ppo_la")
 SB3_ALGOS = ("ppo", "ddpg", "sac", "dqn")
@@ -130,59 +133,186 @@ def load_train_config(path: Optional[str | Path] = None, sets: Optional[list[str
     return TrainConfig(**data).validate()
 
 
+# ---------------------------------------------------------------------- run directories
+#: what ``--resume`` may change (everything else is held by the checkpoint: env state, networks, optimiser)
+RESUME_CHANGEABLE = ("train.total_env_steps", "train.max_wall_time_s", "checkpoint_every", "torch_threads", "run_dir")
+#: torch threads per training process when the config sets none: at the quickstart's sizes one thread
+#: is faster than two on a 2-core machine (docs/reliability.md), and several workers never oversubscribe
+DEFAULT_TORCH_THREADS = 1
+
+STOP_MESSAGES = {"env_steps": "env-step budget reached", "wall_time": "wall-time cap {cap:g} s",
+                 "interrupted": "interrupted", "stop_after_updates": "stopped after the requested updates"}
+
+
+class RunDirError(ValueError):
+    """A run directory that cannot be used as asked (it holds another run, or its checkpoint does not fit)."""
+
+
+def existing_artefacts(run_dir: Path) -> list[str]:
+    """The run artefacts (``artifacts.RUN_ARTEFACTS``) already present in ``run_dir``."""
+    return [n for n in RUN_ARTEFACTS if (Path(run_dir) / n).exists()]
+
+
+def claim_run_dir(run_dir: Path, overwrite: bool = False, check_only: bool = False) -> None:
+    """Refuse a run directory that already holds a run unless ``overwrite`` (then remove the old run's
+    artefacts, and only those; nothing is removed when ``check_only``)."""
+    found = existing_artefacts(run_dir)
+    if not found:
+        return
+    if not overwrite:
+        raise RunDirError(f"{run_dir} already holds a run ({', '.join(found)}): continue it with --resume {run_dir}, "
+                          f"replace it with --overwrite, or write elsewhere with --set run_dir=DIR")
+    if check_only:
+        return
+    for n in found:
+        p = Path(run_dir) / n
+        shutil.rmtree(p) if p.is_dir() else p.unlink()
+
+
+def _flat(d: dict, prefix: str = "") -> dict:
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, dict) and v:
+            out.update(_flat(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+def resume_changes(saved: dict, tc: TrainConfig) -> list[str]:
+    """Dotted keys where ``tc`` differs from the saved run config ``saved`` and ``--resume`` cannot follow."""
+    a, b = _flat({k: saved.get(k) for k in TOP_KEYS}), _flat({k: v for k, v in tc.to_dict().items() if k in TOP_KEYS})
+    keys = sorted(set(a) | set(b))
+    return [k for k in keys if a.get(k) != b.get(k) and not any(k == c or k.startswith(c + ".") for c in RESUME_CHANGEABLE)]
+
+
+def check_resume(saved: dict, tc: TrainConfig) -> None:
+    """Raise RunDirError when ``--resume`` is asked to change what the checkpoint holds."""
+    bad = resume_changes(saved, tc)
+    if bad:
+        raise RunDirError(f"--resume cannot change {', '.join(bad)} (the checkpoint holds the swarm, networks and "
+                          f"optimiser of the saved config); allowed on resume: {', '.join(RESUME_CHANGEABLE[:-1])}. "
+                          "Start a new run instead (--config ... --set run_dir=DIR)")
+
+
 # ---------------------------------------------------------------------- recurrent PPO
-def _progress_bar(total: int, initial: int, enabled: bool):
+def _progress_bar(total: int, initial: int, enabled: bool, desc: str = "train"):
     from tqdm.auto import tqdm
 
-    return tqdm(total=total, initial=initial, unit="step", disable=not enabled, dynamic_ncols=True, leave=True)
+    return tqdm(total=total, initial=initial, unit=" env steps", unit_scale=True, disable=not enabled,
+                dynamic_ncols=True, leave=True, desc=desc, smoothing=0.1)
 
 
-def train_recurrent(tc: TrainConfig, run_dir: Path, resume: bool = False, progress: bool = True,
-                    stop_after_updates: Optional[int] = None) -> Path:
-    """Train MAPPO or PPO-LA. Returns the policy path. ``stop_after_updates`` simulates an interruption."""
-    from torch.utils.tensorboard import SummaryWriter
+@dataclass(frozen=True)
+class _Snapshot:
+    """Trainer state at an update boundary: checkpoint bytes plus what they describe."""
 
-    from .algos.policies import save_policy
+    data: bytes
+    rows: tuple
+    updates: int
+    env_steps: int
+    wall_time_s: float
+
+
+def _snapshot(trainer, tc: TrainConfig, rows: list, elapsed: float) -> _Snapshot:
+    buf = io.BytesIO()
+    torch.save({"trainer": trainer.state_dict(), "wall_time_s": elapsed, "progress": list(rows),
+                "config": tc.to_dict()}, buf)
+    return _Snapshot(buf.getvalue(), tuple(rows), trainer.updates, trainer.global_step, elapsed)
+
+
+@dataclass
+class RecurrentSetup:
+    """A recurrent run ready to start: env, trainer (loaded from the checkpoint on resume), history."""
+
+    cfg: object
+    env_cfg: object
+    env: object
+    trainer: object
+    elapsed: float = 0.0
+    rows: list = field(default_factory=list)
+    checkpoint: Optional[Path] = None
+
+
+def prepare_recurrent(tc: TrainConfig, run_dir: Path, resume: bool = False, log=print) -> RecurrentSetup:
+    """Build the env and trainer; on resume load the newest readable checkpoint (falling back to
+    ``previous.pt`` when ``latest.pt`` is damaged) and check it fits ``tc``. Writes nothing."""
     from .algos.ppo import RecurrentPPO
     from .envs.vector import SwarmVectorEnv
 
     cfg = tc.ppo_config()
     env_cfg = tc.env_config()
-    ckpt_path = run_dir / "checkpoints" / "latest.pt"
     env = SwarmVectorEnv(env_cfg, num_envs=cfg.num_envs, seed=tc.seed)
     trainer = RecurrentPPO(env, cfg, seed=tc.seed)
-    elapsed, rows = 0.0, []
+    setup = RecurrentSetup(cfg, env_cfg, env, trainer)
     if resume:
-        if not ckpt_path.exists():
-            raise FileNotFoundError(f"--resume {run_dir}: no checkpoint at {ckpt_path}")
-        ck = torch_load(ckpt_path, map_location=env.device)
-        trainer.load_state_dict(ck["trainer"])
-        elapsed, rows = ck["wall_time_s"], ck["progress"]
+        try:
+            ck, path = read_checkpoint(Path(run_dir) / "checkpoints", map_location=env.device, log=log)
+        except FileNotFoundError:
+            raise FileNotFoundError(f"--resume {run_dir}: no checkpoint at {Path(run_dir) / 'checkpoints' / 'latest.pt'}") from None
+        if isinstance(ck.get("config"), dict):
+            check_resume(ck["config"], tc)
+        try:
+            trainer.load_state_dict(ck["trainer"])
+        except (RuntimeError, KeyError, ValueError) as e:
+            raise RunDirError(f"{path} does not fit this config ({str(e).splitlines()[0][:160]})") from None
+        setup.elapsed, setup.rows, setup.checkpoint = float(ck["wall_time_s"]), list(ck["progress"]), path
+    return setup
+
+
+def train_recurrent(tc: TrainConfig, run_dir: Path, resume: bool = False, progress: bool = True,
+                    stop_after_updates: Optional[int] = None, setup: Optional[RecurrentSetup] = None,
+                    log=print) -> Path:
+    """Train MAPPO or PPO-LA into ``run_dir``; returns the policy path.
+
+    Stops at the env-step budget ``train.total_env_steps``, or at the safety cap
+    ``train.max_wall_time_s`` (checked between updates), and says which. Checkpoints hold the trainer
+    at an update boundary only: on Ctrl-C the unfinished update is discarded and the state after
+    the last finished one is written, so ``--resume`` continues exactly (then SystemExit(130)).
+    ``stop_after_updates`` ends the run early after that many updates (a clean stop, for tests)."""
+    from torch.utils.tensorboard import SummaryWriter
+
+    from .algos.policies import save_policy
+
+    run_dir = Path(run_dir)
+    s = setup if setup is not None else prepare_recurrent(tc, run_dir, resume=resume, log=log)
+    cfg, env_cfg, trainer = s.cfg, s.env_cfg, s.trainer
+    elapsed, rows = s.elapsed, list(s.rows)
+    ck_dir = run_dir / "checkpoints"
+    snap = _snapshot(trainer, tc, rows, elapsed)
+    on_disk = trainer.updates if resume else -1
     writer = SummaryWriter(str(run_dir / "tb"), purge_step=trainer.global_step if resume else None)
 
-    def checkpoint() -> None:
-        atomic_torch_save({"trainer": trainer.state_dict(), "wall_time_s": elapsed, "progress": rows,
-                           "config": tc.to_dict()}, ckpt_path)
-        write_csv(run_dir / "progress.csv", rows)
+    def write(sn: _Snapshot) -> None:
+        write_checkpoint(sn.data, ck_dir)
+        write_csv(run_dir / "progress.csv", list(sn.rows))
 
-    bar = _progress_bar(cfg.total_env_steps, trainer.global_step, progress)
+    bar = _progress_bar(cfg.total_env_steps, min(trainer.global_step, cfg.total_env_steps), progress, desc=tc.algo)
     t0 = time.perf_counter() - elapsed
-    done_updates = 0
-    interrupted = False
+    start_step, start_time = trainer.global_step, time.perf_counter()
+    done_updates, reason = 0, None
     try:
-        while trainer.global_step < cfg.total_env_steps and elapsed < cfg.max_wall_time_s:
+        while True:
+            if trainer.global_step >= cfg.total_env_steps:
+                reason = "env_steps"
+                break
+            if elapsed >= cfg.max_wall_time_s:
+                reason = "wall_time"
+                break
             if stop_after_updates is not None and done_updates >= stop_after_updates:
+                reason = "stop_after_updates"
                 break
             before = trainer.global_step
             st = trainer.update()
             done_updates += 1
             elapsed = time.perf_counter() - t0
-            sps = trainer.global_step / max(elapsed, 1e-9)
+            sps = (trainer.global_step - start_step) / max(time.perf_counter() - start_time, 1e-9)
             step = trainer.global_step
             row = {"update": trainer.updates, "env_steps": step, "wall_time_s": round(elapsed, 3), "SPS": sps}
             row.update({k: st[k] for k in ("episodic_return", "reward_mean", "D_dB", "M_dB", "static_D_dB",
                                             "oracle_D_dB", "recovery_fraction") if k in st})
-            rows.append(row)
+            snap = _snapshot(trainer, tc, rows + [row], elapsed)  # the commit point of this update
+            rows = list(snap.rows)
             if "episodic_return" in st:
                 writer.add_scalar("charts/episodic_return", st["episodic_return"], step)
             writer.add_scalar("charts/SPS", sps, step)
@@ -194,44 +324,68 @@ def train_recurrent(tc: TrainConfig, run_dir: Path, resume: bool = False, progre
             for k in ("D_dB", "M_dB", "static_D_dB", "oracle_D_dB", "recovery_fraction"):
                 if k in st and math.isfinite(st[k]):
                     writer.add_scalar(f"beam/{k}", st[k], step)
-            bar.update(step - before)
-            bar.set_postfix(SPS=f"{sps:.0f}", D=f"{st['D_dB']:.2f}dB", M=f"{st['M_dB']:.2f}dB")
+            bar.update(min(step, cfg.total_env_steps) - min(before, cfg.total_env_steps))
+            bar.set_postfix_str(f"{sps:.0f} env-steps/s, D {st['D_dB']:.2f} dB, M {st['M_dB']:.2f} dB")
             if trainer.updates % tc.checkpoint_every == 0:
-                checkpoint()
+                write(snap)
+                on_disk = snap.updates
     except KeyboardInterrupt:
-        interrupted = True
-        print(f"\ninterrupted: writing a checkpoint to {ckpt_path}; continue with --resume {run_dir}")
+        reason = "interrupted"
     finally:
         bar.close()
-        elapsed = time.perf_counter() - t0
-        checkpoint()
-        writer.flush()
-        writer.close()
+    if reason == "interrupted":  # the trainer may be mid-update: go back to the last update boundary
+        trainer.load_state_dict(torch.load(io.BytesIO(snap.data), map_location=s.env.device, weights_only=False)["trainer"])
+    if snap.updates != on_disk:
+        write(snap)
+    writer.flush()
+    writer.close()
     policy_path = run_dir / "policy.pt"
-    finished = trainer.global_step >= cfg.total_env_steps or elapsed >= cfg.max_wall_time_s
-    save_policy(trainer.net, policy_path, meta={"algo": tc.algo, "obs_dim": env.obs_dim, "env_steps": trainer.global_step,
-                                                "wall_time_s": elapsed, "finished": finished and not interrupted,
-                                                "env": env_cfg.to_dict(), "seed": tc.seed})
-    if interrupted:
+    finished = reason in ("env_steps", "wall_time")
+    save_policy(trainer.net, policy_path, meta={"algo": tc.algo, "obs_dim": s.env.obs_dim, "env_steps": snap.env_steps,
+                                                "wall_time_s": snap.wall_time_s, "finished": finished,
+                                                "stopped_by": reason, "env": env_cfg.to_dict(), "seed": tc.seed})
+    wall = time.perf_counter() - start_time
+    rate = (snap.env_steps - start_step) / max(wall, 1e-9)
+    msg = STOP_MESSAGES[reason].format(cap=cfg.max_wall_time_s)
+    if reason == "wall_time":
+        msg += f" before the env-step budget ({snap.env_steps:,} of {cfg.total_env_steps:,} env steps)"
+    log(f"{tc.algo}: stopped: {msg}; {snap.env_steps:,} env steps, {snap.updates} updates, "
+        f"{snap.wall_time_s:.0f} s, {rate:.0f} env-steps/s")
+    if reason == "interrupted":
+        log(f"interrupted: the unfinished update was discarded; checkpoint at update {snap.updates} "
+            f"(env step {snap.env_steps:,}) in {ck_dir / 'latest.pt'}; continue with: marl-vaa train --resume {run_dir}")
         raise SystemExit(130)
     return policy_path
 
 
-def train(tc: TrainConfig, resume_dir: Optional[Path] = None, progress: bool = True) -> Path:
-    """Train per ``tc`` (or resume ``resume_dir``); returns the final policy file."""
-    if tc.torch_threads:
-        torch.set_num_threads(int(tc.torch_threads))
+def train(tc: TrainConfig, resume_dir: Optional[Path] = None, progress: bool = True, overwrite: bool = False,
+          log=print) -> Path:
+    """Train per ``tc`` (or resume ``resume_dir``); returns the final policy file.
+
+    Everything is checked before anything is written: a run directory that already holds a run is
+    refused unless ``overwrite`` (which removes that run's artefacts first); on resume the checkpoint
+    must be readable and fit ``tc``. ``tc.torch_threads`` (default 1) threads per process."""
+    torch.set_num_threads(int(tc.torch_threads or DEFAULT_TORCH_THREADS))
     run_dir = Path(resume_dir) if resume_dir is not None else tc.resolved_run_dir()
-    run_dir.mkdir(parents=True, exist_ok=True)
+    resume = resume_dir is not None
+    if resume and tc.algo not in RECURRENT_ALGOS:
+        raise RunDirError(f"--resume supports {', '.join(RECURRENT_ALGOS)}; {tc.algo} runs restart (SB3 keeps no "
+                          "exact resumable state here)")
+    if not resume:
+        claim_run_dir(run_dir, overwrite, check_only=True)
+    setup = prepare_recurrent(tc, run_dir, resume=resume, log=log) if tc.algo in RECURRENT_ALGOS else None
     resolved = tc.to_dict()
     resolved["env_resolved"] = tc.env_config().to_dict()
     if tc.algo in RECURRENT_ALGOS:
         resolved["train_resolved"] = dataclasses.asdict(tc.ppo_config())
     resolved["run_dir"] = str(run_dir)
+    if not resume:
+        claim_run_dir(run_dir, overwrite)
+    run_dir.mkdir(parents=True, exist_ok=True)
     write_yaml(run_dir / "config.yaml", resolved)
-    (run_dir / "code_version.txt").write_text(code_version() + "\n")
-    if tc.algo in RECURRENT_ALGOS:
-        return train_recurrent(tc, run_dir, resume=resume_dir is not None, progress=progress)
+    atomic_write_text(run_dir / "code_version.txt", code_version() + "\n")
+    if setup is not None:
+        return train_recurrent(tc, run_dir, resume=resume, progress=progress, setup=setup, log=log)
     try:
         from .algos.sb3_baselines import train_sb3
     except ImportError as e:  # SB3 is an optional extra
@@ -242,31 +396,67 @@ def train(tc: TrainConfig, resume_dir: Optional[Path] = None, progress: bool = T
     num_envs = hp.pop("num_envs", 16)
     total = hp.pop("total_env_steps", 100_000)
     wall = hp.pop("max_wall_time_s", 840.0)
-    return Path(train_sb3(tc.algo, tc.env_config(), num_envs=num_envs, total_env_steps=total, seed=tc.seed,
+    path = Path(train_sb3(tc.algo, tc.env_config(), num_envs=num_envs, total_env_steps=total, seed=tc.seed,
                           run_dir=run_dir, hyperparams=hp, max_wall_time_s=wall, tb_log=True))
+    meta = torch.load(path, map_location="cpu", weights_only=True).get("meta", {})
+    reason = {"env_steps": "env_steps", "wall_time": "wall_time"}.get(meta.get("stopped_by"), "env_steps")
+    log(f"{tc.algo}: stopped: {STOP_MESSAGES[reason].format(cap=wall)}; {meta.get('env_steps', 0):,} env steps, "
+        f"{meta.get('wall_time_s', 0.0):.0f} s")
+    return path
+
+
+HELP_EPILOG = """\
+examples:
+  marl-vaa train --config configs/mappo-paper-8.yaml
+  marl-vaa train --config configs/mappo-paper-8.yaml --set train.lr=0.001 --set run_dir=runs/lr1e-3
+  marl-vaa train --resume runs/mappo-paper-8-s0 --set train.total_env_steps=4000000
+
+The run directory is run_dir from the config (configs/*.yaml: runs/<algo>-<preset>-s<seed>),
+relative to the current directory. It holds config.yaml, code_version.txt, progress.csv (the
+learning curve), tb/ (TensorBoard), checkpoints/latest.pt and previous.pt, and policy.pt.
+Training stops at train.total_env_steps (the budget) or at train.max_wall_time_s (a safety cap,
+checked between updates) and prints which. Ctrl-C keeps the state after the last finished update,
+so --resume continues exactly as if the run had not stopped (mappo and ppo_la)."""
 
 
 def main(argv=None) -> None:
-    p = argparse.ArgumentParser(prog="marl-vaa train", description=__doc__.split("\n\n")[0])
-    p.add_argument("--config", help="training YAML (configs/<algo>-<preset>.yaml)")
+    p = argparse.ArgumentParser(prog="marl-vaa train", formatter_class=argparse.RawDescriptionHelpFormatter,
+                                description="Train one algorithm (mappo, ppo_la, ppo, ddpg, sac, dqn) from a YAML "
+                                            "config into a run directory.", epilog=HELP_EPILOG)
+    p.add_argument("--config", metavar="FILE", help="training YAML, e.g. configs/mappo-paper-8.yaml "
+                                                    "(required unless --resume is given)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="override, dotted keys, YAML values: --set train.lr=0.001 --set env.wind=gust")
-    p.add_argument("--resume", metavar="RUN_DIR", help="continue the run in RUN_DIR from its last checkpoint")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+                   help="override a config value (dotted key, YAML value); repeatable, e.g. --set train.lr=0.001 "
+                        "--set env.wind=gust (default: none)")
+    p.add_argument("--resume", metavar="RUN_DIR", help="continue the run in RUN_DIR from its last checkpoint; with "
+                   f"--set only {', '.join(RESUME_CHANGEABLE[:-1])} may change (default: start a new run)")
+    p.add_argument("--overwrite", action="store_true", help="replace the run already in the run directory "
+                   "(default: refuse to write into a directory that holds a run)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar, only the final stop line "
+                   "(default: a progress bar on the terminal)")
     a = p.parse_args(argv)
     try:
         if a.resume:
-            saved = yaml.safe_load((Path(a.resume) / "config.yaml").read_text())
+            if a.config:
+                raise ValueError("give either --config (a new run) or --resume RUN_DIR (its saved config), not both")
+            if a.overwrite:
+                raise ValueError("--overwrite starts a new run; it cannot be combined with --resume")
+            cfg_file = Path(a.resume) / "config.yaml"
+            if not cfg_file.is_file():
+                raise FileNotFoundError(f"--resume {a.resume}: no run there (no {cfg_file})")
+            saved = yaml.safe_load(cfg_file.read_text())
+            if not isinstance(saved, dict):
+                raise ValueError(f"{cfg_file} is not a run config (a YAML mapping)")
             data = {k: saved[k] for k in TOP_KEYS if k in saved}
             tc = load_train_config(data=data, sets=a.set)
-            if tc.algo not in RECURRENT_ALGOS:
-                raise ValueError(f"--resume supports {', '.join(RECURRENT_ALGOS)}; {tc.algo} runs restart (SB3 "
-                                 "keeps no exact resumable state here)")
+            check_resume(data, tc)
         else:
             tc = load_train_config(a.config, a.set)
-    except (ValueError, FileNotFoundError) as e:
+        policy = train(tc, Path(a.resume) if a.resume else None, progress=not a.no_progress, overwrite=a.overwrite)
+    except (ValueError, FileNotFoundError, yaml.YAMLError) as e:
         raise SystemExit(f"marl-vaa train: {e}")
-    policy = train(tc, Path(a.resume) if a.resume else None, progress=not a.no_progress)
+    except KeyboardInterrupt:
+        raise SystemExit("marl-vaa train: interrupted before training started; nothing was written") from None
     print(f"policy written to {policy}")
 
 

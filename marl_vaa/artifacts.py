@@ -1,0 +1,179 @@
+"""Run artefacts on disk: atomic writes (normal file permissions), checkpoints that keep the previous
+good copy, the code version, YAML/JSON/CSV results and the progress-file reader."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+import subprocess
+import tempfile
+from pathlib import Path
+from typing import Any, Optional
+
+import torch
+import yaml
+
+__all__ = ["atomic_write_bytes", "atomic_write_text", "atomic_torch_save", "torch_load", "DamagedFileError",
+           "load_torch_file", "write_checkpoint", "read_checkpoint", "write_yaml", "write_json", "write_csv",
+           "read_progress", "code_version", "RUN_ARTEFACTS"]
+
+#: what a training run writes into its run directory (removed by ``--overwrite``, nothing else is)
+RUN_ARTEFACTS = ("config.yaml", "code_version.txt", "progress.csv", "policy.pt", "checkpoints", "tb", "eval",
+                 "sb3_ppo.zip", "sb3_ddpg.zip", "sb3_sac.zip", "sb3_dqn.zip")
+
+
+def _umask() -> int:
+    """The process umask (read by setting and restoring it)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def atomic_write_bytes(path: str | Path, data: bytes, keep_previous: Optional[str | Path] = None) -> None:
+    """Write ``data`` to ``path`` atomically (temporary file in the same folder, fsync, then rename).
+
+    The file gets the permissions a plain ``open(path, "w")`` would give (0666 minus the umask, e.g.
+    0644), not the 0600 of a temporary file. ``keep_previous``: move the old ``path`` there first, so
+    the last good copy survives (a crash between the two renames leaves only ``keep_previous``)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            os.fchmod(f.fileno(), 0o666 & ~_umask())
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        if keep_previous is not None and path.exists():
+            os.replace(path, keep_previous)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def atomic_write_text(path: str | Path, text: str) -> None:
+    """Atomic text write (UTF-8)."""
+    atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def atomic_torch_save(obj: Any, path: str | Path) -> None:
+    """torch.save to a buffer, then an atomic write: a crash never leaves a half-written checkpoint."""
+    buf = io.BytesIO()
+    torch.save(obj, buf)
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def torch_load(path: str | Path, map_location="cpu") -> Any:
+    """Load a checkpoint written by :func:`atomic_torch_save` (full pickle: only load files you trust)."""
+    return torch.load(path, map_location=map_location, weights_only=False)
+
+
+class DamagedFileError(ValueError):
+    """A run artefact that exists but cannot be read (truncated, random bytes, another format)."""
+
+
+def load_torch_file(path: str | Path, what: str, map_location="cpu", weights_only: bool = False) -> Any:
+    """``torch.load`` that turns a truncated or foreign file into one :class:`DamagedFileError` line
+    ("PATH is not a readable WHAT (truncated or not written by marl-vaa: ...)")."""
+    path = Path(path)
+    try:
+        return torch.load(path, map_location=map_location, weights_only=weights_only)
+    except FileNotFoundError:
+        raise
+    except Exception as e:  # torch raises RuntimeError, UnpicklingError, EOFError, ... for damaged files
+        reason = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        raise DamagedFileError(f"{path} is not a readable {what} (truncated or not written by marl-vaa: "
+                               f"{reason[:120]})") from None
+
+
+def write_checkpoint(data: bytes, folder: str | Path) -> Path:
+    """Write checkpoint bytes to ``folder/latest.pt`` atomically, keeping the one it replaces as
+    ``folder/previous.pt`` (the fallback of :func:`read_checkpoint`). Returns the latest path."""
+    folder = Path(folder)
+    latest = folder / "latest.pt"
+    atomic_write_bytes(latest, data, keep_previous=folder / "previous.pt")
+    return latest
+
+
+def read_checkpoint(folder: str | Path, map_location="cpu", log=print) -> tuple[dict, Path]:
+    """The newest readable checkpoint of ``folder``: ``latest.pt``, or ``previous.pt`` when the latest is
+    missing or damaged (``log`` names the bad file). Returns (checkpoint dict, its path); raises
+    FileNotFoundError when there is none and DamagedFileError when no copy is readable."""
+    folder = Path(folder)
+    errors = []
+    for name in ("latest.pt", "previous.pt"):
+        path = folder / name
+        if not path.is_file():
+            continue
+        try:
+            ck = load_torch_file(path, "checkpoint", map_location=map_location)
+            if not isinstance(ck, dict) or "trainer" not in ck:
+                raise DamagedFileError(f"{path} is not a marl-vaa training checkpoint (no trainer state)")
+        except DamagedFileError as e:
+            errors.append(str(e))
+            continue
+        if errors:
+            log(f"warning: {errors[0]}; resuming from the previous checkpoint {path} instead")
+        return ck, path
+    if errors:
+        raise DamagedFileError("; ".join(errors))
+    raise FileNotFoundError(f"no checkpoint in {folder} (latest.pt / previous.pt)")
+
+
+def write_yaml(path: str | Path, data: dict) -> None:
+    atomic_write_text(path, yaml.safe_dump(data, sort_keys=False))
+
+
+def write_json(path: str | Path, data: Any) -> None:
+    atomic_write_text(path, json.dumps(data, indent=1, default=float))
+
+
+def write_csv(path: str | Path, rows: list[dict]) -> None:
+    """Rows of dicts to CSV (the union of keys as header), atomically."""
+    keys: list[str] = []
+    for r in rows:
+        keys += [k for k in r if k not in keys]
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=keys)
+    w.writeheader()
+    w.writerows(rows)
+    atomic_write_text(path, buf.getvalue())
+
+
+def read_progress(run_dir: str | Path) -> list[dict]:
+    """The rows of ``run_dir/progress.csv`` as floats (nan where a value is empty or not a number);
+    [] when the run has no progress file yet."""
+    p = Path(run_dir) / "progress.csv"
+    if not p.is_file():
+        return []
+    rows = []
+    with open(p, newline="") as f:
+        for r in csv.DictReader(f):
+            row = {}
+            for k, v in r.items():
+                try:
+                    row[k] = float(v)
+                except (TypeError, ValueError):
+                    row[k] = float("nan")
+            rows.append(row)
+    return rows
+
+
+def code_version() -> str:
+    """Git commit (with '-dirty' if the tree has changes) or the package version."""
+    from . import __version__
+
+    root = Path(__file__).resolve().parent.parent
+    try:
+        rev = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, timeout=5)
+        if rev.returncode == 0:
+            dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root,
+                                   capture_output=True, text=True, timeout=5).stdout.strip()
+            return f"marl-vaa {__version__} git {rev.stdout.strip()}{'-dirty' if dirty else ''}"
+    except (OSError, subprocess.SubprocessError):
+        pass
+    return f"marl-vaa {__version__}"

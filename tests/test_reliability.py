@@ -1,0 +1,163 @@
+"""Faults and bad input: Ctrl-C at chosen points resumes exactly, damaged checkpoints fall back, run
+directories are never silently mixed, failed resumes write nothing, files get normal permissions."""
+
+import os
+import stat
+
+import pytest
+import torch
+import yaml
+
+from marl_vaa.artifacts import atomic_write_bytes, atomic_write_text, torch_load
+from marl_vaa.bench.reliability import state_differences
+from marl_vaa.train import load_train_config, main as train_main, train
+
+torch.set_num_threads(1)
+
+TINY = {
+    "algo": "mappo",
+    "seed": 3,
+    "env": {"preset": "paper-8", "wind": "dryden", "wind_params": {"intensity": "moderate"}, "motion": "hold",
+            "max_cycles": 12, "info_oracle": False, "sampler_params": {"n_points": 256, "antipodal": True},
+            "reward": "db"},
+    "train": {"num_envs": 2, "rollout_steps": 10, "bptt_chunk": 5, "epochs": 2, "total_env_steps": 80,
+              "max_wall_time_s": 600, "oracle_every": 5},
+    "checkpoint_every": 3,
+    "torch_threads": 1,
+}
+
+
+def _tc(tmp_path, name, **over):
+    return load_train_config(data={**TINY, "run_dir": str(tmp_path / name), **over})
+
+
+def _final_state(run_dir):
+    return torch_load(run_dir / "checkpoints" / "latest.pt")["trainer"]
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """The uninterrupted run's final trainer state and learning curve."""
+    d = tmp_path_factory.mktemp("ref")
+    train(_tc(d, "full"), progress=False)
+    rows = torch_load(d / "full" / "checkpoints" / "latest.pt")["progress"]
+    return _final_state(d / "full"), rows
+
+
+def _interrupt_on_call(monkeypatch, owner, name, k, after=False):
+    """Raise KeyboardInterrupt at the k-th call of owner.name (before it runs, or right after)."""
+    real = getattr(owner, name)
+    calls = {"n": 0}
+
+    def wrapped(*a, **kw):
+        calls["n"] += 1
+        if calls["n"] == k and not after:
+            raise KeyboardInterrupt
+        out = real(*a, **kw)
+        if calls["n"] == k and after:
+            raise KeyboardInterrupt
+        return out
+
+    monkeypatch.setattr(owner, name, wrapped)
+    return calls
+
+
+@pytest.mark.parametrize("where", ["rollout step 15", "optimiser step 3", "after checkpoint write", "first step"])
+def test_ctrl_c_anywhere_resumes_exactly(tmp_path, monkeypatch, reference, where):
+    import marl_vaa.train as tr
+    from marl_vaa.envs.vector import SwarmVectorEnv
+
+    ref_state, ref_rows = reference
+    if where == "rollout step 15":  # in the second update's rollout (10 steps per update)
+        _interrupt_on_call(monkeypatch, SwarmVectorEnv, "step", 15)
+    elif where == "optimiser step 3":  # mid-learning of the second update, parameters half updated
+        _interrupt_on_call(monkeypatch, torch.optim.Adam, "step", 3, after=True)
+    elif where == "after checkpoint write":  # between latest.pt and progress.csv of update 3
+        _interrupt_on_call(monkeypatch, tr, "write_csv", 1)
+    else:
+        _interrupt_on_call(monkeypatch, SwarmVectorEnv, "step", 1)
+    tc = _tc(tmp_path, "part")
+    with pytest.raises(SystemExit) as e:
+        train(tc, progress=False)
+    assert e.value.code == 130
+    monkeypatch.undo()
+    ck = torch_load(tmp_path / "part" / "checkpoints" / "latest.pt")
+    t = ck["trainer"]
+    assert t["global_step"] == t["updates"] * 20  # an update boundary, never a partial update
+    assert len(ck["progress"]) == t["updates"]
+    assert (tmp_path / "part" / "progress.csv").read_text().count("\n") == 1 + t["updates"]
+    assert (tmp_path / "part" / "policy.pt").exists()
+    train(tc, resume_dir=tmp_path / "part", progress=False)
+    assert state_differences(ref_state, _final_state(tmp_path / "part")) == []
+    rows = torch_load(tmp_path / "part" / "checkpoints" / "latest.pt")["progress"]
+    strip = lambda rs: [{k: v for k, v in r.items() if k not in ("wall_time_s", "SPS")} for r in rs]
+    assert strip(rows) == strip(ref_rows)
+
+
+def test_damaged_latest_checkpoint_falls_back_to_previous_naming_it(tmp_path, capsys, reference):
+    tc = _tc(tmp_path, "run", checkpoint_every=1)
+    run = tmp_path / "run"
+    train(tc, progress=False, resume_dir=None)
+    ck = run / "checkpoints"
+    assert (ck / "previous.pt").exists()
+    prev_updates = torch_load(ck / "previous.pt")["trainer"]["updates"]
+    data = (ck / "latest.pt").read_bytes()
+    (ck / "latest.pt").write_bytes(data[: len(data) // 2])  # truncated
+    tc2 = load_train_config(data={**TINY, "run_dir": str(run), "train": {**TINY["train"], "total_env_steps": 100}})
+    train(tc2, resume_dir=run, progress=False)
+    out = capsys.readouterr().out
+    assert f"{ck / 'latest.pt'} is not a readable checkpoint" in out and "previous.pt" in out
+    assert prev_updates == 3 and torch_load(ck / "latest.pt")["trainer"]["updates"] == 5
+    # both copies damaged: one clear line naming them
+    (ck / "latest.pt").write_bytes(os.urandom(300))
+    (ck / "previous.pt").write_bytes(b"")
+    with pytest.raises(SystemExit, match=r"marl-vaa train: .*latest.pt is not a readable checkpoint.*previous.pt"):
+        train_main(["--resume", str(run), "--no-progress"])
+
+
+def test_rerun_into_existing_run_dir_refuses_unless_overwrite(tmp_path, capsys):
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text(yaml.safe_dump({**TINY, "run_dir": str(tmp_path / "run"),
+                                   "train": {**TINY["train"], "total_env_steps": 20}}))
+    train_main(["--config", str(cfg), "--no-progress"])
+    out = capsys.readouterr().out
+    assert "stopped: env-step budget reached" in out and "env-steps/s" in out
+    before = {p: p.stat().st_mtime_ns for p in (tmp_path / "run").rglob("*") if p.is_file()}
+    with pytest.raises(SystemExit, match="already holds a run .*--resume .*--overwrite"):
+        train_main(["--config", str(cfg), "--no-progress", "--set", "train.lr=0.01"])
+    assert {p: p.stat().st_mtime_ns for p in (tmp_path / "run").rglob("*") if p.is_file()} == before
+    train_main(["--config", str(cfg), "--no-progress", "--overwrite"])
+    assert len(list((tmp_path / "run" / "tb").glob("events.out.tfevents.*"))) == 1  # no mixed TensorBoard logs
+
+
+def test_failed_resume_with_set_writes_nothing(tmp_path):
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text(yaml.safe_dump({**TINY, "run_dir": str(tmp_path / "run"),
+                                   "train": {**TINY["train"], "total_env_steps": 20}}))
+    train_main(["--config", str(cfg), "--no-progress"])
+    run = tmp_path / "run"
+    before = {p: p.read_bytes() for p in run.rglob("*") if p.is_file()}
+    for bad, match in ((["env.n_uavs=16"], "cannot change env.n_uavs"),
+                       (["env.wind_params.intensity=extreme"], "intensity"),
+                       (["train.hidden=32"], "cannot change train.hidden"),
+                       (["train.total_env_steps=0"], "total_env_steps")):
+        with pytest.raises(SystemExit, match=match):
+            train_main(["--resume", str(run), "--no-progress", *sum((["--set", s] for s in bad), [])])
+        assert {p: p.read_bytes() for p in run.rglob("*") if p.is_file()} == before, bad
+    # a plain resume (with a larger budget) still works afterwards
+    train_main(["--resume", str(run), "--no-progress", "--set", "train.total_env_steps=40"])
+    assert torch_load(run / "checkpoints" / "latest.pt")["trainer"]["global_step"] == 40
+
+
+def test_atomic_writes_respect_the_umask(tmp_path):
+    old = os.umask(0o022)
+    try:
+        atomic_write_text(tmp_path / "a.txt", "x")
+        atomic_write_bytes(tmp_path / "b.bin", b"x")
+        os.umask(0o002)
+        atomic_write_text(tmp_path / "c.txt", "x")
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE((tmp_path / "a.txt").stat().st_mode) == 0o644
+    assert stat.S_IMODE((tmp_path / "b.bin").stat().st_mode) == 0o644
+    assert stat.S_IMODE((tmp_path / "c.txt").stat().st_mode) == 0o664
