@@ -341,14 +341,14 @@ def train_recurrent(tc: TrainConfig, run_dir: Path, resume: bool = False, progre
     writer.close()
     policy_path = run_dir / "policy.pt"
     finished = reason in ("env_steps", "wall_time")
-    save_policy(trainer.net, policy_path, meta={"algo": tc.algo, "obs_dim": s.env.obs_dim, "env_steps": snap.env_steps,
-                                                "wall_time_s": snap.wall_time_s, "finished": finished,
-                                                "stopped_by": reason, "env": env_cfg.to_dict(), "seed": tc.seed})
-    wall = time.perf_counter() - start_time
-    rate = (snap.env_steps - start_step) / max(wall, 1e-9)
     msg = STOP_MESSAGES[reason].format(cap=cfg.max_wall_time_s)
     if reason == "wall_time":
         msg += f" before the env-step budget ({snap.env_steps:,} of {cfg.total_env_steps:,} env steps)"
+    save_policy(trainer.net, policy_path, meta={"algo": tc.algo, "obs_dim": s.env.obs_dim, "env_steps": snap.env_steps,
+                                                "wall_time_s": snap.wall_time_s, "finished": finished,
+                                                "stop_reason": msg, "env": env_cfg.to_dict(), "seed": tc.seed})
+    wall = time.perf_counter() - start_time
+    rate = (snap.env_steps - start_step) / max(wall, 1e-9)
     log(f"{tc.algo}: stopped: {msg}; {snap.env_steps:,} env steps, {snap.updates} updates, "
         f"{snap.wall_time_s:.0f} s, {rate:.0f} env-steps/s")
     if reason == "interrupted":
