@@ -161,3 +161,75 @@ def test_atomic_writes_respect_the_umask(tmp_path):
     assert stat.S_IMODE((tmp_path / "a.txt").stat().st_mode) == 0o644
     assert stat.S_IMODE((tmp_path / "b.bin").stat().st_mode) == 0o644
     assert stat.S_IMODE((tmp_path / "c.txt").stat().st_mode) == 0o664
+
+
+# ---------------------------------------------------------------------- the faces: bad input
+def _pz():
+    import marl_vaa
+
+    return marl_vaa.parallel_env(preset="paper-8", max_cycles=5, sampler_params={"n_points": 256, "antipodal": True})
+
+
+def test_faces_refuse_use_before_reset():
+    import numpy as np
+
+    from marl_vaa.envs.gym_env import VAACentralisedEnv
+    from marl_vaa.envs.vector import SwarmVectorEnv
+
+    env = _pz()
+    with pytest.raises(RuntimeError, match=r"call reset\(\) before state\(\)"):
+        env.state()
+    with pytest.raises(RuntimeError, match=r"call reset\(\) before step\(\)"):
+        env.step({a: np.array([0.5]) for a in env.possible_agents})
+    venv = SwarmVectorEnv(num_envs=2, max_cycles=5, sampler_params={"n_points": 256, "antipodal": True})
+    with pytest.raises(RuntimeError, match=r"call reset\(\) before step\(\)"):
+        venv.step(torch.ones(2, 8))
+    genv = VAACentralisedEnv(max_cycles=5, sampler_params={"n_points": 256, "antipodal": True})
+    with pytest.raises(RuntimeError, match=r"call reset\(\) before step\(\)"):
+        genv.step(np.ones(8))
+
+
+@pytest.mark.parametrize("bad, match", [
+    (None, "action of uav_0 is None"),
+    (0.5, r"must have shape \(1,\).*got shape \(\)"),
+    ([[0.5]], r"must have shape \(1,\).*got shape \(1, 1\)"),
+    ([True], "holds booleans"),
+    ([0.5 + 0.5j], "holds complex numbers"),
+    (["0.5"], "holds strings"),
+    ([float("nan")], "not finite"),
+])
+def test_parallel_env_refuses_bad_actions(bad, match):
+    import numpy as np
+
+    env = _pz()
+    env.reset(seed=0)
+    acts = {a: np.array([0.5], dtype=np.float32) for a in env.agents}
+    acts["uav_0"] = bad
+    with pytest.raises(ValueError, match=match):
+        env.step(acts)
+    env.step({a: np.array([0.5], dtype=np.float32) for a in env.agents})  # still usable afterwards
+
+
+def test_step_none_and_bad_batches_are_clear():
+    import numpy as np
+
+    from marl_vaa.envs.gym_env import VAACentralisedEnv
+    from marl_vaa.envs.vector import SwarmVectorEnv
+
+    env = _pz()
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"actions must be a dict \{agent: action\}.*got NoneType"):
+        env.step(None)
+    venv = SwarmVectorEnv(num_envs=2, max_cycles=5, sampler_params={"n_points": 256, "antipodal": True})
+    venv.reset(seed=0)
+    for bad, match in ((None, "actions is None"), (torch.ones(2, 8, dtype=torch.bool), "dtype torch.bool"),
+                       (torch.ones(2, 8, dtype=torch.complex64), "complex"), ([["a"] * 8] * 2, "strings"),
+                       (torch.ones(8), r"shape \(2, 8\)")):
+        with pytest.raises(ValueError, match=match):
+            venv.step(bad)
+    genv = VAACentralisedEnv(max_cycles=5, sampler_params={"n_points": 256, "antipodal": True})
+    genv.reset(seed=0)
+    for bad, match in ((None, "action is None"), (np.ones((1, 8)), r"shape \(8,\), got \(1, 8\)"),
+                       (np.ones(8, dtype=bool), "booleans"), (np.ones(8) * 1j, "complex")):
+        with pytest.raises(ValueError, match=match):
+            genv.step(bad)

@@ -15,6 +15,7 @@ from gymnasium import spaces
 
 from ..config import EnvConfig, load_env_config
 from ..core import SwarmCore
+from .actions import vector_action
 from .pettingzoo_env import metrics_info
 
 
@@ -55,11 +56,9 @@ class VAACentralisedEnv(gym.Env):
 
     def step(self, action):
         """All N weights at once; returns (state, reward, terminated, truncated, info)."""
-        a = np.asarray(action, dtype=np.float64).reshape(-1)
-        if a.shape != (self.config.n_uavs,):
-            raise ValueError(f"action must have shape ({self.config.n_uavs},), got {np.shape(action)}")
-        if not np.isfinite(a).all():
-            raise ValueError(f"action has non-finite weight(s) at uav index {np.flatnonzero(~np.isfinite(a)).tolist()}")
+        if not getattr(self, "_seeded", False):
+            raise RuntimeError("call reset() before step()")
+        a = vector_action(action, (self.config.n_uavs,))
         reward, truncated = self.core.step(torch.tensor(a[None], dtype=self.core.dtype, device=self.core.device))
         return self._obs(), float(reward[0]), False, bool(truncated[0]), metrics_info(self.core)
 

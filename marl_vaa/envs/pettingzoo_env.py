@@ -13,6 +13,7 @@ from pettingzoo.utils import parallel_to_aec
 
 from ..config import EnvConfig, load_env_config
 from ..core import SwarmCore
+from .actions import agent_action
 
 INFO_KEYS = ("D_dB", "M_dB", "oracle_D_dB", "static_D_dB", "separation_violations", "penalty")
 
@@ -77,25 +78,17 @@ class SwarmParallelEnv(ParallelEnv):
             raise RuntimeError("call reset() before step()")
         if not self.agents:
             raise RuntimeError("episode is over: call reset()")
+        if not isinstance(actions, dict):
+            raise ValueError(f"actions must be a dict {{agent: action}} for {self.possible_agents[0]}.."
+                             f"{self.possible_agents[-1]}, got {type(actions).__name__}")
         missing = [a for a in self.agents if a not in actions]
         if missing:
             raise ValueError(f"missing actions for agent(s) {missing}")
         extra = [a for a in actions if a not in self.possible_agents]
         if extra:
             raise ValueError(f"unknown agent(s) {extra}; agents are {self.possible_agents[0]}..{self.possible_agents[-1]}")
-        values = []
-        for a in self.possible_agents:
-            v = np.asarray(actions[a], dtype=np.float64)
-            if self.config.action_mode == "discrete":
-                if v.size != 1 or not np.isfinite(v).all() or v.reshape(-1)[0] != int(v.reshape(-1)[0]):
-                    raise ValueError(f"action of {a} must be one integer level in [0, {self.config.n_levels - 1}], got {actions[a]!r}")
-                if not 0 <= int(v.reshape(-1)[0]) < self.config.n_levels:
-                    raise ValueError(f"action of {a} must be in [0, {self.config.n_levels - 1}], got {actions[a]!r}")
-            elif v.size != 1:
-                raise ValueError(f"action of {a} must have shape (1,) (one weight), got shape {v.shape}")
-            if not np.isfinite(v).all():
-                raise ValueError(f"action of {a} is not finite: {actions[a]!r}")
-            values.append(float(v.reshape(-1)[0]))
+        values = [agent_action(a, actions[a], self.config.action_mode, self.config.n_levels)
+                  for a in self.possible_agents]
         act = torch.tensor([values], dtype=self.core.dtype, device=self.core.device)
         reward, truncated = self.core.step(act)
         r = float(reward[0])
@@ -114,6 +107,8 @@ class SwarmParallelEnv(ParallelEnv):
 
     def state(self) -> np.ndarray:
         """Global state vector (float32), shape ``state_space.shape``."""
+        if not self._reset_done:
+            raise RuntimeError("call reset() before state()")
         return self.core.state()[0].detach().cpu().numpy().astype(np.float32)
 
     def render(self):

@@ -15,6 +15,7 @@ import torch
 
 from ..config import EnvConfig, load_env_config
 from ..core import SwarmCore
+from .actions import batch_actions
 
 METRIC_KEYS = ("D_dB", "M_dB", "oracle_D_dB", "static_D_dB", "separation_violations", "penalty")
 
@@ -35,10 +36,12 @@ class SwarmVectorEnv:
         self.obs_dim = self.core.obs_dim
         self.state_dim = self.core.state_dim
         self.device = self.core.device
+        self._reset_done = False
 
     def reset(self, seed: Optional[int] = None) -> tuple[torch.Tensor, torch.Tensor, dict]:
         """Reset every env. Returns (obs [B, N, D], state [B, S], info)."""
         self.core.reset(seed=seed)
+        self._reset_done = True
         return self.core.observe(), self.core.state(), self._info()
 
     def _info(self) -> dict:
@@ -50,7 +53,9 @@ class SwarmVectorEnv:
 
         Returns (obs, state, reward [B], terminated [B], truncated [B], info).
         """
-        reward, truncated = self.core.step(actions)
+        if not getattr(self, "_reset_done", True):  # (checkpoints written before this flag existed: reset)
+            raise RuntimeError("call reset() before step()")
+        reward, truncated = self.core.step(batch_actions(actions, (self.num_envs, self.n_agents)))
         info = self._info()
         terminated = torch.zeros_like(truncated)
         if bool(truncated.any()):
