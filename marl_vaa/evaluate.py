@@ -26,7 +26,7 @@ import torch
 
 from .config import EnvConfig, load_env_config
 from .physics import FibonacciSampler, RefinedSampler, max_sidelobe_level
-from .runio import write_csv, write_json
+from .artifacts import write_csv, write_json
 
 EVAL_SEED = 1_000_003  # held-out: training seeds are small integers
 HELDOUT_SAMPLER = FibonacciSampler(n_points=4096, seed=777)
@@ -78,11 +78,42 @@ def resolve_policy(spec: str | object, **kw):
     return make_policy(str(spec), **kw)
 
 
+def policy_dims(policy) -> Optional[dict]:
+    """What a learned policy was trained for: {"n_uavs", "obs_dim" (per-UAV input, decentralised
+    actors) or "state_dim" (global-state input)}; None for the non-learning policies (any swarm)."""
+    net = getattr(policy, "net", None)
+    if net is not None and hasattr(net, "actor"):
+        first = net.actor.encoder[0].in_features
+        return {"n_uavs": int(net.n_agents), ("obs_dim" if net.wiring == "mappo" else "state_dim"): int(first)}
+    model = getattr(policy, "model", None)
+    if model is not None and getattr(model, "observation_space", None) is not None:
+        dim = int(np.prod(model.observation_space.shape))
+        return {"n_uavs": int(policy.n_agents), ("obs_dim" if getattr(policy, "decentralised", False) else "state_dim"): dim}
+    return None
+
+
+def check_policy_fits(policy, n_uavs: int, obs_dim: int, state_dim: int) -> None:
+    """Raise ValueError ("trained for 8 UAVs / obs_dim 10, scenario has 16 UAVs / obs_dim 10") when a
+    learned policy cannot act in a scenario of ``n_uavs`` UAVs with these observation sizes."""
+    dims = policy_dims(policy)
+    if dims is None:
+        return
+    key = "obs_dim" if "obs_dim" in dims else "state_dim"
+    have = {"n_uavs": int(n_uavs), "obs_dim": int(obs_dim), "state_dim": int(state_dim)}
+    if dims["n_uavs"] != have["n_uavs"] or dims[key] != have[key]:
+        hint = (" (a MAPPO policy without the agent-id feature runs on other swarm sizes through "
+                "marl_vaa.algos.policies.retarget)" if key == "obs_dim" and dims[key] == have[key] else "")
+        raise ValueError(f"policy {getattr(policy, 'name', policy)!s} was trained for {dims['n_uavs']} UAVs / {key} "
+                         f"{dims[key]}, scenario has {have['n_uavs']} UAVs / {key} {have[key]}: evaluate it on its "
+                         f"training scenario (leave out --scenario) or one with the same swarm size and observation"
+                         f"{hint}")
+
+
 @torch.no_grad()
 def evaluate_policy(policy, env_config: EnvConfig, episodes: int = 20, seed: int = EVAL_SEED,
                     refined_steps: Optional[Sequence[int]] = None, refined_sampler=None,
                     refined_episodes: Optional[int] = None, keep_steps: bool = True,
-                    reference: Optional[dict] = None) -> dict:
+                    reference: Optional[dict] = None, progress: bool = False) -> dict:
     """Run ``episodes`` full episodes in parallel; returns {"episodes": [...], "steps": [...], "summary": {...}}.
 
     ``refined_steps``: step indices at which M is also measured with the refined and the held-out
@@ -92,6 +123,8 @@ def evaluate_policy(policy, env_config: EnvConfig, episodes: int = 20, seed: int
     oracle directivity (dB) per step is then taken from it instead of being solved again (it does not
     depend on the policy: the core's motion and random stream ignore the actions); the static
     directivity, computed anyway, is checked against it to catch a reference from other episodes.
+    ``progress``: a progress bar over the episode steps (and the refined-M searches).
+    A learned policy for another swarm size or observation raises ValueError before anything runs.
     """
     from .envs.vector import SwarmVectorEnv
 
@@ -101,6 +134,7 @@ def evaluate_policy(policy, env_config: EnvConfig, episodes: int = 20, seed: int
     refined_steps = sorted(set([T - 1] if refined_steps is None else refined_steps))
     refined_sampler = refined_sampler or RefinedSampler()
     venv = SwarmVectorEnv(cfg, num_envs=episodes, seed=seed)
+    check_policy_fits(policy, cfg.n_uavs, venv.obs_dim, venv.state_dim)
     obs, state, info = venv.reset(seed=seed)
     core = venv.core
     policy.reset(episodes, device=core.device)
@@ -109,6 +143,10 @@ def evaluate_policy(policy, env_config: EnvConfig, episodes: int = 20, seed: int
     per = {k: torch.zeros(T, episodes) for k in keys}
     refined = {"M_refined_dB": [], "M_heldout_dB": []}
     act_time = 0.0
+    from tqdm.auto import tqdm
+
+    bar = tqdm(total=T, unit=" steps", desc=f"evaluate {getattr(policy, 'name', 'policy')}", disable=not progress,
+               dynamic_ncols=True, leave=True)
     for t in range(T):
         t0 = time.perf_counter()
         w = policy.act(obs, state, core, starts)
@@ -116,6 +154,7 @@ def evaluate_policy(policy, env_config: EnvConfig, episodes: int = 20, seed: int
         w = w.to(core.dtype)
         if t in refined_steps and refined_episodes != 0:  # the beam the step is about to measure (decision instant)
             k = episodes if refined_episodes is None else min(int(refined_episodes), episodes)
+            bar.set_postfix_str(f"refined M search on {k} swarm(s)")
             c, u0 = core.bs_direction(core.positions[:k])
             rel = (core.positions[:k] - c.unsqueeze(1)).double()
             a = torch.polar(w[:k].clamp(0, 1).double(), core.phases[:k].double())
@@ -129,6 +168,8 @@ def evaluate_policy(policy, env_config: EnvConfig, episodes: int = 20, seed: int
             if k != "oracle_D_dB" or reference is None:
                 per[k][t] = info[k].float().cpu()
         starts = (term | trunc).float()
+        bar.update(1)
+    bar.close()
     if reference is not None:
         _check_reference(reference, per["static_D_dB"], T, episodes)
         per["oracle_D_dB"] = torch.as_tensor(reference["oracle_D_dB"], dtype=torch.float32)
@@ -209,14 +250,34 @@ def write_results(result: dict, out_dir: Path) -> None:
         write_csv(out_dir / "steps.csv", result["steps"])
 
 
+HELP_EPILOG = """\
+examples:
+  marl-vaa evaluate runs/mappo-paper-8-s0
+  marl-vaa evaluate runs/mappo-paper-8-s0 --set wind_speed=12 --episodes 50
+  marl-vaa evaluate phase_rule --scenario paper-16
+
+Every policy sees the same swarms, winds and noise for a given --seed. Writes summary.json,
+episodes.csv and steps.csv. D is the exact directivity toward the base station (dB, higher is
+better); M is the maximum sidelobe level relative to the beam (dB, lower is better; M > 0 dB means a
+sidelobe stronger than the beam toward the base station)."""
+
+
 def main(argv=None) -> None:
-    p = argparse.ArgumentParser(prog="marl-vaa evaluate", description=__doc__.split("\n\n")[0])
-    p.add_argument("policy", help="run directory, policy file, or static | phase_rule | oracle | gradient_oracle")
-    p.add_argument("--scenario", default=None, help="preset name or env YAML (default: the run's training env)")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="env override")
-    p.add_argument("--episodes", type=int, default=20)
-    p.add_argument("--seed", type=int, default=EVAL_SEED)
-    p.add_argument("--out", default=None, help="output folder (default RUN_DIR/eval or out/eval/<policy>)")
+    p = argparse.ArgumentParser(prog="marl-vaa evaluate", formatter_class=argparse.RawDescriptionHelpFormatter,
+                                description="Run a policy on held-out episodes and write per-episode and "
+                                            "per-step metrics (JSON + CSV).", epilog=HELP_EPILOG)
+    p.add_argument("policy", help="a run directory (its policy.pt), a policy file, or one of static, phase_rule, "
+                                  "oracle, gradient_oracle")
+    p.add_argument("--scenario", default=None, metavar="PRESET_OR_YAML",
+                   help="preset name (paper-8, paper-16) or env YAML (default: the policy's training scenario; "
+                        "paper-8 for the non-learning policies)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a scenario value (YAML value), repeatable, e.g. --set wind_speed=12 (default: none)")
+    p.add_argument("--episodes", type=int, default=20, help="held-out episodes, run in parallel (default: 20)")
+    p.add_argument("--seed", type=int, default=EVAL_SEED, help=f"seed of the held-out episodes (default: {EVAL_SEED})")
+    p.add_argument("--out", default=None, metavar="DIR",
+                   help="output folder (default: RUN_DIR/eval for a run directory, else out/eval/<policy>)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar (default: a progress bar)")
     a = p.parse_args(argv)
     from .demo import parse_overrides
 
@@ -233,9 +294,11 @@ def main(argv=None) -> None:
             cfg = load_env_config(path=a.scenario, **overrides)
         else:
             cfg = load_env_config(a.scenario, **overrides)
+        res = evaluate_policy(policy, cfg, episodes=a.episodes, seed=a.seed, progress=not a.no_progress)
     except (ValueError, FileNotFoundError) as e:
         raise SystemExit(f"marl-vaa evaluate: {e}")
-    res = evaluate_policy(policy, cfg, episodes=a.episodes, seed=a.seed)
+    except KeyboardInterrupt:
+        raise SystemExit("marl-vaa evaluate: interrupted; nothing was written") from None
     out = Path(a.out) if a.out else (Path(a.policy) / "eval" if Path(a.policy).is_dir() else Path("out/eval") / Path(a.policy).stem)
     write_results(res, out)
     s = res["summary"]

@@ -41,7 +41,7 @@ def reference(tmp_path_factory):
     d = tmp_path_factory.mktemp("ref")
     train(_tc(d, "full"), progress=False)
     rows = torch_load(d / "full" / "checkpoints" / "latest.pt")["progress"]
-    return _final_state(d / "full"), rows
+    return _final_state(d / "full"), rows, d / "full"
 
 
 def _interrupt_on_call(monkeypatch, owner, name, k, after=False):
@@ -67,7 +67,7 @@ def test_ctrl_c_anywhere_resumes_exactly(tmp_path, monkeypatch, reference, where
     import marl_vaa.train as tr
     from marl_vaa.envs.vector import SwarmVectorEnv
 
-    ref_state, ref_rows = reference
+    ref_state, ref_rows, _ = reference
     if where == "rollout step 15":  # in the second update's rollout (10 steps per update)
         _interrupt_on_call(monkeypatch, SwarmVectorEnv, "step", 15)
     elif where == "optimiser step 3":  # mid-learning of the second update, parameters half updated
@@ -233,3 +233,31 @@ def test_step_none_and_bad_batches_are_clear():
                        (np.ones(8, dtype=bool), "booleans"), (np.ones(8) * 1j, "complex")):
         with pytest.raises(ValueError, match=match):
             genv.step(bad)
+
+
+# ---------------------------------------------------------------------- evaluate: bad files, wrong scenario
+def test_evaluate_random_or_truncated_file_is_one_clear_line(tmp_path, reference):
+    from marl_vaa.evaluate import main as eval_main
+
+    rnd = tmp_path / "random.pt"
+    rnd.write_bytes(os.urandom(2000))
+    with pytest.raises(SystemExit, match=r"^marl-vaa evaluate: .*random.pt is not a readable policy file") as e:
+        eval_main([str(rnd), "--no-progress"])
+    assert "\n" not in str(e.value)
+    good = reference[2] / "policy.pt"
+    cut = tmp_path / "cut.pt"
+    cut.write_bytes(good.read_bytes()[:500])
+    with pytest.raises(SystemExit, match=r"cut.pt is not a readable policy file \(truncated"):
+        eval_main([str(cut), "--no-progress"])
+
+
+def test_evaluate_policy_for_another_swarm_or_observation_names_both(tmp_path, reference):
+    from marl_vaa.evaluate import main as eval_main
+
+    good = reference[2] / "policy.pt"
+    small = ["--episodes", "1", "--no-progress", "--set", "max_cycles=2", "--set",
+             "sampler_params={n_points: 256, antipodal: true}"]
+    with pytest.raises(SystemExit, match=r"trained for 8 UAVs / obs_dim \d+, scenario has 16 UAVs / obs_dim \d+"):
+        eval_main([str(good), "--scenario", "paper-16", *small])
+    with pytest.raises(SystemExit, match=r"trained for 8 UAVs / obs_dim (\d+), scenario has 8 UAVs / obs_dim (?!\1)"):
+        eval_main([str(good), "--scenario", "paper-8", "--set", "observation=paper", *small])

@@ -321,7 +321,9 @@ def load_policy(path, device="cpu", deterministic: bool = True):
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"no policy file at {path}")
-    data = torch.load(path, map_location=device, weights_only=True)
+    from ..artifacts import load_torch_file
+
+    data = load_torch_file(path, "policy file", map_location=device, weights_only=True)
     if not isinstance(data, dict) or data.get("kind") not in POLICY_KINDS:
         kind = data.get("kind") if isinstance(data, dict) else type(data).__name__
         raise ValueError(f"{path}: not a policy file (kind {kind!r}; allowed: {', '.join(POLICY_KINDS)})")
