@@ -1,51 +1,118 @@
-"""``marl-vaa quickstart``: the main job on the default scenario, in a few minutes on 2 cores.
+"""``marl-vaa quickstart``: the main job on the default scenario, in a few minutes on 2 busy cores.
 
 Trains MAPPO (decentralised, shared LSTM actor + centralised critic) and PPO-LA (the paper's
-centralised LSTM PPO) briefly on paper-8 with moderate Dryden turbulence and position hold, then
-evaluates them beside ``static``, ``phase_rule`` and ``oracle`` on the same held-out episodes,
-prints a table and writes ``out/quickstart/quickstart.png``.
+centralised LSTM PPO) on paper-8 with moderate Dryden turbulence and position hold for a budget of
+env steps each (a wall-time cap is only a safety net and is reported when it fires), then evaluates
+them beside ``static``, ``phase_rule`` and ``oracle`` on the same held-out episodes, prints a table,
+warns about any learned policy that recovered (almost) nothing, and writes
+``out/quickstart/quickstart.png``.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
+import time
 from pathlib import Path
 
 import torch
+import yaml
 
+from .artifacts import read_progress
 from .evaluate import evaluate_policy, resolve_policy, write_results
-from .runio import read_progress
-from .train import load_train_config, read_config_dir, train
+from .train import DEFAULT_TORCH_THREADS, RunDirError, load_train_config, read_config_dir, train
+
+#: env steps per algorithm: MAPPO learns most of the phase rule's recovery by ~100k (docs/training.md);
+#: PPO-LA runs ~2x more env steps per second. Both take ~2-3 min on one busy core.
+ENV_STEPS = {"mappo": 64_000, "ppo_la": 96_000}
+UNDERTRAINED_RECOVERY = 0.1  #: a learned policy recovering less than this share of the oracle's gain is flagged
 
 
-def run(minutes: float = 2.0, episodes: int = 10, out: str = "out/quickstart", seed: int = 0,
-        refined_episodes: int = 2) -> dict:
-    """Train both recurrent wirings for ``minutes`` each, evaluate, print, plot. Returns the summaries."""
+def _reuse_or_claim(tc, run_dir: Path, overwrite: bool, log=print) -> str:
+    """'reuse' (a finished run of this exact config), 'resume' (an unfinished one with a checkpoint) or
+    'new'; a different earlier run is refused unless ``overwrite``."""
+    saved = run_dir / "config.yaml"
+    if overwrite or not saved.is_file():
+        return "new"
+    old = yaml.safe_load(saved.read_text()) or {}
+    same = {k: old.get(k) for k in ("algo", "seed", "env", "train")} == {k: getattr(tc, k) for k in ("algo", "seed", "env", "train")}
+    if not same:
+        raise RunDirError(f"{run_dir} holds a quickstart run with other settings: pass --overwrite to replace it, "
+                          f"or --out DIR to keep it")
+    try:
+        meta = torch.load(run_dir / "policy.pt", map_location="cpu", weights_only=True).get("meta", {})
+    except Exception:  # no or unreadable policy: not finished
+        meta = {}
+    if meta.get("finished"):
+        return "reuse"
+    return "resume" if (run_dir / "checkpoints").is_dir() else "new"
+
+
+def run(env_steps: dict | int | None = None, episodes: int = 10, out: str = "out/quickstart", seed: int = 0,
+        refined_episodes: int = 1, minutes: float = 10.0, threads: int = DEFAULT_TORCH_THREADS,
+        progress: bool = True, overwrite: bool = False, sets: tuple = ()) -> dict:
+    """Train both recurrent wirings for ``env_steps`` each (default :data:`ENV_STEPS`; ``minutes``: wall-time
+    safety cap per algorithm), evaluate, print, plot. Returns the summaries (with a ``training`` entry
+    per learned policy: env steps, seconds, env-steps/s, stop reason, and ``undertrained``)."""
+    torch.set_num_threads(int(threads))
+    steps = dict(ENV_STEPS) if env_steps is None else (
+        {a: int(env_steps) for a in ENV_STEPS} if isinstance(env_steps, int) else {**ENV_STEPS, **env_steps})
     out_dir = Path(out)
     configs = read_config_dir()
-    summaries = {}
-    env_cfg = None
-    for algo in ("mappo", "ppo_la"):
+    t_start = time.perf_counter()
+    plans = {}
+    for algo in ("mappo", "ppo_la"):  # check both before training either
         tc = load_train_config(configs / f"{algo}-paper-8.yaml",
-                               sets=[f"train.max_wall_time_s={minutes * 60}", f"run_dir={out_dir / 'runs' / algo}",
-                                     f"seed={seed}"])
+                               sets=[f"train.total_env_steps={steps[algo]}", f"train.max_wall_time_s={minutes * 60}",
+                                     f"run_dir={out_dir / 'runs' / algo}", f"seed={seed}", f"torch_threads={threads}",
+                                     *sets])
+        plans[algo] = (tc, _reuse_or_claim(tc, Path(tc.run_dir), overwrite))
+    print(f"quickstart: paper-8, moderate Dryden turbulence, position hold; {threads} torch thread(s); "
+          f"runs in {out_dir / 'runs'}", flush=True)
+    training = {}
+    env_cfg = None
+    for algo, (tc, plan) in plans.items():
         env_cfg = tc.env_config()
-        print(f"training {algo} for up to {minutes:g} min ({tc.run_dir}) ...", flush=True)
-        train(tc, progress=True)
+        run_dir = Path(tc.run_dir)
+        if plan == "reuse":
+            print(f"{algo}: reusing the finished run in {run_dir} (--overwrite trains again)", flush=True)
+        else:
+            print(f"{algo}: {'resuming' if plan == 'resume' else 'training'} for {steps[algo]:,} env steps "
+                  f"(wall-time cap {minutes:g} min) in {run_dir}", flush=True)
+            train(tc, resume_dir=run_dir if plan == "resume" else None, progress=progress, overwrite=overwrite)
+        meta = torch.load(run_dir / "policy.pt", map_location="cpu", weights_only=True)["meta"]
+        wall = float(meta.get("wall_time_s") or 0.0)
+        training[algo] = {"env_steps": int(meta.get("env_steps", 0)), "wall_time_s": wall,
+                          "env_steps_per_s": meta.get("env_steps", 0) / wall if wall > 0 else float("nan"),
+                          "stop_reason": meta.get("stop_reason", "")}
+    summaries = {}
     for name in ("static", "phase_rule", "oracle", "mappo", "ppo_la"):
         spec = name if name in ("static", "phase_rule", "oracle") else str(out_dir / "runs" / name)
-        res = evaluate_policy(resolve_policy(spec), env_cfg, episodes=episodes, refined_episodes=refined_episodes)
+        res = evaluate_policy(resolve_policy(spec), env_cfg, episodes=episodes, refined_episodes=refined_episodes,
+                              progress=progress)
         write_results(res, out_dir / "eval" / name)
         summaries[name] = res["summary"]
     print(f"\nevaluation: paper-8, moderate Dryden, hold, {episodes} held-out episodes (95% CI over episodes); "
-          f"M on {summaries['static']['sampler']}, M refined on {refined_episodes} episodes at the last step")
+          f"D toward the base station (higher is better), M = max sidelobe level relative to the beam (lower is "
+          f"better; M > 0 dB: a sidelobe stronger than the beam); M on {summaries['static']['sampler']}, M refined on "
+          f"{refined_episodes} episode(s) at the last step; recovery = (D - D_static) / (D_oracle - D_static)")
     print(f"{'policy':<11} {'D (dB)':>14} {'M (dB)':>14} {'M refined':>10} {'reward':>15} {'recovery':>9}")
     for name, s in summaries.items():
         print(f"{name:<11} {s['D_dB']:7.2f} ± {s['D_dB_ci95']:4.2f} {s['M_dB']:7.2f} ± {s['M_dB_ci95']:4.2f} "
               f"{s.get('M_refined_dB', float('nan')):10.2f} {s['reward']:8.3f} ± {s['reward_ci95']:4.2f} "
               f"{s['recovery_fraction']:9.2f}")
+    for algo, t in training.items():
+        rec = summaries[algo]["recovery_fraction"]
+        t["undertrained"] = not (math.isfinite(rec) and rec >= UNDERTRAINED_RECOVERY)
+        print(f"{algo}: trained {t['env_steps']:,} env steps in {t['wall_time_s']:.0f} s "
+              f"({t['env_steps_per_s']:.0f} env-steps/s); {t['stop_reason']}")
+        if t["undertrained"]:
+            print(f"undertrained: {algo} recovers {rec:.2f} of the oracle's gain over static (below "
+                  f"{UNDERTRAINED_RECOVERY:g}): it learned (almost) nothing in {t['env_steps']:,} env steps; train "
+                  f"longer (--env-steps {4 * steps[algo]}) and check {out_dir / 'runs' / algo / 'progress.csv'}")
+        summaries[algo]["training"] = t
     _plot(summaries, out_dir)
-    print(f"wrote {out_dir / 'quickstart.png'}")
+    print(f"wrote {out_dir / 'quickstart.png'}; total {time.perf_counter() - t_start:.0f} s")
     return summaries
 
 
@@ -76,15 +143,41 @@ def _plot(summaries: dict, out_dir: Path) -> None:
     plt.close(fig)
 
 
+HELP_EPILOG = """\
+Runs go to OUT/runs/mappo and OUT/runs/ppo_la, evaluations to OUT/eval/<policy>, the figure to
+OUT/quickstart.png. Running again reuses finished runs of the same settings and resumes interrupted
+ones; other settings need --overwrite or another --out."""
+
+
 def main(argv=None) -> None:
-    p = argparse.ArgumentParser(prog="marl-vaa quickstart", description=__doc__.split("\n\n")[0])
-    p.add_argument("--minutes", type=float, default=2.0, help="training wall time per algorithm")
-    p.add_argument("--episodes", type=int, default=10)
-    p.add_argument("--out", default="out/quickstart")
-    p.add_argument("--seed", type=int, default=0)
+    p = argparse.ArgumentParser(prog="marl-vaa quickstart", formatter_class=argparse.RawDescriptionHelpFormatter,
+                                description="Train MAPPO and PPO-LA briefly on paper-8 (moderate Dryden turbulence, "
+                                            "position hold), evaluate them beside static, phase_rule and oracle, "
+                                            "print a table and write a figure.", epilog=HELP_EPILOG)
+    p.add_argument("--env-steps", type=int, default=None, metavar="N",
+                   help=f"training budget per algorithm in env steps (default: mappo {ENV_STEPS['mappo']}, "
+                        f"ppo_la {ENV_STEPS['ppo_la']})")
+    p.add_argument("--minutes", type=float, default=10.0,
+                   help="wall-time cap per algorithm, a safety net reported when it fires (default: 10)")
+    p.add_argument("--episodes", type=int, default=10, help="held-out evaluation episodes (default: 10)")
+    p.add_argument("--out", default="out/quickstart", metavar="DIR", help="output folder (default: out/quickstart)")
+    p.add_argument("--seed", type=int, default=0, help="training seed (default: 0)")
+    p.add_argument("--threads", type=int, default=DEFAULT_TORCH_THREADS,
+                   help=f"torch threads (default: {DEFAULT_TORCH_THREADS}; faster than 2 on a shared 2-core machine, "
+                        "docs/reliability.md)")
+    p.add_argument("--overwrite", action="store_true", help="replace earlier runs in OUT (default: reuse or refuse)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars (default: progress bars)")
     a = p.parse_args(argv)
-    torch.set_num_threads(2)
-    run(a.minutes, a.episodes, a.out, a.seed)
+    for name, v, lo in (("--env-steps", a.env_steps, 1), ("--episodes", a.episodes, 1), ("--threads", a.threads, 1)):
+        if v is not None and v < lo:
+            raise SystemExit(f"marl-vaa quickstart: {name} must be >= {lo}, got {v}")
+    if not (a.minutes > 0 and math.isfinite(a.minutes)):
+        raise SystemExit(f"marl-vaa quickstart: --minutes must be a number > 0, got {a.minutes}")
+    try:
+        run(a.env_steps, a.episodes, a.out, a.seed, minutes=a.minutes, threads=a.threads, progress=not a.no_progress,
+            overwrite=a.overwrite)
+    except (ValueError, FileNotFoundError) as e:
+        raise SystemExit(f"marl-vaa quickstart: {e}")
 
 
 if __name__ == "__main__":

@@ -19,9 +19,7 @@ def test_demo_prints_table_and_writes_png(tmp_path, capsys):
         assert d_o >= max(d_s, d_r) - 1e-3
 
 
-def test_quickstart_trains_both_wirings_and_evaluates(tmp_path, capsys, monkeypatch):
-    import marl_vaa.quickstart as q
-
+def _small(q, monkeypatch):
     real = q.load_train_config
 
     def small(path, sets):  # a few seconds of training, short episodes
@@ -30,9 +28,42 @@ def test_quickstart_trains_both_wirings_and_evaluates(tmp_path, capsys, monkeypa
                                        "env.sampler_params={n_points: 256, antipodal: true}"])
 
     monkeypatch.setattr(q, "load_train_config", small)
-    summaries = run(minutes=0.02, episodes=2, out=str(tmp_path), refined_episodes=0)
+
+
+def test_quickstart_trains_both_wirings_and_evaluates(tmp_path, capsys, monkeypatch):
+    import marl_vaa.quickstart as q
+
+    _small(q, monkeypatch)
+    summaries = run(env_steps=40, episodes=2, out=str(tmp_path), refined_episodes=0, progress=False)
     assert set(summaries) == {"static", "phase_rule", "oracle", "mappo", "ppo_la"}
     assert (tmp_path / "quickstart.png").exists()
     assert (tmp_path / "runs" / "mappo" / "policy.pt").exists() and (tmp_path / "runs" / "ppo_la" / "policy.pt").exists()
     assert summaries["oracle"]["D_dB"] >= summaries["static"]["D_dB"]
-    assert "recovery" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "recovery" in out and "env-steps/s" in out and "stopped: env-step budget reached" in out
+    assert torch.get_num_threads() == 1
+    for algo in ("mappo", "ppo_la"):
+        t = summaries[algo]["training"]
+        assert t["env_steps"] == 40 and t["env_steps_per_s"] > 0
+        # 40 env steps learn nothing: the warning must say so (and must not when recovery is real)
+        assert t["undertrained"] == (not summaries[algo]["recovery_fraction"] >= q.UNDERTRAINED_RECOVERY)
+        assert (f"undertrained: {algo} recovers" in out) == t["undertrained"]
+    # a second run reuses the finished runs; other settings are refused; --overwrite trains again
+    run(env_steps=40, episodes=2, out=str(tmp_path), refined_episodes=0, progress=False)
+    assert "reusing the finished run" in capsys.readouterr().out
+    import pytest
+
+    with pytest.raises(ValueError, match="other settings: pass --overwrite"):
+        run(env_steps=60, episodes=2, out=str(tmp_path), refined_episodes=0, progress=False)
+    run(env_steps=60, episodes=2, out=str(tmp_path), refined_episodes=0, progress=False, overwrite=True)
+    assert summaries is not None and "training for 60 env steps" in capsys.readouterr().out
+
+
+def test_quickstart_wall_time_cap_is_reported(tmp_path, capsys, monkeypatch):
+    import marl_vaa.quickstart as q
+
+    _small(q, monkeypatch)
+    s = run(env_steps=10_000_000, minutes=1e-4, episodes=2, out=str(tmp_path), refined_episodes=0, progress=False)
+    out = capsys.readouterr().out
+    assert "stopped: wall-time cap 0.006 s before the env-step budget" in out
+    assert s["mappo"]["training"]["env_steps"] < 10_000_000
