@@ -2,7 +2,7 @@
 
 Deploys the preset swarm, lets the configured wind act for one episode (100 s for the paper
 presets) and prints D and M over time for the calibrated (static) weights, the local phase rule
-w_i = max(0, cos delta_i) and the amplitude oracle, then writes beam-pattern PNGs.
+w_i = max(0, cos delta_i) and the amplitude oracle, then writes two PNGs from the same numbers.
 """
 
 from __future__ import annotations
@@ -16,82 +16,155 @@ from .core import SwarmCore
 from .physics import amplitude_oracle, phase_rule_weights
 
 
+POLICIES = ("static", "phase_rule", "oracle")
+
+
+def _weights(name: str, core, cfg):
+    """The weighting ``name`` at the core's current state (calibrated, local phase rule, amplitude oracle)."""
+    if name == "static":
+        return core.init_weights
+    if name == "phase_rule":
+        return phase_rule_weights(core.phase_offsets(core.estimates))
+    c, u0 = core.bs_direction(core.positions)
+    w, _ = amplitude_oracle(core.positions - c.unsqueeze(1), core.phases, u0, cfg.wavelength)
+    return w
+
+
 def run_demo(preset: str = "paper-8", out_dir: str = "out/demo", seed: int = 0, every: int = 20, **overrides) -> dict:
-    """Run the demo; returns {policy: {"t": [...], "D_dB": [...], "M_dB": [...]}} and writes PNGs."""
+    """Run the demo; returns {policy: {"t": [...], "D_dB": [...], "M_dB": [...], "active": [...], "final": {...}}}
+    (one entry per control step, t in seconds; ``active`` = UAVs with a weight > 0; ``final`` = the beam at the
+    end of the episode, which the table's last row and the beam figure show) and writes two PNGs."""
     cfg = load_env_config(preset, **overrides)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     results = {}
     cores = {}
-    for name in ("static", "phase_rule", "oracle"):
+    for name in POLICIES:
         core = SwarmCore(cfg, n_envs=1, seed=seed)
         core.reset(seed=seed)  # same swarm and same wind for every weighting
-        rows = {"t": [], "D_dB": [], "M_dB": []}
+        rows = {"t": [], "D_dB": [], "M_dB": [], "active": []}
         for step in range(cfg.max_cycles):
-            if name == "static":
-                w = core.init_weights
-            elif name == "phase_rule":
-                delta = core.phase_offsets(core.estimates)
-                w = phase_rule_weights(delta)
-            else:
-                c, u0 = core.bs_direction(core.positions)
-                w, _ = amplitude_oracle(core.positions - c.unsqueeze(1), core.phases, u0, cfg.wavelength)
+            w = _weights(name, core, cfg)
             core.step(w)
             m = core.metrics
-            rows["t"].append(float(core.t[0]) - cfg.dt)
+            rows["t"].append(float(core.t[0]) - cfg.dt)  # the instant the beam was measured
             rows["D_dB"].append(float(m.D_dB[0]))
             rows["M_dB"].append(float(m.M_dB[0]))
+            rows["active"].append(int((w[0] > 0).sum()))
+        # the end of the episode: the weighting's beam at the final positions (the figure's "after")
+        w = _weights(name, core, cfg)
+        m = core.measure(core.positions, w, core.estimate_penalty(None))
+        rows["final"] = {"t": float(core.t[0]), "D_dB": float(m.D_dB[0]), "M_dB": float(m.M_dB[0]),
+                         "active": int((w[0] > 0).sum()), "weights": w}
         results[name] = rows
         cores[name] = core
     sampler = cores["static"].sampler.describe()
     print(f"preset {preset}: N={cfg.n_uavs}, wind={cfg.wind} {cfg.wind_speed} m/s, motion={cfg.motion}, "
-          f"seed={seed}; D exact (sphere), M on {sampler}")
-    header = f"{'t (s)':>6} | " + " | ".join(f"{n:>10} D / M (dB)" for n in results)
+          f"seed={seed}; D exact (sphere) toward the base station, higher is better; M = max sidelobe level relative "
+          f"to the beam on {sampler}, lower is better (M > 0 dB: a sidelobe stronger than the beam); (k) = UAVs "
+          f"with a weight > 0")
+    header = f"{'t (s)':>6} | " + " | ".join(f"{n:>10} D / M dB (k)" for n in results)
     print(header)
     print("-" * len(header))
-    for i in range(0, cfg.max_cycles, every):
-        cells = " | ".join(f"{results[n]['D_dB'][i]:8.2f} / {results[n]['M_dB'][i]:6.2f}  " for n in results)
+    lone = []
+    picks = list(range(0, cfg.max_cycles, every))
+    for i in picks:
+        cells = " | ".join(f"{results[n]['D_dB'][i]:8.2f} / {results[n]['M_dB'][i]:6.2f} ({results[n]['active'][i]:>2})"
+                           for n in results)
         print(f"{results['static']['t'][i]:6.1f} | {cells}")
+        lone += [(n, results[n]["t"][i]) for n in results if results[n]["active"][i] == 1]
+    cells = " | ".join(f"{r['final']['D_dB']:8.2f} / {r['final']['M_dB']:6.2f} ({r['final']['active']:>2})"
+                       for r in results.values())
+    print(f"{results['static']['final']['t']:6.1f} | {cells}   <- end of the episode (the beam figure)")
+    lone += [(n, r["final"]["t"]) for n, r in results.items() if r["final"]["active"] == 1]
+    for n, t in lone:
+        print(f"note: {n} at t = {t:.1f} s keeps one UAV on (the rest have cos delta <= 0): a single element "
+              f"radiates the same power in every direction, so D = 0 dB and M = 0 dB exactly")
     print("mean over the episode: " + ", ".join(
         f"{n}: D {np.mean(r['D_dB']):.2f} dB, M {np.mean(r['M_dB']):.2f} dB" for n, r in results.items()))
-    _plot(cfg, seed, cores, out)
-    print(f"wrote {out / 'beam_before_after.png'}")
+    _plot(cfg, seed, cores, results, out)
+    _plot_series(results, cfg, out)
+    print(f"wrote {out / 'beam_before_after.png'} and {out / 'd_m_over_time.png'}")
     return results
 
 
-def _plot(cfg, seed, cores, out: Path) -> None:
-    from .envs.render import offscreen_pyplot
+def _plot(cfg, seed, cores, results, out: Path) -> None:
+    from .envs.render import beam_window, offscreen_pyplot
 
     plt = offscreen_pyplot()
-
-    from .envs.render import beam_window
-
     start = SwarmCore(cfg, n_envs=1, seed=seed)
     start.reset(seed=seed)
-    panels = [("before the wind", start, None), ("after, static weights", cores["static"], None),
-              ("after, phase rule", cores["phase_rule"], None), ("after, oracle", cores["oracle"], None)]
+    s0 = results["static"]
+    panels = [(f"before the wind, t = 0 s\nD {s0['D_dB'][0]:.2f} dB, M {s0['M_dB'][0]:.2f} dB", start, start.init_weights[0])]
+    for name, label in (("static", "static weights"), ("phase_rule", "phase rule"), ("oracle", "oracle")):
+        f = results[name]["final"]
+        panels.append((f"{label}, t = {f['t']:.0f} s\nD {f['D_dB']:.2f} dB, M {f['M_dB']:.2f} dB ({f['active']} on)",
+                       cores[name], f["weights"][0]))
     fig, axes = plt.subplots(1, 4, figsize=(15, 3.8), dpi=90)
     for ax, (title, core, w) in zip(axes, panels):
         off, pat = beam_window(core, weights=w)
         im = ax.imshow(pat.T, origin="lower", vmin=-30, vmax=0, cmap="magma",
                        extent=[off[0] * 1e3, off[-1] * 1e3, off[0] * 1e3, off[-1] * 1e3])
         ax.plot([0], [0], "c+", ms=10)
-        ax.set_title(f"{title}\nD {float(core.metrics.D_dB[0]):.2f} dB", fontsize=9)
-        ax.set_xlabel("offset from BS direction (mrad)")
-    axes[0].set_ylabel("offset (mrad)")
-    fig.colorbar(im, ax=axes, fraction=0.02, label="power rel. full coherence (dB)")
+        ax.set_title(title, fontsize=9)
+        ax.set_xlabel("angle from the BS direction (mrad)")
+    axes[0].set_ylabel("angle from the BS direction,\nperpendicular axis (mrad)")
+    fig.colorbar(im, ax=axes, fraction=0.02, label="power relative to full coherence (dB)")
+    fig.suptitle("beam power around the direction to the base station (+ = BS); same numbers as the table's first "
+                 "and last rows", fontsize=10)
     fig.savefig(out / "beam_before_after.png", bbox_inches="tight")
     plt.close(fig)
 
 
+def _plot_series(results: dict, cfg, out: Path) -> None:
+    """D and M over the episode for the three weightings (the numbers of the printed table)."""
+    from .envs.render import offscreen_pyplot
+
+    plt = offscreen_pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(12, 3.8), dpi=90)
+    colors = {"static": "tab:red", "phase_rule": "tab:green", "oracle": "black"}
+    for name, r in results.items():
+        axes[0].plot(r["t"], r["D_dB"], color=colors[name], label=name)
+        axes[1].plot(r["t"], r["M_dB"], color=colors[name], label=name)
+    axes[0].set_ylabel("D toward the BS (dB), higher is better")
+    axes[1].set_ylabel("max sidelobe level M (dB), lower is better")
+    for ax in axes:
+        ax.set_xlabel("time since deployment (s)")
+        ax.grid(alpha=0.3)
+    axes[1].legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=9)
+    fig.suptitle(f"{cfg.n_uavs} UAVs, wind {cfg.wind} {cfg.wind_speed:g} m/s, motion {cfg.motion}", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(out / "d_m_over_time.png", bbox_inches="tight")
+    plt.close(fig)
+
+
+HELP_EPILOG = """\
+examples:
+  marl-vaa demo
+  marl-vaa demo --preset paper-16 --set wind=dryden --set motion=hold --set wind_params.intensity=moderate
+
+Writes OUT/beam_before_after.png (the beam around the BS before the wind and at the end for each
+weighting) and OUT/d_m_over_time.png (D and M over the episode, the numbers of the printed table)."""
+
+
 def main(argv=None) -> None:
-    p = argparse.ArgumentParser(prog="marl-vaa demo", description=__doc__)
-    p.add_argument("--preset", default="paper-8")
-    p.add_argument("--out", default="out/demo")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="config override (YAML value)")
+    p = argparse.ArgumentParser(prog="marl-vaa demo", formatter_class=argparse.RawDescriptionHelpFormatter,
+                                description="A swarm in the wind with three non-learning weightings (static, "
+                                            "phase rule, oracle): prints D and M over time and writes two PNGs.",
+                                epilog=HELP_EPILOG)
+    p.add_argument("--preset", default="paper-8", help="scenario preset: paper-8 or paper-16 (default: paper-8)")
+    p.add_argument("--out", default="out/demo", metavar="DIR", help="folder for the PNGs (default: out/demo)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the swarm and the wind (default: 0)")
+    p.add_argument("--every", type=int, default=20, help="print every k-th control step (default: 20, i.e. 10 s)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="scenario override (YAML value), repeatable, e.g. --set wind=dryden (default: none)")
     a = p.parse_args(argv)
-    run_demo(a.preset, a.out, a.seed, **parse_overrides(a.set))
+    if a.every < 1:
+        raise SystemExit(f"marl-vaa demo: --every must be >= 1, got {a.every}")
+    try:
+        run_demo(a.preset, a.out, a.seed, every=a.every, **parse_overrides(a.set))
+    except (ValueError, FileNotFoundError) as e:
+        raise SystemExit(f"marl-vaa demo: {e}")
 
 
 def parse_overrides(items) -> dict:

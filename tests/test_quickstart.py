@@ -14,6 +14,12 @@ def test_demo_prints_table_and_writes_png(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "static" in out and "phase_rule" in out and "oracle" in out
     assert (tmp_path / "beam_before_after.png").stat().st_size > 10_000
+    assert (tmp_path / "d_m_over_time.png").stat().st_size > 10_000
+    # the table's last row is the figure's "after" beam: same numbers, printed
+    for name, r in res.items():
+        f = r["final"]
+        assert f"{f['D_dB']:8.2f} / {f['M_dB']:6.2f} ({f['active']:>2})" in out.split("end of the episode")[0]
+        assert len(r["t"]) == len(r["D_dB"]) == len(r["active"]) == 10
     # the oracle is the upper bound of D at every step
     for d_o, d_s, d_r in zip(res["oracle"]["D_dB"], res["static"]["D_dB"], res["phase_rule"]["D_dB"]):
         assert d_o >= max(d_s, d_r) - 1e-3
