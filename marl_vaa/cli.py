@@ -1,4 +1,4 @@
-"""``marl-vaa`` command line: demo, bench, train, evaluate, compare."""
+"""``marl-vaa`` command line: quickstart, demo, bench, train, evaluate, compare (``marl-vaa COMMAND --help``)."""
 
 from __future__ import annotations
 
@@ -14,16 +14,25 @@ COMMANDS = {
 }
 
 
+def usage() -> str:
+    """The top-level help: every command, one line each, and where the options are described."""
+    lines = ["usage: marl-vaa COMMAND [options]", "", "UAV-swarm collaborative beamforming under wind: simulators, "
+             "training and evaluation.", "", "commands:"]
+    lines += [f"  {name:<11} {help_}" for name, (_, help_) in COMMANDS.items()]
+    lines += ["", "Run 'marl-vaa COMMAND --help' for a command's options and their defaults.",
+              "Start with 'marl-vaa quickstart' (a few minutes) or 'marl-vaa demo' (seconds)."]
+    return "\n".join(lines)
+
+
 def main(argv=None) -> None:
     argv = list(sys.argv[1:] if argv is None else argv)
-    if not argv or argv[0] in ("-h", "--help"):
-        print("usage: marl-vaa COMMAND [options]\n\ncommands:")
-        for name, (_, help_) in COMMANDS.items():
-            print(f"  {name:<9} {help_}")
+    if not argv or argv[0] in ("-h", "--help", "help"):
+        print(usage())
         return
     cmd = argv.pop(0)
     if cmd not in COMMANDS:
-        raise SystemExit(f"marl-vaa: unknown command {cmd!r}; allowed: {', '.join(COMMANDS)}")
+        raise SystemExit(f"marl-vaa: unknown command {cmd!r}; allowed: {', '.join(COMMANDS)} "
+                         "(marl-vaa --help lists them)")
     import importlib
 
     importlib.import_module(COMMANDS[cmd][0]).main(argv)

@@ -424,7 +424,7 @@ def main(argv=None) -> None:
                                 description="Train one algorithm (mappo, ppo_la, ppo, ddpg, sac, dqn) from a YAML "
                                             "config into a run directory.", epilog=HELP_EPILOG)
     p.add_argument("--config", metavar="FILE", help="training YAML, e.g. configs/mappo-paper-8.yaml "
-                                                    "(required unless --resume is given)")
+                                                    "(required unless --resume is given; default: none)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a config value (dotted key, YAML value); repeatable, e.g. --set train.lr=0.001 "
                         "--set env.wind=gust (default: none)")

@@ -261,3 +261,30 @@ def test_evaluate_policy_for_another_swarm_or_observation_names_both(tmp_path, r
         eval_main([str(good), "--scenario", "paper-16", *small])
     with pytest.raises(SystemExit, match=r"trained for 8 UAVs / obs_dim (\d+), scenario has 8 UAVs / obs_dim (?!\1)"):
         eval_main([str(good), "--scenario", "paper-8", "--set", "observation=paper", *small])
+
+
+# ---------------------------------------------------------------------- help text
+@pytest.mark.parametrize("module", ["marl_vaa.train", "marl_vaa.evaluate", "marl_vaa.quickstart", "marl_vaa.demo"])
+def test_help_is_plain_text_with_every_option_described_with_its_default(module, capsys):
+    import importlib
+    import re
+
+    with pytest.raises(SystemExit):
+        importlib.import_module(module).main(["--help"])
+    out = capsys.readouterr().out
+    assert "``" not in out and ":func:" not in out
+    opts = out.split("options:\n", 1)[1].split("\n\n", 1)[0]
+    entries = re.split(r"\n(?=  -)", opts)
+    assert len(entries) >= 4
+    for e in entries:
+        if e.strip().startswith("-h, --help"):
+            continue
+        assert "default" in e, e
+
+
+def test_top_level_help_lists_command_help(capsys):
+    from marl_vaa.cli import COMMANDS, main
+
+    main(["--help"])
+    out = capsys.readouterr().out
+    assert "marl-vaa COMMAND --help" in out and all(c in out for c in COMMANDS)
