@@ -20,4 +20,4 @@ train:
   max_wall_time_s: 840
   gamma: 0.0
 checkpoint_every: 10
-torch_threads: 2
+torch_threads: 1

@@ -30,4 +30,4 @@ train:
   max_grad_norm: 0.5
   hidden: 64
 checkpoint_every: 10
-torch_threads: 2
+torch_threads: 1

@@ -9,7 +9,7 @@ algos: [mappo, ppo_la, ppo]
 fixed_policies: [static, phase_rule, oracle]
 presets: [paper-8]
 seeds: [0]
-torch_threads: 2
+torch_threads: 1
 train_env:
   motion: hold
   reward: db
