@@ -78,16 +78,27 @@ class DamagedFileError(ValueError):
 
 def load_torch_file(path: str | Path, what: str, map_location="cpu", weights_only: bool = False) -> Any:
     """``torch.load`` that turns a truncated or foreign file into one :class:`DamagedFileError` line
-    ("PATH is not a readable WHAT (truncated or not written by marl-vaa: ...)")."""
+    ("PATH is not a readable WHAT (truncated: ...)")."""
     path = Path(path)
     try:
         return torch.load(path, map_location=map_location, weights_only=weights_only)
     except FileNotFoundError:
         raise
     except Exception as e:  # torch raises RuntimeError, UnpicklingError, EOFError, ... for damaged files
-        reason = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
-        raise DamagedFileError(f"{path} is not a readable {what} (truncated or not written by marl-vaa: "
-                               f"{reason[:120]})") from None
+        with open(path, "rb") as f:
+            head = f.read(4)
+        size = path.stat().st_size
+        if size == 0:
+            why = "the file is empty"
+        elif head != b"PK\x03\x04":
+            why = f"not a torch file: it does not start like one ({size} bytes)"
+        elif "central directory" in str(e) or isinstance(e, EOFError):
+            why = f"truncated: the archive ends early ({size} bytes)"
+        elif weights_only and "Weights only load failed" in str(e):
+            why = "it holds Python objects beyond tensors and plain data (a training checkpoint, not a policy file?)"
+        else:
+            why = (str(e).strip().splitlines() or [type(e).__name__])[0][:120]
+        raise DamagedFileError(f"{path} is not a readable {what} ({why})") from None
 
 
 def write_checkpoint(data: bytes, folder: str | Path) -> Path:

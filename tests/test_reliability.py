@@ -247,7 +247,7 @@ def test_evaluate_random_or_truncated_file_is_one_clear_line(tmp_path, reference
     good = reference[2] / "policy.pt"
     cut = tmp_path / "cut.pt"
     cut.write_bytes(good.read_bytes()[:500])
-    with pytest.raises(SystemExit, match=r"cut.pt is not a readable policy file \(truncated"):
+    with pytest.raises(SystemExit, match=r"cut.pt is not a readable policy file \(truncated: the archive ends early"):
         eval_main([str(cut), "--no-progress"])
 
 
