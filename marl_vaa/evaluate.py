@@ -212,10 +212,11 @@ def evaluate_policy(policy, env_config: EnvConfig, episodes: int = 20, seed: int
 
 
 @torch.no_grad()
-def reference_trace(env_config: EnvConfig, episodes: int = 20, seed: int = EVAL_SEED) -> dict:
+def reference_trace(env_config: EnvConfig, episodes: int = 20, seed: int = EVAL_SEED, progress: bool = False) -> dict:
     """Per-step oracle and static directivity (dB), lists shaped [steps][episodes], of the episodes that
     :func:`evaluate_policy` runs for this config and seed; pass it as ``reference=`` to evaluate many
-    policies on one scenario without solving the oracle for each (the oracle is ~2/3 of a cell's cost)."""
+    policies on one scenario without solving the oracle for each (the oracle is ~2/3 of a cell's cost).
+    ``progress``: a progress bar over the steps."""
     from .envs.vector import SwarmVectorEnv
 
     cfg = load_env_config(env_config, info_oracle=True, action_mode="continuous")
@@ -223,7 +224,10 @@ def reference_trace(env_config: EnvConfig, episodes: int = 20, seed: int = EVAL_
     venv.reset(seed=seed)
     w = torch.ones(episodes, cfg.n_uavs, dtype=venv.core.dtype, device=venv.core.device)
     oracle, static = [], []
-    for _ in range(cfg.max_cycles):
+    from tqdm.auto import tqdm
+
+    for _ in tqdm(range(cfg.max_cycles), desc="oracle reference", unit=" steps", disable=not progress,
+                  dynamic_ncols=True, leave=True):
         *_, info = venv.step(w)
         oracle.append(info["oracle_D_dB"].double().cpu().tolist())
         static.append(info["static_D_dB"].double().cpu().tolist())

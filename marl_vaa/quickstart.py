@@ -19,7 +19,7 @@ import torch
 import yaml
 
 from .artifacts import read_progress
-from .evaluate import evaluate_policy, resolve_policy, write_results
+from .evaluate import evaluate_policy, reference_trace, resolve_policy, write_results
 from .train import DEFAULT_TORCH_THREADS, RunDirError, load_train_config, read_config_dir, train
 
 #: env steps per algorithm: MAPPO learns most of the phase rule's recovery by ~100k (docs/training.md);
@@ -86,10 +86,12 @@ def run(env_steps: dict | int | None = None, episodes: int = 10, out: str = "out
                           "env_steps_per_s": meta.get("env_steps", 0) / wall if wall > 0 else float("nan"),
                           "stop_reason": meta.get("stop_reason", "")}
     summaries = {}
+    print(f"evaluating 5 policies on {episodes} held-out episodes ...", flush=True)
+    ref = reference_trace(env_cfg, episodes=episodes, progress=progress)  # the per-step oracle D, solved once for every policy
     for name in ("static", "phase_rule", "oracle", "mappo", "ppo_la"):
         spec = name if name in ("static", "phase_rule", "oracle") else str(out_dir / "runs" / name)
         res = evaluate_policy(resolve_policy(spec), env_cfg, episodes=episodes, refined_episodes=refined_episodes,
-                              progress=progress)
+                              progress=progress, reference=ref)
         write_results(res, out_dir / "eval" / name)
         summaries[name] = res["summary"]
     print(f"\nevaluation: paper-8, moderate Dryden, hold, {episodes} held-out episodes (95% CI over episodes); "
