@@ -1,14 +1,19 @@
 """``marl-vaa train``: train one algorithm from a YAML config into a run directory.
 
-    marl-vaa train --config configs/mappo-paper-8.yaml [--set train.lr=0.001 ...] [--resume RUN_DIR]
+    marl-vaa train --config configs/mappo-paper-8.yaml [--set train.lr=0.001 ...] [--overwrite]
+    marl-vaa train --resume RUN_DIR [--set train.total_env_steps=...]
 
 A training config is YAML with keys ``algo`` (mappo, ppo_la, ppo, ddpg, sac, dqn), ``seed``,
 ``run_dir``, ``env`` (EnvConfig fields plus ``preset``), ``train`` (the algorithm's
-hyperparameters) and ``checkpoint_every`` (updates). The run directory holds the resolved
-config, the code version, TensorBoard logs (``tb/``), ``progress.csv`` (the learning curve),
-``checkpoints/latest.pt`` (written atomically every ``checkpoint_every`` updates, at the end and
-on Ctrl-C) and the final policy ``policy.pt``. ``--resume RUN_DIR`` continues a recurrent-PPO run
-from its last checkpoint exactly as if it had never stopped (same parameters at the end on CPU).
+hyperparameters), ``checkpoint_every`` (updates) and ``torch_threads`` (default 1). The run
+directory (``run_dir``, relative to the current directory) holds the resolved config, the code
+version, TensorBoard logs (``tb/``), ``progress.csv`` (the learning curve),
+``checkpoints/latest.pt`` and ``checkpoints/previous.pt`` (the one before it, the fallback when the
+latest is damaged) and the final policy ``policy.pt``. A directory that already holds a run is
+refused unless ``--overwrite``. Checkpoints hold the trainer at an update boundary only (Ctrl-C
+discards the unfinished update), so ``--resume RUN_DIR`` continues a recurrent-PPO run exactly as if
+it had never stopped (same tensors at the end on CPU). Everything is validated before anything is
+written.
 """
 
 from __future__ import annotations
