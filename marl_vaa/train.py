@@ -401,8 +401,13 @@ def train(tc: TrainConfig, resume_dir: Optional[Path] = None, progress: bool = T
     num_envs = hp.pop("num_envs", 16)
     total = hp.pop("total_env_steps", 100_000)
     wall = hp.pop("max_wall_time_s", 840.0)
-    path = Path(train_sb3(tc.algo, tc.env_config(), num_envs=num_envs, total_env_steps=total, seed=tc.seed,
-                          run_dir=run_dir, hyperparams=hp, max_wall_time_s=wall, tb_log=True))
+    try:
+        path = Path(train_sb3(tc.algo, tc.env_config(), num_envs=num_envs, total_env_steps=total, seed=tc.seed,
+                              run_dir=run_dir, hyperparams=hp, max_wall_time_s=wall, tb_log=True))
+    except KeyboardInterrupt:
+        log(f"{tc.algo}: stopped: interrupted; SB3 runs keep no resumable state, so {run_dir} holds no policy: "
+            "train again with --overwrite")
+        raise SystemExit(130) from None
     meta = torch.load(path, map_location="cpu", weights_only=True).get("meta", {})
     reason = {"env_steps": "env_steps", "wall_time": "wall_time"}.get(meta.get("stopped_by"), "env_steps")
     log(f"{tc.algo}: stopped: {STOP_MESSAGES[reason].format(cap=wall)}; {meta.get('env_steps', 0):,} env steps, "
@@ -461,7 +466,7 @@ def main(argv=None) -> None:
     except (ValueError, FileNotFoundError, yaml.YAMLError) as e:
         raise SystemExit(f"marl-vaa train: {e}")
     except KeyboardInterrupt:
-        raise SystemExit("marl-vaa train: interrupted before training started; nothing was written") from None
+        raise SystemExit("marl-vaa train: interrupted before training started (no checkpoint written)") from None
     print(f"policy written to {policy}")
 
 
