@@ -45,7 +45,7 @@ def train_one(algo: str, preset: str, minutes: float, out: Path, reuse: bool, se
     tc = load_train_config(ROOT / "configs" / f"{algo}-{preset}.yaml",
                            sets=[f"train.max_wall_time_s={minutes * 60}", f"run_dir={run_dir}", f"seed={seed}"])
     t0 = time.perf_counter()
-    path = train(tc, progress=False)
+    path = train(tc, progress=False, overwrite=True)  # not reused: train again
     print(f"trained {algo} on {preset} in {time.perf_counter() - t0:.0f} s", flush=True)
     return path
 
