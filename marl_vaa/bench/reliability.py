@@ -109,7 +109,7 @@ def _try(fn) -> tuple[str, str, bool]:
 
 
 # ---------------------------------------------------------------------- threads
-def measure_threads(updates: int = 2, log=print) -> list[dict]:
+def measure_threads(updates: int = 1, log=print) -> list[dict]:
     """Env-steps/s of one training update at the quickstart's sizes (configs/<algo>-paper-8.yaml) with 1 and
     2 torch threads, interleaved, after one warm-up update each."""
     from ..algos.ppo import RecurrentPPO
@@ -439,25 +439,34 @@ def _md_table(header: list[str], rows: list[list]) -> list[str]:
     return out
 
 
-def write_doc(path: Path, command: str, res: dict) -> None:
+def write_doc(path: Path, res: dict) -> None:
     from ..artifacts import atomic_write_text
 
     L = ["# Reliability", "",
-         f"Produced by `{command}` on {res['date']} ({res['machine']}; load average {res['load_before']:.1f} at the "
-         f"start, {res['load_after']:.1f} at the end: the machine was shared with other work). Every check below runs "
-         "the real entry points; the test suite keeps one fast test per fault class (tests/test_reliability.py, "
-         "tests/test_envs.py, tests/test_train.py).", ""]
-    if res.get("threads"):
-        L += ["## Torch threads at the quickstart's sizes", "",
+         "Produced by `python -m marl_vaa.bench.reliability` (sections can be rerun alone with `--only SECTION`; "
+         "each section below names its command, date and the machine's load). Every check runs the real entry "
+         "points; the test suite keeps one fast test per fault class (tests/test_reliability.py, tests/test_envs.py, "
+         "tests/test_train.py). The machine was shared with other work: the load average is the number of "
+         "runnable processes on its 2 cores.", ""]
+
+    def prov(section):
+        r = res[section]
+        return [f"`{r['command']}` on {r['date']}, {r['machine']}; load average {r['load_before']:.1f} -> "
+                f"{r['load_after']:.1f}; {r['seconds']:.0f} s.", ""]
+
+    res = {k: v for k, v in res.items() if isinstance(v, dict) and "data" in v}
+    data = {k: v["data"] for k, v in res.items()}
+    if data.get("threads"):
+        L += ["## Torch threads at the quickstart's sizes", "", *prov("threads"),
               "One training update (32 envs x 50 steps, paper-8, configs/<algo>-paper-8.yaml) after a warm-up "
               "update, 1 and 2 torch threads interleaved in one process. One thread per process is the default "
               "(`torch_threads: 1` in configs/*.yaml, `marl-vaa quickstart --threads 1`): a second thread only "
               "helps on an idle machine, and on a shared one it waits for the other work.", ""]
         L += _md_table(["algorithm", "torch threads", "env-steps/s", "load average"],
-                       [[r["algo"], r["threads"], f"{r['env_steps_per_s']:.0f}", f"{r['load']:.1f}"] for r in res["threads"]])
+                       [[r["algo"], r["threads"], f"{r['env_steps_per_s']:.0f}", f"{r['load']:.1f}"] for r in data["threads"]])
         L += [""]
-    if res.get("resume"):
-        L += ["## Resume exactness after Ctrl-C and SIGKILL", "",
+    if data.get("resume"):
+        L += ["## Resume exactness after Ctrl-C and SIGKILL", "", *prov("resume"),
               "A real `marl-vaa train` subprocess (MAPPO, 10 updates of 4 envs x 10 steps, a checkpoint every 3 "
               "updates) gets SIGINT (what Ctrl-C sends) or SIGKILL at several instants after its first checkpoint "
               "appears, then `marl-vaa train --resume RUN_DIR` finishes it. `differing` counts the tensors of the "
@@ -469,29 +478,29 @@ def write_doc(path: Path, command: str, res: dict) -> None:
                         "at a boundary", "differing tensors after --resume", "same learning curve"],
                        [[r["signal"], f"{r['delay_s']:.2f}", r["exit"] if not r["ran_to_end"] else f"{r['exit']} (had finished)",
                          r["checkpoint_updates"], r["checkpoint_env_steps"], r["boundary"], r["differing"],
-                         r["progress_same"]] for r in res["resume"]])
-        msg = next((r["message"] for r in res["resume"] if r["message"]), "")
+                         r["progress_same"]] for r in data["resume"]])
+        msg = next((r["message"] for r in data["resume"] if r["message"]), "")
         if msg:
             L += ["", f"What Ctrl-C prints: `{msg}`"]
         L += [""]
-    if res.get("faults"):
-        L += ["## Faults on disk", "", "Run directories, checkpoints and file permissions (`wrote nothing`: every "
+    if data.get("faults"):
+        L += ["## Faults on disk", "", *prov("faults"), "Run directories, checkpoints and file permissions (`wrote nothing`: every "
               "file of the run directory has the same SHA-1 before and after).", ""]
         L += _md_table(["fault", "what happened", "clear", "wrote nothing"],
                        [[r["fault"], f"`{r['error']}`", r["clear"], r["wrote_nothing"] if r["wrote_nothing"] is not False else "-"]
-                        for r in res["faults"]])
+                        for r in data["faults"]])
         L += [""]
-    if res.get("inputs"):
-        n_clear = sum(r["clear"] for r in res["inputs"])
-        L += ["## Bad inputs", "", f"{len(res['inputs'])} inputs tried, {n_clear} gave one clear line (an exception "
+    if data.get("inputs"):
+        n_clear = sum(r["clear"] for r in data["inputs"])
+        L += ["## Bad inputs", "", *prov("inputs"), f"{len(data['inputs'])} inputs tried, {n_clear} gave one clear line (an exception "
               "naming the problem, or a one-line `marl-vaa ...:` message without a traceback).", ""]
         L += _md_table(["entry point", "input", "error (first line)", "clear"],
-                       [[r["face"], r["input"], f"`{r['error'][:200]}`", r["clear"]] for r in res["inputs"]])
+                       [[r["face"], r["input"], f"`{r['error'][:200]}`", r["clear"]] for r in data["inputs"]])
         L += [""]
-    if res.get("soak"):
-        s = res["soak"]
+    if data.get("soak"):
+        s = data["soak"]
         pz, v = s["pettingzoo"], s["vector"]
-        L += ["## Soak", "", "Random weights under moderate Dryden turbulence with position hold (paper-8), one "
+        L += ["## Soak", "", *prov("soak"), "Random weights under moderate Dryden turbulence with position hold (paper-8), one "
               "process; RSS = resident memory of the process.", ""]
         L += _md_table(["face", "steps", "seconds", "RSS before (MB)", "RSS after (MB)", "non-finite rewards / D / M"],
                        [["PettingZoo parallel_env (reset every 200 steps)", f"{pz['steps']:,}", f"{pz['seconds']:.0f}",
@@ -499,54 +508,70 @@ def write_doc(path: Path, command: str, res: dict) -> None:
                         [f"SwarmVectorEnv, B = {v['num_envs']} (env-steps)", f"{v['env_steps']:,}", f"{v['seconds']:.0f}",
                          f"{v['rss_before_mb']:.0f}", f"{v['rss_after_mb']:.0f}", v["non_finite"]]])
         L += [""]
-    if res.get("determinism"):
-        L += ["## Determinism and strong wind", ""]
-        L += _md_table(["check", "result", "ok"], [[r["check"], r["result"], r["ok"]] for r in res["determinism"]])
+    if data.get("determinism"):
+        L += ["## Determinism and strong wind", "", *prov("determinism")]
+        L += _md_table(["check", "result", "ok"], [[r["check"], r["result"], r["ok"]] for r in data["determinism"]])
         L += [""]
     atomic_write_text(path, "\n".join(L))
+
+
+SECTIONS = ("resume", "faults", "inputs", "determinism", "soak", "threads")
 
 
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(prog="python -m marl_vaa.bench.reliability",
                                 description="Try faults, bad inputs, a soak and resume exactness; write a Markdown "
-                                            "report.")
+                                            "report. Results are kept per section in OUT with .json: a section "
+                                            "that is not run keeps its earlier results (and says when and how they "
+                                            "were produced).")
     p.add_argument("--out", default="docs/reliability.md", help="report file (default: docs/reliability.md)")
     p.add_argument("--pz-steps", type=int, default=20_000, help="PettingZoo soak steps (default: 20000)")
     p.add_argument("--vector-env-steps", type=int, default=1_000_000,
                    help="SwarmVectorEnv soak env-steps (default: 1000000)")
-    p.add_argument("--skip", action="append", default=[], choices=["threads", "resume", "faults", "inputs", "soak",
-                                                                     "determinism"],
-                   help="leave a section out, repeatable (default: run every section)")
+    p.add_argument("--only", action="append", default=[], choices=SECTIONS,
+                   help="run only this section, repeatable (default: every section)")
     a = p.parse_args(argv)
     torch.set_num_threads(1)
+    out = Path(a.out)
+    store = out.with_suffix(".json")
+    import json
+
+    res = json.loads(store.read_text()) if store.is_file() else {}
     command = "python -m marl_vaa.bench.reliability" + (f" --out {a.out}" if a.out != "docs/reliability.md" else "") + \
         (f" --pz-steps {a.pz_steps}" if a.pz_steps != 20_000 else "") + \
-        (f" --vector-env-steps {a.vector_env_steps}" if a.vector_env_steps != 1_000_000 else "") + \
-        "".join(f" --skip {s}" for s in a.skip)
-    res = {"date": datetime.date.today().isoformat(), "load_before": os.getloadavg()[0],
-           "machine": f"{os.cpu_count()} CPU cores, {platform.machine()}, Python {platform.python_version()}, "
-                      f"torch {torch.__version__}, CPU"}
+        (f" --vector-env-steps {a.vector_env_steps}" if a.vector_env_steps != 1_000_000 else "")
+    machine = (f"{os.cpu_count()} CPU cores, {platform.machine()}, Python {platform.python_version()}, "
+               f"torch {torch.__version__}, CPU")
+    todo = [s for s in SECTIONS if not a.only or s in a.only]
     with tempfile.TemporaryDirectory(prefix="marl-vaa-reliability-") as tmp:
         work = Path(tmp)
-        if "threads" not in a.skip:
-            res["threads"] = measure_threads()
-        if "resume" not in a.skip:
-            res["resume"] = resume_exactness(work)
-        if "faults" not in a.skip:
-            res["faults"] = disk_faults(work)
-        if "inputs" not in a.skip:
-            pol = work / "ref" / "policy.pt"
-            if not pol.exists():
-                (work / "resume.yaml").write_text(yaml.safe_dump({**RESUME_RUN, "run_dir": str(work / "ref")}))
-                _cli(["train", "--config", str(work / "resume.yaml"), "--no-progress"]).communicate()
-            res["inputs"] = bad_inputs(work, pol)
-        if "soak" not in a.skip:
-            res["soak"] = soak(a.pz_steps, a.vector_env_steps)
-        if "determinism" not in a.skip:
-            res["determinism"] = determinism_and_wind()
-    res["load_after"] = os.getloadavg()[0]
-    write_doc(Path(a.out), command, res)
-    print(f"wrote {a.out}")
+        for section in todo:
+            load0 = os.getloadavg()[0]
+            t0 = time.perf_counter()
+            if section == "threads":
+                data = measure_threads()
+            elif section == "resume":
+                data = resume_exactness(work)
+            elif section == "faults":
+                data = disk_faults(work)
+            elif section == "inputs":
+                pol = work / "ref" / "policy.pt"
+                if not pol.exists():
+                    (work / "resume.yaml").write_text(yaml.safe_dump({**RESUME_RUN, "run_dir": str(work / "ref")}))
+                    _cli(["train", "--config", str(work / "resume.yaml"), "--no-progress"]).communicate()
+                data = bad_inputs(work, pol)
+            elif section == "soak":
+                data = soak(a.pz_steps, a.vector_env_steps)
+            else:
+                data = determinism_and_wind()
+            res[section] = {"data": data, "command": command + f" --only {section}" if a.only else command,
+                            "date": datetime.date.today().isoformat(), "machine": machine, "load_before": load0,
+                            "load_after": os.getloadavg()[0], "seconds": time.perf_counter() - t0}
+            from ..artifacts import write_json
+
+            write_json(store, res)
+            write_doc(out, res)
+    print(f"wrote {out}")
 
 
 if __name__ == "__main__":
