@@ -138,8 +138,11 @@ def measure_threads(updates: int = 1, log=print) -> list[dict]:
 # ---------------------------------------------------------------------- resume exactness
 def _cli(args: list[str], **kw) -> subprocess.Popen:
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    # a background shell starts jobs with SIGINT ignored, and Python then never raises KeyboardInterrupt:
+    # give the child the default Ctrl-C behaviour, as in a terminal
     return subprocess.Popen([sys.executable, "-m", "marl_vaa.cli", *args], env=env, stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True, **kw)
+                            stderr=subprocess.STDOUT, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.default_int_handler), **kw)
 
 
 def _final(run_dir: Path) -> dict:
