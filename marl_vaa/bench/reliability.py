@@ -515,7 +515,10 @@ def write_doc(path: Path, res: dict) -> None:
         L += ["## Determinism and strong wind", "", *prov("determinism")]
         L += _md_table(["check", "result", "ok"], [[r["check"], r["result"], r["ok"]] for r in data["determinism"]])
         L += [""]
-    atomic_write_text(path, "\n".join(L))
+    import re
+
+    text = re.sub(r"/tmp/marl-vaa-reliability-[A-Za-z0-9_]+", "WORK", "\n".join(L))  # the temporary folder
+    atomic_write_text(path, text + "\n")
 
 
 SECTIONS = ("resume", "faults", "inputs", "determinism", "soak", "threads")
