@@ -3,7 +3,11 @@
 ``load_env_config(preset="paper-8", wind="dryden", wind_speed=8.0)`` starts from a preset
 (``marl_vaa/presets/<name>.yaml``, also reachable as ``configs/presets/``), applies a YAML file
 if given, then keyword overrides, and validates everything with errors that name the field and
-the allowed values.
+the allowed values. ``cfg.replace(**changes)`` is a validated copy with changes.
+
+The names a field accepts come from the registries beside what they name: wind models
+(``wind.WIND_MODELS``), motion models (``motion.MOTION_MODELS``) and the simulator's samplers
+(``physics.sidelobes.FIXED_SAMPLER_NAMES``).
 """
 
 from __future__ import annotations
@@ -14,16 +18,23 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Optional
 
-import yaml
+from .motion import MOTION_MODELS, PACKING_DENSITY, check_packable, make_motion
+from .physics.sidelobes import FIXED_SAMPLER_NAMES, make_sampler
+from .resources import PRESETS, bundled_path, preset_path
+from .wind import WIND_MODELS, check_wind
+from .yaml_input import read_yaml_mapping
 
-PRESET_DIR = Path(__file__).parent / "presets"
+PRESET_DIR = bundled_path(PRESETS)
 
-MOTION_NAMES = ("drift", "hold")
 OBSERVATION_NAMES = ("local", "paper")
 REWARD_NAMES = ("ratio", "db")
 ACTION_NAMES = ("continuous", "discrete")
 DOMAIN_NAMES = ("sphere", "upper_hemisphere")
 DTYPE_NAMES = ("float32", "float64")
+#: action mode of every evaluation: all evaluation policies output weights in [0, 1]
+EVALUATION_ACTION_MODE = "continuous"
+#: largest swarm the simulator accepts; see ``EnvConfig.validate`` for the measured cost per step
+MAX_UAVS = 1024
 
 
 @dataclass
@@ -64,21 +75,26 @@ class EnvConfig:
 
     def validate(self) -> "EnvConfig":
         """Raise ValueError naming the first bad field and the allowed range; return self."""
-        from .wind import WIND_MODELS
-
         _choice("wind", self.wind, sorted(WIND_MODELS))
-        _choice("motion", self.motion, MOTION_NAMES)
+        _choice("motion", self.motion, tuple(MOTION_MODELS))
         _choice("observation", self.observation, OBSERVATION_NAMES)
         _choice("reward", self.reward, REWARD_NAMES)
         _choice("action_mode", self.action_mode, ACTION_NAMES)
         _choice("directivity_domain", self.directivity_domain, DOMAIN_NAMES)
         _choice("dtype", self.dtype, DTYPE_NAMES)
-        _choice("sampler", self.sampler, ("fibonacci", "grid"))
+        _choice("sampler", self.sampler, FIXED_SAMPLER_NAMES)
         if not isinstance(self.n_uavs, int) or isinstance(self.n_uavs, bool) or self.n_uavs < 2:
             raise ValueError(f"n_uavs must be an integer >= 2, got {self.n_uavs!r}")
+        if self.n_uavs > MAX_UAVS:
+            raise ValueError(f"n_uavs must be <= {MAX_UAVS}, got {self.n_uavs}: the simulator solves an "
+                             "N x N directivity problem every step, so time and memory per step grow like N^2 "
+                             "to N^3 (docs/architecture.md gives the measured cost)")
+        for name in ("agent_id", "info_oracle"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{name} must be true or false, got {getattr(self, name)!r}")
         _positive("wavelength", self.wavelength)
         _positive("dt", self.dt)
-        if not isinstance(self.max_cycles, int) or self.max_cycles < 1:
+        if not isinstance(self.max_cycles, int) or isinstance(self.max_cycles, bool) or self.max_cycles < 1:
             raise ValueError(f"max_cycles must be an integer >= 1, got {self.max_cycles!r}")
         for name in ("x_range", "y_range", "z_range"):
             lo, hi = _pair(name, getattr(self, name))
@@ -89,8 +105,6 @@ class EnvConfig:
             raise ValueError(f"z_range: z_min must be >= 0 m (above ground), got {self.z_range[0]}")
         if not (isinstance(self.d_min, (int, float)) and math.isfinite(self.d_min) and self.d_min >= 0):
             raise ValueError(f"d_min must be a finite number >= 0 m, got {self.d_min!r}")
-        from .motion import check_packable
-
         try:
             check_packable(self.n_uavs, self.x_range, self.y_range, self.z_range, self.d_min)
         except ValueError as e:
@@ -102,18 +116,43 @@ class EnvConfig:
             raise ValueError(f"bs_position must be three finite coordinates in metres, got {self.bs_position!r}")
         for name in ("wind_speed", "position_noise", "wind_speed_noise", "wind_direction_noise", "action_penalty"):
             v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+            if not (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v >= 0):
                 raise ValueError(f"{name} must be a finite number >= 0, got {v!r}")
-        if not math.isfinite(float(self.wind_direction)):
+        if not (isinstance(self.wind_direction, (int, float)) and not isinstance(self.wind_direction, bool)
+                and math.isfinite(self.wind_direction)):
             raise ValueError(f"wind_direction must be a finite angle in radians, got {self.wind_direction!r}")
-        if not isinstance(self.n_levels, int) or self.n_levels < 2:
+        if not isinstance(self.n_levels, int) or isinstance(self.n_levels, bool) or self.n_levels < 2:
             raise ValueError(f"n_levels must be an integer >= 2, got {self.n_levels!r}")
         if self.mainlobe is not None and not (isinstance(self.mainlobe, (int, float)) and 0 <= self.mainlobe < math.pi):
             raise ValueError(f"mainlobe must be null (first-null region) or an angle in [0, pi) rad, got {self.mainlobe!r}")
         for name in ("wind_params", "motion_params", "sampler_params"):
             if not isinstance(getattr(self, name), dict):
                 raise ValueError(f"{name} must be a mapping, got {getattr(self, name)!r}")
+        self._check_models()
         return self
+
+    def _check_models(self) -> None:
+        """Build the wind, motion and sampler once (one env, CPU, no random draws) so that their own
+        parameter checks run when the config loads."""
+        check_wind(self.wind, self.n_uavs, speed=self.wind_speed, direction=self.wind_direction, **self.wind_params)
+        try:
+            make_motion(self.motion, 1, self.n_uavs, z_range=tuple(self.z_range), **self.motion_params)
+        except (TypeError, ValueError) as e:
+            raise ValueError(f"motion_params for motion {self.motion!r}: {e}") from None
+        try:
+            make_sampler(self.sampler, **self.sampler_params)
+        except (TypeError, ValueError) as e:
+            raise ValueError(f"sampler_params for sampler {self.sampler!r}: {e}") from None
+
+    def replace(self, **changes) -> "EnvConfig":
+        """A validated copy with ``changes`` (EnvConfig field names); ValueError names a bad field."""
+        return _build(merge_fields(self.to_dict(), changes, source="EnvConfig.replace"))
+
+    def for_evaluation(self, info_oracle: bool = True) -> "EnvConfig":
+        """This scenario as every evaluation runs it: the continuous action mode (all evaluation
+        policies output weights in [0, 1]; a policy trained on discrete levels maps them itself) and
+        ``info_oracle`` as given."""
+        return self.replace(action_mode=EVALUATION_ACTION_MODE, info_oracle=info_oracle)
 
     def to_dict(self) -> dict:
         """Plain-data form (lists for tuples) suitable for YAML/JSON."""
@@ -136,8 +175,6 @@ def _positive(name: str, value: Any) -> None:
 
 def _max_packable_d_min(n: int, x_range, y_range, z_range) -> float:
     """Largest d_min (m) that passes motion.check_packable's volume bound for n UAVs (bisection)."""
-    from .motion import PACKING_DENSITY
-
     lx, ly, lz = (float(b) - float(a) for a, b in (x_range, y_range, z_range))
     fits = lambda d: n * math.pi / 6.0 * d ** 3 <= PACKING_DENSITY * (lx + d) * (ly + d) * (lz + d)
     lo, hi = 0.0, max(lx, ly, lz) + 1.0
@@ -163,17 +200,29 @@ FIELD_NAMES = tuple(f.name for f in dataclasses.fields(EnvConfig))
 _TUPLE_FIELDS = ("x_range", "y_range", "z_range", "bs_position")
 
 
+_FLOAT_FIELDS = ("wind_speed", "wind_direction", "wavelength", "dt", "d_min", "position_noise", "wind_speed_noise",
+                 "wind_direction_noise", "action_penalty")
+
+
 def preset_names() -> list[str]:
     """Names of the bundled presets (e.g. ``paper-8``, ``paper-16``)."""
     return sorted(p.stem for p in PRESET_DIR.glob("*.yaml"))
 
 
 def _read_yaml(path: Path) -> dict:
-    with open(path) as f:
-        data = yaml.safe_load(f) or {}
-    if not isinstance(data, dict):
-        raise ValueError(f"{path}: expected a mapping of config fields, got {type(data).__name__}")
-    return data
+    return read_yaml_mapping(path, what="environment config")
+
+
+def _build(fields: dict) -> EnvConfig:
+    """EnvConfig from plain fields (YAML lists become tuples, integers in float fields floats), validated."""
+    fields = dict(fields)
+    for k in _TUPLE_FIELDS:
+        if k in fields and isinstance(fields[k], list):
+            fields[k] = tuple(fields[k])
+    for k in _FLOAT_FIELDS:
+        if isinstance(fields.get(k), int) and not isinstance(fields.get(k), bool):
+            fields[k] = float(fields[k])
+    return EnvConfig(**fields).validate()
 
 
 def merge_fields(base: dict, updates: dict, *, source: str) -> dict:
@@ -191,6 +240,7 @@ def load_env_config(preset: Optional[str] = None, path: Optional[str | Path] = N
 
     Later sources win: defaults < preset < file < overrides. A YAML file may itself name a
     ``preset:``. Raises ValueError for unknown keys, unknown presets and invalid values.
+    (``preset`` may also be an EnvConfig, kept for older callers: use ``cfg.replace(**overrides)``.)
     """
     if isinstance(preset, EnvConfig):
         fields = preset.to_dict()
@@ -200,17 +250,10 @@ def load_env_config(preset: Optional[str] = None, path: Optional[str | Path] = N
     preset_name = preset if isinstance(preset, str) else file_fields.pop("preset", None)
     file_fields.pop("preset", None)
     if preset_name is not None:
-        p = PRESET_DIR / f"{preset_name}.yaml"
-        if not p.exists():
+        p = preset_path(preset_name) if isinstance(preset_name, str) else None
+        if p is None or not p.is_file():
             raise ValueError(f"unknown preset {preset_name!r}; allowed: {', '.join(preset_names())}")
         fields = merge_fields(fields, _read_yaml(p), source=f"preset {preset_name}")
     fields = merge_fields(fields, file_fields, source=str(path))
     fields = merge_fields(fields, overrides, source="keyword overrides")
-    for k in _TUPLE_FIELDS:
-        if k in fields and isinstance(fields[k], list):
-            fields[k] = tuple(fields[k])
-    for k in ("wind_speed", "wind_direction", "wavelength", "dt", "d_min", "position_noise", "wind_speed_noise",
-              "wind_direction_noise", "action_penalty"):
-        if isinstance(fields.get(k), int) and not isinstance(fields.get(k), bool):
-            fields[k] = float(fields[k])
-    return EnvConfig(**fields).validate()
+    return _build(fields)

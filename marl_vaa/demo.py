@@ -14,6 +14,7 @@ import numpy as np
 from .config import load_env_config
 from .core import SwarmCore
 from .physics import amplitude_oracle, phase_rule_weights
+from .yaml_input import parse_sets
 
 
 def run_demo(preset: str = "paper-8", out_dir: str = "out/demo", seed: int = 0, every: int = 20, **overrides) -> dict:
@@ -95,11 +96,10 @@ def main(argv=None) -> None:
 
 
 def parse_overrides(items) -> dict:
-    """['wind=dryden', 'wind_params.intensity=moderate'] -> {'wind': 'dryden', 'wind_params': {...}} (YAML values)."""
-    from .train import apply_sets
-
+    """['wind=dryden', 'wind_params.intensity=moderate'] -> {'wind': 'dryden', 'wind_params': {...}} (YAML values);
+    SystemExit with one line for a malformed item."""
     try:
-        return apply_sets({}, items)
+        return parse_sets(items)
     except ValueError as e:
         raise SystemExit(str(e)) from None
 

@@ -27,6 +27,7 @@ import torch
 from .config import EnvConfig, load_env_config
 from .physics import FibonacciSampler, RefinedSampler, max_sidelobe_level
 from .runio import write_csv, write_json
+from .yaml_input import parse_sets
 
 EVAL_SEED = 1_000_003  # held-out: training seeds are small integers
 HELDOUT_SAMPLER = FibonacciSampler(n_points=4096, seed=777)
@@ -218,13 +219,11 @@ def main(argv=None) -> None:
     p.add_argument("--seed", type=int, default=EVAL_SEED)
     p.add_argument("--out", default=None, help="output folder (default RUN_DIR/eval or out/eval/<policy>)")
     a = p.parse_args(argv)
-    from .demo import parse_overrides
-
     if a.episodes < 1:
         raise SystemExit("marl-vaa evaluate: --episodes must be >= 1")
     try:
         policy = resolve_policy(a.policy)
-        overrides = parse_overrides(a.set)
+        overrides = parse_sets(a.set)
         if a.scenario is None:
             meta_env = getattr(policy, "meta", {}).get("env") if hasattr(policy, "meta") else None
             cfg = load_env_config(EnvConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in meta_env.items()}), **overrides) \

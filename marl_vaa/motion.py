@@ -9,7 +9,7 @@ import math
 
 import torch
 
-from marl_vaa.wind.base import WindModel, _check_range, check_float
+from .wind.base import WindModel, check_range, check_float
 
 __all__ = ["deploy_swarm", "check_packable", "separation_violations", "MotionModel", "DriftMotion",
            "HoldMotion", "make_motion", "MOTION_MODELS", "PACKING_DENSITY"]
@@ -29,8 +29,8 @@ def check_packable(n_uavs: int, x_range=(0.0, 50.0), y_range=(0.0, 50.0), z_rang
     if n < 1:
         raise ValueError(f"n_uavs must be >= 1, got {n_uavs}")
     d = check_float("d_min", d_min, 0.0, 1e6)
-    lx, ly, lz = (b - a for a, b in (_check_range("x_range", x_range), _check_range("y_range", y_range),
-                                     _check_range("z_range", z_range)))
+    lx, ly, lz = (b - a for a, b in (check_range("x_range", x_range), check_range("y_range", y_range),
+                                     check_range("z_range", z_range)))
     need = n * math.pi / 6.0 * d ** 3
     avail = PACKING_DENSITY * (lx + d) * (ly + d) * (lz + d)
     if n > 1 and need > avail:
@@ -102,7 +102,7 @@ class MotionModel:
                  z_range=(30.0, 50.0), substeps: int = 2):
         self.n_envs, self.n_uavs = int(n_envs), int(n_uavs)
         self.device, self.dtype = torch.device(device), dtype
-        self.z_range = _check_range("z_range", z_range)
+        self.z_range = check_range("z_range", z_range)
         if int(substeps) < 1:
             raise ValueError(f"substeps must be >= 1, got {substeps}")
         self.substeps = int(substeps)

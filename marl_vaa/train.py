@@ -20,23 +20,38 @@ import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Optional
+from typing import Any, Optional, Union
 
 import torch
 import yaml
 
-from .config import load_env_config
+from .algos.registry import ALGOS, RECURRENT_ALGOS, SB3_ALGOS
+from .config import EnvConfig, load_env_config
+from .resources import CONFIGS, bundled_path, find_config
 from .runio import atomic_torch_save, code_version, torch_load, write_csv, write_yaml
+from .yaml_input import apply_sets, read_yaml_mapping, set_nested  # noqa: F401  (re-exported: --set helpers)
 
-RECURRENT_ALGOS = ("mappo", "ppo_la")
-SB3_ALGOS = ("ppo", "ddpg", "sac", "dqn")
-ALGOS = RECURRENT_ALGOS + SB3_ALGOS
 TOP_KEYS = ("algo", "seed", "run_dir", "env", "train", "checkpoint_every", "torch_threads")
 
 
 @dataclass
+class SB3Settings:
+    """The ``train:`` block of an SB3 run, parsed: run size and the SB3 constructor arguments."""
+
+    num_envs: int = 16  #: parallel swarms (dqn: copies of the parallel env)
+    total_env_steps: int = 100_000  #: cap on swarm transitions
+    max_wall_time_s: float = 840.0  #: cap on wall time (s)
+    hyperparams: dict = field(default_factory=dict)  #: SB3 constructor arguments (sb3_baselines.allowed_hyperparams)
+
+
+@dataclass
 class TrainConfig:
-    """A training run: algorithm, seed, environment, hyperparameters, where to write."""
+    """A training run: algorithm, seed, environment, hyperparameters, where to write.
+
+    ``env`` and ``train`` are the mappings as written in the YAML file (saved as such in the run's
+    config.yaml); :meth:`validate` parses them once into an :class:`EnvConfig` (``env_config()``) and a
+    ``PPOConfig`` (``ppo_config()``) or :class:`SB3Settings` (``sb3_settings()``).
+    """
 
     algo: str
     seed: int = 0
@@ -45,28 +60,32 @@ class TrainConfig:
     train: dict = field(default_factory=dict)
     checkpoint_every: int = 10
     torch_threads: Optional[int] = None
+    _env: Optional[EnvConfig] = field(default=None, init=False, repr=False, compare=False)
+    _hyper: Any = field(default=None, init=False, repr=False, compare=False)
 
     def validate(self) -> "TrainConfig":
-        """Check every field; hyperparameters are checked by the algorithm's own config class."""
-        if self.algo not in ALGOS:
+        """Check every field and parse ``env`` and ``train``; ValueError names the bad field and what is allowed."""
+        if not isinstance(self.algo, str) or self.algo not in ALGOS:
             raise ValueError(f"unknown algorithm {self.algo!r}; allowed: {', '.join(ALGOS)}")
         if not isinstance(self.seed, int) or isinstance(self.seed, bool):
             raise ValueError(f"seed must be an integer, got {self.seed!r}")
-        if not isinstance(self.checkpoint_every, int) or self.checkpoint_every < 1:
+        if not isinstance(self.checkpoint_every, int) or isinstance(self.checkpoint_every, bool) or self.checkpoint_every < 1:
             raise ValueError(f"checkpoint_every must be an integer >= 1 (updates), got {self.checkpoint_every!r}")
-        if not isinstance(self.env, dict) or not isinstance(self.train, dict):
-            raise ValueError("env and train must be mappings")
-        self.env_config()  # validates the environment
-        if self.algo in RECURRENT_ALGOS:
-            self.ppo_config()
+        if self.torch_threads is not None and (not isinstance(self.torch_threads, int) or
+                                               isinstance(self.torch_threads, bool) or self.torch_threads < 1):
+            raise ValueError(f"torch_threads must be an integer >= 1 or null (torch's default), got {self.torch_threads!r}")
+        if self.run_dir is not None and (not isinstance(self.run_dir, (str, Path)) or not str(self.run_dir).strip()):
+            raise ValueError(f"run_dir must be a folder path (a string) or null (runs/<algo>-<preset>-s<seed>), "
+                             f"got {self.run_dir!r}")
+        for name in ("env", "train"):
+            if not isinstance(getattr(self, name), dict):
+                raise ValueError(f"{name} must be a mapping of settings, got {getattr(self, name)!r}")
+        env = dict(self.env)
+        self._env = load_env_config(env.pop("preset", None), **env)
+        self._hyper = self._parse_ppo() if self.algo in RECURRENT_ALGOS else self._parse_sb3()
         return self
 
-    def env_config(self):
-        env = dict(self.env)
-        preset = env.pop("preset", None)
-        return load_env_config(preset, **env)
-
-    def ppo_config(self):
+    def _parse_ppo(self):
         from .algos.ppo import PPOConfig
 
         names = {f.name for f in dataclasses.fields(PPOConfig)} - {"wiring"}
@@ -75,52 +94,66 @@ class TrainConfig:
             raise ValueError(f"unknown {self.algo} hyperparameter(s) {unknown}; allowed: {', '.join(sorted(names))}")
         return PPOConfig(wiring=self.algo, **self.train).validate()
 
+    def _parse_sb3(self) -> SB3Settings:
+        try:
+            from .algos.sb3_baselines import check_env_config, check_hyperparams
+        except ImportError as e:  # SB3 is an optional extra
+            raise ValueError(f"algo {self.algo!r} needs Stable-Baselines3 ({e}); install it with "
+                             'pip install "marl-vaa[baselines]" (or pip install -e ".[baselines]" in a checkout)') from None
+        check_hyperparams(self.algo, self.train)
+        check_env_config(self.algo, self._env)
+        hp = dict(self.train)
+        run = {k: hp.pop(k) for k in ("num_envs", "total_env_steps", "max_wall_time_s") if k in hp}
+        return SB3Settings(**run, hyperparams=hp)
+
+    def _parsed(self):
+        if self._env is None:
+            self.validate()
+        return self._env, self._hyper
+
+    def env_config(self) -> EnvConfig:
+        """The run's environment (parsed once by :meth:`validate`)."""
+        return self._parsed()[0]
+
+    def ppo_config(self):
+        """The recurrent-PPO hyperparameters (``PPOConfig``) of a mappo / ppo_la run."""
+        if self.algo not in RECURRENT_ALGOS:
+            raise ValueError(f"{self.algo} is not a recurrent PPO algorithm ({', '.join(RECURRENT_ALGOS)})")
+        return self._parsed()[1]
+
+    def sb3_settings(self) -> SB3Settings:
+        """The run size and SB3 constructor arguments of an SB3 run."""
+        if self.algo not in SB3_ALGOS:
+            raise ValueError(f"{self.algo} is not a Stable-Baselines3 algorithm ({', '.join(SB3_ALGOS)})")
+        return self._parsed()[1]
+
     def resolved_run_dir(self) -> Path:
         if self.run_dir:
             return Path(self.run_dir)
         return Path("runs") / f"{self.algo}-{self.env.get('preset', 'custom')}-s{self.seed}"
 
     def to_dict(self) -> dict:
-        return dataclasses.asdict(self)
+        """The config as written (plain data: ``env`` and ``train`` as given)."""
+        return {k: copy.deepcopy(getattr(self, k)) for k in TOP_KEYS}
 
 
 def read_config_dir() -> Path:
-    """The repository's ``configs/`` folder (next to the package in a source checkout, or in the cwd)."""
-    for cand in (Path(__file__).resolve().parent.parent / "configs", Path.cwd() / "configs"):
-        if cand.is_dir():
-            return cand
-    raise FileNotFoundError("no configs/ folder found: run from a source checkout of marl-vaa")
+    """The bundled ``configs/`` folder (training configs and ``experiments/``), from any directory."""
+    return bundled_path(CONFIGS)
 
 
-def set_nested(d: dict, dotted: str, value) -> None:
-    """d['a']['b'] = value for dotted key 'a.b'."""
-    keys = dotted.split(".")
-    cur = d
-    for k in keys[:-1]:
-        if not isinstance(cur.setdefault(k, {}), dict):
-            raise ValueError(f"--set {dotted}: {k!r} is not a mapping")
-        cur = cur[k]
-    cur[keys[-1]] = value
+def load_train_config(path: Optional[Union[str, Path]] = None, sets: Optional[list[str]] = None,
+                      data: Optional[dict] = None) -> TrainConfig:
+    """Read a training YAML (or ``data``), apply ``--set key=value`` overrides, validate.
 
-
-def apply_sets(data: dict, sets: Optional[list[str]]) -> dict:
-    """A deep copy of ``data`` with ``--set KEY=VALUE`` items applied (dotted keys, YAML values)."""
-    data = copy.deepcopy(data)
-    for item in sets or []:
-        if "=" not in item:
-            raise ValueError(f"--set expects KEY=VALUE, got {item!r}")
-        k, v = item.split("=", 1)
-        set_nested(data, k, yaml.safe_load(v))
-    return data
-
-
-def load_train_config(path: Optional[str | Path] = None, sets: Optional[list[str]] = None, data: Optional[dict] = None) -> TrainConfig:
-    """Read a training YAML (or ``data``), apply ``--set key=value`` overrides, validate."""
+    ``path`` may also name a bundled config (``configs/mappo-paper-8.yaml`` from any directory).
+    Raises ValueError (one line naming the field or file) or FileNotFoundError."""
     if data is None:
         if path is None:
             raise ValueError("a training config path is required (--config FILE)")
-        with open(path) as f:
-            data = yaml.safe_load(f) or {}
+        data = read_yaml_mapping(find_config(path), what="training config")
+    elif not isinstance(data, dict):
+        raise ValueError(f"a training config must be a mapping, got {type(data).__name__}")
     data = apply_sets(data, sets)
     unknown = sorted(set(data) - set(TOP_KEYS))
     if unknown:
@@ -238,12 +271,10 @@ def train(tc: TrainConfig, resume_dir: Optional[Path] = None, progress: bool = T
         raise SystemExit(f"marl-vaa train: algo {tc.algo!r} needs Stable-Baselines3 ({e}); "
                          'install it with pip install -e ".[baselines]"') from None
 
-    hp = dict(tc.train)
-    num_envs = hp.pop("num_envs", 16)
-    total = hp.pop("total_env_steps", 100_000)
-    wall = hp.pop("max_wall_time_s", 840.0)
-    return Path(train_sb3(tc.algo, tc.env_config(), num_envs=num_envs, total_env_steps=total, seed=tc.seed,
-                          run_dir=run_dir, hyperparams=hp, max_wall_time_s=wall, tb_log=True))
+    sb3 = tc.sb3_settings()
+    return Path(train_sb3(tc.algo, tc.env_config(), num_envs=sb3.num_envs, total_env_steps=sb3.total_env_steps,
+                          seed=tc.seed, run_dir=run_dir, hyperparams=sb3.hyperparams,
+                          max_wall_time_s=sb3.max_wall_time_s, tb_log=True))
 
 
 def main(argv=None) -> None:

@@ -252,7 +252,7 @@ def test_sb3_smoke_train_load_evaluate(tmp_path, algo):
 
 def test_sb3_errors(tmp_path):
     cfg = load_env_config("paper-8", max_cycles=8)
-    with pytest.raises(ValueError, match="unknown SB3 algorithm 'td3'; allowed: ppo, sac, ddpg, dqn"):
+    with pytest.raises(ValueError, match="unknown SB3 algorithm 'td3'; allowed: ppo, ddpg, sac, dqn"):
         train_sb3("td3", cfg, num_envs=2, total_env_steps=16, seed=0, run_dir=tmp_path, hyperparams={},
                   max_wall_time_s=10, tb_log=False)
     with pytest.raises(ValueError, match=r"unknown sb3 ppo hyperparameter\(s\) \['learning_rat', 'nsteps'\]"):

@@ -39,7 +39,7 @@ def test_unknown_algorithm_and_bad_hyperparameters_are_clear(tmp_path):
 
 
 def test_set_overrides_use_dotted_keys():
-    tc = load_train_config(data=TINY, sets=["train.lr=0.01", "env.wind=gust", "seed=9"])
+    tc = load_train_config(data=TINY, sets=["train.lr=0.01", "env.wind=gust", "env.wind_params={}", "seed=9"])
     assert tc.train["lr"] == 0.01 and tc.env["wind"] == "gust" and tc.seed == 9
 
 

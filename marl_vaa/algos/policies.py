@@ -21,27 +21,32 @@ optimiser of the full reward D/M with full knowledge, started from the amplitude
 Policy files (``save_policy`` / ``load_policy``): one ``torch.save``'d dict for every learned
 algorithm, ``{"format": 1, "kind": "recurrent_ppo" | "sb3", "algo": ..., "meta": {...}, ...}``;
 recurrent PPO stores the ``ActorCritic`` constructor arguments and its ``state_dict``, SB3 stores
-the model zip's bytes (self-contained; ``zip_name`` records the zip written next to it).
+the model zip's bytes (self-contained; ``zip_name`` records the zip written next to it). The file's
+``kind`` selects its loader in ``POLICY_LOADERS``; a policy class writes its own kind by offering
+``policy_file_data()`` (as ``sb3_baselines.SB3Policy`` does).
 """
 
 from __future__ import annotations
 
 import copy
+import importlib
 import io
 import math
 import os
 from pathlib import Path
-from typing import Any, Optional
+from typing import Any, Callable, Optional, Union
 
 import numpy as np
 import torch
 
 from ..physics import amplitude_oracle, inside_mainlobe
+from ..runio import atomic_write_bytes
+from .ppo import ActorCritic, RecurrentPolicy
 
 __all__ = ["Policy", "StaticPolicy", "PhaseRulePolicy", "OraclePolicy", "GradientOraclePolicy", "POLICY_NAMES",
-           "make_policy", "save_policy", "load_policy", "retarget", "POLICY_KINDS"]
+           "make_policy", "save_policy", "load_policy", "retarget", "POLICY_KINDS", "POLICY_LOADERS",
+           "load_recurrent_ppo"]
 
-POLICY_KINDS = ("recurrent_ppo", "sb3")
 FORMAT_VERSION = 1
 
 
@@ -246,6 +251,8 @@ def true_reward(core, weights: torch.Tensor) -> torch.Tensor:
 
 
 # ---------------------------------------------------------------------- factory
+#: the non-learning reference policies by name (what ``make_policy``, ``marl-vaa evaluate`` and the
+#: experiment files' ``fixed_policies`` accept)
 POLICY_NAMES = {"static": StaticPolicy, "phase_rule": PhaseRulePolicy, "oracle": OraclePolicy,
                 "gradient_oracle": GradientOraclePolicy}
 
@@ -279,39 +286,60 @@ def _plain(x: Any) -> Any:
     return repr(x)
 
 
-def _atomic_write(path: Path, data: bytes) -> None:
-    from ..runio import atomic_write_bytes
+def _recurrent_ppo_data(policy_or_net, meta: dict) -> dict:
+    net = policy_or_net if isinstance(policy_or_net, ActorCritic) else policy_or_net.net
+    actor_in = net.actor.encoder[0].in_features
+    state_dim = net.critic.encoder[0].in_features
+    ctor = {"wiring": net.wiring, "n_agents": net.n_agents,
+            "obs_dim": actor_in if net.wiring == "mappo" else meta.get("obs_dim"),
+            "state_dim": state_dim, "hidden": net.actor.hidden}
+    return {"kind": "recurrent_ppo", "algo": net.wiring, "ctor": ctor,
+            "state_dict": {k: v.detach().cpu().clone() for k, v in net.state_dict().items()}}
 
-    atomic_write_bytes(path, data)
+
+def load_recurrent_ppo(data: dict, device="cpu", deterministic: bool = True) -> RecurrentPolicy:
+    """The ``RecurrentPolicy`` of a ``recurrent_ppo`` policy-file dict (see :func:`save_policy`)."""
+    net = ActorCritic(**data["ctor"]).to(device)
+    net.load_state_dict(data["state_dict"])
+    return RecurrentPolicy(net, deterministic=deterministic)
+
+
+#: policy-file kind -> loader ``(data, device, deterministic) -> policy``: a function, or
+#: ``"module:function"`` for a loader in an optional module (Stable-Baselines3 is an optional extra)
+POLICY_LOADERS: dict[str, Union[Callable, str]] = {
+    "recurrent_ppo": load_recurrent_ppo,
+    "sb3": "marl_vaa.algos.sb3_baselines:load_sb3_policy",
+}
+POLICY_KINDS = tuple(POLICY_LOADERS)
+
+
+def _loader(kind: str) -> Callable:
+    entry = POLICY_LOADERS[kind]
+    if callable(entry):
+        return entry
+    module, _, name = entry.partition(":")
+    return getattr(importlib.import_module(module), name)
 
 
 def save_policy(policy_or_net, path, meta: Optional[dict] = None) -> Path:
     """Write a policy file atomically (tmp file + os.replace). Accepts ``ppo.ActorCritic``,
-    ``ppo.RecurrentPolicy`` or ``sb3_baselines.SB3Policy``. Returns the path."""
-    from .ppo import ActorCritic, RecurrentPolicy
-
+    ``ppo.RecurrentPolicy`` or any policy with ``policy_file_data() -> {"kind": ..., "algo": ..., ...}``
+    whose kind is in ``POLICY_LOADERS`` (``sb3_baselines.SB3Policy``). Returns the path."""
     path = Path(path)
     meta = _plain(dict(meta or {}))
     if isinstance(policy_or_net, (ActorCritic, RecurrentPolicy)):
-        net = policy_or_net if isinstance(policy_or_net, ActorCritic) else policy_or_net.net
-        actor_in = net.actor.encoder[0].in_features
-        state_dim = net.critic.encoder[0].in_features
-        ctor = {"wiring": net.wiring, "n_agents": net.n_agents,
-                "obs_dim": actor_in if net.wiring == "mappo" else meta.get("obs_dim"),
-                "state_dim": state_dim, "hidden": net.actor.hidden}
-        data = {"format": FORMAT_VERSION, "kind": "recurrent_ppo", "algo": net.wiring, "meta": meta, "ctor": ctor,
-                "state_dict": {k: v.detach().cpu().clone() for k, v in net.state_dict().items()}}
-    elif type(policy_or_net).__name__ == "SB3Policy":
-        pol = policy_or_net
-        data = {"format": FORMAT_VERSION, "kind": "sb3", "algo": pol.algo, "meta": meta, "zip": pol.zip_bytes(),
-                "zip_name": meta.get("zip_name"), "n_agents": pol.n_agents, "n_levels": pol.n_levels,
-                "discrete": pol.discrete}
+        body = _recurrent_ppo_data(policy_or_net, meta)
+    elif callable(getattr(policy_or_net, "policy_file_data", None)):
+        body = dict(policy_or_net.policy_file_data(meta))
+        if body.get("kind") not in POLICY_LOADERS:
+            raise ValueError(f"save_policy: kind {body.get('kind')!r} has no loader; allowed: {', '.join(POLICY_KINDS)}")
     else:
-        raise TypeError(f"save_policy: expected ActorCritic, RecurrentPolicy or SB3Policy, got "
-                        f"{type(policy_or_net).__name__}")
+        raise TypeError(f"save_policy: expected ActorCritic, RecurrentPolicy or a policy with policy_file_data(), "
+                        f"got {type(policy_or_net).__name__}")
+    data = {"format": FORMAT_VERSION, "kind": body.pop("kind"), "algo": body.pop("algo"), "meta": meta, **body}
     buf = io.BytesIO()
     torch.save(data, buf)
-    _atomic_write(path, buf.getvalue())
+    atomic_write_bytes(path, buf.getvalue())
     return path
 
 
@@ -322,20 +350,10 @@ def load_policy(path, device="cpu", deterministic: bool = True):
     if not path.is_file():
         raise FileNotFoundError(f"no policy file at {path}")
     data = torch.load(path, map_location=device, weights_only=True)
-    if not isinstance(data, dict) or data.get("kind") not in POLICY_KINDS:
+    if not isinstance(data, dict) or data.get("kind") not in POLICY_LOADERS:
         kind = data.get("kind") if isinstance(data, dict) else type(data).__name__
         raise ValueError(f"{path}: not a policy file (kind {kind!r}; allowed: {', '.join(POLICY_KINDS)})")
-    if data["kind"] == "recurrent_ppo":
-        from .ppo import ActorCritic, RecurrentPolicy
-
-        net = ActorCritic(**data["ctor"]).to(device)
-        net.load_state_dict(data["state_dict"])
-        pol = RecurrentPolicy(net, deterministic=deterministic)
-    else:
-        from .sb3_baselines import SB3Policy
-
-        pol = SB3Policy.from_zip_bytes(data["zip"], data["algo"], n_agents=data["n_agents"],
-                                       n_levels=data["n_levels"], discrete=data["discrete"], device=device)
+    pol = _loader(data["kind"])(data, device=device, deterministic=deterministic)
     pol.meta = data.get("meta", {})
     return pol
 

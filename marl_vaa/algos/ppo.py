@@ -26,7 +26,7 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
-WIRINGS = ("mappo", "ppo_la")
+WIRINGS = ("mappo", "ppo_la")  #: the recurrent algorithms (``train.RECURRENT_ALGOS`` reads this registry)
 LR_SCHEDULES = ("constant", "linear", "kl_adaptive")
 
 
@@ -76,11 +76,15 @@ class PPOConfig:
         if self.minibatches > n_chunks:
             raise ValueError(f"minibatches ({self.minibatches}) must be <= the number of BPTT chunks ({n_chunks})")
         for k in ("gamma", "gae_lambda"):
-            if not 0.0 <= getattr(self, k) <= 1.0:
-                raise ValueError(f"{k} must be in [0, 1], got {getattr(self, k)!r}")
+            v = getattr(self, k)
+            if not (isinstance(v, (int, float)) and not isinstance(v, bool) and 0.0 <= v <= 1.0):
+                raise ValueError(f"{k} must be in [0, 1] (a number), got {v!r}")
+        for k in ("value_norm", "adv_norm"):
+            if not isinstance(getattr(self, k), bool):
+                raise ValueError(f"{k} must be true or false, got {getattr(self, k)!r}")
         for k in ("lr", "clip_coef", "max_grad_norm", "huber_delta", "max_wall_time_s", "target_kl"):
             v = getattr(self, k)
-            if not (isinstance(v, (int, float)) and v > 0 and math.isfinite(v)):
+            if not (isinstance(v, (int, float)) and not isinstance(v, bool) and v > 0 and math.isfinite(v)):
                 raise ValueError(f"{k} must be a finite number > 0, got {v!r}")
         if self.lr > 1.0:
             raise ValueError(f"lr must be in (0, 1], got {self.lr!r}")

@@ -16,27 +16,32 @@ Units: ``total_env_steps`` counts swarm transitions (one step of one swarm), the
 from __future__ import annotations
 
 import dataclasses
+import collections.abc
 import inspect
 import io
 import math
 import time
+import types
+import typing
 from pathlib import Path
 from typing import Any, Optional, Sequence
 
 import numpy as np
 import torch
-from gymnasium import spaces
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecMonitor
 
-from ..config import EnvConfig, load_env_config
+from ..config import EnvConfig
+from ..envs.spaces import centralised_action_space, state_space
 from ..envs.vector import SwarmVectorEnv
+from ..runio import atomic_write_bytes, write_csv
 from .policies import Policy, save_policy
+from .registry import SB3_ACTION_MODES, SB3_ALGOS
+from .registry import SB3_CENTRALISED_ALGOS as CENTRALISED_ALGOS
 
-__all__ = ["CentralisedVecEnv", "SB3Policy", "train_sb3", "SB3_ALGOS", "CENTRALISED_ALGOS"]
-
-CENTRALISED_ALGOS = ("ppo", "sac", "ddpg")
-SB3_ALGOS = CENTRALISED_ALGOS + ("dqn",)
+__all__ = ["CentralisedVecEnv", "SB3Policy", "train_sb3", "SB3_ALGOS", "CENTRALISED_ALGOS", "load_sb3_policy",
+           "allowed_hyperparams", "check_hyperparams",
+           "check_env_config", "RUN_SETTINGS"]
 #: extra hyperparameters that are not SB3 constructor arguments
 EXTRA_HYPERPARAMS = {"ddpg": ("action_noise_sigma",), "sac": (), "ppo": (), "dqn": ()}
 _RESERVED = ("self", "policy", "env", "tensorboard_log", "seed", "device", "_init_setup_model")
@@ -74,12 +79,7 @@ class CentralisedVecEnv(VecEnv):
                                                                                 device=device)
         cfg = self.venv.config
         self.render_mode = None
-        obs_space = spaces.Box(-np.inf, np.inf, (self.venv.state_dim,), np.float32)
-        if cfg.action_mode == "discrete":
-            act_space = spaces.MultiDiscrete([cfg.n_levels] * cfg.n_uavs)
-        else:
-            act_space = spaces.Box(0.0, 1.0, (cfg.n_uavs,), np.float32)
-        super().__init__(self.venv.num_envs, obs_space, act_space)
+        super().__init__(self.venv.num_envs, state_space(self.venv.state_dim), centralised_action_space(cfg))
         self._actions: Optional[np.ndarray] = None
         if seed is not None:
             self.seed(seed)
@@ -163,7 +163,7 @@ class CentralisedVecEnv(VecEnv):
 class _SeedableSuperSuitVecEnv(VecEnvWrapper):
     """Gives SuperSuit's SB3 wrapper (which has no ``seed()``) one: ``seed(s)`` makes the next reset
     call the underlying ConcatVecEnv's ``reset(seed=s)`` (copy i gets seed s + i). SB3's algorithms
-    call ``env.seed(seed)`` when built with a seed; without this they fail (PHYSICS.md pitfall)."""
+    call ``env.seed(seed)`` when built with a seed; without this they fail (a known SuperSuit / SB3 mismatch)."""
 
     def __init__(self, venv):
         super().__init__(venv)
@@ -256,11 +256,20 @@ def _build_env(algo: str, cfg: EnvConfig, num_envs: int, seed: int):
 
 
 def _env_config_for(algo: str, env_config: EnvConfig) -> EnvConfig:
-    if algo == "dqn" and env_config.action_mode != "discrete":
-        env_config = load_env_config(env_config, action_mode="discrete")
-    if algo in ("sac", "ddpg") and env_config.action_mode != "continuous":
-        raise ValueError(f"sb3 {algo} needs action_mode='continuous' (Box weights), got {env_config.action_mode!r}")
-    return env_config
+    """The scenario in the action mode ``algo`` trains in (``registry.SB3_ACTION_MODES``): DQN is switched to
+    discrete levels; SAC and DDPG need Box weights and refuse a discrete config."""
+    mode = SB3_ACTION_MODES[algo]
+    if mode is None or env_config.action_mode == mode:
+        return env_config
+    if algo == "dqn":
+        return env_config.replace(action_mode=mode)
+    raise ValueError(f"sb3 {algo} needs action_mode={mode!r} (Box weights), got {env_config.action_mode!r}")
+
+
+def check_env_config(algo: str, env_config: EnvConfig) -> EnvConfig:
+    """The scenario ``algo`` trains on (DQN: discrete levels); ValueError if ``algo`` cannot train on it."""
+    _check_algo(algo)
+    return _env_config_for(algo, env_config)
 
 
 def allowed_hyperparams(algo: str) -> list[str]:
@@ -268,6 +277,86 @@ def allowed_hyperparams(algo: str) -> list[str]:
     _check_algo(algo)
     names = set(inspect.signature(_algo_class(algo).__init__).parameters) - set(_RESERVED)
     return sorted(names | set(EXTRA_HYPERPARAMS[algo]))
+
+
+#: the run settings a training config's ``train:`` block may hold beside SB3's own arguments, with defaults
+RUN_SETTINGS = {"num_envs": 16, "total_env_steps": 100_000, "max_wall_time_s": 840.0}
+_UNIT = ("gamma", "gae_lambda", "tau", "exploration_fraction", "exploration_initial_eps", "exploration_final_eps")
+_POSITIVE = ("learning_rate", "clip_range", "max_grad_norm", "max_wall_time_s")
+_AT_LEAST_1 = ("n_steps", "batch_size", "n_epochs", "buffer_size", "target_update_interval", "num_envs",
+               "total_env_steps")
+_NON_NEGATIVE = ("learning_starts", "vf_coef", "action_noise_sigma")
+
+
+def _type_ok(value, ann) -> bool:
+    """Whether a YAML value fits SB3's annotation (unions, int/float/bool/str, dict, tuple pairs)."""
+    origin = typing.get_origin(ann)
+    if origin in (typing.Union, types.UnionType):
+        return any(_type_ok(value, a) for a in typing.get_args(ann))
+    if ann is type(None) or ann is None:
+        return value is None
+    if ann is bool:
+        return isinstance(value, bool)
+    if ann is int:
+        return isinstance(value, int) and not isinstance(value, bool)
+    if ann is float:
+        return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    if ann is str:
+        return isinstance(value, str)
+    if ann is dict or origin is dict:
+        return isinstance(value, dict)
+    if origin is tuple:
+        args = typing.get_args(ann)
+        return isinstance(value, (list, tuple)) and len(value) == len(args) and all(
+            _type_ok(v, a) for v, a in zip(value, args))
+    return False  # callables, classes, action-noise objects: not expressible in a YAML config
+
+
+def _describe(ann) -> str:
+    origin = typing.get_origin(ann)
+    if origin in (typing.Union, types.UnionType):
+        parts = [_describe(a) for a in typing.get_args(ann)]
+        return " or ".join(p for p in parts if p)
+    if ann is type(None):
+        return "null"
+    if origin is tuple:
+        return "a pair [" + ", ".join(_describe(a) for a in typing.get_args(ann)) + "]"
+    if origin is dict or ann is dict:
+        return "a mapping"
+    if ann in (bool, int, float, str):
+        return {bool: "true/false", int: "an integer", float: "a number", str: "a string"}[ann]
+    if origin is collections.abc.Callable:
+        return ""
+    return ""
+
+
+def check_hyperparams(algo: str, hyperparams: dict) -> None:
+    """Check an SB3 training block before any training: names (``allowed_hyperparams`` plus
+    ``RUN_SETTINGS``), each value's type against SB3's signature, and the usual ranges (discount
+    factors in [0, 1], sizes >= 1, rates > 0). Raises ValueError naming the setting and what is allowed."""
+    _check_algo(algo)
+    allowed = allowed_hyperparams(algo)
+    bad = sorted(set(hyperparams) - set(allowed) - set(RUN_SETTINGS))
+    if bad:
+        raise ValueError(f"unknown sb3 {algo} hyperparameter(s) {bad}; allowed: {', '.join(sorted(set(allowed) | set(RUN_SETTINGS)))}")
+    params = inspect.signature(_algo_class(algo).__init__).parameters
+    anns = {k: p.annotation for k, p in params.items()}
+    anns.update(num_envs=int, total_env_steps=int, max_wall_time_s=float, action_noise_sigma=float)
+    for k, v in hyperparams.items():
+        ann = anns.get(k, inspect.Parameter.empty)
+        if ann is not inspect.Parameter.empty and not _type_ok(v, ann):
+            want = _describe(ann)
+            raise ValueError(f"sb3 {algo} {k} must be {want or 'set in Python, not in a config'}, got {v!r}")
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            continue
+        if k in _UNIT and not 0.0 <= v <= 1.0:
+            raise ValueError(f"sb3 {algo} {k} must be in [0, 1], got {v!r}")
+        if k in _POSITIVE and not v > 0:
+            raise ValueError(f"sb3 {algo} {k} must be > 0, got {v!r}")
+        if k in _AT_LEAST_1 and not v >= 1:
+            raise ValueError(f"sb3 {algo} {k} must be >= 1, got {v!r}")
+        if k in _NON_NEGATIVE and not v >= 0:
+            raise ValueError(f"sb3 {algo} {k} must be >= 0, got {v!r}")
 
 
 def _default_hyperparams(algo: str, cfg: EnvConfig, num_envs: int, total_env_steps: int) -> dict:
@@ -301,6 +390,7 @@ def train_sb3(algo: str, env_config: EnvConfig, *, num_envs: int = 16, total_env
     bad = sorted(set(hyperparams) - set(allowed))
     if bad:
         raise ValueError(f"unknown sb3 {algo} hyperparameter(s) {bad}; allowed: {', '.join(allowed)}")
+    check_hyperparams(algo, hyperparams)
     cfg = _env_config_for(algo, env_config)
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
@@ -330,8 +420,6 @@ def train_sb3(algo: str, env_config: EnvConfig, *, num_envs: int = 16, total_env
     wall = time.perf_counter() - t0
     env_steps = model.num_timesteps // slots
     env.close()
-    from ..runio import write_csv
-
     if cap.rows:
         write_csv(run_dir / "progress.csv", cap.rows)
 
@@ -339,8 +427,6 @@ def train_sb3(algo: str, env_config: EnvConfig, *, num_envs: int = 16, total_env
     model.save(buf)
     zip_bytes = buf.getvalue()
     zip_name = f"sb3_{algo}.zip"
-    from ..runio import atomic_write_bytes
-
     atomic_write_bytes(run_dir / zip_name, zip_bytes)
     import stable_baselines3
 
@@ -382,6 +468,11 @@ class SB3Policy(Policy):
         model = _algo_class(algo).load(io.BytesIO(data), device=device)
         return cls(model, algo, n_agents=n_agents, n_levels=n_levels, discrete=discrete, zip_bytes=data)
 
+    def policy_file_data(self, meta: dict) -> dict:
+        """The ``sb3`` body of a policy file (see ``policies.save_policy``): the model zip's bytes and shape."""
+        return {"kind": "sb3", "algo": self.algo, "zip": self.zip_bytes(), "zip_name": meta.get("zip_name"),
+                "n_agents": self.n_agents, "n_levels": self.n_levels, "discrete": self.discrete}
+
     def zip_bytes(self) -> bytes:
         if self._zip is None:
             buf = io.BytesIO()
@@ -402,3 +493,10 @@ class SB3Policy(Policy):
         w = a / (self.n_levels - 1) if self.discrete else a
         dtype = core.dtype if core is not None else torch.float32
         return torch.as_tensor(np.clip(w, 0.0, 1.0), dtype=dtype, device=dev)
+
+
+def load_sb3_policy(data: dict, device="cpu", deterministic: bool = True) -> SB3Policy:
+    """The ``SB3Policy`` of an ``sb3`` policy-file dict (the loader ``policies.POLICY_LOADERS`` names);
+    SB3 policies always act deterministically."""
+    return SB3Policy.from_zip_bytes(data["zip"], data["algo"], n_agents=data["n_agents"], n_levels=data["n_levels"],
+                                    discrete=data["discrete"], device=device)

@@ -11,11 +11,11 @@ from typing import Optional
 import gymnasium as gym
 import numpy as np
 import torch
-from gymnasium import spaces
 
 from ..config import EnvConfig, load_env_config
 from ..core import SwarmCore
 from .pettingzoo_env import metrics_info
+from .spaces import centralised_action_space, state_space
 
 
 class VAACentralisedEnv(gym.Env):
@@ -34,12 +34,8 @@ class VAACentralisedEnv(gym.Env):
         self.config = config
         self.render_mode = render_mode
         self.core = SwarmCore(config, n_envs=1)
-        n = config.n_uavs
-        self.observation_space = spaces.Box(-np.inf, np.inf, (self.core.state_dim,), np.float32)
-        if config.action_mode == "discrete":
-            self.action_space = spaces.MultiDiscrete([config.n_levels] * n)
-        else:
-            self.action_space = spaces.Box(0.0, 1.0, (n,), np.float32)
+        self.observation_space = state_space(self.core.state_dim)
+        self.action_space = centralised_action_space(config)
 
     def _obs(self) -> np.ndarray:
         return self.core.state()[0].detach().cpu().numpy().astype(np.float32)

@@ -13,6 +13,7 @@ from pettingzoo.utils import parallel_to_aec
 
 from ..config import EnvConfig, load_env_config
 from ..core import SwarmCore
+from .spaces import agent_action_space, local_observation_space, state_space
 
 INFO_KEYS = ("D_dB", "M_dB", "oracle_D_dB", "static_D_dB", "separation_violations", "penalty")
 
@@ -44,20 +45,18 @@ class SwarmParallelEnv(ParallelEnv):
         self.possible_agents = [f"uav_{i}" for i in range(self.config.n_uavs)]
         self.agents: list[str] = []
         self.max_cycles = self.config.max_cycles
-        self.state_space = spaces.Box(-np.inf, np.inf, (self.core.state_dim,), np.float32)
+        self.state_space = state_space(self.core.state_dim)
         self._reset_done = False
 
     @functools.lru_cache(maxsize=None)
     def observation_space(self, agent: str) -> spaces.Space:
         """Box of the local observation (see docs/model.md for the features)."""
-        return spaces.Box(-np.inf, np.inf, (self.core.obs_dim,), np.float32)
+        return local_observation_space(self.core.obs_dim)
 
     @functools.lru_cache(maxsize=None)
     def action_space(self, agent: str) -> spaces.Space:
         """Box(0, 1, (1,)) weight, or Discrete(n_levels) in the discrete action mode."""
-        if self.config.action_mode == "discrete":
-            return spaces.Discrete(self.config.n_levels)
-        return spaces.Box(0.0, 1.0, (1,), np.float32)
+        return agent_action_space(self.config)
 
     def _obs(self) -> dict:
         obs = self.core.observe()[0].detach().cpu().numpy().astype(np.float32)

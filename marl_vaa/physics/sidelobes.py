@@ -39,6 +39,8 @@ __all__ = [
     "tangent_basis",
     "max_sidelobe_level",
     "SAMPLER_NAMES",
+    "SAMPLERS",
+    "FIXED_SAMPLER_NAMES",
 ]
 
 _GOLDEN_ANGLE = math.pi * (3.0 - math.sqrt(5.0))
@@ -297,7 +299,10 @@ class RefinedSampler:
 
 
 SamplerLike = Union[str, _FixedSampler, RefinedSampler]
-SAMPLER_NAMES = ("fibonacci", "grid", "refined")
+#: every sampler by name; the fixed ones (a set of directions, ``directions()``) can drive the simulator core
+SAMPLERS = {"fibonacci": FibonacciSampler, "grid": GridSampler, "refined": RefinedSampler}
+SAMPLER_NAMES = tuple(SAMPLERS)
+FIXED_SAMPLER_NAMES = tuple(n for n, c in SAMPLERS.items() if issubclass(c, _FixedSampler))
 
 
 def make_sampler(sampler: SamplerLike = "fibonacci", **params):
@@ -306,10 +311,9 @@ def make_sampler(sampler: SamplerLike = "fibonacci", **params):
         if params:
             raise ValueError("sampler parameters can only be given with a sampler name")
         return sampler
-    classes = {"fibonacci": FibonacciSampler, "grid": GridSampler, "refined": RefinedSampler}
-    if sampler not in classes:
+    if sampler not in SAMPLERS:
         raise ValueError(f"unknown sampler {sampler!r}; allowed: {', '.join(SAMPLER_NAMES)}")
-    return classes[sampler](**params)
+    return SAMPLERS[sampler](**params)
 
 
 @numpy_in_numpy_out

@@ -12,7 +12,7 @@ from typing import Sequence
 
 import torch
 
-__all__ = ["WindModel", "FT_PER_M", "M_PER_FT", "check_float"]
+__all__ = ["WindModel", "FT_PER_M", "M_PER_FT", "check_float", "check_range"]
 
 M_PER_FT = 0.3048
 FT_PER_M = 1.0 / M_PER_FT
@@ -33,8 +33,8 @@ def check_float(name: str, value, lo: float = -math.inf, hi: float = math.inf,
     return v
 
 
-def _check_range(name: str, rng: Sequence[float], lo: float = -math.inf, hi: float = math.inf) -> tuple[float, float]:
-    """Validate a (low, high) pair with lo <= low <= high <= hi."""
+def check_range(name: str, rng: Sequence[float], lo: float = -math.inf, hi: float = math.inf) -> tuple[float, float]:
+    """Return ``(low, high)`` as floats; raise ValueError naming ``name`` unless lo <= low <= high <= hi."""
     try:
         a, b = rng
     except (TypeError, ValueError):

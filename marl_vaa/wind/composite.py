@@ -6,7 +6,8 @@ from typing import Sequence
 
 import torch
 
-from .base import WindModel, _check_range, check_float
+from .base import WindModel, check_float, check_range
+from .registry import BASIC_WIND_MODELS, DEFAULT_RANDOM_TYPES, make_basic_wind
 
 __all__ = ["WindSchedule", "RandomWindSchedule", "RandomWind"]
 
@@ -133,8 +134,8 @@ class RandomWind(_Composite):
     Holds one instance of each type, evaluates all, selects per env.
 
     Args:
-        types: wind model names (see :func:`make_wind`), default
-            ("constant", "shear", "paper_turbulence", "dryden", "gust").
+        types: basic wind model names (``registry.BASIC_WIND_MODELS``), default
+            ``registry.DEFAULT_RANDOM_TYPES`` (every basic model).
         speed_range: (lo, hi) mean wind speed (m/s), default (0, 10).
         direction_range: (lo, hi) direction (rad) drawn uniformly, or None to keep ``direction``.
         type_params: optional {name: {param: value}} passed to each sub-model.
@@ -144,25 +145,26 @@ class RandomWind(_Composite):
     """
 
     name = "random"
-    DEFAULT_TYPES = ("constant", "shear", "paper_turbulence", "dryden", "gust")
+    DEFAULT_TYPES = DEFAULT_RANDOM_TYPES
 
     def __init__(self, n_envs, n_uavs, *, device="cpu", dtype=torch.float32, types=DEFAULT_TYPES,
                  speed_range=(0.0, 10.0), direction_range=None, direction=0.0, speed=None, type_params=None):
-        from .factory import make_wind
         types = tuple(types)
         if not types:
             raise ValueError("types must be non-empty")
-        if "random" in types:
-            raise ValueError("types must not contain 'random'")
-        self.speed_range = _check_range("speed_range", speed_range, 0.0, 200.0)
-        self.direction_range = None if direction_range is None else _check_range("direction_range", direction_range)
+        bad = [t for t in types if t not in BASIC_WIND_MODELS]
+        if bad:
+            raise ValueError(f"random wind types must be basic wind models, got {', '.join(map(repr, bad))}; "
+                             f"allowed: {', '.join(BASIC_WIND_MODELS)}")
+        self.speed_range = check_range("speed_range", speed_range, 0.0, 200.0)
+        self.direction_range = None if direction_range is None else check_range("direction_range", direction_range)
         type_params = dict(type_params or {})
         bad = set(type_params) - set(types)
         if bad:
             raise ValueError(f"type_params has keys not in types: {sorted(bad)}")
         if speed is None:
             speed = 0.5 * (self.speed_range[0] + self.speed_range[1])
-        models = [make_wind(n, n_envs, n_uavs, device=device, dtype=dtype,
+        models = [make_basic_wind(n, n_envs, n_uavs, device=device, dtype=dtype,
                             **{"speed": speed, "direction": direction, **type_params.get(n, {})}) for n in types]
         super().__init__(models)
         self.types = types

@@ -5,7 +5,7 @@ import math
 
 import torch
 
-from .base import M_PER_FT, WindModel, _check_range, check_float
+from .base import M_PER_FT, WindModel, check_range, check_float
 
 __all__ = ["ConstantWind", "ShearWind", "PaperTurbulenceWind", "GustWind",
            "log_profile", "power_profile", "one_minus_cosine"]
@@ -158,7 +158,7 @@ class GustWind(WindModel):
         self.gust_amplitude = check_float("gust_amplitude", gust_amplitude, 0.0, 100.0)
         self.gust_length = check_float("gust_length", gust_length, 0.0, 1e5, lo_open=True)
         if isinstance(gust_start, (tuple, list)):
-            self.gust_start_range = _check_range("gust_start", gust_start, 0.0, 1e6)
+            self.gust_start_range = check_range("gust_start", gust_start, 0.0, 1e6)
         else:
             v = check_float("gust_start", gust_start, 0.0, 1e6)
             self.gust_start_range = (v, v)

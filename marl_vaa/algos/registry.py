@@ -1,0 +1,32 @@
+"""The learning algorithms by name: what ``marl-vaa train``, the training configs and the experiment
+files accept. Importable without Stable-Baselines3 (an optional extra), so validation and help text
+never need it.
+
+- recurrent PPO wirings (:mod:`.ppo`, ``ppo.WIRINGS``): ``mappo``, ``ppo_la``;
+- Stable-Baselines3 baselines (:mod:`.sb3_baselines`): ``ppo``, ``ddpg``, ``sac`` (one centralised
+  agent) and ``dqn`` (parameter sharing over the UAVs on discrete weight levels).
+
+A new algorithm is added here (its name and family) and in the module that trains it.
+"""
+
+from __future__ import annotations
+
+from .ppo import WIRINGS
+
+__all__ = ["RECURRENT_ALGOS", "SB3_ALGOS", "SB3_CENTRALISED_ALGOS", "SB3_ACTION_MODES", "ALGOS", "algo_family"]
+
+RECURRENT_ALGOS: tuple[str, ...] = WIRINGS
+SB3_CENTRALISED_ALGOS: tuple[str, ...] = ("ppo", "ddpg", "sac")
+SB3_ALGOS: tuple[str, ...] = SB3_CENTRALISED_ALGOS + ("dqn",)
+#: the action mode each SB3 baseline trains in (None: the config's own, continuous or discrete)
+SB3_ACTION_MODES: dict[str, str | None] = {"ppo": None, "sac": "continuous", "ddpg": "continuous", "dqn": "discrete"}
+ALGOS: tuple[str, ...] = RECURRENT_ALGOS + SB3_ALGOS
+
+
+def algo_family(algo: str) -> str:
+    """``"recurrent"`` or ``"sb3"`` for an algorithm name; ValueError naming the allowed ones."""
+    if algo in RECURRENT_ALGOS:
+        return "recurrent"
+    if algo in SB3_ALGOS:
+        return "sb3"
+    raise ValueError(f"unknown algorithm {algo!r}; allowed: {', '.join(ALGOS)}")

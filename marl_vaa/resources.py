@@ -1,0 +1,48 @@
+"""Files shipped inside the package: the training configs, experiment files and environment presets.
+
+They are package data (``marl_vaa/configs/``, ``marl_vaa/presets/``), read through
+``importlib.resources``, so they are found after a normal ``pip install`` as well as in a source
+checkout (where the top-level ``configs/`` folder is the same files).
+"""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+
+__all__ = ["bundled_path", "find_config", "preset_path", "PRESETS", "CONFIGS"]
+
+PRESETS = "presets"  #: package folder of the environment presets (<name>.yaml)
+CONFIGS = "configs"  #: package folder of the training configs and experiments/ files
+
+
+def bundled_path(*parts: str) -> Path:
+    """Path of a file or folder shipped with the package, e.g. ``bundled_path("configs", "experiments",
+    "quick.yaml")`` or ``bundled_path("presets")``. Raises FileNotFoundError naming it if it is absent."""
+    ref = resources.files("marl_vaa").joinpath(*parts)
+    path = Path(str(ref))
+    if not path.exists():
+        raise FileNotFoundError(f"marl_vaa has no bundled {'/'.join(parts)} (looked in {path})")
+    return path
+
+
+def preset_path(name: str) -> Path:
+    """The bundled YAML file of environment preset ``name`` (may not exist: check ``.exists()``)."""
+    return Path(str(resources.files("marl_vaa").joinpath(PRESETS, f"{name}.yaml")))
+
+
+def find_config(path: str | Path) -> Path:
+    """A config or experiment file given by the user: ``path`` itself if it exists, else the bundled
+    file of that name under ``configs/`` (so ``configs/experiments/quick.yaml`` and
+    ``experiments/quick.yaml`` both work from any directory). FileNotFoundError names both places."""
+    p = Path(path)
+    if p.is_file():
+        return p
+    if not p.is_absolute():
+        rel = p.parts[1:] if p.parts and p.parts[0] == CONFIGS else p.parts
+        if rel:
+            cand = Path(str(resources.files("marl_vaa").joinpath(CONFIGS, *rel)))
+            if cand.is_file():
+                return cand
+    raise FileNotFoundError(f"no config file at {p} (nor bundled as {CONFIGS}/{'/'.join(p.parts)}); "
+                            f"bundled configs are in {bundled_path(CONFIGS)}")
