@@ -144,6 +144,11 @@ class EnvConfig:
         except (TypeError, ValueError) as e:
             raise ValueError(f"sampler_params for sampler {self.sampler!r}: {e}") from None
 
+    @classmethod
+    def from_dict(cls, fields: dict) -> "EnvConfig":
+        """A validated EnvConfig from plain data such as ``to_dict()`` wrote (a run's or policy file's ``env``)."""
+        return _build(merge_fields({}, fields, source="EnvConfig.from_dict"))
+
     def replace(self, **changes) -> "EnvConfig":
         """A validated copy with ``changes`` (EnvConfig field names); ValueError names a bad field."""
         return _build(merge_fields(self.to_dict(), changes, source="EnvConfig.replace"))

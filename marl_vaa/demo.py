@@ -92,7 +92,12 @@ def main(argv=None) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="config override (YAML value)")
     a = p.parse_args(argv)
-    run_demo(a.preset, a.out, a.seed, **parse_overrides(a.set))
+    overrides = parse_overrides(a.set)
+    try:
+        load_env_config(a.preset, **overrides)  # bad input: one line, no traceback
+    except ValueError as e:
+        raise SystemExit(f"marl-vaa demo: {e}") from None
+    run_demo(a.preset, a.out, a.seed, **overrides)
 
 
 def parse_overrides(items) -> dict:

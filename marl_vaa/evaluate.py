@@ -96,8 +96,7 @@ def evaluate_policy(policy, env_config: EnvConfig, episodes: int = 20, seed: int
     """
     from .envs.vector import SwarmVectorEnv
 
-    # every policy returns weights in [0, 1]: evaluate in the continuous action mode (DQN trains on levels)
-    cfg = load_env_config(env_config, info_oracle=reference is None, action_mode="continuous")
+    cfg = env_config.for_evaluation(info_oracle=reference is None)  # weights in [0, 1]: continuous action mode
     T = cfg.max_cycles
     refined_steps = sorted(set([T - 1] if refined_steps is None else refined_steps))
     refined_sampler = refined_sampler or RefinedSampler()
@@ -178,7 +177,7 @@ def reference_trace(env_config: EnvConfig, episodes: int = 20, seed: int = EVAL_
     policies on one scenario without solving the oracle for each (the oracle is ~2/3 of a cell's cost)."""
     from .envs.vector import SwarmVectorEnv
 
-    cfg = load_env_config(env_config, info_oracle=True, action_mode="continuous")
+    cfg = env_config.for_evaluation(info_oracle=True)
     venv = SwarmVectorEnv(cfg, num_envs=episodes, seed=seed)
     venv.reset(seed=seed)
     w = torch.ones(episodes, cfg.n_uavs, dtype=venv.core.dtype, device=venv.core.device)
@@ -226,8 +225,7 @@ def main(argv=None) -> None:
         overrides = parse_sets(a.set)
         if a.scenario is None:
             meta_env = getattr(policy, "meta", {}).get("env") if hasattr(policy, "meta") else None
-            cfg = load_env_config(EnvConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in meta_env.items()}), **overrides) \
-                if meta_env else load_env_config("paper-8", **overrides)
+            cfg = EnvConfig.from_dict(meta_env).replace(**overrides) if meta_env else load_env_config("paper-8", **overrides)
         elif Path(a.scenario).exists():
             cfg = load_env_config(path=a.scenario, **overrides)
         else:

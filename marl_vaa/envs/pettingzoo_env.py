@@ -136,7 +136,7 @@ def parallel_env(config: Optional[EnvConfig] = None, *, preset: Optional[str] = 
     if config is None:
         config = load_env_config(preset, path=config_path, **overrides)
     elif overrides:
-        config = load_env_config(config, **overrides)
+        config = config.replace(**overrides)
     return SwarmParallelEnv(config, render_mode=render_mode, seed=seed)
 
 
