@@ -7,7 +7,7 @@ import yaml
 
 import marl_vaa
 from marl_vaa import EnvConfig, load_env_config, preset_names
-from marl_vaa.config import FIELD_NAMES, _max_packable_d_min
+from marl_vaa.config import FIELD_NAMES, MAX_UAVS, _max_packable_d_min
 
 torch.set_num_threads(1)  # tiny tensors: extra threads only fight over the shared cores
 
@@ -145,11 +145,68 @@ def test_config_object_plus_overrides():
         ({"mainlobe": 4.0}, r"mainlobe must be null .* \[0, pi\)"),
         ({"bs_position": (1.0, 2.0)}, r"bs_position must be three finite coordinates"),
         ({"wind_params": [1, 2]}, r"wind_params must be a mapping"),
+        ({"n_uavs": MAX_UAVS + 1}, rf"n_uavs must be <= {MAX_UAVS}, got {MAX_UAVS + 1}: .*N x N"),
+        ({"n_uavs": 10_000}, r"n_uavs must be <= .*time and memory per step"),
+        ({"agent_id": "yes"}, r"agent_id must be true or false, got 'yes'"),
+        ({"agent_id": 1}, r"agent_id must be true or false, got 1"),
+        ({"info_oracle": "false"}, r"info_oracle must be true or false, got 'false'"),
+        ({"wind_speed": "fast"}, r"wind_speed must be a finite number >= 0, got 'fast'"),
+        ({"wind_direction": "north"}, r"wind_direction must be a finite angle"),
+        ({"max_cycles": True}, r"max_cycles must be an integer >= 1"),
+        ({"wind": "dryden", "wind_params": {"intensity": "huge"}},
+         r"wind_params for wind 'dryden': intensity must be one of .*light.*got 'huge'"),
+        ({"wind": "gust", "wind_params": {"gust_amplitude": -3.0}}, r"wind_params for wind 'gust': gust_amplitude"),
+        ({"wind": "constant", "wind_params": {"intensity": "light"}},
+         r"wind_params for wind 'constant': wind model 'constant' has no parameter\(s\) 'intensity'"),
+        ({"wind": "random", "wind_params": {"types": ["tornado"]}}, r"wind_params for wind 'random': .*'tornado'"),
+        ({"wind_speed": 500.0, "wind": "random", "wind_params": {"speed_range": [0, 500]}},
+         r"wind_params for wind 'random': speed_range"),
+        ({"motion_params": {"gain": 1}}, r"motion_params for motion 'drift'"),
+        ({"sampler_params": {"n_pts": 5}}, r"sampler_params for sampler 'fibonacci'"),
     ],
 )
 def test_invalid_values_raise_naming_field_and_range(overrides, pattern):
     with pytest.raises(ValueError, match=pattern):
         load_env_config("paper-8", **overrides)
+
+
+def test_names_come_from_the_registries():
+    """Each choice field accepts exactly the names of the registry beside what it names."""
+    from marl_vaa.motion import MOTION_MODELS
+    from marl_vaa.physics.sidelobes import FIXED_SAMPLER_NAMES, SAMPLERS
+    from marl_vaa.wind import WIND_MODELS
+
+    for name in WIND_MODELS:
+        params = {"segments": [[0.0, "constant"]]} if name == "schedule" else {}
+        assert load_env_config("paper-8", wind=name, wind_params=params).wind == name
+    for name in MOTION_MODELS:
+        assert load_env_config("paper-8", motion=name).motion == name
+    assert set(FIXED_SAMPLER_NAMES) == {"fibonacci", "grid"} and set(FIXED_SAMPLER_NAMES) < set(SAMPLERS)
+    with pytest.raises(ValueError, match="unknown sampler 'refined'"):  # refined has no fixed direction set
+        load_env_config("paper-8", sampler="refined", sampler_params={})
+
+
+def test_wind_parameters_are_checked_when_the_config_loads_not_when_the_core_is_built():
+    """A bad wind value fails in load_env_config, before anything is built or written."""
+    with pytest.raises(ValueError, match="wind_params for wind 'dryden'"):
+        load_env_config("paper-8", wind="dryden", wind_params={"intensity": 3})
+    ok = load_env_config("paper-8", wind="dryden", wind_params={"intensity": "severe"})
+    assert ok.wind_params == {"intensity": "severe"}
+
+
+def test_replace_is_a_validated_copy():
+    base = load_env_config("paper-8")
+    c = base.replace(n_uavs=10, wind="gust", x_range=[0, 60])
+    assert (c.n_uavs, c.wind, c.x_range) == (10, "gust", (0.0, 60.0)) and base.n_uavs == 8
+    assert base.replace() == base and base.replace() is not base
+    assert c == load_env_config(base, n_uavs=10, wind="gust", x_range=(0, 60))  # the older spelling agrees
+    with pytest.raises(ValueError, match=r"unknown config key\(s\) \['nuavs'\] in EnvConfig.replace"):
+        base.replace(nuavs=3)
+    with pytest.raises(ValueError, match="n_uavs must be an integer >= 2"):
+        base.replace(n_uavs=1)
+    assert EnvConfig.from_dict(c.to_dict()) == c
+    ev = load_env_config("paper-8", action_mode="discrete").for_evaluation(info_oracle=False)
+    assert ev.action_mode == "continuous" and ev.info_oracle is False
 
 
 def test_invalid_values_rejected_by_every_face():

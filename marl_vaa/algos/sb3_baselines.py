@@ -16,7 +16,6 @@ Units: ``total_env_steps`` counts swarm transitions (one step of one swarm), the
 from __future__ import annotations
 
 import dataclasses
-import collections.abc
 import inspect
 import io
 import math
@@ -313,10 +312,12 @@ def _type_ok(value, ann) -> bool:
 
 
 def _describe(ann) -> str:
+    """What a config may write for an SB3 annotation ("" if nothing: callables, classes, objects)."""
     origin = typing.get_origin(ann)
     if origin in (typing.Union, types.UnionType):
         parts = [_describe(a) for a in typing.get_args(ann)]
-        return " or ".join(p for p in parts if p)
+        text = " or ".join(p for p in parts if p)
+        return f"{text} (other values only from Python)" if text and not all(parts) else text
     if ann is type(None):
         return "null"
     if origin is tuple:
@@ -325,8 +326,6 @@ def _describe(ann) -> str:
         return "a mapping"
     if ann in (bool, int, float, str):
         return {bool: "true/false", int: "an integer", float: "a number", str: "a string"}[ann]
-    if origin is collections.abc.Callable:
-        return ""
     return ""
 
 

@@ -1,0 +1,141 @@
+"""Training configs: parsed once into typed objects, every bad value refused at load with one line."""
+
+import pytest
+import yaml
+
+from marl_vaa.algos.ppo import PPOConfig
+from marl_vaa.config import EnvConfig
+from marl_vaa.train import SB3Settings, load_train_config
+
+
+def _write(tmp_path, text, name="cfg.yaml"):
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+def test_env_and_train_are_parsed_once_into_typed_objects(tiny_train):
+    tc = load_train_config(data=tiny_train)
+    env, ppo = tc.env_config(), tc.ppo_config()
+    assert isinstance(env, EnvConfig) and isinstance(ppo, PPOConfig)
+    assert tc.env_config() is env and tc.ppo_config() is ppo  # no re-parsing
+    assert (env.n_uavs, env.max_cycles, ppo.wiring, ppo.num_envs) == (8, 12, "mappo", 2)
+    assert tc.to_dict()["env"] == tiny_train["env"]  # the mappings as written are what a run saves
+    with pytest.raises(ValueError, match="not a Stable-Baselines3 algorithm"):
+        tc.sb3_settings()
+
+
+def test_sb3_settings_are_split_into_run_size_and_constructor_arguments(tiny_train):
+    pytest.importorskip("stable_baselines3")
+    tc = load_train_config(data={**tiny_train, "algo": "sac", "train": {"num_envs": 4, "total_env_steps": 64,
+                                                                         "learning_starts": 8, "gamma": 0.9}})
+    assert tc.sb3_settings() == SB3Settings(num_envs=4, total_env_steps=64, max_wall_time_s=840.0,
+                                            hyperparams={"learning_starts": 8, "gamma": 0.9})
+
+
+@pytest.mark.parametrize("text, match", [
+    ("algo: mappo\nenv: {preset: paper-8\n", r"cfg.yaml: not valid YAML"),
+    ("- algo: mappo\n", r"cfg.yaml: expected a mapping of training config fields.*got a YAML list"),
+    ("mappo\n", r"cfg.yaml: expected a mapping .*got a YAML str"),
+])
+def test_broken_files_give_one_line(tmp_path, text, match):
+    with pytest.raises(ValueError, match=match):
+        load_train_config(_write(tmp_path, text))
+
+
+@pytest.mark.parametrize("sets, match", [
+    (["train.gamma=high"], r"gamma must be in \[0, 1\] \(a number\), got 'high'"),
+    (["train.gae_lambda='0.9'"], r"gae_lambda must be in \[0, 1\] \(a number\), got '0.9'"),
+    (["train.gamma=true"], r"gamma must be in \[0, 1\]"),
+    (["train.value_norm=yes_please"], r"value_norm must be true or false, got 'yes_please'"),
+    (["train.adv_norm=1"], r"adv_norm must be true or false, got 1"),
+    (["train.lr=fast"], r"lr must be a finite number > 0, got 'fast'"),
+    (["torch_threads=two"], r"torch_threads must be an integer >= 1 or null.*got 'two'"),
+    (["torch_threads=-1"], r"torch_threads must be an integer >= 1 or null.*got -1"),
+    (["torch_threads=0"], r"torch_threads must be an integer >= 1"),
+    (["torch_threads=true"], r"torch_threads must be an integer >= 1"),
+    (["run_dir=5"], r"run_dir must be a folder path \(a string\) or null.*got 5"),
+    (["run_dir=[a]"], r"run_dir must be a folder path"),
+    (["seed=1.5"], r"seed must be an integer, got 1.5"),
+    (["checkpoint_every=true"], r"checkpoint_every must be an integer >= 1"),
+    (["env=3"], r"env must be a mapping of settings, got 3"),
+    (["env.agent_id=maybe"], r"agent_id must be true or false, got 'maybe'"),
+    (["env.info_oracle=0"], r"info_oracle must be true or false, got 0"),
+    (["env.n_uavs=10000"], r"n_uavs must be <= \d+, got 10000: .*time and memory per step"),
+    (["env.wind=gust", "env.wind_params={gust_amplitude: -2}"], r"wind_params for wind 'gust': gust_amplitude"),
+    (["algo=[mappo]"], r"unknown algorithm \['mappo'\]; allowed: mappo, ppo_la, ppo, ddpg, sac, dqn"),
+])
+def test_bad_values_fail_at_load_naming_the_field(tiny_train, sets, match):
+    with pytest.raises(ValueError, match=match) as e:
+        load_train_config(data=tiny_train, sets=sets)
+    assert "\n" not in str(e.value)
+
+
+@pytest.mark.parametrize("algo, train, match", [
+    ("ppo", {"n_step": 64}, r"unknown sb3 ppo hyperparameter\(s\) \['n_step'\]; allowed: .*n_steps"),
+    ("ppo", {"gamma": "0.9"}, r"sb3 ppo gamma must be a number, got '0.9'"),
+    ("ppo", {"gamma": 1.5}, r"sb3 ppo gamma must be in \[0, 1\], got 1.5"),
+    ("ppo", {"n_steps": 0}, r"sb3 ppo n_steps must be >= 1, got 0"),
+    ("ppo", {"learning_rate": -0.1}, r"sb3 ppo learning_rate must be > 0"),
+    ("ppo", {"normalize_advantage": "no"}, r"sb3 ppo normalize_advantage must be true/false, got 'no'"),
+    ("ppo", {"num_envs": 0}, r"sb3 ppo num_envs must be >= 1"),
+    ("ppo", {"total_env_steps": 1.5}, r"sb3 ppo total_env_steps must be an integer, got 1.5"),
+    ("sac", {"buffer_size": "big"}, r"sb3 sac buffer_size must be an integer, got 'big'"),
+    ("sac", {"train_freq": [4, "step", 1]}, r"sb3 sac train_freq must be an integer or a pair \[an integer, a string\]"),
+    ("sac", {"ent_coef": []}, r"sb3 sac ent_coef must be a string or a number"),
+    ("sac", {"action_noise": 0.1}, r"sb3 sac action_noise must be null \(other values only from Python\), got 0.1"),
+    ("ddpg", {"action_noise_sigma": -1}, r"sb3 ddpg action_noise_sigma must be >= 0"),
+    ("dqn", {"exploration_fraction": 2}, r"sb3 dqn exploration_fraction must be in \[0, 1\]"),
+    ("dqn", {"policy_kwargs": [64, 64]}, r"sb3 dqn policy_kwargs must be a mapping or null"),
+])
+def test_sb3_settings_fail_at_load_not_after_training(tiny_train, tmp_path, algo, train, match):
+    pytest.importorskip("stable_baselines3")
+    with pytest.raises(ValueError, match=match):
+        load_train_config(data={**tiny_train, "algo": algo, "train": train, "run_dir": str(tmp_path / "run")})
+    assert not (tmp_path / "run").exists()
+
+
+def test_sb3_action_mode_mismatch_fails_at_load(tiny_train):
+    pytest.importorskip("stable_baselines3")
+    with pytest.raises(ValueError, match=r"sb3 sac needs action_mode='continuous'"):
+        load_train_config(data={**tiny_train, "algo": "sac", "train": {}}, sets=["env.action_mode=discrete"])
+    ok = load_train_config(data={**tiny_train, "algo": "dqn", "train": {"train_freq": [4, "step"]}})
+    assert ok.sb3_settings().hyperparams == {"train_freq": [4, "step"]}
+
+
+def test_every_shipped_training_config_loads():
+    from marl_vaa.train import read_config_dir
+
+    paths = sorted(read_config_dir().glob("*.yaml"))
+    assert len(paths) >= 12
+    for p in paths:
+        data = yaml.safe_load(p.read_text())
+        if data["algo"] in ("ppo", "ddpg", "sac", "dqn"):
+            pytest.importorskip("stable_baselines3")
+        assert load_train_config(p).algo == data["algo"]
+
+
+# ---------------------------------------------------------------------------- the commands print one line
+def test_train_cli_refuses_bad_config_without_a_traceback_or_a_run_directory(tmp_path, monkeypatch, refuse):
+    from marl_vaa import train
+
+    monkeypatch.chdir(tmp_path)
+    bad = _write(tmp_path, "algo: mappo\nenv: [\n")
+    assert refuse(train.main, ["--config", str(bad)]).startswith(f"marl-vaa train: {bad}: not valid YAML")
+    good = _write(tmp_path, yaml.safe_dump({"algo": "mappo", "env": {"preset": "paper-8"}}), "good.yaml")
+    msg = refuse(train.main, ["--config", str(good), "--set", "torch_threads=two"])
+    assert "torch_threads must be an integer >= 1" in msg
+    msg = refuse(train.main, ["--config", str(good), "--set", "env.wind=dryden", "--set", "env.wind_params.intensity=x"])
+    assert "wind_params for wind 'dryden'" in msg
+    assert not (tmp_path / "runs").exists()
+
+
+def test_evaluate_and_demo_clis_refuse_bad_overrides_in_one_line(tmp_path, monkeypatch, refuse):
+    from marl_vaa import demo, evaluate
+
+    monkeypatch.chdir(tmp_path)
+    assert "n_uavs must be an integer >= 2" in refuse(evaluate.main, ["static", "--set", "n_uavs=1"])
+    assert "the value is not valid YAML" in refuse(evaluate.main, ["static", "--set", "wind=[dryden"])
+    assert "agent_id must be true or false" in refuse(demo.main, ["--set", "agent_id=2"])
+    assert "--set expects KEY=VALUE" in refuse(demo.main, ["--set", "wind"])
+    assert not any(tmp_path.iterdir())
