@@ -3,8 +3,9 @@
 - :mod:`.ppo`: recurrent PPO (MAPPO and PPO-LA wirings) and its evaluation ``RecurrentPolicy``.
 - :mod:`.policies`: the evaluation-policy interface, the reference policies (static, phase_rule,
   oracle, gradient_oracle) and the policy file format (``save_policy`` / ``load_policy``).
-- :mod:`.sb3_baselines`: Stable-Baselines3 baselines (ppo, sac, ddpg, dqn); imported lazily, so
+- :mod:`.sb3_baselines`: Stable-Baselines3 baselines (ppo, ddpg, sac, dqn); imported lazily, so
   ``import marl_vaa.algos`` does not import Stable-Baselines3.
+- :mod:`.registry`: every algorithm name (``ALGOS``), readable without Stable-Baselines3.
 """
 
 from .policies import (
@@ -20,8 +21,9 @@ from .policies import (
     save_policy,
 )
 from .ppo import WIRINGS, ActorCritic, PPOConfig, RecurrentPolicy, RecurrentPPO, compute_gae
+from .registry import ALGOS, RECURRENT_ALGOS, SB3_ALGOS
 
-_SB3_NAMES = ("CentralisedVecEnv", "SB3Policy", "train_sb3", "SB3_ALGOS")
+_SB3_NAMES = ("CentralisedVecEnv", "SB3Policy", "train_sb3")
 
 
 def __getattr__(name):
@@ -34,4 +36,4 @@ def __getattr__(name):
 
 __all__ = ["PPOConfig", "RecurrentPPO", "RecurrentPolicy", "ActorCritic", "compute_gae", "WIRINGS", "Policy",
            "StaticPolicy", "PhaseRulePolicy", "OraclePolicy", "GradientOraclePolicy", "POLICY_NAMES", "make_policy",
-           "save_policy", "load_policy", "retarget", *_SB3_NAMES]
+           "save_policy", "load_policy", "retarget", "ALGOS", "RECURRENT_ALGOS", "SB3_ALGOS", *_SB3_NAMES]
