@@ -88,7 +88,7 @@ class EnvConfig:
         if self.n_uavs > MAX_UAVS:
             raise ValueError(f"n_uavs must be <= {MAX_UAVS}, got {self.n_uavs}: the simulator solves an "
                              "N x N directivity problem every step, so time and memory per step grow like N^2 "
-                             "to N^3 (docs/architecture.md gives the measured cost)")
+                             "to N^3 (measured cost: docs/architecture.md, Limits)")
         for name in ("agent_id", "info_oracle"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name} must be true or false, got {getattr(self, name)!r}")

@@ -162,7 +162,8 @@ class CentralisedVecEnv(VecEnv):
 class _SeedableSuperSuitVecEnv(VecEnvWrapper):
     """Gives SuperSuit's SB3 wrapper (which has no ``seed()``) one: ``seed(s)`` makes the next reset
     call the underlying ConcatVecEnv's ``reset(seed=s)`` (copy i gets seed s + i). SB3's algorithms
-    call ``env.seed(seed)`` when built with a seed; without this they fail (a known SuperSuit / SB3 mismatch)."""
+    call ``env.seed(seed)`` when built with a seed; without this they fail (docs/environments.md, "SuperSuit +
+    Stable-Baselines3": pitfalls)."""
 
     def __init__(self, venv):
         super().__init__(venv)
