@@ -211,7 +211,9 @@ def write_results(result: dict, out_dir: Path) -> None:
 
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(prog="marl-vaa evaluate", description=__doc__.split("\n\n")[0])
-    p.add_argument("policy", help="run directory, policy file, or static | phase_rule | oracle | gradient_oracle")
+    from .algos.policies import POLICY_NAMES
+
+    p.add_argument("policy", help=f"run directory, policy file, or {' | '.join(POLICY_NAMES)}")
     p.add_argument("--scenario", default=None, help="preset name or env YAML (default: the run's training env)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="env override")
     p.add_argument("--episodes", type=int, default=20)

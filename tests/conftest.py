@@ -37,12 +37,6 @@ def tiny_train() -> dict:
     return copy.deepcopy(TINY_TRAIN)
 
 
-@pytest.fixture
-def gen():
-    """``gen(seed)``: a seeded CPU torch.Generator."""
-    return lambda seed=0: torch.Generator().manual_seed(seed)
-
-
 def cli_error(main, argv, capsys) -> str:
     """Run a command's ``main(argv)`` that must refuse its input; return the one-line message it exits
     with, after checking that nothing like a traceback was printed."""
