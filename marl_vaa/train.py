@@ -25,11 +25,12 @@ from typing import Any, Optional, Union
 import torch
 import yaml
 
+from .algos.ppo import PPOConfig
 from .algos.registry import ALGOS, RECURRENT_ALGOS, SB3_ALGOS
 from .config import EnvConfig, load_env_config
 from .resources import CONFIGS, bundled_path, find_config
 from .runio import atomic_torch_save, code_version, torch_load, write_csv, write_yaml
-from .yaml_input import apply_sets, read_yaml_mapping, set_nested  # noqa: F401  (re-exported: --set helpers)
+from .yaml_input import apply_sets, read_yaml_mapping
 
 TOP_KEYS = ("algo", "seed", "run_dir", "env", "train", "checkpoint_every", "torch_threads")
 
@@ -85,9 +86,7 @@ class TrainConfig:
         self._hyper = self._parse_ppo() if self.algo in RECURRENT_ALGOS else self._parse_sb3()
         return self
 
-    def _parse_ppo(self):
-        from .algos.ppo import PPOConfig
-
+    def _parse_ppo(self) -> PPOConfig:
         names = {f.name for f in dataclasses.fields(PPOConfig)} - {"wiring"}
         unknown = sorted(set(self.train) - names)
         if unknown:
@@ -115,7 +114,7 @@ class TrainConfig:
         """The run's environment (parsed once by :meth:`validate`)."""
         return self._parsed()[0]
 
-    def ppo_config(self):
+    def ppo_config(self) -> PPOConfig:
         """The recurrent-PPO hyperparameters (``PPOConfig``) of a mappo / ppo_la run."""
         if self.algo not in RECURRENT_ALGOS:
             raise ValueError(f"{self.algo} is not a recurrent PPO algorithm ({', '.join(RECURRENT_ALGOS)})")

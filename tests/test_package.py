@@ -3,7 +3,6 @@ modules, layers import only downward, and the bundled configs ship in the wheel.
 
 import ast
 import importlib
-import pkgutil
 from pathlib import Path
 
 import pytest

@@ -15,7 +15,6 @@ Units: ``total_env_steps`` counts swarm transitions (one step of one swarm), the
 
 from __future__ import annotations
 
-import dataclasses
 import inspect
 import io
 import math
