@@ -38,11 +38,10 @@ def find_config(path: str | Path) -> Path:
     p = Path(path)
     if p.is_file():
         return p
-    if not p.is_absolute():
-        rel = p.parts[1:] if p.parts and p.parts[0] == CONFIGS else p.parts
-        if rel:
-            cand = Path(str(resources.files("marl_vaa").joinpath(CONFIGS, *rel)))
-            if cand.is_file():
-                return cand
-    raise FileNotFoundError(f"no config file at {p} (nor bundled as {CONFIGS}/{'/'.join(p.parts)}); "
-                            f"bundled configs are in {bundled_path(CONFIGS)}")
+    rel = p.parts[1:] if p.parts and p.parts[0] == CONFIGS else p.parts
+    if not p.is_absolute() and rel:
+        cand = Path(str(resources.files("marl_vaa").joinpath(CONFIGS, *rel)))
+        if cand.is_file():
+            return cand
+    bundled = f" (nor bundled as {CONFIGS}/{'/'.join(rel)})" if not p.is_absolute() and rel else ""
+    raise FileNotFoundError(f"no config file at {p}{bundled}; bundled configs are in {bundled_path(CONFIGS)}")
