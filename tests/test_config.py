@@ -2,14 +2,12 @@
 import math
 
 import pytest
-import torch
 import yaml
 
 import marl_vaa
 from marl_vaa import EnvConfig, load_env_config, preset_names
 from marl_vaa.config import FIELD_NAMES, MAX_UAVS, _max_packable_d_min
 
-torch.set_num_threads(1)  # tiny tensors: extra threads only fight over the shared cores
 
 
 # ---------------------------------------------------------------------------- presets
