@@ -16,6 +16,7 @@ from .core import SwarmCore
 from .physics import phase_rule_weights
 from .physics.pattern import beam_window
 from .report.demo import beam_panels_figure
+from .yaml_input import parse_sets
 
 
 def run_demo(preset: str = "paper-8", out_dir: str = "out/demo", seed: int = 0, every: int = 20, **overrides) -> dict:
@@ -78,15 +79,19 @@ def main(argv=None) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="config override (YAML value)")
     a = p.parse_args(argv)
-    run_demo(a.preset, a.out, a.seed, **parse_overrides(a.set))
+    overrides = parse_overrides(a.set)
+    try:
+        load_env_config(a.preset, **overrides)  # bad input: one line, no traceback
+    except ValueError as e:
+        raise SystemExit(f"marl-vaa demo: {e}") from None
+    run_demo(a.preset, a.out, a.seed, **overrides)
 
 
 def parse_overrides(items) -> dict:
-    """['wind=dryden', 'wind_params.intensity=moderate'] -> {'wind': 'dryden', 'wind_params': {...}} (YAML values)."""
-    from .train import apply_sets
-
+    """['wind=dryden', 'wind_params.intensity=moderate'] -> {'wind': 'dryden', 'wind_params': {...}} (YAML values);
+    SystemExit with one line for a malformed item."""
     try:
-        return apply_sets({}, items)
+        return parse_sets(items)
     except ValueError as e:
         raise SystemExit(str(e)) from None
 

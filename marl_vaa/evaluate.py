@@ -28,6 +28,7 @@ from .config import EnvConfig, load_env_config
 from .physics import FibonacciSampler, RefinedSampler, max_sidelobe_level
 from .physics.beam import MIN_GAP_DB, recovery_fraction  # noqa: F401  (the project's one definition)
 from .runio import write_csv, write_json
+from .yaml_input import parse_sets
 
 EVAL_SEED = 1_000_003  # held-out: training seeds are small integers
 HELDOUT_SAMPLER = FibonacciSampler(n_points=4096, seed=777)
@@ -84,8 +85,7 @@ def evaluate_policy(policy, env_config: EnvConfig, episodes: int = 20, seed: int
     """
     from .envs.vector import SwarmVectorEnv
 
-    # every policy returns weights in [0, 1]: evaluate in the continuous action mode (DQN trains on levels)
-    cfg = load_env_config(env_config, info_oracle=reference is None, action_mode="continuous")
+    cfg = env_config.for_evaluation(info_oracle=reference is None)  # weights in [0, 1]: continuous action mode
     T = cfg.max_cycles
     refined_steps = sorted(set([T - 1] if refined_steps is None else refined_steps))
     refined_sampler = refined_sampler or RefinedSampler()
@@ -166,7 +166,7 @@ def reference_trace(env_config: EnvConfig, episodes: int = 20, seed: int = EVAL_
     policies on one scenario without solving the oracle for each (the oracle is ~2/3 of a cell's cost)."""
     from .envs.vector import SwarmVectorEnv
 
-    cfg = load_env_config(env_config, info_oracle=True, action_mode="continuous")
+    cfg = env_config.for_evaluation(info_oracle=True)
     venv = SwarmVectorEnv(cfg, num_envs=episodes, seed=seed)
     venv.reset(seed=seed)
     w = torch.ones(episodes, cfg.n_uavs, dtype=venv.core.dtype, device=venv.core.device)
@@ -200,24 +200,23 @@ def write_results(result: dict, out_dir: Path) -> None:
 
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(prog="marl-vaa evaluate", description=__doc__.split("\n\n")[0])
-    p.add_argument("policy", help="run directory, policy file, or static | phase_rule | oracle | gradient_oracle")
+    from .algos.policies import POLICY_NAMES
+
+    p.add_argument("policy", help=f"run directory, policy file, or {' | '.join(POLICY_NAMES)}")
     p.add_argument("--scenario", default=None, help="preset name or env YAML (default: the run's training env)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="env override")
     p.add_argument("--episodes", type=int, default=20)
     p.add_argument("--seed", type=int, default=EVAL_SEED)
     p.add_argument("--out", default=None, help="output folder (default RUN_DIR/eval or out/eval/<policy>)")
     a = p.parse_args(argv)
-    from .demo import parse_overrides
-
     if a.episodes < 1:
         raise SystemExit("marl-vaa evaluate: --episodes must be >= 1")
     try:
         policy = resolve_policy(a.policy)
-        overrides = parse_overrides(a.set)
+        overrides = parse_sets(a.set)
         if a.scenario is None:
             meta_env = getattr(policy, "meta", {}).get("env") if hasattr(policy, "meta") else None
-            cfg = load_env_config(EnvConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in meta_env.items()}), **overrides) \
-                if meta_env else load_env_config("paper-8", **overrides)
+            cfg = EnvConfig.from_dict(meta_env).replace(**overrides) if meta_env else load_env_config("paper-8", **overrides)
         elif Path(a.scenario).exists():
             cfg = load_env_config(path=a.scenario, **overrides)
         else:

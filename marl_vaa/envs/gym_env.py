@@ -11,11 +11,11 @@ from typing import Optional
 import gymnasium as gym
 import numpy as np
 import torch
-from gymnasium import spaces
 
 from ..config import EnvConfig, load_env_config
 from ..core import SwarmCore
 from .pettingzoo_env import metrics_info
+from .spaces import centralised_action_space, state_space
 
 
 class VAACentralisedEnv(gym.Env):
@@ -28,18 +28,14 @@ class VAACentralisedEnv(gym.Env):
         if config is None:
             config = load_env_config(preset, **overrides)
         elif overrides:
-            config = load_env_config(config, **overrides)
+            config = config.replace(**overrides)
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         self.config = config
         self.render_mode = render_mode
         self.core = SwarmCore(config, n_envs=1)
-        n = config.n_uavs
-        self.observation_space = spaces.Box(-np.inf, np.inf, (self.core.state_dim,), np.float32)
-        if config.action_mode == "discrete":
-            self.action_space = spaces.MultiDiscrete([config.n_levels] * n)
-        else:
-            self.action_space = spaces.Box(0.0, 1.0, (n,), np.float32)
+        self.observation_space = state_space(self.core.state_dim)
+        self.action_space = centralised_action_space(config)
 
     def _obs(self) -> np.ndarray:
         return self.core.state()[0].detach().cpu().numpy().astype(np.float32)
