@@ -13,8 +13,11 @@ from pathlib import Path
 import numpy as np
 from .config import load_env_config
 from .core import SwarmCore
-from .physics import amplitude_oracle, phase_rule_weights
-
+from .physics import phase_rule_weights
+from .physics.pattern import beam_window
+from .report.demo import beam_panels_figure
+from .report.plots import offscreen_pyplot
+from .yaml_input import parse_sets
 
 POLICIES = ("static", "phase_rule", "oracle")
 
@@ -25,9 +28,7 @@ def _weights(name: str, core, cfg):
         return core.init_weights
     if name == "phase_rule":
         return phase_rule_weights(core.phase_offsets(core.estimates))
-    c, u0 = core.bs_direction(core.positions)
-    w, _ = amplitude_oracle(core.positions - c.unsqueeze(1), core.phases, u0, cfg.wavelength)
-    return w
+    return core.oracle_weights()
 
 
 def run_demo(preset: str = "paper-8", out_dir: str = "out/demo", seed: int = 0, every: int = 20, **overrides) -> dict:
@@ -53,7 +54,7 @@ def run_demo(preset: str = "paper-8", out_dir: str = "out/demo", seed: int = 0, 
             rows["active"].append(int((w[0] > 0).sum()))
         # the end of the episode: the weighting's beam at the final positions (the figure's "after")
         w = _weights(name, core, cfg)
-        m = core.measure(core.positions, w, core.estimate_penalty(None))
+        m = core.measure(core.positions, w, core.action_penalty(None))
         rows["final"] = {"t": float(core.t[0]), "D_dB": float(m.D_dB[0]), "M_dB": float(m.M_dB[0]),
                          "active": int((w[0] > 0).sum()), "weights": w}
         results[name] = rows
@@ -89,37 +90,23 @@ def run_demo(preset: str = "paper-8", out_dir: str = "out/demo", seed: int = 0, 
 
 
 def _plot(cfg, seed, cores, results, out: Path) -> None:
-    from .envs.render import beam_window, offscreen_pyplot
-
-    plt = offscreen_pyplot()
+    """The beam before the wind and at the end of the episode per weighting: the table's first and last rows."""
     start = SwarmCore(cfg, n_envs=1, seed=seed)
     start.reset(seed=seed)
     s0 = results["static"]
-    panels = [(f"before the wind, t = 0 s\nD {s0['D_dB'][0]:.2f} dB, M {s0['M_dB'][0]:.2f} dB", start, start.init_weights[0])]
+    panels = [(f"before the wind, M {s0['M_dB'][0]:.2f} dB", *beam_window(start, weights=start.init_weights[0]),
+               s0["D_dB"][0], 0.0)]
     for name, label in (("static", "static weights"), ("phase_rule", "phase rule"), ("oracle", "oracle")):
         f = results[name]["final"]
-        panels.append((f"{label}, t = {f['t']:.0f} s\nD {f['D_dB']:.2f} dB, M {f['M_dB']:.2f} dB ({f['active']} on)",
-                       cores[name], f["weights"][0]))
-    fig, axes = plt.subplots(1, 4, figsize=(15, 3.8), dpi=90)
-    for ax, (title, core, w) in zip(axes, panels):
-        off, pat = beam_window(core, weights=w)
-        im = ax.imshow(pat.T, origin="lower", vmin=-30, vmax=0, cmap="magma",
-                       extent=[off[0] * 1e3, off[-1] * 1e3, off[0] * 1e3, off[-1] * 1e3])
-        ax.plot([0], [0], "c+", ms=10)
-        ax.set_title(title, fontsize=9)
-        ax.set_xlabel("angle from the BS direction (mrad)")
-    axes[0].set_ylabel("angle from the BS direction,\nperpendicular axis (mrad)")
-    fig.colorbar(im, ax=axes, fraction=0.02, label="power relative to full coherence (dB)")
-    fig.suptitle("beam power around the direction to the base station (+ = BS); same numbers as the table's first "
-                 "and last rows", fontsize=10)
-    fig.savefig(out / "beam_before_after.png", bbox_inches="tight")
-    plt.close(fig)
+        panels.append((f"{label}, M {f['M_dB']:.2f} dB, {f['active']} UAVs on",
+                       *beam_window(cores[name], weights=f["weights"][0]), f["D_dB"], f["t"]))
+    beam_panels_figure(panels, out / "beam_before_after.png",
+                       f"Beam around the base station (cyan +), {cfg.n_uavs} UAVs, {cfg.wind} wind at "
+                       f"{cfg.wind_speed:g} m/s, seed {seed}; the numbers of the table's first and last rows")
 
 
 def _plot_series(results: dict, cfg, out: Path) -> None:
     """D and M over the episode for the three weightings (the numbers of the printed table)."""
-    from .envs.render import offscreen_pyplot
-
     plt = offscreen_pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(12, 3.8), dpi=90)
     colors = {"static": "tab:red", "phase_rule": "tab:green", "oracle": "black"}
@@ -168,11 +155,10 @@ def main(argv=None) -> None:
 
 
 def parse_overrides(items) -> dict:
-    """['wind=dryden', 'wind_params.intensity=moderate'] -> {'wind': 'dryden', 'wind_params': {...}} (YAML values)."""
-    from .train import apply_sets
-
+    """['wind=dryden', 'wind_params.intensity=moderate'] -> {'wind': 'dryden', 'wind_params': {...}} (YAML values);
+    SystemExit with one line for a malformed item."""
     try:
-        return apply_sets({}, items)
+        return parse_sets(items)
     except ValueError as e:
         raise SystemExit(str(e)) from None
 

@@ -27,21 +27,11 @@ import torch
 from .config import EnvConfig, load_env_config
 from .physics import FibonacciSampler, RefinedSampler, max_sidelobe_level
 from .artifacts import write_csv, write_json
+from .physics.beam import MIN_GAP_DB, recovery_fraction  # noqa: F401  (the project's one definition)
+from .yaml_input import parse_sets
 
 EVAL_SEED = 1_000_003  # held-out: training seeds are small integers
 HELDOUT_SAMPLER = FibonacciSampler(n_points=4096, seed=777)
-MIN_GAP_DB = 0.1  # recovery fraction is undefined where the oracle gains less than this over static
-
-
-def recovery_fraction(d_db: float, static_db: float, oracle_db: float) -> float:
-    """(D - D_static) / (D_oracle - D_static) of directivities in dB; nan where a value is missing or the
-    oracle gains less than MIN_GAP_DB over static (nothing to recover: the ratio would be noise)."""
-    vals = (d_db, static_db, oracle_db)
-    if any(v is None or not math.isfinite(float(v)) for v in vals) or oracle_db - static_db < MIN_GAP_DB:
-        return float("nan")
-    return (d_db - static_db) / (oracle_db - static_db)
-
-
 def mean_ci(x: Sequence[float]) -> tuple[float, float]:
     """Mean and half-width of the 95% confidence interval (Student t) of the samples ``x``."""
     a = np.asarray([v for v in x if v is not None and math.isfinite(v)], dtype=float)
@@ -128,8 +118,7 @@ def evaluate_policy(policy, env_config: EnvConfig, episodes: int = 20, seed: int
     """
     from .envs.vector import SwarmVectorEnv
 
-    # every policy returns weights in [0, 1]: evaluate in the continuous action mode (DQN trains on levels)
-    cfg = load_env_config(env_config, info_oracle=reference is None, action_mode="continuous")
+    cfg = env_config.for_evaluation(info_oracle=reference is None)  # weights in [0, 1]: continuous action mode
     T = cfg.max_cycles
     refined_steps = sorted(set([T - 1] if refined_steps is None else refined_steps))
     refined_sampler = refined_sampler or RefinedSampler()
@@ -219,7 +208,7 @@ def reference_trace(env_config: EnvConfig, episodes: int = 20, seed: int = EVAL_
     ``progress``: a progress bar over the steps."""
     from .envs.vector import SwarmVectorEnv
 
-    cfg = load_env_config(env_config, info_oracle=True, action_mode="continuous")
+    cfg = env_config.for_evaluation(info_oracle=True)
     venv = SwarmVectorEnv(cfg, num_envs=episodes, seed=seed)
     venv.reset(seed=seed)
     w = torch.ones(episodes, cfg.n_uavs, dtype=venv.core.dtype, device=venv.core.device)
@@ -270,8 +259,9 @@ def main(argv=None) -> None:
     p = argparse.ArgumentParser(prog="marl-vaa evaluate", formatter_class=argparse.RawDescriptionHelpFormatter,
                                 description="Run a policy on held-out episodes and write per-episode and "
                                             "per-step metrics (JSON + CSV).", epilog=HELP_EPILOG)
-    p.add_argument("policy", help="a run directory (its policy.pt), a policy file, or one of static, phase_rule, "
-                                  "oracle, gradient_oracle")
+    from .algos.policies import POLICY_NAMES
+
+    p.add_argument("policy", help=f"a run directory (its policy.pt), a policy file, or one of {', '.join(POLICY_NAMES)}")
     p.add_argument("--scenario", default=None, metavar="PRESET_OR_YAML",
                    help="preset name (paper-8, paper-16) or env YAML (default: the policy's training scenario; "
                         "paper-8 for the non-learning policies)")
@@ -283,17 +273,14 @@ def main(argv=None) -> None:
                    help="output folder (default: RUN_DIR/eval for a run directory, else out/eval/<policy>)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar (default: a progress bar)")
     a = p.parse_args(argv)
-    from .demo import parse_overrides
-
     if a.episodes < 1:
         raise SystemExit("marl-vaa evaluate: --episodes must be >= 1")
     try:
         policy = resolve_policy(a.policy)
-        overrides = parse_overrides(a.set)
+        overrides = parse_sets(a.set)
         if a.scenario is None:
             meta_env = getattr(policy, "meta", {}).get("env") if hasattr(policy, "meta") else None
-            cfg = load_env_config(EnvConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in meta_env.items()}), **overrides) \
-                if meta_env else load_env_config("paper-8", **overrides)
+            cfg = EnvConfig.from_dict(meta_env).replace(**overrides) if meta_env else load_env_config("paper-8", **overrides)
         elif Path(a.scenario).exists():
             cfg = load_env_config(path=a.scenario, **overrides)
         else:

@@ -21,27 +21,31 @@ optimiser of the full reward D/M with full knowledge, started from the amplitude
 Policy files (``save_policy`` / ``load_policy``): one ``torch.save``'d dict for every learned
 algorithm, ``{"format": 1, "kind": "recurrent_ppo" | "sb3", "algo": ..., "meta": {...}, ...}``;
 recurrent PPO stores the ``ActorCritic`` constructor arguments and its ``state_dict``, SB3 stores
-the model zip's bytes (self-contained; ``zip_name`` records the zip written next to it).
+the model zip's bytes (self-contained; ``zip_name`` records the zip written next to it). The file's
+``kind`` selects its loader in ``POLICY_LOADERS``; a policy class writes its own kind by offering
+``policy_file_data()`` (as ``sb3_baselines.SB3Policy`` does).
 """
 
 from __future__ import annotations
 
 import copy
+import importlib
 import io
 import math
 import os
 from pathlib import Path
-from typing import Any, Optional
+from typing import Any, Callable, Optional, Union
 
 import numpy as np
 import torch
 
-from ..physics import amplitude_oracle, inside_mainlobe
+from ..runio import atomic_write_bytes
+from .ppo import ActorCritic, RecurrentPolicy
 
 __all__ = ["Policy", "StaticPolicy", "PhaseRulePolicy", "OraclePolicy", "GradientOraclePolicy", "POLICY_NAMES",
-           "make_policy", "save_policy", "load_policy", "retarget", "POLICY_KINDS"]
+           "make_policy", "save_policy", "load_policy", "retarget", "POLICY_KINDS", "POLICY_LOADERS",
+           "load_recurrent_ppo"]
 
-POLICY_KINDS = ("recurrent_ppo", "sb3")
 FORMAT_VERSION = 1
 
 
@@ -102,9 +106,8 @@ class PhaseRulePolicy(Policy):
 
 
 def _oracle_weights(core) -> torch.Tensor:
-    c, u0 = core.bs_direction(core.positions)
-    w, _ = amplitude_oracle(core.positions - c.unsqueeze(1), core.phases, u0, core.config.wavelength)
-    return w
+    """The amplitude-oracle weights [B, N] at the core's current true positions (physics.beam.oracle_weights)."""
+    return core.oracle_weights()
 
 
 class OraclePolicy(Policy):
@@ -129,9 +132,10 @@ class GradientOraclePolicy(Policy):
     ``temp_start`` to ``temp_end`` (natural-log units). ln(D/M) is monotone in both reward modes
     (ratio and dB), so one objective serves both. Every iterate is scored with the true (hard) max
     and the best is kept; finally the best iterate and the oracle weights are measured with
-    ``core.measure`` (the exact step metric) and the better one is returned, so its reward is never
-    below the oracle's. It optimises against the *training* sampler's directions; its M on a
-    refined or held-out sampler can be worse.
+    ``core.instant_beam`` (the decision-instant step metric, :mod:`marl_vaa.physics.beam`) and the better
+    one is returned, so its decision-instant reward is never below the oracle's. Like ``oracle`` it
+    optimises the decision instant (with interval or end timing the weights are then held). It optimises
+    against the *training* sampler's directions; its M on a refined or held-out sampler can be worse.
     """
 
     name = "gradient_oracle"
@@ -156,7 +160,7 @@ class GradientOraclePolicy(Policy):
         return torch.where((r1 > r0).unsqueeze(-1), w_best, w0)
 
     def _optimise(self, core, w0: torch.Tensor) -> torch.Tensor:
-        beam = _BeamTerms(core)
+        beam = core.beam_terms()
         w = w0.detach().clone().requires_grad_(True)
         opt = torch.optim.Adam([w], lr=self.lr)
         best_w, best_r = w0.detach().clone(), torch.full((core.B,), -math.inf, device=w0.device, dtype=w0.dtype)
@@ -181,71 +185,19 @@ class GradientOraclePolicy(Policy):
         return best_w
 
 
-class _BeamTerms:
-    """Differentiable ln D and ln M of the core's measurement for fixed positions (the decision instant)."""
-
-    def __init__(self, core):
-        from ..core import D_FLOOR
-
-        self.core, cfg = core, core.config
-        self.d_floor = D_FLOOR
-        pos = core.positions
-        c, u0 = core.bs_direction(pos)
-        self.rel = pos - c.unsqueeze(1)
-        self.u0 = u0
-        self.delta = core.phases + core.k * torch.einsum("bnc,bc->bn", self.rel, u0)
-        if cfg.directivity_domain == "sphere":
-            from ..physics import coupling_matrix
-
-            self.Q = coupling_matrix(self.rel, cfg.wavelength) * torch.cos(
-                core.phases.unsqueeze(-1) - core.phases.unsqueeze(-2))
-        else:
-            self.Q = None
-        near = (u0 @ core.directions.T) > torch.cos(core.mainlobe.amax(-1, keepdim=True))  # same test as measure
-        pairs = near.nonzero()
-        if pairs.numel():
-            b, p = pairs[:, 0], pairs[:, 1]
-            near[b, p] = inside_mainlobe(core.directions[p].unsqueeze(1), u0[b], core.mainlobe[b]).squeeze(1)
-        self.inside = near
-
-    def log_ratio(self, w: torch.Tensor, temp: float) -> tuple[torch.Tensor, torch.Tensor]:
-        """(smooth ln(D/M) for the gradient, true ln(D/M) with the core's clamps) [B] for weights w [B, N]."""
-        core, cfg = self.core, self.core.config
-        p0 = (w * torch.cos(self.delta)).sum(-1) ** 2 + (w * torch.sin(self.delta)).sum(-1) ** 2
-        if self.Q is not None:
-            denom = torch.einsum("bi,bij,bj->b", w, self.Q, w)
-            d_lin = p0 / denom.clamp_min(1e-30)
-        else:
-            from ..physics import directivity
-
-            d_lin = directivity(self.rel, torch.polar(w, core.phases), self.u0, cfg.wavelength,
-                                domain=cfg.directivity_domain)
-        power = core._sample_power(self.rel, w)  # [B, P]
-        log_side = torch.log(power.clamp_min(1e-30)).masked_fill(self.inside, -math.inf)
-        log_p0 = torch.log(p0.clamp_min(1e-30))
-        smooth_m = temp * torch.logsumexp(log_side / temp, -1) - log_p0
-        smooth = torch.log(d_lin.clamp_min(self.d_floor)) - smooth_m
-        with torch.no_grad():
-            m_lin = (torch.exp(log_side.amax(-1)) / p0.clamp_min(1e-30)).clamp(1e-6, 1e6)
-            hard = torch.log(d_lin.detach().clamp_min(self.d_floor)) - torch.log(m_lin)
-        return smooth, hard
-
-
 def true_reward(core, weights: torch.Tensor) -> torch.Tensor:
-    """The configured step reward [B] (no action penalty: weights in [0, 1]) of ``weights`` at the
-    current positions, measured exactly as ``core.step`` does (the oracle info is skipped)."""
-    cfg = core.config
-    saved = cfg.info_oracle
-    cfg.info_oracle = False
-    try:
-        with torch.no_grad():
-            m = core.measure(core.positions, weights.detach(), core.estimate_penalty(None))
-    finally:
-        cfg.info_oracle = saved
-    return m.D_lin / m.M_lin if cfg.reward == "ratio" else m.D_dB - m.M_dB
+    """The configured reward [B] (no action penalty: weights in [0, 1]) of ``weights`` at the decision instant,
+    measured by the core's beam meter as the decision-timing step measures it."""
+    with torch.no_grad():
+        beam = core.instant_beam(weights.detach())
+    if core.config.reward == "ratio":
+        return beam.D_lin / beam.M_lin
+    return 10 * torch.log10(beam.D_lin) - 10 * torch.log10(beam.M_lin)
 
 
 # ---------------------------------------------------------------------- factory
+#: the non-learning reference policies by name (what ``make_policy``, ``marl-vaa evaluate`` and the
+#: experiment files' ``fixed_policies`` accept)
 POLICY_NAMES = {"static": StaticPolicy, "phase_rule": PhaseRulePolicy, "oracle": OraclePolicy,
                 "gradient_oracle": GradientOraclePolicy}
 
@@ -279,39 +231,60 @@ def _plain(x: Any) -> Any:
     return repr(x)
 
 
-def _atomic_write(path: Path, data: bytes) -> None:
-    from ..runio import atomic_write_bytes
+def _recurrent_ppo_data(policy_or_net, meta: dict) -> dict:
+    net = policy_or_net if isinstance(policy_or_net, ActorCritic) else policy_or_net.net
+    actor_in = net.actor.encoder[0].in_features
+    state_dim = net.critic.encoder[0].in_features
+    ctor = {"wiring": net.wiring, "n_agents": net.n_agents,
+            "obs_dim": actor_in if net.wiring == "mappo" else meta.get("obs_dim"),
+            "state_dim": state_dim, "hidden": net.actor.hidden}
+    return {"kind": "recurrent_ppo", "algo": net.wiring, "ctor": ctor,
+            "state_dict": {k: v.detach().cpu().clone() for k, v in net.state_dict().items()}}
 
-    atomic_write_bytes(path, data)
+
+def load_recurrent_ppo(data: dict, device="cpu", deterministic: bool = True) -> RecurrentPolicy:
+    """The ``RecurrentPolicy`` of a ``recurrent_ppo`` policy-file dict (see :func:`save_policy`)."""
+    net = ActorCritic(**data["ctor"]).to(device)
+    net.load_state_dict(data["state_dict"])
+    return RecurrentPolicy(net, deterministic=deterministic)
+
+
+#: policy-file kind -> loader ``(data, device, deterministic) -> policy``: a function, or
+#: ``"module:function"`` for a loader in an optional module (Stable-Baselines3 is an optional extra)
+POLICY_LOADERS: dict[str, Union[Callable, str]] = {
+    "recurrent_ppo": load_recurrent_ppo,
+    "sb3": "marl_vaa.algos.sb3_baselines:load_sb3_policy",
+}
+POLICY_KINDS = tuple(POLICY_LOADERS)
+
+
+def _loader(kind: str) -> Callable:
+    entry = POLICY_LOADERS[kind]
+    if callable(entry):
+        return entry
+    module, _, name = entry.partition(":")
+    return getattr(importlib.import_module(module), name)
 
 
 def save_policy(policy_or_net, path, meta: Optional[dict] = None) -> Path:
     """Write a policy file atomically (tmp file + os.replace). Accepts ``ppo.ActorCritic``,
-    ``ppo.RecurrentPolicy`` or ``sb3_baselines.SB3Policy``. Returns the path."""
-    from .ppo import ActorCritic, RecurrentPolicy
-
+    ``ppo.RecurrentPolicy`` or any policy with ``policy_file_data() -> {"kind": ..., "algo": ..., ...}``
+    whose kind is in ``POLICY_LOADERS`` (``sb3_baselines.SB3Policy``). Returns the path."""
     path = Path(path)
     meta = _plain(dict(meta or {}))
     if isinstance(policy_or_net, (ActorCritic, RecurrentPolicy)):
-        net = policy_or_net if isinstance(policy_or_net, ActorCritic) else policy_or_net.net
-        actor_in = net.actor.encoder[0].in_features
-        state_dim = net.critic.encoder[0].in_features
-        ctor = {"wiring": net.wiring, "n_agents": net.n_agents,
-                "obs_dim": actor_in if net.wiring == "mappo" else meta.get("obs_dim"),
-                "state_dim": state_dim, "hidden": net.actor.hidden}
-        data = {"format": FORMAT_VERSION, "kind": "recurrent_ppo", "algo": net.wiring, "meta": meta, "ctor": ctor,
-                "state_dict": {k: v.detach().cpu().clone() for k, v in net.state_dict().items()}}
-    elif type(policy_or_net).__name__ == "SB3Policy":
-        pol = policy_or_net
-        data = {"format": FORMAT_VERSION, "kind": "sb3", "algo": pol.algo, "meta": meta, "zip": pol.zip_bytes(),
-                "zip_name": meta.get("zip_name"), "n_agents": pol.n_agents, "n_levels": pol.n_levels,
-                "discrete": pol.discrete}
+        body = _recurrent_ppo_data(policy_or_net, meta)
+    elif callable(getattr(policy_or_net, "policy_file_data", None)):
+        body = dict(policy_or_net.policy_file_data(meta))
+        if body.get("kind") not in POLICY_LOADERS:
+            raise ValueError(f"save_policy: kind {body.get('kind')!r} has no loader; allowed: {', '.join(POLICY_KINDS)}")
     else:
-        raise TypeError(f"save_policy: expected ActorCritic, RecurrentPolicy or SB3Policy, got "
-                        f"{type(policy_or_net).__name__}")
+        raise TypeError(f"save_policy: expected ActorCritic, RecurrentPolicy or a policy with policy_file_data(), "
+                        f"got {type(policy_or_net).__name__}")
+    data = {"format": FORMAT_VERSION, "kind": body.pop("kind"), "algo": body.pop("algo"), "meta": meta, **body}
     buf = io.BytesIO()
     torch.save(data, buf)
-    _atomic_write(path, buf.getvalue())
+    atomic_write_bytes(path, buf.getvalue())
     return path
 
 
@@ -324,20 +297,10 @@ def load_policy(path, device="cpu", deterministic: bool = True):
     from ..artifacts import load_torch_file
 
     data = load_torch_file(path, "policy file", map_location=device, weights_only=True)
-    if not isinstance(data, dict) or data.get("kind") not in POLICY_KINDS:
+    if not isinstance(data, dict) or data.get("kind") not in POLICY_LOADERS:
         kind = data.get("kind") if isinstance(data, dict) else type(data).__name__
         raise ValueError(f"{path}: not a policy file (kind {kind!r}; allowed: {', '.join(POLICY_KINDS)})")
-    if data["kind"] == "recurrent_ppo":
-        from .ppo import ActorCritic, RecurrentPolicy
-
-        net = ActorCritic(**data["ctor"]).to(device)
-        net.load_state_dict(data["state_dict"])
-        pol = RecurrentPolicy(net, deterministic=deterministic)
-    else:
-        from .sb3_baselines import SB3Policy
-
-        pol = SB3Policy.from_zip_bytes(data["zip"], data["algo"], n_agents=data["n_agents"],
-                                       n_levels=data["n_levels"], discrete=data["discrete"], device=device)
+    pol = _loader(data["kind"])(data, device=device, deterministic=deterministic)
     pol.meta = data.get("meta", {})
     return pol
 

@@ -14,8 +14,10 @@ from pettingzoo.utils import parallel_to_aec
 from ..config import EnvConfig, load_env_config
 from ..core import SwarmCore
 from .actions import agent_action
+from .spaces import agent_action_space, local_observation_space, state_space
 
-INFO_KEYS = ("D_dB", "M_dB", "oracle_D_dB", "static_D_dB", "separation_violations", "penalty")
+INFO_KEYS = ("D_dB", "M_dB", "oracle_D_dB", "static_D_dB", "separation_violations", "penalty", "D_decision_dB",
+             "M_decision_dB")
 
 
 def metrics_info(core: SwarmCore, env: int = 0) -> dict:
@@ -45,20 +47,18 @@ class SwarmParallelEnv(ParallelEnv):
         self.possible_agents = [f"uav_{i}" for i in range(self.config.n_uavs)]
         self.agents: list[str] = []
         self.max_cycles = self.config.max_cycles
-        self.state_space = spaces.Box(-np.inf, np.inf, (self.core.state_dim,), np.float32)
+        self.state_space = state_space(self.core.state_dim)
         self._reset_done = False
 
     @functools.lru_cache(maxsize=None)
     def observation_space(self, agent: str) -> spaces.Space:
         """Box of the local observation (see docs/model.md for the features)."""
-        return spaces.Box(-np.inf, np.inf, (self.core.obs_dim,), np.float32)
+        return local_observation_space(self.core.obs_dim)
 
     @functools.lru_cache(maxsize=None)
     def action_space(self, agent: str) -> spaces.Space:
         """Box(0, 1, (1,)) weight, or Discrete(n_levels) in the discrete action mode."""
-        if self.config.action_mode == "discrete":
-            return spaces.Discrete(self.config.n_levels)
-        return spaces.Box(0.0, 1.0, (1,), np.float32)
+        return agent_action_space(self.config)
 
     def _obs(self) -> dict:
         obs = self.core.observe()[0].detach().cpu().numpy().astype(np.float32)
@@ -132,7 +132,7 @@ def parallel_env(config: Optional[EnvConfig] = None, *, preset: Optional[str] = 
     if config is None:
         config = load_env_config(preset, path=config_path, **overrides)
     elif overrides:
-        config = load_env_config(config, **overrides)
+        config = config.replace(**overrides)
     return SwarmParallelEnv(config, render_mode=render_mode, seed=seed)
 
 
