@@ -9,12 +9,33 @@ is allowed, so the command-line entry points print it without a traceback.
 from __future__ import annotations
 
 import copy
+import re
 from pathlib import Path
 from typing import Any, Iterable, Optional
 
 import yaml
 
-__all__ = ["read_yaml_mapping", "parse_yaml_mapping", "apply_sets", "parse_sets", "set_nested"]
+__all__ = ["read_yaml_mapping", "parse_yaml_mapping", "apply_sets", "parse_sets", "set_nested", "load_yaml"]
+
+
+class _Loader(yaml.SafeLoader):
+    """PyYAML's safe loader with YAML 1.2 floats: ``1e-3`` and ``5E+4`` are numbers, not strings
+    (YAML 1.1, which PyYAML follows, needs a dot: ``1.0e-3``)."""
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+                |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
+                |\.[0-9_]+(?:[eE][-+]?[0-9]+)?
+                |[-+]?\.(?:inf|Inf|INF)
+                |\.(?:nan|NaN|NAN))$""", re.X),
+    list("-+0123456789."))
+
+
+def load_yaml(text: str) -> Any:
+    """Parse one YAML document safely (YAML 1.2 floats such as ``1e-3``); raises yaml.YAMLError."""
+    return yaml.load(text, Loader=_Loader)
 
 
 def _yaml_error(err: yaml.YAMLError) -> str:
@@ -30,7 +51,7 @@ def parse_yaml_mapping(text: str, *, source: str, what: str = "config") -> dict:
     Raises ValueError for a YAML syntax error or a document that is not a mapping (a list, a string).
     """
     try:
-        data = yaml.safe_load(text)
+        data = load_yaml(text)
     except yaml.YAMLError as e:
         raise ValueError(f"{source}: not valid YAML ({_yaml_error(e)})") from None
     if data is None:
@@ -71,7 +92,7 @@ def _split(item: str) -> tuple[str, Any]:
         raise ValueError(f"--set expects KEY=VALUE, got {item!r}")
     key, text = item.split("=", 1)
     try:
-        value = yaml.safe_load(text)
+        value = load_yaml(text)
     except yaml.YAMLError as e:
         raise ValueError(f"--set {item}: the value is not valid YAML ({_yaml_error(e)})") from None
     return key.strip(), value

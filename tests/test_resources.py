@@ -42,7 +42,7 @@ from marl_vaa.config import load_env_config, preset_names
 from marl_vaa.resources import bundled_path, find_config
 from marl_vaa.train import load_train_config, read_config_dir
 assert Path(marl_vaa.__file__).resolve().is_relative_to(Path(sys.argv[1]).resolve()), marl_vaa.__file__
-assert preset_names() == ["paper-16", "paper-8"], preset_names()
+assert {"paper-16", "paper-8", "realistic-16", "realistic-8"} <= set(preset_names()), preset_names()
 assert load_env_config("paper-16").n_uavs == 16
 for algo in ("mappo", "ppo_la"):  # what the quickstart reads
     tc = load_train_config(read_config_dir() / f"{algo}-paper-8.yaml")

@@ -44,3 +44,12 @@ def test_sets_use_dotted_keys_and_yaml_values_without_touching_the_input():
 def test_bad_sets_are_named(item, match):
     with pytest.raises(ValueError, match=match):
         apply_sets({"seed": 0}, [item])
+
+
+def test_exponent_floats_are_numbers():
+    """YAML 1.2 floats: ``lr: 1e-3`` is a number in files and in --set (PyYAML alone reads a string)."""
+    from marl_vaa.yaml_input import parse_sets, parse_yaml_mapping
+
+    assert parse_yaml_mapping("lr: 1e-3\nsteps: 5E+4\nname: 1e3x\n", source="t") == {
+        "lr": 0.001, "steps": 50000.0, "name": "1e3x"}
+    assert parse_sets(["train.lr=2e-4"]) == {"train": {"lr": 2e-4}}

@@ -56,13 +56,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Optional
 
-import yaml
 
 from ..config import FIELD_NAMES, EnvConfig, load_env_config, preset_names
 from ..evaluate import EVAL_SEED
 from ..physics import RefinedSampler
 from ..train import ALGOS, TrainConfig, apply_sets, load_train_config, read_config_dir
 from ..wind import WIND_MODELS
+from ..yaml_input import read_yaml_mapping
 
 TOP_KEYS = ("name", "algos", "fixed_policies", "presets", "seeds", "torch_threads", "base_configs", "train_env",
             "train_budget", "eval", "generalisation", "paper_values")
@@ -209,8 +209,7 @@ class Experiment:
         if not path.is_file():
             raise ValueError(f"no base training config {path} for algo {algo!r} on preset {preset!r} "
                              f"(base_configs: {self.base_configs})")
-        with open(path) as f:
-            data = yaml.safe_load(f) or {}
+        data = read_yaml_mapping(path, what="training config")
         if data.get("algo") != algo:
             raise ValueError(f"{path}: algo is {data.get('algo')!r}, expected {algo!r}")
         return data
@@ -305,8 +304,10 @@ def load_experiment(path: Optional[str | Path] = None, sets: Optional[list[str]]
     if data is None:
         if path is None:
             raise ValueError("an experiment config is required (--config configs/experiments/<name>.yaml)")
-        with open(path) as f:
-            data = yaml.safe_load(f) or {}
+        try:
+            data = read_yaml_mapping(path, what="experiment config")
+        except FileNotFoundError as e:
+            raise ValueError(str(e)) from None
     if not isinstance(data, dict):
         raise ValueError(f"an experiment config must be a mapping of {', '.join(TOP_KEYS)}")
     return _validate(apply_sets(data, sets))
