@@ -33,6 +33,7 @@ __all__ = [
     "FibonacciSampler",
     "GridSampler",
     "RefinedSampler",
+    "DenseSampler",
     "make_sampler",
     "mainlobe_radius",
     "inside_mainlobe",
@@ -229,10 +230,11 @@ class GridSampler(_FixedSampler):
 
 
 @dataclass
-class RefinedSampler:
-    """Dense Fibonacci pass, then local refinement of its ``top_k`` best directions.
+class DenseSampler:
+    """Brute force: a dense Fibonacci pass, then local refinement of its ``top_k`` best directions.
 
-    Each candidate climbs to its local peak by a 3x3 pattern search in the tangent plane whose step
+    The reference that ``RefinedSampler`` is checked against (slow: about 2.5 s per swarm at
+    N = 16 with the defaults on one CPU thread). Each candidate climbs to its local peak by a 3x3 pattern search in the tangent plane whose step
     starts at half the coarse spacing and halves whenever no neighbour is higher, ``rounds`` times.
     Directions inside the main lobe are never accepted.
     """
@@ -244,11 +246,11 @@ class RefinedSampler:
 
     def __post_init__(self):
         if int(self.coarse_points) < 16 or int(self.top_k) < 1 or int(self.rounds) < 1:
-            raise ValueError("RefinedSampler needs coarse_points >= 16, top_k >= 1, rounds >= 1; got "
+            raise ValueError("DenseSampler needs coarse_points >= 16, top_k >= 1, rounds >= 1; got "
                              f"{self.coarse_points!r}, {self.top_k!r}, {self.rounds!r}")
 
     def describe(self) -> str:
-        return f"refined(coarse_points={self.coarse_points}, top_k={self.top_k}, rounds={self.rounds})"
+        return f"dense(coarse_points={self.coarse_points}, top_k={self.top_k}, rounds={self.rounds})"
 
     def search(self, positions, excitations, direction, wavelength, radius):
         """Max sidelobe power ratio (...,) and its direction (..., 3), outside the cone ``radius``."""
@@ -296,7 +298,305 @@ class RefinedSampler:
         return (val / p0).reshape(batch), best_u.reshape(*batch, 3)
 
 
-SamplerLike = Union[str, _FixedSampler, RefinedSampler]
+# ---------------------------------------------------------------------------------------------
+# RefinedSampler: a lattice set by the array's own aperture, evaluated patch by patch as a matrix
+# product (no trigonometry per direction), then Newton refinement of the best local maxima.
+# ---------------------------------------------------------------------------------------------
+
+# largest phase error (rad) the separable patch approximation may make on any element
+_PATCH_PHASE_TOL = 0.1
+# candidates are the maxima of disjoint blocks of this many lattice rows x columns
+import os as _os
+_BLOCK = tuple(int(x) for x in _os.environ.get("SL_BLOCK", "2,4").split(","))
+_CUBE_FACES = ((0, 1, 2), (1, 2, 0), (2, 0, 1))  # (normal axis, first tangent axis, second tangent axis)
+
+
+def _band_cells(half: float) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    """A partition of the sphere into near-square cells about ``2 half`` rad across: two polar caps of
+    radius ``half`` and latitude bands of equal height cut into equal longitude spans.
+
+    -> centres (P, 3), tangent bases e1 (east), e2 = u_c x e1, and boundary samples (P, 128, 3), float64.
+    """
+    f = torch.linspace(0.0, 1.0, 32, dtype=torch.float64)
+    n_bands = max(1, math.ceil((math.pi - 2 * half) / (2 * half)))
+    edges = torch.linspace(half, math.pi - half, n_bands + 1, dtype=torch.float64).tolist()
+
+    def sph(theta, phi):
+        return torch.stack([torch.sin(theta) * torch.cos(phi), torch.sin(theta) * torch.sin(phi), torch.cos(theta)], -1)
+
+    centres, e1s, bounds = [], [], []
+    for pole in (1.0, -1.0):  # the caps: every boundary sample at angle ``half`` from the pole
+        phi = torch.linspace(0, 2 * math.pi, 128, dtype=torch.float64)
+        th = torch.full_like(phi, half if pole > 0 else math.pi - half)
+        centres.append(torch.tensor([[0.0, 0.0, pole]], dtype=torch.float64))
+        e1s.append(torch.tensor([[1.0, 0.0, 0.0]], dtype=torch.float64))
+        bounds.append(sph(th, phi)[None])
+    for lo, hi in zip(edges[:-1], edges[1:]):
+        widest = 1.0 if lo <= math.pi / 2 <= hi else max(math.sin(lo), math.sin(hi))
+        n = max(3, math.ceil(2 * math.pi * widest / (2 * half)))
+        phi_lo = torch.arange(n, dtype=torch.float64) * (2 * math.pi / n)
+        phi_hi = phi_lo + 2 * math.pi / n
+        th_c = torch.full((n,), 0.5 * (lo + hi), dtype=torch.float64)
+        phi_c = 0.5 * (phi_lo + phi_hi)
+        centres.append(sph(th_c, phi_c))
+        e1s.append(torch.stack([-torch.sin(phi_c), torch.cos(phi_c), torch.zeros_like(phi_c)], -1))
+        span_phi = phi_lo[:, None] + (phi_hi - phi_lo)[:, None] * f
+        span_th = lo + (hi - lo) * f.expand(n, -1)
+        th = torch.cat([torch.full_like(span_phi, lo), torch.full_like(span_phi, hi), span_th, span_th], -1)
+        ph = torch.cat([span_phi, span_phi, phi_lo[:, None].expand(-1, 32), phi_hi[:, None].expand(-1, 32)], -1)
+        bounds.append(sph(th, ph))
+    uc, e1 = torch.cat(centres), torch.cat(e1s)
+    return uc, e1, torch.linalg.cross(uc, e1), torch.cat(bounds)
+
+
+def _sphere_patches(half_extent: float, step: float, dtype, device):
+    """Tangent-plane patches covering the sphere for a lattice of ``step`` rad and an array whose
+    elements lie within ``half_extent`` (rad of phase, k times metres) of a plane through the centroid.
+
+    Each patch is a cell of ``_band_cells`` with its own tangent basis (e1, e2) and an S x T lattice
+    of orthographic coordinates (s, t) covering the cell: u = sqrt(1 - s^2 - t^2) u_c + s e1 + t e2.
+    The cells are made small enough that the separable phase model of ``_patch_power`` errs by at
+    most ``_PATCH_PHASE_TOL`` rad. -> (u_c (P, 3), e1, e2, s (P, S), t (P, T)).
+    """
+    half = min(0.4, (4 * _PATCH_PHASE_TOL / max(half_extent, 1e-9)) ** 0.25)
+    while True:
+        uc, e1, e2, edge = _band_cells(half)
+        s_b, t_b = (edge * e1[:, None]).sum(-1), (edge * e2[:, None]).sum(-1)
+        s_mid, t_mid = 0.5 * (s_b.amax(1) + s_b.amin(1)), 0.5 * (t_b.amax(1) + t_b.amin(1))
+        S = int(math.ceil(float((s_b.amax(1) - s_b.amin(1)).max()) / step)) + 1
+        T = int(math.ceil(float((t_b.amax(1) - t_b.amin(1)).max()) / step)) + 1
+        S, T = -(-S // _BLOCK[0]) * _BLOCK[0], -(-T // _BLOCK[1]) * _BLOCK[1]
+        s = s_mid[:, None] + (torch.arange(S, dtype=torch.float64) - 0.5 * (S - 1)) * step
+        t = t_mid[:, None] + (torch.arange(T, dtype=torch.float64) - 0.5 * (T - 1)) * step
+        sm, tm = s.abs().amax(1), t.abs().amax(1)
+        rho2 = sm * sm + tm * tm
+        err = half_extent * (torch.sqrt((1 - rho2).clamp_min(0)) - torch.sqrt(1 - sm * sm) - torch.sqrt(1 - tm * tm) + 1).abs()
+        if float(rho2.max()) < 0.5 and float(err.max()) <= _PATCH_PHASE_TOL:
+            break
+        half *= 0.9
+    cast = dict(dtype=dtype, device=device)
+    return uc.to(**cast), e1.to(**cast), e2.to(**cast), s.to(**cast), t.to(**cast)
+
+
+def _patch_power(pos, a, k, uc, e1, e2, s, t) -> torch.Tensor:
+    """|AF|^2 (float32) on the S x T lattices of P patches for B centred arrays -> (B, P, S, T).
+
+    With zeta_i = k r_i . u_c, p_i = k r_i . e1 and q_i = k r_i . e2 (rad), element i's phase at (s, t) is
+    zeta_i sqrt(1 - s^2 - t^2) + p_i s + q_i t, and with sqrt(1 - s^2 - t^2) ~ sqrt(1 - s^2) + sqrt(1 - t^2) - 1
+    (error ~ zeta_i s^2 t^2 / 4, kept below ``_PATCH_PHASE_TOL`` by the patch size) it separates:
+    AF(s, t) = sum_i [a_i e^{j(zeta_i + p_i s + zeta_i g(s))}] [e^{j(q_i t + zeta_i g(t))}], g(x) = sqrt(1 - x^2) - 1,
+    one matrix product per patch: the trigonometry is N (S + T) per patch, not N S T.
+    """
+    zeta = k * torch.einsum("bnc,pc->bpn", pos, uc)
+    zeta = zeta - 0.5 * (zeta.amax(-1, keepdim=True) + zeta.amin(-1, keepdim=True))  # a common phase
+    base = torch.remainder(zeta + torch.angle(a).unsqueeze(1), 2 * math.pi)  # (B, P, N), float64 before the cast
+    f32 = dict(dtype=torch.float32)
+    zeta, base = zeta.to(**f32), base.to(**f32)
+    p = (k * torch.einsum("bnc,pc->bpn", pos, e1)).to(**f32)
+    q = (k * torch.einsum("bnc,pc->bpn", pos, e2)).to(**f32)
+    s32, t32 = s.to(**f32), t.to(**f32)
+    gs = (torch.sqrt(1 - s * s) - 1).to(**f32)  # (P, S)
+    gt = (torch.sqrt(1 - t * t) - 1).to(**f32)
+    ph_s = base.unsqueeze(-2) + p.unsqueeze(-2) * s32[None, :, :, None] + zeta.unsqueeze(-2) * gs[None, :, :, None]
+    ph_t = q.unsqueeze(-1) * t32[None, :, None, :] + zeta.unsqueeze(-1) * gt[None, :, None, :]  # (B, P, N, T)
+    amp = a.abs().to(**f32).repeat(1, 2)[:, None, None, :]  # (B, 1, 1, 2N)
+    # the complex product as one real one: [Re A, Im A] @ [[Re B, Im B], [-Im B, Re B]] = [Re AF, Im AF]
+    Ar = torch.cat([torch.cos(ph_s), torch.sin(ph_s)], -1) * amp  # (B, P, S, 2N)
+    ct, st = torch.cos(ph_t), torch.sin(ph_t)
+    Br = torch.cat([torch.cat([ct, st], -1), torch.cat([-st, ct], -1)], -2)  # (B, P, 2N, 2T)
+    x = torch.matmul(Ar, Br)  # (B, P, S, 2T)
+    T = t.shape[-1]
+    re, im = x[..., :T], x[..., T:]
+    return torch.addcmul(re * re, im, im)
+
+
+def _block_max(p: torch.Tensor, bs: int, bt: int) -> torch.Tensor:
+    """Max of p (..., S, T) over disjoint bs x bt blocks (S, T multiples of bs, bt) -> (..., S / bs, T / bt)."""
+    *lead, S, T = p.shape
+    q = p.reshape(*lead, S, T // bt, bt).amax(-1)
+    return q.reshape(*lead, S // bs, bs, T // bt).amax(-2)
+
+
+def _power_and_derivatives(pos, a, k, u):
+    """|AF|^2 at directions u (B, K, 3), its gradient g (B, K, 2) and Hessian (B, K, 2, 2) with respect to
+    the orthographic coordinates (s, t) of ``tangent_basis(u)``, and that basis.
+
+    With F = sum_i a_i e^{j phi_i}, phi_i(s, t) = k r_i . (sqrt(1 - s^2 - t^2) u + s e1 + t e2):
+    P_s = 2 Re(F* F_s), P_ss = 2 Re(F* F_ss) + 2 |F_s|^2, ..., with phi_s = k r.e1, phi_ss = -k r.u.
+    """
+    e1, e2 = tangent_basis(u)
+    zeta = k * torch.einsum("bnc,bkc->bkn", pos, u)
+    pp = k * torch.einsum("bnc,bkc->bkn", pos, e1)
+    qq = k * torch.einsum("bnc,bkc->bkn", pos, e2)
+    w = a.unsqueeze(-2) * torch.polar(torch.ones_like(zeta), zeta)  # (B, K, N)
+    F = w.sum(-1)
+    G1, G2 = (w * pp).sum(-1), (w * qq).sum(-1)
+    Z = (w * zeta).sum(-1)
+    H11, H12, H22 = (w * pp * pp).sum(-1), (w * pp * qq).sum(-1), (w * qq * qq).sum(-1)
+    cF = F.conj()
+    P = F.real.square() + F.imag.square()
+    g = torch.stack([-2 * (cF * G1).imag, -2 * (cF * G2).imag], -1)
+    hz = 2 * (cF * Z).imag
+    hss = hz - 2 * (cF * H11).real + 2 * G1.abs().square()
+    htt = hz - 2 * (cF * H22).real + 2 * G2.abs().square()
+    hst = -2 * (cF * H12).real + 2 * (G1.conj() * G2).real
+    return P, g, (hss, hst, htt), e1, e2
+
+
+@dataclass
+class RefinedSampler:
+    """Lattice search bounded by the array's own geometry, then Newton refinement (evaluation-grade).
+
+    1) Lattice: the beam and every lobe of an array of rms extent sigma (m, along its widest axis)
+       are about 1 / (k sigma) rad wide (k = 2 pi / lambda), so a square lattice of step
+       ``spacing`` / (k sigma) rad over the whole sphere lands near the peak of every lobe. With
+       ``coarse_points`` the step is at most sqrt(4 pi / coarse_points) as well (a density floor, so
+       small arrays are still searched densely). The sphere is covered by cube-sphere patches, on
+       each of which |AF|^2 is one complex matrix product (``_patch_power``, computed in single
+       precision: only the ranking uses it).
+    2) The ``top_k`` highest 3x3 local maxima outside the main lobe each climb to their peak by
+       ``rounds`` trust-region Newton steps on the exact pattern (the input's precision), starting at
+       one lattice step; a step is kept only if it raises |AF|^2 and stays outside the main lobe.
+
+    Its error against the brute-force ``DenseSampler`` is measured by ``python -m marl_vaa.bench.sidelobes``.
+    """
+
+    coarse_points: int | None = None
+    top_k: int = 1024
+    rounds: int = 40
+    chunk: int = 1 << 21
+    spacing: float = 1.0
+
+    def __post_init__(self):
+        if (self.coarse_points is not None and int(self.coarse_points) < 16) or int(self.top_k) < 1 \
+                or int(self.rounds) < 1 or not float(self.spacing) > 0 or int(self.chunk) < 1:
+            raise ValueError("RefinedSampler needs coarse_points None or >= 16, top_k >= 1, rounds >= 1, "
+                             f"spacing > 0, chunk >= 1; got coarse_points={self.coarse_points!r}, "
+                             f"top_k={self.top_k!r}, rounds={self.rounds!r}, spacing={self.spacing!r}, "
+                             f"chunk={self.chunk!r}")
+
+    def describe(self) -> str:
+        floor = f", coarse_points={self.coarse_points}" if self.coarse_points is not None else ""
+        return f"refined(spacing={self.spacing}{floor}, top_k={self.top_k}, rounds={self.rounds})"
+
+    def lattice_step(self, positions: torch.Tensor, wavelength: float) -> float:
+        """The lattice step (rad) for arrays ``positions`` (..., N, 3) m: the finest any of them needs."""
+        pos = positions.reshape(-1, *positions.shape[-2:]).double()
+        rel = pos - pos.mean(-2, keepdim=True)
+        cov = rel.transpose(-1, -2) @ rel / max(1, pos.shape[-2])
+        sigma = float(torch.linalg.eigvalsh(cov)[..., -1].max().clamp_min(0).sqrt().clamp_min(float(wavelength)))
+        step = float(self.spacing) / (2 * math.pi / float(wavelength) * sigma)
+        if self.coarse_points is not None:
+            step = min(step, math.sqrt(4 * math.pi / int(self.coarse_points)))
+        return min(step, 0.1)
+
+    def search(self, positions, excitations, direction, wavelength, radius):
+        """Max sidelobe power ratio (...,) and its direction (..., 3), outside the main lobe ``radius``."""
+        batch = positions.shape[:-2]
+        pos = positions.reshape(-1, *positions.shape[-2:])
+        pos = pos - pos.mean(-2, keepdim=True)  # a common phase only: |AF| is unchanged
+        a = excitations.reshape(-1, excitations.shape[-1])
+        u0 = direction.reshape(-1, 3)
+        B = pos.shape[0]
+        rad = radius.reshape(B, -1)
+        dev, dt = pos.device, pos.dtype
+        k = 2 * math.pi / float(wavelength)
+        h = self.lattice_step(positions, wavelength)
+        half_extent = k * float(torch.linalg.norm(pos, dim=-1).max())
+        uc, e1, e2, s, t = _sphere_patches(half_extent, h, dt, dev)
+        n_patch, S, T = s.shape[0], s.shape[1], t.shape[1]
+        K = int(self.top_k)
+        # patches that may reach into the main lobe: their lattice directions get the exact test
+        cos_reach = torch.cos((torch.sqrt(s.abs().amax(1) ** 2 + t.abs().amax(1) ** 2).asin()[None, :]
+                               + rad.amax(-1, keepdim=True)).clamp_max(math.pi))  # (B, P)
+        near = (u0 @ uc.T) >= cos_reach - 1e-9
+        # 1) lattice pass, patch block by patch block, keeping a running top-K of block maxima
+        bs, bt = _BLOCK
+        top_v = torch.full((B, K), -1.0, dtype=torch.float32, device=dev)
+        top_i = torch.zeros((B, K), dtype=torch.long, device=dev)
+        per_block = max(1, int(self.chunk) // max(1, B * S * T))
+        rows = torch.arange(B, device=dev)[:, None]
+        for p0 in range(0, n_patch, per_block):
+            sl = slice(p0, min(p0 + per_block, n_patch))
+            p = _patch_power(pos, a, k, uc[sl], e1[sl], e2[sl], s[sl], t[sl])  # (B, Pb, S, T)
+            for b, j in near[:, sl].nonzero().tolist():
+                pj = p0 + j
+                u = self._lattice_directions(uc[pj], e1[pj], e2[pj], s[pj], t[pj])  # (S*T, 3)
+                inside = inside_mainlobe(u, u0[b], rad[b]).reshape(S, T)
+                p[b, j] = torch.where(inside, torch.full_like(p[b, j], -1.0), p[b, j])
+            Pb = p.shape[1]
+            q = _block_max(p, bs, bt).reshape(B, -1)
+            kk = min(K, q.shape[1])
+            v, jb = q.topk(kk, dim=1)
+            # the lattice point of each chosen block's maximum
+            jp, rem = jb // ((S // bs) * (T // bt)), jb % ((S // bs) * (T // bt))
+            r0, c0 = (rem // (T // bt)) * bs, (rem % (T // bt)) * bt
+            ds = torch.arange(bs, device=dev).repeat_interleave(bt)
+            dc = torch.arange(bt, device=dev).repeat(bs)
+            flat = (jp[..., None] * S + r0[..., None] + ds) * T + c0[..., None] + dc  # (B, kk, bs*bt)
+            within = torch.gather(p.reshape(B, -1), 1, flat.reshape(B, -1)).reshape(B, kk, -1).argmax(-1)
+            gi = p0 * S * T + torch.gather(flat, 2, within[..., None])[..., 0]
+            v_all = torch.cat([top_v, v], 1)
+            top_v, j = v_all.topk(K, dim=1)
+            top_i = torch.gather(torch.cat([top_i, gi], 1), 1, j)
+        pj, rem = top_i // (S * T), top_i % (S * T)
+        si, ti = rem // T, rem % T
+        ss = s[pj, si]
+        tt = t[pj, ti]
+        cu = torch.sqrt((1 - ss * ss - tt * tt).clamp_min(0))
+        u = cu[..., None] * uc[pj] + ss[..., None] * e1[pj] + tt[..., None] * e2[pj]  # (B, K, 3)
+        u = u / torch.linalg.norm(u, dim=-1, keepdim=True)
+        # 2) trust-region Newton on the exact pattern
+        best_p, best_u = self._refine(pos, a, k, u, u0, rad, h)
+        p_main = _power(pos, a, u0.unsqueeze(-2), wavelength)[:, 0]
+        val, arg = best_p.max(-1)
+        where = best_u[torch.arange(B, device=dev), arg]
+        return (val / p_main).reshape(batch), where.reshape(*batch, 3)
+
+    @staticmethod
+    def _lattice_directions(uc, e1, e2, s, t) -> torch.Tensor:
+        S_, T_ = torch.meshgrid(s, t, indexing="ij")
+        c = torch.sqrt((1 - S_ * S_ - T_ * T_).clamp_min(0))
+        return (c[..., None] * uc + S_[..., None] * e1 + T_[..., None] * e2).reshape(-1, 3)
+
+    def _refine(self, pos, a, k, u, u0, rad, h):
+        """Trust-region Newton ascent of |AF|^2 from each u (B, K, 3), outside the main lobe."""
+        inside = inside_mainlobe(u, u0, rad)
+        P, g, H, e1, e2 = _power_and_derivatives(pos, a, k, u)
+        P = torch.where(inside, torch.full_like(P, -1.0), P)
+        delta = torch.full_like(P, float(h))
+        for _ in range(int(self.rounds)):
+            hss, hst, htt = H
+            det = hss * htt - hst * hst
+            concave = (hss < 0) & (det > 0)
+            safe = torch.where(concave, det, torch.ones_like(det))
+            newton = torch.stack([-(htt * g[..., 0] - hst * g[..., 1]) / safe,
+                                  -(-hst * g[..., 0] + hss * g[..., 1]) / safe], -1)
+            gn = torch.linalg.norm(g, dim=-1, keepdim=True)
+            ascent = g / gn.clamp_min(1e-300) * delta.unsqueeze(-1)
+            step = torch.where(concave.unsqueeze(-1), newton, ascent)
+            norm = torch.linalg.norm(step, dim=-1)
+            scale = torch.where(norm > delta, delta / norm.clamp_min(1e-300), torch.ones_like(norm))
+            step = step * scale.unsqueeze(-1)
+            norm = torch.minimum(norm, delta)
+            c = torch.sqrt((1 - norm * norm).clamp_min(0))
+            trial = c[..., None] * u + step[..., :1] * e1 + step[..., 1:] * e2
+            trial = trial / torch.linalg.norm(trial, dim=-1, keepdim=True)
+            Pt, gt_, Ht, e1t, e2t = _power_and_derivatives(pos, a, k, trial)
+            ok = (Pt > P) & ~inside_mainlobe(trial, u0, rad)
+            okv = ok.unsqueeze(-1)
+            u = torch.where(okv, trial, u)
+            P = torch.where(ok, Pt, P)
+            g = torch.where(okv, gt_, g)
+            H = tuple(torch.where(ok, x, y) for x, y in zip(Ht, H))
+            e1, e2 = torch.where(okv, e1t, e1), torch.where(okv, e2t, e2)
+            delta = torch.where(ok, torch.maximum(2 * norm, delta).clamp_max(4 * float(h)), 0.25 * norm)
+            if bool((delta < 1e-13).all()):
+                break
+        return P, u
+
+
+SamplerLike = Union[str, _FixedSampler, "RefinedSampler", "DenseSampler"]
 SAMPLER_NAMES = ("fibonacci", "grid", "refined")
 
 
