@@ -1,15 +1,18 @@
 """Maximum sidelobe level M and the samplers that measure it.
 
 M = 10 log10( max_{u outside the main lobe} |AF(u)|^2 / |AF(u0)|^2 ) in dB. M depends on how the
-sphere is searched (PHYSICS.md: a 1-degree grid cannot resolve the 2-5 mrad lobes of a 50 m
-aperture at 0.1 m), so every M the project reports names the sampler that measured it:
+sphere is searched (docs/model.md, section 3: a 1-degree grid cannot resolve the 2-5 mrad lobes of
+a 50 m aperture at 0.1 m), so every M the project reports names the sampler that measured it:
 
 - ``FibonacciSampler(n_points)``: a fixed, near-uniform set of directions (cheap; training).
   Give it a ``seed`` to rotate the lattice randomly: a held-out set of directions.
 - ``GridSampler(step_deg)``: the paper's theta-phi grid.
-- ``RefinedSampler(...)``: a dense Fibonacci pass whose best candidates are then climbed to their
-  local peak by a shrinking pattern search in the tangent plane (evaluation). Its error against a
-  brute-force dense reference is measured by ``python -m marl_vaa.bench.sidelobes``.
+- ``RefinedSampler(...)``: a lattice whose step the array's own aperture sets, evaluated on
+  tangent-plane patches as matrix products, whose best block maxima are then climbed to their
+  peak by trust-region Newton steps (evaluation).
+- ``DenseSampler(...)``: brute force, a dense Fibonacci pass whose best candidates climb by a
+  shrinking pattern search; the slow reference. ``python -m marl_vaa.bench.sidelobes`` measures
+  the refined sampler's error against it.
 
 The main lobe is explicit: ``mainlobe=None`` excludes the region around u0 bounded by the first
 null along 16 azimuthal cuts through the beam (interpolated in azimuth); a float excludes a cone
@@ -300,22 +303,20 @@ class DenseSampler:
 
 # ---------------------------------------------------------------------------------------------
 # RefinedSampler: a lattice set by the array's own aperture, evaluated patch by patch as a matrix
-# product (no trigonometry per direction), then Newton refinement of the best local maxima.
+# product (no trigonometry per direction), then Newton refinement of the best block maxima.
 # ---------------------------------------------------------------------------------------------
 
 # largest phase error (rad) the separable patch approximation may make on any element
 _PATCH_PHASE_TOL = 0.1
 # candidates are the maxima of disjoint blocks of this many lattice rows x columns
-import os as _os
-_BLOCK = tuple(int(x) for x in _os.environ.get("SL_BLOCK", "2,4").split(","))
-_CUBE_FACES = ((0, 1, 2), (1, 2, 0), (2, 0, 1))  # (normal axis, first tangent axis, second tangent axis)
+_BLOCK = (2, 4)
 
 
-def _band_cells(half: float) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
-    """A partition of the sphere into near-square cells about ``2 half`` rad across: two polar caps of
-    radius ``half`` and latitude bands of equal height cut into equal longitude spans.
+def _band_cells(half: float) -> list[tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]]:
+    """A partition of the sphere into near-square cells about ``2 half`` rad across, in groups: the two
+    polar caps (radius ``half`` about +-z), then latitude bands of equal height cut into equal longitude spans.
 
-    -> centres (P, 3), tangent bases e1 (east), e2 = u_c x e1, and boundary samples (P, 128, 3), float64.
+    -> per group: centres (P, 3), tangent bases e1 (east), e2 = u_c x e1 and boundary samples (P, 128, 3), float64.
     """
     f = torch.linspace(0.0, 1.0, 32, dtype=torch.float64)
     n_bands = max(1, math.ceil((math.pi - 2 * half) / (2 * half)))
@@ -324,58 +325,73 @@ def _band_cells(half: float) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, 
     def sph(theta, phi):
         return torch.stack([torch.sin(theta) * torch.cos(phi), torch.sin(theta) * torch.sin(phi), torch.cos(theta)], -1)
 
-    centres, e1s, bounds = [], [], []
+    groups = []
     for pole in (1.0, -1.0):  # the caps: every boundary sample at angle ``half`` from the pole
         phi = torch.linspace(0, 2 * math.pi, 128, dtype=torch.float64)
         th = torch.full_like(phi, half if pole > 0 else math.pi - half)
-        centres.append(torch.tensor([[0.0, 0.0, pole]], dtype=torch.float64))
-        e1s.append(torch.tensor([[1.0, 0.0, 0.0]], dtype=torch.float64))
-        bounds.append(sph(th, phi)[None])
+        uc = torch.tensor([[0.0, 0.0, pole]], dtype=torch.float64)
+        e1 = torch.tensor([[1.0, 0.0, 0.0]], dtype=torch.float64)
+        groups.append((uc, e1, torch.linalg.cross(uc, e1), sph(th, phi)[None]))
     for lo, hi in zip(edges[:-1], edges[1:]):
         widest = 1.0 if lo <= math.pi / 2 <= hi else max(math.sin(lo), math.sin(hi))
         n = max(3, math.ceil(2 * math.pi * widest / (2 * half)))
         phi_lo = torch.arange(n, dtype=torch.float64) * (2 * math.pi / n)
         phi_hi = phi_lo + 2 * math.pi / n
-        th_c = torch.full((n,), 0.5 * (lo + hi), dtype=torch.float64)
         phi_c = 0.5 * (phi_lo + phi_hi)
-        centres.append(sph(th_c, phi_c))
-        e1s.append(torch.stack([-torch.sin(phi_c), torch.cos(phi_c), torch.zeros_like(phi_c)], -1))
+        uc = sph(torch.full((n,), 0.5 * (lo + hi), dtype=torch.float64), phi_c)
+        e1 = torch.stack([-torch.sin(phi_c), torch.cos(phi_c), torch.zeros_like(phi_c)], -1)
         span_phi = phi_lo[:, None] + (phi_hi - phi_lo)[:, None] * f
         span_th = lo + (hi - lo) * f.expand(n, -1)
         th = torch.cat([torch.full_like(span_phi, lo), torch.full_like(span_phi, hi), span_th, span_th], -1)
         ph = torch.cat([span_phi, span_phi, phi_lo[:, None].expand(-1, 32), phi_hi[:, None].expand(-1, 32)], -1)
-        bounds.append(sph(th, ph))
-    uc, e1 = torch.cat(centres), torch.cat(e1s)
-    return uc, e1, torch.linalg.cross(uc, e1), torch.cat(bounds)
+        groups.append((uc, e1, torch.linalg.cross(uc, e1), sph(th, ph)))
+    return groups
 
 
-def _sphere_patches(half_extent: float, step: float, dtype, device):
-    """Tangent-plane patches covering the sphere for a lattice of ``step`` rad and an array whose
-    elements lie within ``half_extent`` (rad of phase, k times metres) of a plane through the centroid.
+def _sphere_patches(half_extent: float, cov: torch.Tensor, k: float, spacing: float, max_step: float,
+                    min_sigma: float):
+    """Tangent-plane patches covering the sphere, in groups, for arrays of position covariances ``cov``
+    (B, 3, 3) m^2 whose elements lie within ``half_extent`` (rad of phase: k times metres) of a plane
+    through their centroid.
 
-    Each patch is a cell of ``_band_cells`` with its own tangent basis (e1, e2) and an S x T lattice
-    of orthographic coordinates (s, t) covering the cell: u = sqrt(1 - s^2 - t^2) u_c + s e1 + t e2.
-    The cells are made small enough that the separable phase model of ``_patch_power`` errs by at
-    most ``_PATCH_PHASE_TOL`` rad. -> (u_c (P, 3), e1, e2, s (P, S), t (P, T)).
+    Each patch is a cell of ``_band_cells`` (its pole turned onto the arrays' thinnest principal axis)
+    with its own tangent basis (e1, e2) and a lattice of orthographic coordinates (s, t) covering the
+    cell: u = sqrt(1 - s^2 - t^2) u_c + s e1 + t e2. The step along e (rad) is ``spacing`` / (k sigma_e),
+    sigma_e = sqrt(e^T cov e) the arrays' rms extent along e (the widest over the group's patches and
+    the batch, >= ``min_sigma``), and at most ``max_step``. The cells are small enough that the separable
+    phase model of ``_patch_power`` errs by at most ``_PATCH_PHASE_TOL`` rad.
+    -> list of (u_c (P, 3), e1, e2, s (P, S), t (P, T), step_s, step_t), float64 on the CPU.
     """
+    _, vec = torch.linalg.eigh(cov.mean(0))
+    pole = vec[:, 0]
+    x, y = tangent_basis(pole)
+    rot = torch.stack([x, y, pole], -1)  # local z -> pole
+
+    def step(e):
+        sig = torch.einsum("pc,bcd,pd->bp", e, cov, e).clamp_min(0).sqrt().amax().clamp_min(min_sigma)
+        return min(max_step, float(spacing / (k * sig)))
+
     half = min(0.4, (4 * _PATCH_PHASE_TOL / max(half_extent, 1e-9)) ** 0.25)
     while True:
-        uc, e1, e2, edge = _band_cells(half)
-        s_b, t_b = (edge * e1[:, None]).sum(-1), (edge * e2[:, None]).sum(-1)
-        s_mid, t_mid = 0.5 * (s_b.amax(1) + s_b.amin(1)), 0.5 * (t_b.amax(1) + t_b.amin(1))
-        S = int(math.ceil(float((s_b.amax(1) - s_b.amin(1)).max()) / step)) + 1
-        T = int(math.ceil(float((t_b.amax(1) - t_b.amin(1)).max()) / step)) + 1
-        S, T = -(-S // _BLOCK[0]) * _BLOCK[0], -(-T // _BLOCK[1]) * _BLOCK[1]
-        s = s_mid[:, None] + (torch.arange(S, dtype=torch.float64) - 0.5 * (S - 1)) * step
-        t = t_mid[:, None] + (torch.arange(T, dtype=torch.float64) - 0.5 * (T - 1)) * step
-        sm, tm = s.abs().amax(1), t.abs().amax(1)
-        rho2 = sm * sm + tm * tm
-        err = half_extent * (torch.sqrt((1 - rho2).clamp_min(0)) - torch.sqrt(1 - sm * sm) - torch.sqrt(1 - tm * tm) + 1).abs()
-        if float(rho2.max()) < 0.5 and float(err.max()) <= _PATCH_PHASE_TOL:
-            break
+        out, worst, rho_max = [], 0.0, 0.0
+        for uc, e1, e2, edge in _band_cells(half):
+            uc, e1, e2, edge = uc @ rot.T, e1 @ rot.T, e2 @ rot.T, edge @ rot.T
+            hs, ht = step(e1), step(e2)
+            s_b, t_b = (edge * e1[:, None]).sum(-1), (edge * e2[:, None]).sum(-1)
+            s_mid, t_mid = 0.5 * (s_b.amax(1) + s_b.amin(1)), 0.5 * (t_b.amax(1) + t_b.amin(1))
+            S = int(math.ceil(float((s_b.amax(1) - s_b.amin(1)).max()) / hs)) + 1
+            T = int(math.ceil(float((t_b.amax(1) - t_b.amin(1)).max()) / ht)) + 1
+            S, T = -(-S // _BLOCK[0]) * _BLOCK[0], -(-T // _BLOCK[1]) * _BLOCK[1]
+            s = s_mid[:, None] + (torch.arange(S, dtype=torch.float64) - 0.5 * (S - 1)) * hs
+            t = t_mid[:, None] + (torch.arange(T, dtype=torch.float64) - 0.5 * (T - 1)) * ht
+            sm, tm = s.abs().amax(1), t.abs().amax(1)
+            rho2 = sm * sm + tm * tm
+            err = (torch.sqrt((1 - rho2).clamp_min(0)) - torch.sqrt(1 - sm * sm) - torch.sqrt(1 - tm * tm) + 1).abs()
+            worst, rho_max = max(worst, half_extent * float(err.max())), max(rho_max, float(rho2.max()))
+            out.append((uc, e1, e2, s, t, hs, ht))
+        if rho_max < 0.5 and worst <= _PATCH_PHASE_TOL:
+            return out
         half *= 0.9
-    cast = dict(dtype=dtype, device=device)
-    return uc.to(**cast), e1.to(**cast), e2.to(**cast), s.to(**cast), t.to(**cast)
 
 
 def _patch_power(pos, a, k, uc, e1, e2, s, t) -> torch.Tensor:
@@ -406,15 +422,19 @@ def _patch_power(pos, a, k, uc, e1, e2, s, t) -> torch.Tensor:
     Br = torch.cat([torch.cat([ct, st], -1), torch.cat([-st, ct], -1)], -2)  # (B, P, 2N, 2T)
     x = torch.matmul(Ar, Br)  # (B, P, S, 2T)
     T = t.shape[-1]
-    re, im = x[..., :T], x[..., T:]
-    return torch.addcmul(re * re, im, im)
+    x = x.square_()
+    return x[..., :T] + x[..., T:]
 
 
 def _block_max(p: torch.Tensor, bs: int, bt: int) -> torch.Tensor:
     """Max of p (..., S, T) over disjoint bs x bt blocks (S, T multiples of bs, bt) -> (..., S / bs, T / bt)."""
-    *lead, S, T = p.shape
-    q = p.reshape(*lead, S, T // bt, bt).amax(-1)
-    return q.reshape(*lead, S // bs, bs, T // bt).amax(-2)
+    q = p[..., 0::bs, :]
+    for i in range(1, bs):
+        q = torch.maximum(q, p[..., i::bs, :])
+    r = q[..., 0::bt]
+    for j in range(1, bt):
+        r = torch.maximum(r, q[..., j::bt])
+    return r
 
 
 def _power_and_derivatives(pos, a, k, u):
@@ -447,18 +467,21 @@ def _power_and_derivatives(pos, a, k, u):
 class RefinedSampler:
     """Lattice search bounded by the array's own geometry, then Newton refinement (evaluation-grade).
 
-    1) Lattice: the beam and every lobe of an array of rms extent sigma (m, along its widest axis)
-       are about 1 / (k sigma) rad wide (k = 2 pi / lambda), so a square lattice of step
-       ``spacing`` / (k sigma) rad over the whole sphere lands near the peak of every lobe. With
-       ``coarse_points`` the step is at most sqrt(4 pi / coarse_points) as well (a density floor, so
-       small arrays are still searched densely). The sphere is covered by cube-sphere patches, on
-       each of which |AF|^2 is one complex matrix product (``_patch_power``, computed in single
-       precision: only the ranking uses it).
-    2) The ``top_k`` highest 3x3 local maxima outside the main lobe each climb to their peak by
-       ``rounds`` trust-region Newton steps on the exact pattern (the input's precision), starting at
-       one lattice step; a step is kept only if it raises |AF|^2 and stays outside the main lobe.
+    1) Lattice. A lobe of an array whose rms extent along a tangent direction e is sigma_e (m) is
+       about 1 / (k sigma_e) rad wide along e (k = 2 pi / lambda), so a lattice of step
+       ``spacing`` / (k sigma_e) along e lands near the peak of every lobe. The sphere is covered by
+       near-square tangent-plane patches (latitude bands about the arrays' thinnest principal axis,
+       so the step can be coarser across the thin axis); on each patch |AF|^2 is one matrix product
+       (``_patch_power``, single precision: only the ranking uses it). ``coarse_points``, if given,
+       caps the step at sqrt(4 pi / coarse_points) rad as well (a density floor). The step is
+       always <= 0.1 rad, so small arrays are still searched finely.
+    2) Refinement. The maximum of each 2 x 4 block of the lattice outside the main lobe is a
+       candidate; the ``top_k`` highest each climb to their peak by up to ``rounds`` trust-region
+       Newton steps on the exact pattern (the input's precision; trust radius from one lattice
+       step). A step is kept only if it raises |AF|^2 and stays outside the main lobe.
 
-    Its error against the brute-force ``DenseSampler`` is measured by ``python -m marl_vaa.bench.sidelobes``.
+    ``chunk``: lattice directions evaluated at once (memory). The error against the brute-force
+    ``DenseSampler`` is measured by ``python -m marl_vaa.bench.sidelobes``.
     """
 
     coarse_points: int | None = None
@@ -479,17 +502,6 @@ class RefinedSampler:
         floor = f", coarse_points={self.coarse_points}" if self.coarse_points is not None else ""
         return f"refined(spacing={self.spacing}{floor}, top_k={self.top_k}, rounds={self.rounds})"
 
-    def lattice_step(self, positions: torch.Tensor, wavelength: float) -> float:
-        """The lattice step (rad) for arrays ``positions`` (..., N, 3) m: the finest any of them needs."""
-        pos = positions.reshape(-1, *positions.shape[-2:]).double()
-        rel = pos - pos.mean(-2, keepdim=True)
-        cov = rel.transpose(-1, -2) @ rel / max(1, pos.shape[-2])
-        sigma = float(torch.linalg.eigvalsh(cov)[..., -1].max().clamp_min(0).sqrt().clamp_min(float(wavelength)))
-        step = float(self.spacing) / (2 * math.pi / float(wavelength) * sigma)
-        if self.coarse_points is not None:
-            step = min(step, math.sqrt(4 * math.pi / int(self.coarse_points)))
-        return min(step, 0.1)
-
     def search(self, positions, excitations, direction, wavelength, radius):
         """Max sidelobe power ratio (...,) and its direction (..., 3), outside the main lobe ``radius``."""
         batch = positions.shape[:-2]
@@ -501,53 +513,55 @@ class RefinedSampler:
         rad = radius.reshape(B, -1)
         dev, dt = pos.device, pos.dtype
         k = 2 * math.pi / float(wavelength)
-        h = self.lattice_step(positions, wavelength)
-        half_extent = k * float(torch.linalg.norm(pos, dim=-1).max())
-        uc, e1, e2, s, t = _sphere_patches(half_extent, h, dt, dev)
-        n_patch, S, T = s.shape[0], s.shape[1], t.shape[1]
+        pos64 = pos.detach().double().cpu()
+        cov = pos64.transpose(-1, -2) @ pos64 / pos.shape[-2]
+        max_step = 0.1 if self.coarse_points is None else min(0.1, math.sqrt(4 * math.pi / int(self.coarse_points)))
+        groups = _sphere_patches(k * float(torch.linalg.norm(pos64, dim=-1).max()), cov, k, float(self.spacing),
+                                 max_step, float(wavelength))
         K = int(self.top_k)
-        # patches that may reach into the main lobe: their lattice directions get the exact test
-        cos_reach = torch.cos((torch.sqrt(s.abs().amax(1) ** 2 + t.abs().amax(1) ** 2).asin()[None, :]
-                               + rad.amax(-1, keepdim=True)).clamp_max(math.pi))  # (B, P)
-        near = (u0 @ uc.T) >= cos_reach - 1e-9
-        # 1) lattice pass, patch block by patch block, keeping a running top-K of block maxima
         bs, bt = _BLOCK
-        top_v = torch.full((B, K), -1.0, dtype=torch.float32, device=dev)
-        top_i = torch.zeros((B, K), dtype=torch.long, device=dev)
-        per_block = max(1, int(self.chunk) // max(1, B * S * T))
-        rows = torch.arange(B, device=dev)[:, None]
-        for p0 in range(0, n_patch, per_block):
-            sl = slice(p0, min(p0 + per_block, n_patch))
-            p = _patch_power(pos, a, k, uc[sl], e1[sl], e2[sl], s[sl], t[sl])  # (B, Pb, S, T)
-            for b, j in near[:, sl].nonzero().tolist():
-                pj = p0 + j
-                u = self._lattice_directions(uc[pj], e1[pj], e2[pj], s[pj], t[pj])  # (S*T, 3)
-                inside = inside_mainlobe(u, u0[b], rad[b]).reshape(S, T)
-                p[b, j] = torch.where(inside, torch.full_like(p[b, j], -1.0), p[b, j])
-            Pb = p.shape[1]
-            q = _block_max(p, bs, bt).reshape(B, -1)
-            kk = min(K, q.shape[1])
-            v, jb = q.topk(kk, dim=1)
-            # the lattice point of each chosen block's maximum
-            jp, rem = jb // ((S // bs) * (T // bt)), jb % ((S // bs) * (T // bt))
-            r0, c0 = (rem // (T // bt)) * bs, (rem % (T // bt)) * bt
-            ds = torch.arange(bs, device=dev).repeat_interleave(bt)
-            dc = torch.arange(bt, device=dev).repeat(bs)
-            flat = (jp[..., None] * S + r0[..., None] + ds) * T + c0[..., None] + dc  # (B, kk, bs*bt)
-            within = torch.gather(p.reshape(B, -1), 1, flat.reshape(B, -1)).reshape(B, kk, -1).argmax(-1)
-            gi = p0 * S * T + torch.gather(flat, 2, within[..., None])[..., 0]
-            v_all = torch.cat([top_v, v], 1)
-            top_v, j = v_all.topk(K, dim=1)
-            top_i = torch.gather(torch.cat([top_i, gi], 1), 1, j)
-        pj, rem = top_i // (S * T), top_i % (S * T)
-        si, ti = rem // T, rem % T
-        ss = s[pj, si]
-        tt = t[pj, ti]
-        cu = torch.sqrt((1 - ss * ss - tt * tt).clamp_min(0))
-        u = cu[..., None] * uc[pj] + ss[..., None] * e1[pj] + tt[..., None] * e2[pj]  # (B, K, 3)
-        u = u / torch.linalg.norm(u, dim=-1, keepdim=True)
+        cast = dict(dtype=dt, device=dev)
+        # 1) lattice pass, patch block by patch block, keeping a running top-K of block maxima
+        top_v = torch.full((B, 0), -1.0, dtype=torch.float32, device=dev)
+        top_u = torch.zeros((B, 0, 3), **cast)
+        top_h = torch.zeros((B, 0), **cast)
+        for uc, e1, e2, s, t, hs, ht in groups:
+            uc, e1, e2, s, t = (x.to(**cast) for x in (uc, e1, e2, s, t))
+            n_patch, S, T = s.shape[0], s.shape[1], t.shape[1]
+            # patches that may reach into the main lobe: their lattice directions get the exact test
+            reach = torch.sqrt(s.abs().amax(1) ** 2 + t.abs().amax(1) ** 2).clamp_max(1).asin()
+            near = (u0 @ uc.T) >= torch.cos((reach[None, :] + rad.amax(-1, keepdim=True)).clamp_max(math.pi)) - 1e-9
+            per_block = max(1, int(self.chunk) // max(1, B * S * T))
+            for p0 in range(0, n_patch, per_block):
+                sl = slice(p0, min(p0 + per_block, n_patch))
+                p = _patch_power(pos, a, k, uc[sl], e1[sl], e2[sl], s[sl], t[sl])  # (B, Pb, S, T)
+                for b, j in near[:, sl].nonzero().tolist():
+                    u = self._lattice_directions(uc[p0 + j], e1[p0 + j], e2[p0 + j], s[p0 + j], t[p0 + j])
+                    inside = inside_mainlobe(u, u0[b], rad[b]).reshape(S, T)
+                    p[b, j] = torch.where(inside, torch.full_like(p[b, j], -1.0), p[b, j])
+                q = _block_max(p, bs, bt).reshape(B, -1)
+                kk = min(K, q.shape[1])
+                v, jb = q.topk(kk, dim=1)
+                # the lattice point of each chosen block's maximum
+                nb = (S // bs) * (T // bt)
+                jp, rem = jb // nb, jb % nb
+                r0, c0 = (rem // (T // bt)) * bs, (rem % (T // bt)) * bt
+                ds = torch.arange(bs, device=dev).repeat_interleave(bt)
+                dc = torch.arange(bt, device=dev).repeat(bs)
+                si, ti = r0[..., None] + ds, c0[..., None] + dc  # (B, kk, bs * bt)
+                flat = (jp[..., None] * S + si) * T + ti
+                w = torch.gather(p.reshape(B, -1), 1, flat.reshape(B, -1)).reshape(B, kk, -1).argmax(-1, keepdim=True)
+                si, ti, jp = torch.gather(si, 2, w)[..., 0], torch.gather(ti, 2, w)[..., 0], jp + p0
+                ss, tt = s[jp, si], t[jp, ti]
+                cu = torch.sqrt((1 - ss * ss - tt * tt).clamp_min(0))
+                u = cu[..., None] * uc[jp] + ss[..., None] * e1[jp] + tt[..., None] * e2[jp]
+                v_all = torch.cat([top_v, v], 1)
+                top_v, j = v_all.topk(min(K, v_all.shape[1]), dim=1)
+                top_u = torch.gather(torch.cat([top_u, u], 1), 1, j[..., None].expand(-1, -1, 3))
+                top_h = torch.gather(torch.cat([top_h, torch.full_like(v, min(hs, ht), dtype=dt)], 1), 1, j)
+        top_u = top_u / torch.linalg.norm(top_u, dim=-1, keepdim=True)
         # 2) trust-region Newton on the exact pattern
-        best_p, best_u = self._refine(pos, a, k, u, u0, rad, h)
+        best_p, best_u = self._refine(pos, a, k, top_u, u0, rad, top_h)
         p_main = _power(pos, a, u0.unsqueeze(-2), wavelength)[:, 0]
         val, arg = best_p.max(-1)
         where = best_u[torch.arange(B, device=dev), arg]
@@ -560,11 +574,12 @@ class RefinedSampler:
         return (c[..., None] * uc + S_[..., None] * e1 + T_[..., None] * e2).reshape(-1, 3)
 
     def _refine(self, pos, a, k, u, u0, rad, h):
-        """Trust-region Newton ascent of |AF|^2 from each u (B, K, 3), outside the main lobe."""
+        """Trust-region Newton ascent of |AF|^2 from each u (B, K, 3), outside the main lobe; the trust
+        radius starts at ``h`` (B, K) rad (the lattice step) and never exceeds 4 h."""
         inside = inside_mainlobe(u, u0, rad)
         P, g, H, e1, e2 = _power_and_derivatives(pos, a, k, u)
         P = torch.where(inside, torch.full_like(P, -1.0), P)
-        delta = torch.full_like(P, float(h))
+        delta = h.clone()
         for _ in range(int(self.rounds)):
             hss, hst, htt = H
             det = hss * htt - hst * hst
@@ -590,7 +605,7 @@ class RefinedSampler:
             g = torch.where(okv, gt_, g)
             H = tuple(torch.where(ok, x, y) for x, y in zip(Ht, H))
             e1, e2 = torch.where(okv, e1t, e1), torch.where(okv, e2t, e2)
-            delta = torch.where(ok, torch.maximum(2 * norm, delta).clamp_max(4 * float(h)), 0.25 * norm)
+            delta = torch.where(ok, torch.minimum(torch.maximum(2 * norm, delta), 4 * h), 0.25 * norm)
             if bool((delta < 1e-13).all()):
                 break
         return P, u
