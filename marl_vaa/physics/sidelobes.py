@@ -21,6 +21,7 @@ of that half-angle (radians).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Union
@@ -312,11 +313,13 @@ _PATCH_PHASE_TOL = 0.1
 _BLOCK = (2, 4)
 
 
+@functools.lru_cache(maxsize=16)
 def _band_cells(half: float) -> list[tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]]:
     """A partition of the sphere into near-square cells about ``2 half`` rad across, in groups: the two
     polar caps (radius ``half`` about +-z), then latitude bands of equal height cut into equal longitude spans.
 
-    -> per group: centres (P, 3), tangent bases e1 (east), e2 = u_c x e1 and boundary samples (P, 128, 3), float64.
+    -> per group: centres (P, 3), tangent bases e1 (east), e2 = u_c x e1 and boundary samples (P, 128, 3),
+    float64 (cached: callers must not modify them).
     """
     f = torch.linspace(0.0, 1.0, 32, dtype=torch.float64)
     n_bands = max(1, math.ceil((math.pi - 2 * half) / (2 * half)))
@@ -371,8 +374,12 @@ def _sphere_patches(half_extent: float, cov: torch.Tensor, k: float, spacing: fl
         sig = torch.einsum("pc,bcd,pd->bp", e, cov, e).clamp_min(0).sqrt().amax().clamp_min(min_sigma)
         return min(max_step, float(spacing / (k * sig)))
 
-    half = min(0.4, (4 * _PATCH_PHASE_TOL / max(half_extent, 1e-9)) ** 0.25)
+    # cell half-sizes run down the ladder 0.4 * 0.9^j rad (so that cells are reused across calls), from
+    # the first rung below the estimate s = t = half, zeta s^2 t^2 / 4 = tolerance
+    guess = (4 * _PATCH_PHASE_TOL / max(half_extent, 1e-9)) ** 0.25
+    j = max(0, math.ceil(math.log(min(guess, 0.4) / 0.4) / math.log(0.9) - 1e-9))
     while True:
+        half = 0.4 * 0.9 ** j
         out, worst, rho_max = [], 0.0, 0.0
         for uc, e1, e2, edge in _band_cells(half):
             uc, e1, e2, edge = uc @ rot.T, e1 @ rot.T, e2 @ rot.T, edge @ rot.T
@@ -391,7 +398,7 @@ def _sphere_patches(half_extent: float, cov: torch.Tensor, k: float, spacing: fl
             out.append((uc, e1, e2, s, t, hs, ht))
         if rho_max < 0.5 and worst <= _PATCH_PHASE_TOL:
             return out
-        half *= 0.9
+        j += 1
 
 
 def _patch_power(pos, a, k, uc, e1, e2, s, t) -> torch.Tensor:
@@ -438,17 +445,17 @@ def _block_max(p: torch.Tensor, bs: int, bt: int) -> torch.Tensor:
 
 
 def _power_and_derivatives(pos, a, k, u):
-    """|AF|^2 at directions u (B, K, 3), its gradient g (B, K, 2) and Hessian (B, K, 2, 2) with respect to
-    the orthographic coordinates (s, t) of ``tangent_basis(u)``, and that basis.
+    """|AF|^2 of arrays pos (M, N, 3) m, a (M, N) at directions u (M, 3), its gradient g (M, 2) and Hessian
+    (hss, hst, htt) with respect to the orthographic coordinates (s, t) of ``tangent_basis(u)``, and that basis.
 
     With F = sum_i a_i e^{j phi_i}, phi_i(s, t) = k r_i . (sqrt(1 - s^2 - t^2) u + s e1 + t e2):
     P_s = 2 Re(F* F_s), P_ss = 2 Re(F* F_ss) + 2 |F_s|^2, ..., with phi_s = k r.e1, phi_ss = -k r.u.
     """
     e1, e2 = tangent_basis(u)
-    zeta = k * torch.einsum("bnc,bkc->bkn", pos, u)
-    pp = k * torch.einsum("bnc,bkc->bkn", pos, e1)
-    qq = k * torch.einsum("bnc,bkc->bkn", pos, e2)
-    w = a.unsqueeze(-2) * torch.polar(torch.ones_like(zeta), zeta)  # (B, K, N)
+    zeta = k * torch.einsum("mnc,mc->mn", pos, u)
+    pp = k * torch.einsum("mnc,mc->mn", pos, e1)
+    qq = k * torch.einsum("mnc,mc->mn", pos, e2)
+    w = a * torch.polar(torch.ones_like(zeta), zeta)  # (M, N)
     F = w.sum(-1)
     G1, G2 = (w * pp).sum(-1), (w * qq).sum(-1)
     Z = (w * zeta).sum(-1)
@@ -460,7 +467,50 @@ def _power_and_derivatives(pos, a, k, u):
     hss = hz - 2 * (cF * H11).real + 2 * G1.abs().square()
     htt = hz - 2 * (cF * H22).real + 2 * G2.abs().square()
     hst = -2 * (cF * H12).real + 2 * (G1.conj() * G2).real
-    return P, g, (hss, hst, htt), e1, e2
+    return P, g, torch.stack([hss, hst, htt], -1), e1, e2
+
+
+def _outside(u, u0, rad) -> torch.Tensor:
+    """True where u (M, 3) is outside the main lobe of direction u0 (M, 3) and radii rad (M, C)."""
+    return ~inside_mainlobe(u.unsqueeze(-2), u0, rad)[..., 0]
+
+
+def _newton_ascent(pos, a, k, u, u0, rad, h, rounds: int):
+    """Trust-region Newton ascent of |AF|^2 from each u (M, 3), outside the main lobe; one array
+    pos (M, N, 3), a (M, N), u0 (M, 3), rad (M, C) per start. The trust radius starts at ``h`` (M,) rad
+    (the lattice step) and never exceeds 4 h; a start stops once its radius falls below 1e-6 h
+    (|AF|^2 then changes by ~1e-12 relative). -> (|AF|^2 (M,), u (M, 3))."""
+    P, g, H, e1, e2 = _power_and_derivatives(pos, a, k, u)
+    P = torch.where(_outside(u, u0, rad), P, torch.full_like(P, -1.0))
+    delta = h.clone()
+    for _ in range(int(rounds)):
+        act = (delta > 1e-6 * h).nonzero()[:, 0]
+        if act.numel() == 0:
+            break
+        ga, Ha, da, ua = g[act], H[act], delta[act], u[act]
+        hss, hst, htt = Ha.unbind(-1)
+        det = hss * htt - hst * hst
+        concave = (hss < 0) & (det > 0)
+        safe = torch.where(concave, det, torch.ones_like(det))
+        newton = torch.stack([-(htt * ga[:, 0] - hst * ga[:, 1]) / safe, -(-hst * ga[:, 0] + hss * ga[:, 1]) / safe], -1)
+        ascent = ga / torch.linalg.norm(ga, dim=-1, keepdim=True).clamp_min(1e-300) * da[:, None]
+        step = torch.where(concave[:, None], newton, ascent)
+        norm = torch.linalg.norm(step, dim=-1)
+        step = step * torch.where(norm > da, da / norm.clamp_min(1e-300), torch.ones_like(norm))[:, None]
+        norm = torch.minimum(norm, da)
+        c = torch.sqrt((1 - norm * norm).clamp_min(0))
+        trial = c[:, None] * ua + step[:, :1] * e1[act] + step[:, 1:] * e2[act]
+        trial = trial / torch.linalg.norm(trial, dim=-1, keepdim=True)
+        Pt, gt, Ht, e1t, e2t = _power_and_derivatives(pos[act], a[act], k, trial)
+        ok = (Pt > P[act]) & _outside(trial, u0[act], rad[act])
+        okv = ok[:, None]
+        u[act] = torch.where(okv, trial, ua)
+        P[act] = torch.where(ok, Pt, P[act])
+        g[act] = torch.where(okv, gt, ga)
+        H[act] = torch.where(okv, Ht, Ha)
+        e1[act], e2[act] = torch.where(okv, e1t, e1[act]), torch.where(okv, e2t, e2[act])
+        delta[act] = torch.where(ok, torch.minimum(torch.maximum(2 * norm, da), 4 * h[act]), 0.25 * norm)
+    return P, u
 
 
 @dataclass
@@ -561,10 +611,13 @@ class RefinedSampler:
                 top_h = torch.gather(torch.cat([top_h, torch.full_like(v, min(hs, ht), dtype=dt)], 1), 1, j)
         top_u = top_u / torch.linalg.norm(top_u, dim=-1, keepdim=True)
         # 2) trust-region Newton on the exact pattern
-        best_p, best_u = self._refine(pos, a, k, top_u, u0, rad, top_h)
+        Kc = top_u.shape[1]
+        bi = torch.arange(B, device=dev).repeat_interleave(Kc)
+        best_p, best_u = _newton_ascent(pos[bi], a[bi], k, top_u.reshape(-1, 3), u0[bi], rad[bi], top_h.reshape(-1),
+                                        int(self.rounds))
         p_main = _power(pos, a, u0.unsqueeze(-2), wavelength)[:, 0]
-        val, arg = best_p.max(-1)
-        where = best_u[torch.arange(B, device=dev), arg]
+        val, arg = best_p.reshape(B, Kc).max(-1)
+        where = best_u.reshape(B, Kc, 3)[torch.arange(B, device=dev), arg]
         return (val / p_main).reshape(batch), where.reshape(*batch, 3)
 
     @staticmethod
@@ -572,43 +625,6 @@ class RefinedSampler:
         S_, T_ = torch.meshgrid(s, t, indexing="ij")
         c = torch.sqrt((1 - S_ * S_ - T_ * T_).clamp_min(0))
         return (c[..., None] * uc + S_[..., None] * e1 + T_[..., None] * e2).reshape(-1, 3)
-
-    def _refine(self, pos, a, k, u, u0, rad, h):
-        """Trust-region Newton ascent of |AF|^2 from each u (B, K, 3), outside the main lobe; the trust
-        radius starts at ``h`` (B, K) rad (the lattice step) and never exceeds 4 h."""
-        inside = inside_mainlobe(u, u0, rad)
-        P, g, H, e1, e2 = _power_and_derivatives(pos, a, k, u)
-        P = torch.where(inside, torch.full_like(P, -1.0), P)
-        delta = h.clone()
-        for _ in range(int(self.rounds)):
-            hss, hst, htt = H
-            det = hss * htt - hst * hst
-            concave = (hss < 0) & (det > 0)
-            safe = torch.where(concave, det, torch.ones_like(det))
-            newton = torch.stack([-(htt * g[..., 0] - hst * g[..., 1]) / safe,
-                                  -(-hst * g[..., 0] + hss * g[..., 1]) / safe], -1)
-            gn = torch.linalg.norm(g, dim=-1, keepdim=True)
-            ascent = g / gn.clamp_min(1e-300) * delta.unsqueeze(-1)
-            step = torch.where(concave.unsqueeze(-1), newton, ascent)
-            norm = torch.linalg.norm(step, dim=-1)
-            scale = torch.where(norm > delta, delta / norm.clamp_min(1e-300), torch.ones_like(norm))
-            step = step * scale.unsqueeze(-1)
-            norm = torch.minimum(norm, delta)
-            c = torch.sqrt((1 - norm * norm).clamp_min(0))
-            trial = c[..., None] * u + step[..., :1] * e1 + step[..., 1:] * e2
-            trial = trial / torch.linalg.norm(trial, dim=-1, keepdim=True)
-            Pt, gt_, Ht, e1t, e2t = _power_and_derivatives(pos, a, k, trial)
-            ok = (Pt > P) & ~inside_mainlobe(trial, u0, rad)
-            okv = ok.unsqueeze(-1)
-            u = torch.where(okv, trial, u)
-            P = torch.where(ok, Pt, P)
-            g = torch.where(okv, gt_, g)
-            H = tuple(torch.where(ok, x, y) for x, y in zip(Ht, H))
-            e1, e2 = torch.where(okv, e1t, e1), torch.where(okv, e2t, e2)
-            delta = torch.where(ok, torch.minimum(torch.maximum(2 * norm, delta), 4 * h), 0.25 * norm)
-            if bool((delta < 1e-13).all()):
-                break
-        return P, u
 
 
 SamplerLike = Union[str, _FixedSampler, "RefinedSampler", "DenseSampler"]
