@@ -28,6 +28,7 @@ from marl_vaa.physics import (
     directivity_quadrature,
     fibonacci_directions,
     grid_directions,
+    inside_mainlobe,
     mainlobe_radius,
     make_sampler,
     max_sidelobe_level,
@@ -381,6 +382,91 @@ def test_sampler_by_name_and_object_and_errors():
     for f in bad:
         with pytest.raises(ValueError):
             f()
+
+
+def _small_swarm(n, seed, extent=(5.0, 5.0, 2.0), weights=False):
+    """A random ~5 m swarm (lobes ~10x wider than the paper's, so brute force is cheap), steered at a
+    random direction; ``weights``: random amplitudes in [0.3, 1] and centimetre position errors."""
+    rng = np.random.default_rng(seed)
+    r = rng.uniform(0, 1, (n, 3)) * np.array(extent)
+    u0 = rng.normal(size=3)
+    u0 /= np.linalg.norm(u0)
+    a = np.exp(1j * steering_phases(r, u0, LAM, reference=r.mean(0)))
+    if weights:
+        a = a * rng.uniform(0.3, 1.0, n)
+        r = r + rng.normal(0, 0.01, r.shape)
+    return r, a, u0
+
+
+@pytest.mark.parametrize("n,seed,weights,mainlobe", [(5, 1, False, None), (8, 2, True, None), (8, 3, False, 0.05),
+                                                     (12, 4, True, None)])
+def test_refined_agrees_with_dense_brute_force(n, seed, weights, mainlobe):
+    from marl_vaa.physics.sidelobes import DenseSampler
+
+    r, a, u0 = _small_swarm(n, seed, weights=weights)
+    ref = max_sidelobe_level(r, a, u0, LAM, sampler=DenseSampler(coarse_points=1 << 18, top_k=256), mainlobe=mainlobe)
+    m, where = max_sidelobe_level(r, a, u0, LAM, sampler=RefinedSampler(), mainlobe=mainlobe, return_direction=True)
+    assert abs(m - ref) <= 0.1
+    # the reported direction has that level and lies outside the main lobe
+    p = np.abs(array_factor(r, a, np.stack([where, u0]), LAM)) ** 2
+    assert db(p[0] / p[1]) == pytest.approx(m, abs=1e-9)
+    rad = mainlobe_radius(r, a, u0, LAM) if mainlobe is None else np.array([mainlobe])
+    assert not bool(inside_mainlobe(torch.from_numpy(where[None]), torch.from_numpy(u0), torch.from_numpy(rad))[0])
+    # fixed direction sets are lower bounds of it
+    for s in (FibonacciSampler(4096), GridSampler(1.0)):
+        assert max_sidelobe_level(r, a, u0, LAM, sampler=s, mainlobe=mainlobe) <= m + 1e-9
+
+
+def test_refined_patch_model_and_coverage():
+    from marl_vaa.physics import sidelobes as sl
+
+    r, a, u0 = _small_swarm(7, 5)
+    pos = torch.from_numpy(r - r.mean(0))
+    cov = (pos.T @ pos / len(r))[None]
+    k = 2 * math.pi / LAM
+    half_extent = k * float(torch.linalg.norm(pos, dim=-1).max())
+    groups = sl._sphere_patches(half_extent, cov, k, 1.0, 0.1, LAM)
+    dirs = fibonacci_directions(20000, dtype=torch.float64)
+    covered = torch.zeros(len(dirs), dtype=torch.bool)
+    for uc, e1, e2, s, t, hs, ht in groups:
+        # the lattice step is spacing / (k sigma_e) along each tangent direction
+        for e, h in ((e1, hs), (e2, ht)):
+            sig = torch.einsum("pc,cd,pd->p", e, cov[0], e).sqrt().max()
+            assert h == pytest.approx(min(0.1, 1.0 / (k * max(float(sig), LAM))))
+        # the separable patch model errs by at most sum |a_i| * tolerance on every lattice direction
+        j = len(uc) // 2
+        p = sl._patch_power(pos[None], torch.from_numpy(a)[None], k, uc[j:j + 1], e1[j:j + 1], e2[j:j + 1],
+                            s[j:j + 1], t[j:j + 1])[0, 0]
+        u = sl.RefinedSampler._lattice_directions(uc[j], e1[j], e2[j], s[j], t[j])
+        exact = torch.from_numpy(np.abs(array_factor(r, a, u.numpy(), LAM)) ** 2).reshape(p.shape)
+        bound = np.abs(a).sum() * sl._PATCH_PHASE_TOL
+        assert float((p.double().sqrt() - exact.sqrt()).abs().max()) <= bound + 1e-3
+        # every direction lies in some patch's (s, t) box, on the patch's side of the sphere
+        ds, dt_ = dirs @ e1.T, dirs @ e2.T
+        inside = ((dirs @ uc.T) > 0) & (ds >= s[:, 0] - hs / 2) & (ds <= s[:, -1] + hs / 2) \
+            & (dt_ >= t[:, 0] - ht / 2) & (dt_ <= t[:, -1] + ht / 2)
+        covered |= inside.any(1)
+    assert bool(covered.all())
+
+
+def test_refined_sampler_parameters_old_and_new():
+    # configs written for the dense default name these; they still build and describe themselves
+    old = make_sampler("refined", coarse_points=4194304, top_k=1024, rounds=40)
+    assert isinstance(old, RefinedSampler) and "coarse_points=4194304" in old.describe()
+    assert RefinedSampler().describe() == "refined(spacing=1.0, top_k=1024, rounds=40)"
+    # the density floor: coarse_points caps the lattice step, so a larger floor never reads lower here
+    r, a, u0 = _small_swarm(6, 7)
+    m_floor = max_sidelobe_level(r, a, u0, LAM, sampler=RefinedSampler(coarse_points=1 << 20))
+    m = max_sidelobe_level(r, a, u0, LAM, sampler=RefinedSampler())
+    assert abs(m_floor - m) <= 0.1
+    # a batch gives each swarm's own value
+    rs, As, us = zip(*[_small_swarm(6, 10 + i, weights=True) for i in range(3)])
+    mb = max_sidelobe_level(np.stack(rs), np.stack(As), np.stack(us), LAM, sampler=RefinedSampler())
+    for i in range(3):
+        assert mb[i] == pytest.approx(max_sidelobe_level(rs[i], As[i], us[i], LAM, sampler=RefinedSampler()), abs=0.01)
+    for bad in (dict(spacing=0.0), dict(chunk=0), dict(coarse_points=4), dict(top_k=0), dict(rounds=0)):
+        with pytest.raises(ValueError):
+            RefinedSampler(**bad)
 
 
 def test_fibonacci_and_grid_directions_are_unit_and_cover_sphere():
