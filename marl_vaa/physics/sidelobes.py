@@ -237,10 +237,11 @@ class GridSampler(_FixedSampler):
 class DenseSampler:
     """Brute force: a dense Fibonacci pass, then local refinement of its ``top_k`` best directions.
 
-    The reference that ``RefinedSampler`` is checked against (slow: about 2.5 s per swarm at
-    N = 16 with the defaults on one CPU thread). Each candidate climbs to its local peak by a 3x3 pattern search in the tangent plane whose step
-    starts at half the coarse spacing and halves whenever no neighbour is higher, ``rounds`` times.
-    Directions inside the main lobe are never accepted.
+    The reference that ``RefinedSampler`` is checked against (slow: about 2.7 s of CPU per swarm at
+    N = 16 with the defaults on one thread, docs/sidelobe_accuracy.md). Each candidate climbs to its
+    local peak by a 3x3 pattern search in the tangent plane whose step starts at half the coarse
+    spacing and halves whenever no neighbour is higher, ``rounds`` times. Directions inside the main
+    lobe are never accepted.
     """
 
     coarse_points: int = 1 << 22
@@ -492,7 +493,8 @@ def _newton_ascent(pos, a, k, u, u0, rad, h, rounds: int):
         det = hss * htt - hst * hst
         concave = (hss < 0) & (det > 0)
         safe = torch.where(concave, det, torch.ones_like(det))
-        newton = torch.stack([-(htt * ga[:, 0] - hst * ga[:, 1]) / safe, -(-hst * ga[:, 0] + hss * ga[:, 1]) / safe], -1)
+        newton = torch.stack([-(htt * ga[:, 0] - hst * ga[:, 1]) / safe,
+                              -(-hst * ga[:, 0] + hss * ga[:, 1]) / safe], -1)
         ascent = ga / torch.linalg.norm(ga, dim=-1, keepdim=True).clamp_min(1e-300) * da[:, None]
         step = torch.where(concave[:, None], newton, ascent)
         norm = torch.linalg.norm(step, dim=-1)
