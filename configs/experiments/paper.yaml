@@ -19,7 +19,8 @@
 #   the paper-8 worker also trains the cross-wind runs (2 winds x 2 seeds MAPPO, ~17 min).
 # - main evaluation: (6 algos x 3 seeds + 3 fixed) = 21 policies x 15 scenarios = 315 cells; the oracle is
 #   solved once per scenario (evaluate.reference_trace) and shared by all 21 policies, so a cell costs
-#   ~1.8 s (20 episodes) + ~2.5-3.5 s (1 refined episode) ~ 25-30 min per preset.
+#   ~1.8 s (20 episodes) + ~2.5-3.5 s (1 refined episode, measured with the earlier dense refined search;
+#   the current one is about 20x faster) ~ 25-30 min per preset.
 # - noise: 4 scenarios x 7 policy instances; cross-wind 20 cells; paper values 20 swarms: ~6 min.
 # - final pass: cross-size 30 cells, episode traces for the figures, report: ~8 min.
 name: paper

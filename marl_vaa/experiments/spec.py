@@ -25,7 +25,7 @@ key and the allowed values)::
       refined_episodes: 3                         # episodes with refined / held-out M (last step); 0 = none
       seed: 1000003                               # evaluation seed (default evaluate.EVAL_SEED)
       wind_params: {dryden: {intensity: moderate}}   # per wind type; defaults below
-      refined_sampler: {coarse_points: 4194304, top_k: 1024, rounds: 40}   # RefinedSampler arguments
+      refined_sampler: {top_k: 1024, rounds: 40}       # RefinedSampler arguments
       env: {}                                     # extra EnvConfig overrides for evaluation only
     generalisation:                               # optional
       wind: dryden                                # reference scenario (default: dryden if evaluated, else

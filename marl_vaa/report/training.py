@@ -89,7 +89,7 @@ def write_training_doc(results: dict, command: str, episodes: int, refined_episo
          "",
          "Scenario: configs/<algo>-<preset>.yaml — moderate Dryden turbulence (W20 = 15.4 m/s) on a 5 m/s mean wind, "
          "position-hold motion, reward `db` = D_dB - M_dB - p0, M on the 4096-direction antipodal Fibonacci "
-         "sampler; M refined = RefinedSampler (dense 2^22 Fibonacci + local refinement) at the last step of the first "
+         "sampler; M refined = RefinedSampler (a lattice set by the aperture + Newton refinement, docs/model.md section 3) at the last step of the first "
          f"{refined_episodes} episodes; M held-out = a randomly rotated 4096-point Fibonacci set at the same step.",
          "",
          "Why gamma = 0: the weights do not change where the UAVs fly or what they observe next, so the problem is a "
