@@ -126,3 +126,14 @@ def test_experiments_and_report_import_only_downward_and_no_private_names():
                 assert not [a.name for a in node.names if a.name.startswith("_")], f"{f.name}: private import from {mod}"
     pattern = (root / "physics" / "pattern.py").read_text()
     assert "core" not in [n.module for n in ast.walk(ast.parse(pattern)) if isinstance(n, ast.ImportFrom)]
+
+
+def test_cell_keys_of_first_release_scenarios_do_not_change_with_later_fields():
+    """Cells cached before a field existed stay valid: a later field enters the key only when set."""
+    from marl_vaa.config import load_env_config
+    from marl_vaa.experiments.cells import FIRST_RELEASE_FIELDS, env_key
+
+    paper = load_env_config("paper-8", wind="dryden")
+    assert set(env_key(paper)) == FIRST_RELEASE_FIELDS
+    realistic = env_key(load_env_config("realistic-8"))
+    assert realistic["beam_timing"] == "interval" and set(realistic) > FIRST_RELEASE_FIELDS

@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Callable, Optional, Union
 
 from ..algos.policies import retarget
+from ..config import EnvConfig
 from ..evaluate import evaluate_policy, reference_trace, resolve_policy
 from ..runio import write_json
 from .spec import Experiment, RunSpec, Scenario
@@ -38,6 +39,21 @@ def sha1_file(path: Path) -> str:
         for chunk in iter(lambda: f.read(1 << 20), b""):
             h.update(chunk)
     return h.hexdigest()
+
+
+#: the EnvConfig fields of the first release; a field added later enters a cache key only when it is set
+#: away from its default, so cells cached before it existed stay valid
+FIRST_RELEASE_FIELDS = frozenset((
+    "n_uavs", "wavelength", "x_range", "y_range", "z_range", "d_min", "bs_position", "dt", "max_cycles", "wind",
+    "wind_speed", "wind_direction", "wind_params", "motion", "motion_params", "observation", "agent_id",
+    "position_noise", "wind_speed_noise", "wind_direction_noise", "reward", "action_penalty", "action_mode",
+    "n_levels", "sampler", "sampler_params", "mainlobe", "directivity_domain", "info_oracle", "device", "dtype"))
+
+
+def env_key(cfg: EnvConfig) -> dict:
+    """The scenario part of a cell's cache key: ``cfg.to_dict()`` without later fields left at their default."""
+    d, default = cfg.to_dict(), EnvConfig().to_dict()
+    return {k: v for k, v in d.items() if k in FIRST_RELEASE_FIELDS or v != default[k]}
 
 
 def digest(key: dict) -> str:
@@ -104,7 +120,7 @@ class CellCache:
         """The scenario's per-step oracle and static directivity, solved once and cached."""
         exp = self.exp
         cfg = exp.eval_env_config(sc)
-        key = {"env": cfg.to_dict(), "episodes": exp.episodes, "seed": exp.eval_seed}
+        key = {"env": env_key(cfg), "episodes": exp.episodes, "seed": exp.eval_seed}
         path = self.out / "cells" / "_reference" / f"{sc.label}-{digest(key)}.json"
         if path in self._memo:
             return self._memo[path]
@@ -121,7 +137,7 @@ class CellCache:
         exp = self.exp
         cfg = exp.eval_env_config(sc)
         cross = (not isinstance(source, str)) and source.preset != sc.preset
-        key = {"env": cfg.to_dict(), "episodes": exp.episodes, "seed": exp.eval_seed,
+        key = {"env": env_key(cfg), "episodes": exp.episodes, "seed": exp.eval_seed,
                "refined_episodes": exp.refined_episodes, "refined_sampler": exp.refined().describe(),
                "policy": self._fingerprint(source), "n_uavs": cfg.n_uavs if cross else None}
         label = self.policy_label(source, sc.preset if cross else None)
