@@ -464,8 +464,7 @@ def write_doc(path: Path, res: dict) -> None:
               "One training update (32 envs x 50 steps, paper-8, configs/<algo>-paper-8.yaml) after a warm-up "
               "update, 1 and 2 torch threads interleaved in one process. One thread per process is the default "
               "(`torch_threads: 1` in configs/*.yaml, `marl-vaa quickstart --threads 1`): on a machine shared with "
-              "other work a second thread waits for cores that are busy, and it also splits the small matrices of "
-              "these networks; an idle machine was not measured here.", ""]
+              "other work a second thread waits for cores that are busy; an idle machine was not measured here.", ""]
         L += _md_table(["algorithm", "torch threads", "env-steps/s", "load average"],
                        [[r["algo"], r["threads"], f"{r['env_steps_per_s']:.0f}", f"{r['load']:.1f}"] for r in data["threads"]])
         L += [""]
