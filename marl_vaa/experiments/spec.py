@@ -9,7 +9,7 @@ key and the allowed values)::
     fixed_policies: [static, phase_rule, oracle]  # non-learning, evaluated everywhere (once: no seed)
     presets: [paper-8, paper-16]
     seeds: [0, 1, 2]                              # training seeds
-    torch_threads: 2                              # torch.set_num_threads for training and evaluation
+    torch_threads: 1                              # torch.set_num_threads for training and evaluation (default 1)
     base_configs: configs                         # where configs/<algo>-<preset>.yaml live (default: the repo's)
     train_env:                                    # EnvConfig overrides for training (no 'preset')
       motion: hold
@@ -330,7 +330,7 @@ def _validate(data: dict) -> Experiment:
     seeds = _list("seeds", data["seeds"])
     for s in seeds:
         _int("seeds[]", s, 0)
-    threads = _int("torch_threads", data.get("torch_threads", 2), 1)
+    threads = _int("torch_threads", data.get("torch_threads", 1), 1)
     base_configs = Path(data.get("base_configs") or _default_base_configs())
 
     train_env = _mapping("train_env", data.get("train_env"), [f for f in FIELD_NAMES])
