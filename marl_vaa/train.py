@@ -1,14 +1,19 @@
 """``marl-vaa train``: train one algorithm from a YAML config into a run directory.
 
-    marl-vaa train --config configs/mappo-paper-8.yaml [--set train.lr=0.001 ...] [--resume RUN_DIR]
+    marl-vaa train --config configs/mappo-paper-8.yaml [--set train.lr=0.001 ...] [--overwrite]
+    marl-vaa train --resume RUN_DIR [--set train.total_env_steps=...]
 
 A training config is YAML with keys ``algo`` (mappo, ppo_la, ppo, ddpg, sac, dqn), ``seed``,
 ``run_dir``, ``env`` (EnvConfig fields plus ``preset``), ``train`` (the algorithm's
-hyperparameters) and ``checkpoint_every`` (updates). The run directory holds the resolved
-config, the code version, TensorBoard logs (``tb/``), ``progress.csv`` (the learning curve),
-``checkpoints/latest.pt`` (written atomically every ``checkpoint_every`` updates, at the end and
-on Ctrl-C) and the final policy ``policy.pt``. ``--resume RUN_DIR`` continues a recurrent-PPO run
-from its last checkpoint exactly as if it had never stopped (same parameters at the end on CPU).
+hyperparameters), ``checkpoint_every`` (updates) and ``torch_threads`` (default 1). The run
+directory (``run_dir``, relative to the current directory) holds the resolved config, the code
+version, TensorBoard logs (``tb/``), ``progress.csv`` (the learning curve),
+``checkpoints/latest.pt`` and ``checkpoints/previous.pt`` (the one before it, the fallback when the
+latest is damaged) and the final policy ``policy.pt``. A directory that already holds a run is
+refused unless ``--overwrite``. Checkpoints hold the trainer at an update boundary only (Ctrl-C
+discards the unfinished update), so ``--resume RUN_DIR`` continues a recurrent-PPO run exactly as if
+it had never stopped (same tensors at the end on CPU). Everything is validated before anything is
+written.
 """
 
 from __future__ import annotations
@@ -16,27 +21,46 @@ from __future__ import annotations
 import argparse
 import copy
 import dataclasses
+import io
 import math
+import shutil
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Optional
+from typing import Any, Optional, Union
 
 import torch
 import yaml
 
-from .config import load_env_config
-from .runio import atomic_torch_save, code_version, torch_load, write_csv, write_yaml
+from .algos.ppo import PPOConfig
+from .algos.registry import ALGOS, RECURRENT_ALGOS, SB3_ALGOS
+from .artifacts import (RUN_ARTEFACTS, atomic_write_text, code_version, read_checkpoint, write_checkpoint,
+                        write_csv, write_yaml)
+from .config import EnvConfig, load_env_config
+from .resources import CONFIGS, bundled_path, find_config
+from .yaml_input import apply_sets, read_yaml_mapping
 
-RECURRENT_ALGOS = ("mappo", "ppo_la")
-SB3_ALGOS = ("ppo", "ddpg", "sac", "dqn")
-ALGOS = RECURRENT_ALGOS + SB3_ALGOS
 TOP_KEYS = ("algo", "seed", "run_dir", "env", "train", "checkpoint_every", "torch_threads")
 
 
 @dataclass
+class SB3Settings:
+    """The ``train:`` block of an SB3 run, parsed: run size and the SB3 constructor arguments."""
+
+    num_envs: int = 16  #: parallel swarms (dqn: copies of the parallel env)
+    total_env_steps: int = 100_000  #: cap on swarm transitions
+    max_wall_time_s: float = 840.0  #: cap on wall time (s)
+    hyperparams: dict = field(default_factory=dict)  #: SB3 constructor arguments (sb3_baselines.allowed_hyperparams)
+
+
+@dataclass
 class TrainConfig:
-    """A training run: algorithm, seed, environment, hyperparameters, where to write."""
+    """A training run: algorithm, seed, environment, hyperparameters, where to write.
+
+    ``env`` and ``train`` are the mappings as written in the YAML file (saved as such in the run's
+    config.yaml); :meth:`validate` parses them once into an :class:`EnvConfig` (``env_config()``) and a
+    ``PPOConfig`` (``ppo_config()``) or :class:`SB3Settings` (``sb3_settings()``).
+    """
 
     algo: str
     seed: int = 0
@@ -45,35 +69,70 @@ class TrainConfig:
     train: dict = field(default_factory=dict)
     checkpoint_every: int = 10
     torch_threads: Optional[int] = None
+    _env: Optional[EnvConfig] = field(default=None, init=False, repr=False, compare=False)
+    _hyper: Any = field(default=None, init=False, repr=False, compare=False)
 
     def validate(self) -> "TrainConfig":
-        """Check every field; hyperparameters are checked by the algorithm's own config class."""
-        if self.algo not in ALGOS:
+        """Check every field and parse ``env`` and ``train``; ValueError names the bad field and what is allowed."""
+        if not isinstance(self.algo, str) or self.algo not in ALGOS:
             raise ValueError(f"unknown algorithm {self.algo!r}; allowed: {', '.join(ALGOS)}")
         if not isinstance(self.seed, int) or isinstance(self.seed, bool):
             raise ValueError(f"seed must be an integer, got {self.seed!r}")
-        if not isinstance(self.checkpoint_every, int) or self.checkpoint_every < 1:
+        if not isinstance(self.checkpoint_every, int) or isinstance(self.checkpoint_every, bool) or self.checkpoint_every < 1:
             raise ValueError(f"checkpoint_every must be an integer >= 1 (updates), got {self.checkpoint_every!r}")
-        if not isinstance(self.env, dict) or not isinstance(self.train, dict):
-            raise ValueError("env and train must be mappings")
-        self.env_config()  # validates the environment
-        if self.algo in RECURRENT_ALGOS:
-            self.ppo_config()
+        if self.torch_threads is not None and (not isinstance(self.torch_threads, int) or
+                                               isinstance(self.torch_threads, bool) or self.torch_threads < 1):
+            raise ValueError(f"torch_threads must be an integer >= 1 or null (torch's default), got {self.torch_threads!r}")
+        if self.run_dir is not None and (not isinstance(self.run_dir, (str, Path)) or not str(self.run_dir).strip()):
+            raise ValueError(f"run_dir must be a folder path (a string) or null (runs/<algo>-<preset>-s<seed>), "
+                             f"got {self.run_dir!r}")
+        for name in ("env", "train"):
+            if not isinstance(getattr(self, name), dict):
+                raise ValueError(f"{name} must be a mapping of settings, got {getattr(self, name)!r}")
+        env = dict(self.env)
+        self._env = load_env_config(env.pop("preset", None), **env)
+        self._hyper = self._parse_ppo() if self.algo in RECURRENT_ALGOS else self._parse_sb3()
         return self
 
-    def env_config(self):
-        env = dict(self.env)
-        preset = env.pop("preset", None)
-        return load_env_config(preset, **env)
-
-    def ppo_config(self):
-        from .algos.ppo import PPOConfig
-
+    def _parse_ppo(self) -> PPOConfig:
         names = {f.name for f in dataclasses.fields(PPOConfig)} - {"wiring"}
         unknown = sorted(set(self.train) - names)
         if unknown:
             raise ValueError(f"unknown {self.algo} hyperparameter(s) {unknown}; allowed: {', '.join(sorted(names))}")
         return PPOConfig(wiring=self.algo, **self.train).validate()
+
+    def _parse_sb3(self) -> SB3Settings:
+        try:
+            from .algos.sb3_baselines import check_env_config, check_hyperparams
+        except ImportError as e:  # SB3 is an optional extra
+            raise ValueError(f"algo {self.algo!r} needs Stable-Baselines3 ({e}); install it with "
+                             'pip install "marl-vaa[baselines]" (or pip install -e ".[baselines]" in a checkout)') from None
+        check_hyperparams(self.algo, self.train)
+        check_env_config(self.algo, self._env)
+        hp = dict(self.train)
+        run = {k: hp.pop(k) for k in ("num_envs", "total_env_steps", "max_wall_time_s") if k in hp}
+        return SB3Settings(**run, hyperparams=hp)
+
+    def _parsed(self):
+        if self._env is None:
+            self.validate()
+        return self._env, self._hyper
+
+    def env_config(self) -> EnvConfig:
+        """The run's environment (parsed once by :meth:`validate`)."""
+        return self._parsed()[0]
+
+    def ppo_config(self) -> PPOConfig:
+        """The recurrent-PPO hyperparameters (``PPOConfig``) of a mappo / ppo_la run."""
+        if self.algo not in RECURRENT_ALGOS:
+            raise ValueError(f"{self.algo} is not a recurrent PPO algorithm ({', '.join(RECURRENT_ALGOS)})")
+        return self._parsed()[1]
+
+    def sb3_settings(self) -> SB3Settings:
+        """The run size and SB3 constructor arguments of an SB3 run."""
+        if self.algo not in SB3_ALGOS:
+            raise ValueError(f"{self.algo} is not a Stable-Baselines3 algorithm ({', '.join(SB3_ALGOS)})")
+        return self._parsed()[1]
 
     def resolved_run_dir(self) -> Path:
         if self.run_dir:
@@ -81,46 +140,27 @@ class TrainConfig:
         return Path("runs") / f"{self.algo}-{self.env.get('preset', 'custom')}-s{self.seed}"
 
     def to_dict(self) -> dict:
-        return dataclasses.asdict(self)
+        """The config as written (plain data: ``env`` and ``train`` as given)."""
+        return {k: copy.deepcopy(getattr(self, k)) for k in TOP_KEYS}
 
 
 def read_config_dir() -> Path:
-    """The repository's ``configs/`` folder (next to the package in a source checkout, or in the cwd)."""
-    for cand in (Path(__file__).resolve().parent.parent / "configs", Path.cwd() / "configs"):
-        if cand.is_dir():
-            return cand
-    raise FileNotFoundError("no configs/ folder found: run from a source checkout of marl-vaa")
+    """The bundled ``configs/`` folder (training configs and ``experiments/``), from any directory."""
+    return bundled_path(CONFIGS)
 
 
-def set_nested(d: dict, dotted: str, value) -> None:
-    """d['a']['b'] = value for dotted key 'a.b'."""
-    keys = dotted.split(".")
-    cur = d
-    for k in keys[:-1]:
-        if not isinstance(cur.setdefault(k, {}), dict):
-            raise ValueError(f"--set {dotted}: {k!r} is not a mapping")
-        cur = cur[k]
-    cur[keys[-1]] = value
+def load_train_config(path: Optional[Union[str, Path]] = None, sets: Optional[list[str]] = None,
+                      data: Optional[dict] = None) -> TrainConfig:
+    """Read a training YAML (or ``data``), apply ``--set key=value`` overrides, validate.
 
-
-def apply_sets(data: dict, sets: Optional[list[str]]) -> dict:
-    """A deep copy of ``data`` with ``--set KEY=VALUE`` items applied (dotted keys, YAML values)."""
-    data = copy.deepcopy(data)
-    for item in sets or []:
-        if "=" not in item:
-            raise ValueError(f"--set expects KEY=VALUE, got {item!r}")
-        k, v = item.split("=", 1)
-        set_nested(data, k, yaml.safe_load(v))
-    return data
-
-
-def load_train_config(path: Optional[str | Path] = None, sets: Optional[list[str]] = None, data: Optional[dict] = None) -> TrainConfig:
-    """Read a training YAML (or ``data``), apply ``--set key=value`` overrides, validate."""
+    ``path`` may also name a bundled config (``configs/mappo-paper-8.yaml`` from any directory).
+    Raises ValueError (one line naming the field or file) or FileNotFoundError."""
     if data is None:
         if path is None:
             raise ValueError("a training config path is required (--config FILE)")
-        with open(path) as f:
-            data = yaml.safe_load(f) or {}
+        data = read_yaml_mapping(find_config(path), what="training config")
+    elif not isinstance(data, dict):
+        raise ValueError(f"a training config must be a mapping, got {type(data).__name__}")
     data = apply_sets(data, sets)
     unknown = sorted(set(data) - set(TOP_KEYS))
     if unknown:
@@ -130,59 +170,186 @@ def load_train_config(path: Optional[str | Path] = None, sets: Optional[list[str
     return TrainConfig(**data).validate()
 
 
+# ---------------------------------------------------------------------- run directories
+#: what ``--resume`` may change (everything else is held by the checkpoint: env state, networks, optimiser)
+RESUME_CHANGEABLE = ("train.total_env_steps", "train.max_wall_time_s", "checkpoint_every", "torch_threads", "run_dir")
+#: torch threads per training process when the config sets none: at the quickstart's sizes one thread
+#: is faster than two on a 2-core machine (docs/reliability.md), and several workers never oversubscribe
+DEFAULT_TORCH_THREADS = 1
+
+STOP_MESSAGES = {"env_steps": "env-step budget reached", "wall_time": "wall-time cap {cap:g} s",
+                 "interrupted": "interrupted", "stop_after_updates": "stopped after the requested updates"}
+
+
+class RunDirError(ValueError):
+    """A run directory that cannot be used as asked (it holds another run, or its checkpoint does not fit)."""
+
+
+def existing_artefacts(run_dir: Path) -> list[str]:
+    """The run artefacts (``artifacts.RUN_ARTEFACTS``) already present in ``run_dir``."""
+    return [n for n in RUN_ARTEFACTS if (Path(run_dir) / n).exists()]
+
+
+def claim_run_dir(run_dir: Path, overwrite: bool = False, check_only: bool = False) -> None:
+    """Refuse a run directory that already holds a run unless ``overwrite`` (then remove the old run's
+    artefacts, and only those; nothing is removed when ``check_only``)."""
+    found = existing_artefacts(run_dir)
+    if not found:
+        return
+    if not overwrite:
+        raise RunDirError(f"{run_dir} already holds a run ({', '.join(found)}): continue it with --resume {run_dir}, "
+                          f"replace it with --overwrite, or write elsewhere with --set run_dir=DIR")
+    if check_only:
+        return
+    for n in found:
+        p = Path(run_dir) / n
+        shutil.rmtree(p) if p.is_dir() else p.unlink()
+
+
+def _flat(d: dict, prefix: str = "") -> dict:
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, dict) and v:
+            out.update(_flat(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+def resume_changes(saved: dict, tc: TrainConfig) -> list[str]:
+    """Dotted keys where ``tc`` differs from the saved run config ``saved`` and ``--resume`` cannot follow."""
+    a, b = _flat({k: saved.get(k) for k in TOP_KEYS}), _flat({k: v for k, v in tc.to_dict().items() if k in TOP_KEYS})
+    keys = sorted(set(a) | set(b))
+    return [k for k in keys if a.get(k) != b.get(k) and not any(k == c or k.startswith(c + ".") for c in RESUME_CHANGEABLE)]
+
+
+def check_resume(saved: dict, tc: TrainConfig) -> None:
+    """Raise RunDirError when ``--resume`` is asked to change what the checkpoint holds."""
+    bad = resume_changes(saved, tc)
+    if bad:
+        raise RunDirError(f"--resume cannot change {', '.join(bad)} (the checkpoint holds the swarm, networks and "
+                          f"optimiser of the saved config); allowed on resume: {', '.join(RESUME_CHANGEABLE[:-1])}. "
+                          "Start a new run instead (--config ... --set run_dir=DIR)")
+
+
 # ---------------------------------------------------------------------- recurrent PPO
-def _progress_bar(total: int, initial: int, enabled: bool):
+def _progress_bar(total: int, initial: int, enabled: bool, desc: str = "train"):
     from tqdm.auto import tqdm
 
-    return tqdm(total=total, initial=initial, unit="step", disable=not enabled, dynamic_ncols=True, leave=True)
+    return tqdm(total=total, initial=initial, unit=" env steps", unit_scale=True, disable=not enabled,
+                dynamic_ncols=True, leave=True, desc=desc, smoothing=0.1)
 
 
-def train_recurrent(tc: TrainConfig, run_dir: Path, resume: bool = False, progress: bool = True,
-                    stop_after_updates: Optional[int] = None) -> Path:
-    """Train MAPPO or PPO-LA. Returns the policy path. ``stop_after_updates`` simulates an interruption."""
-    from torch.utils.tensorboard import SummaryWriter
+@dataclass(frozen=True)
+class _Snapshot:
+    """Trainer state at an update boundary: checkpoint bytes plus what they describe."""
 
-    from .algos.policies import save_policy
+    data: bytes
+    rows: tuple
+    updates: int
+    env_steps: int
+    wall_time_s: float
+
+
+def _snapshot(trainer, tc: TrainConfig, rows: list, elapsed: float) -> _Snapshot:
+    buf = io.BytesIO()
+    torch.save({"trainer": trainer.state_dict(), "wall_time_s": elapsed, "progress": list(rows),
+                "config": tc.to_dict()}, buf)
+    return _Snapshot(buf.getvalue(), tuple(rows), trainer.updates, trainer.global_step, elapsed)
+
+
+@dataclass
+class RecurrentSetup:
+    """A recurrent run ready to start: env, trainer (loaded from the checkpoint on resume), history."""
+
+    cfg: object
+    env_cfg: object
+    env: object
+    trainer: object
+    elapsed: float = 0.0
+    rows: list = field(default_factory=list)
+    checkpoint: Optional[Path] = None
+
+
+def prepare_recurrent(tc: TrainConfig, run_dir: Path, resume: bool = False, log=print) -> RecurrentSetup:
+    """Build the env and trainer; on resume load the newest readable checkpoint (falling back to
+    ``previous.pt`` when ``latest.pt`` is damaged) and check it fits ``tc``. Writes nothing."""
     from .algos.ppo import RecurrentPPO
     from .envs.vector import SwarmVectorEnv
 
     cfg = tc.ppo_config()
     env_cfg = tc.env_config()
-    ckpt_path = run_dir / "checkpoints" / "latest.pt"
     env = SwarmVectorEnv(env_cfg, num_envs=cfg.num_envs, seed=tc.seed)
     trainer = RecurrentPPO(env, cfg, seed=tc.seed)
-    elapsed, rows = 0.0, []
+    setup = RecurrentSetup(cfg, env_cfg, env, trainer)
     if resume:
-        if not ckpt_path.exists():
-            raise FileNotFoundError(f"--resume {run_dir}: no checkpoint at {ckpt_path}")
-        ck = torch_load(ckpt_path, map_location=env.device)
-        trainer.load_state_dict(ck["trainer"])
-        elapsed, rows = ck["wall_time_s"], ck["progress"]
+        try:
+            ck, path = read_checkpoint(Path(run_dir) / "checkpoints", map_location=env.device, log=log)
+        except FileNotFoundError:
+            raise FileNotFoundError(f"--resume {run_dir}: no checkpoint at {Path(run_dir) / 'checkpoints' / 'latest.pt'}") from None
+        if isinstance(ck.get("config"), dict):
+            check_resume(ck["config"], tc)
+        try:
+            trainer.load_state_dict(ck["trainer"])
+        except (RuntimeError, KeyError, ValueError) as e:
+            raise RunDirError(f"{path} does not fit this config ({str(e).splitlines()[0][:160]})") from None
+        setup.elapsed, setup.rows, setup.checkpoint = float(ck["wall_time_s"]), list(ck["progress"]), path
+    return setup
+
+
+def train_recurrent(tc: TrainConfig, run_dir: Path, resume: bool = False, progress: bool = True,
+                    stop_after_updates: Optional[int] = None, setup: Optional[RecurrentSetup] = None,
+                    log=print) -> Path:
+    """Train MAPPO or PPO-LA into ``run_dir``; returns the policy path.
+
+    Stops at the env-step budget ``train.total_env_steps``, or at the safety cap
+    ``train.max_wall_time_s`` (checked between updates), and says which. Checkpoints hold the trainer
+    at an update boundary only: on Ctrl-C the unfinished update is discarded and the state after
+    the last finished one is written, so ``--resume`` continues exactly (then SystemExit(130)).
+    ``stop_after_updates`` ends the run early after that many updates (a clean stop, for tests)."""
+    from torch.utils.tensorboard import SummaryWriter
+
+    from .algos.policies import save_policy
+
+    run_dir = Path(run_dir)
+    s = setup if setup is not None else prepare_recurrent(tc, run_dir, resume=resume, log=log)
+    cfg, env_cfg, trainer = s.cfg, s.env_cfg, s.trainer
+    elapsed, rows = s.elapsed, list(s.rows)
+    ck_dir = run_dir / "checkpoints"
+    snap = _snapshot(trainer, tc, rows, elapsed)
+    on_disk = trainer.updates if resume else -1
     writer = SummaryWriter(str(run_dir / "tb"), purge_step=trainer.global_step if resume else None)
 
-    def checkpoint() -> None:
-        atomic_torch_save({"trainer": trainer.state_dict(), "wall_time_s": elapsed, "progress": rows,
-                           "config": tc.to_dict()}, ckpt_path)
-        write_csv(run_dir / "progress.csv", rows)
+    def write(sn: _Snapshot) -> None:
+        write_checkpoint(sn.data, ck_dir)
+        write_csv(run_dir / "progress.csv", list(sn.rows))
 
-    bar = _progress_bar(cfg.total_env_steps, trainer.global_step, progress)
+    bar = _progress_bar(cfg.total_env_steps, min(trainer.global_step, cfg.total_env_steps), progress, desc=tc.algo)
     t0 = time.perf_counter() - elapsed
-    done_updates = 0
-    interrupted = False
+    start_step, start_time = trainer.global_step, time.perf_counter()
+    done_updates, reason = 0, None
     try:
-        while trainer.global_step < cfg.total_env_steps and elapsed < cfg.max_wall_time_s:
+        while True:
+            if trainer.global_step >= cfg.total_env_steps:
+                reason = "env_steps"
+                break
+            if elapsed >= cfg.max_wall_time_s:
+                reason = "wall_time"
+                break
             if stop_after_updates is not None and done_updates >= stop_after_updates:
+                reason = "stop_after_updates"
                 break
             before = trainer.global_step
             st = trainer.update()
             done_updates += 1
             elapsed = time.perf_counter() - t0
-            sps = trainer.global_step / max(elapsed, 1e-9)
+            sps = (trainer.global_step - start_step) / max(time.perf_counter() - start_time, 1e-9)
             step = trainer.global_step
             row = {"update": trainer.updates, "env_steps": step, "wall_time_s": round(elapsed, 3), "SPS": sps}
             row.update({k: st[k] for k in ("episodic_return", "reward_mean", "D_dB", "M_dB", "static_D_dB",
                                             "oracle_D_dB", "recovery_fraction") if k in st})
-            rows.append(row)
+            snap = _snapshot(trainer, tc, rows + [row], elapsed)  # the commit point of this update
+            rows = list(snap.rows)
             if "episodic_return" in st:
                 writer.add_scalar("charts/episodic_return", st["episodic_return"], step)
             writer.add_scalar("charts/SPS", sps, step)
@@ -194,79 +361,143 @@ def train_recurrent(tc: TrainConfig, run_dir: Path, resume: bool = False, progre
             for k in ("D_dB", "M_dB", "static_D_dB", "oracle_D_dB", "recovery_fraction"):
                 if k in st and math.isfinite(st[k]):
                     writer.add_scalar(f"beam/{k}", st[k], step)
-            bar.update(step - before)
-            bar.set_postfix(SPS=f"{sps:.0f}", D=f"{st['D_dB']:.2f}dB", M=f"{st['M_dB']:.2f}dB")
+            bar.update(min(step, cfg.total_env_steps) - min(before, cfg.total_env_steps))
+            bar.set_postfix_str(f"{sps:.0f} env-steps/s, D {st['D_dB']:.2f} dB, M {st['M_dB']:.2f} dB")
             if trainer.updates % tc.checkpoint_every == 0:
-                checkpoint()
+                write(snap)
+                on_disk = snap.updates
     except KeyboardInterrupt:
-        interrupted = True
-        print(f"\ninterrupted: writing a checkpoint to {ckpt_path}; continue with --resume {run_dir}")
+        reason = "interrupted"
     finally:
         bar.close()
-        elapsed = time.perf_counter() - t0
-        checkpoint()
-        writer.flush()
-        writer.close()
+    if reason == "interrupted":  # the trainer may be mid-update: go back to the last update boundary
+        trainer.load_state_dict(torch.load(io.BytesIO(snap.data), map_location=s.env.device, weights_only=False)["trainer"])
+    if snap.updates != on_disk:
+        write(snap)
+    writer.flush()
+    writer.close()
     policy_path = run_dir / "policy.pt"
-    finished = trainer.global_step >= cfg.total_env_steps or elapsed >= cfg.max_wall_time_s
-    save_policy(trainer.net, policy_path, meta={"algo": tc.algo, "obs_dim": env.obs_dim, "env_steps": trainer.global_step,
-                                                "wall_time_s": elapsed, "finished": finished and not interrupted,
-                                                "env": env_cfg.to_dict(), "seed": tc.seed})
-    if interrupted:
+    finished = reason in ("env_steps", "wall_time")
+    msg = STOP_MESSAGES[reason].format(cap=cfg.max_wall_time_s)
+    if reason == "wall_time":
+        msg += f" before the env-step budget ({snap.env_steps:,} of {cfg.total_env_steps:,} env steps)"
+    save_policy(trainer.net, policy_path, meta={"algo": tc.algo, "obs_dim": s.env.obs_dim, "env_steps": snap.env_steps,
+                                                "wall_time_s": snap.wall_time_s, "finished": finished,
+                                                "stop_reason": msg, "env": env_cfg.to_dict(), "seed": tc.seed})
+    wall = time.perf_counter() - start_time
+    rate = (snap.env_steps - start_step) / max(wall, 1e-9)
+    log(f"{tc.algo}: stopped: {msg}; {snap.env_steps:,} env steps, {snap.updates} updates, "
+        f"{snap.wall_time_s:.0f} s, {rate:.0f} env-steps/s")
+    if reason == "interrupted":
+        log(f"interrupted: the unfinished update was discarded; checkpoint at update {snap.updates} "
+            f"(env step {snap.env_steps:,}) in {ck_dir / 'latest.pt'}; continue with: marl-vaa train --resume {run_dir}")
         raise SystemExit(130)
     return policy_path
 
 
-def train(tc: TrainConfig, resume_dir: Optional[Path] = None, progress: bool = True) -> Path:
-    """Train per ``tc`` (or resume ``resume_dir``); returns the final policy file."""
-    if tc.torch_threads:
-        torch.set_num_threads(int(tc.torch_threads))
+def train(tc: TrainConfig, resume_dir: Optional[Path] = None, progress: bool = True, overwrite: bool = False,
+          log=print) -> Path:
+    """Train per ``tc`` (or resume ``resume_dir``); returns the final policy file.
+
+    Everything is checked before anything is written: a run directory that already holds a run is
+    refused unless ``overwrite`` (which removes that run's artefacts first); on resume the checkpoint
+    must be readable and fit ``tc``. ``tc.torch_threads`` (default 1) threads per process."""
+    torch.set_num_threads(int(tc.torch_threads or DEFAULT_TORCH_THREADS))
     run_dir = Path(resume_dir) if resume_dir is not None else tc.resolved_run_dir()
-    run_dir.mkdir(parents=True, exist_ok=True)
+    resume = resume_dir is not None
+    if resume and tc.algo not in RECURRENT_ALGOS:
+        raise RunDirError(f"--resume supports {', '.join(RECURRENT_ALGOS)}; {tc.algo} runs restart (SB3 keeps no "
+                          "exact resumable state here)")
+    if not resume:
+        claim_run_dir(run_dir, overwrite, check_only=True)
+    setup = prepare_recurrent(tc, run_dir, resume=resume, log=log) if tc.algo in RECURRENT_ALGOS else None
     resolved = tc.to_dict()
     resolved["env_resolved"] = tc.env_config().to_dict()
     if tc.algo in RECURRENT_ALGOS:
         resolved["train_resolved"] = dataclasses.asdict(tc.ppo_config())
     resolved["run_dir"] = str(run_dir)
+    if not resume:
+        claim_run_dir(run_dir, overwrite)
+    run_dir.mkdir(parents=True, exist_ok=True)
     write_yaml(run_dir / "config.yaml", resolved)
-    (run_dir / "code_version.txt").write_text(code_version() + "\n")
-    if tc.algo in RECURRENT_ALGOS:
-        return train_recurrent(tc, run_dir, resume=resume_dir is not None, progress=progress)
+    atomic_write_text(run_dir / "code_version.txt", code_version() + "\n")
+    if setup is not None:
+        return train_recurrent(tc, run_dir, resume=resume, progress=progress, setup=setup, log=log)
     try:
         from .algos.sb3_baselines import train_sb3
     except ImportError as e:  # SB3 is an optional extra
         raise SystemExit(f"marl-vaa train: algo {tc.algo!r} needs Stable-Baselines3 ({e}); "
                          'install it with pip install -e ".[baselines]"') from None
 
-    hp = dict(tc.train)
-    num_envs = hp.pop("num_envs", 16)
-    total = hp.pop("total_env_steps", 100_000)
-    wall = hp.pop("max_wall_time_s", 840.0)
-    return Path(train_sb3(tc.algo, tc.env_config(), num_envs=num_envs, total_env_steps=total, seed=tc.seed,
-                          run_dir=run_dir, hyperparams=hp, max_wall_time_s=wall, tb_log=True))
+    sb3 = tc.sb3_settings()
+    wall = sb3.max_wall_time_s
+    try:
+        path = Path(train_sb3(tc.algo, tc.env_config(), num_envs=sb3.num_envs, total_env_steps=sb3.total_env_steps,
+                              seed=tc.seed, run_dir=run_dir, hyperparams=sb3.hyperparams,
+                              max_wall_time_s=sb3.max_wall_time_s, tb_log=True))
+    except KeyboardInterrupt:
+        log(f"{tc.algo}: stopped: interrupted; SB3 runs keep no resumable state, so {run_dir} holds no policy: "
+            "train again with --overwrite")
+        raise SystemExit(130) from None
+    meta = torch.load(path, map_location="cpu", weights_only=True).get("meta", {})
+    reason = {"env_steps": "env_steps", "wall_time": "wall_time"}.get(meta.get("stopped_by"), "env_steps")
+    log(f"{tc.algo}: stopped: {STOP_MESSAGES[reason].format(cap=wall)}; {meta.get('env_steps', 0):,} env steps, "
+        f"{meta.get('wall_time_s', 0.0):.0f} s")
+    return path
+
+
+HELP_EPILOG = """\
+examples:
+  marl-vaa train --config configs/mappo-paper-8.yaml
+  marl-vaa train --config configs/mappo-paper-8.yaml --set train.lr=0.001 --set run_dir=runs/lr1e-3
+  marl-vaa train --resume runs/mappo-paper-8-s0 --set train.total_env_steps=4000000
+
+The run directory is run_dir from the config (configs/*.yaml: runs/<algo>-<preset>-s<seed>),
+relative to the current directory. It holds config.yaml, code_version.txt, progress.csv (the
+learning curve), tb/ (TensorBoard), checkpoints/latest.pt and previous.pt, and policy.pt.
+Training stops at train.total_env_steps (the budget) or at train.max_wall_time_s (a safety cap,
+checked between updates) and prints which. Ctrl-C keeps the state after the last finished update,
+so --resume continues exactly as if the run had not stopped (mappo and ppo_la)."""
 
 
 def main(argv=None) -> None:
-    p = argparse.ArgumentParser(prog="marl-vaa train", description=__doc__.split("\n\n")[0])
-    p.add_argument("--config", help="training YAML (configs/<algo>-<preset>.yaml)")
+    p = argparse.ArgumentParser(prog="marl-vaa train", formatter_class=argparse.RawDescriptionHelpFormatter,
+                                description="Train one algorithm (mappo, ppo_la, ppo, ddpg, sac, dqn) from a YAML "
+                                            "config into a run directory.", epilog=HELP_EPILOG)
+    p.add_argument("--config", metavar="FILE", help="training YAML, e.g. configs/mappo-paper-8.yaml "
+                                                    "(required unless --resume is given; default: none)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="override, dotted keys, YAML values: --set train.lr=0.001 --set env.wind=gust")
-    p.add_argument("--resume", metavar="RUN_DIR", help="continue the run in RUN_DIR from its last checkpoint")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+                   help="override a config value (dotted key, YAML value); repeatable, e.g. --set train.lr=0.001 "
+                        "--set env.wind=gust (default: none)")
+    p.add_argument("--resume", metavar="RUN_DIR", help="continue the run in RUN_DIR from its last checkpoint; with "
+                   f"--set only {', '.join(RESUME_CHANGEABLE[:-1])} may change (default: start a new run)")
+    p.add_argument("--overwrite", action="store_true", help="replace the run already in the run directory "
+                   "(default: refuse to write into a directory that holds a run)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar, only the final stop line "
+                   "(default: a progress bar on the terminal)")
     a = p.parse_args(argv)
     try:
         if a.resume:
-            saved = yaml.safe_load((Path(a.resume) / "config.yaml").read_text())
+            if a.config:
+                raise ValueError("give either --config (a new run) or --resume RUN_DIR (its saved config), not both")
+            if a.overwrite:
+                raise ValueError("--overwrite starts a new run; it cannot be combined with --resume")
+            cfg_file = Path(a.resume) / "config.yaml"
+            if not cfg_file.is_file():
+                raise FileNotFoundError(f"--resume {a.resume}: no run there (no {cfg_file})")
+            saved = yaml.safe_load(cfg_file.read_text())
+            if not isinstance(saved, dict):
+                raise ValueError(f"{cfg_file} is not a run config (a YAML mapping)")
             data = {k: saved[k] for k in TOP_KEYS if k in saved}
             tc = load_train_config(data=data, sets=a.set)
-            if tc.algo not in RECURRENT_ALGOS:
-                raise ValueError(f"--resume supports {', '.join(RECURRENT_ALGOS)}; {tc.algo} runs restart (SB3 "
-                                 "keeps no exact resumable state here)")
+            check_resume(data, tc)
         else:
             tc = load_train_config(a.config, a.set)
-    except (ValueError, FileNotFoundError) as e:
+        policy = train(tc, Path(a.resume) if a.resume else None, progress=not a.no_progress, overwrite=a.overwrite)
+    except (ValueError, FileNotFoundError, yaml.YAMLError) as e:
         raise SystemExit(f"marl-vaa train: {e}")
-    policy = train(tc, Path(a.resume) if a.resume else None, progress=not a.no_progress)
+    except KeyboardInterrupt:
+        raise SystemExit("marl-vaa train: interrupted before training started (no checkpoint written)") from None
     print(f"policy written to {policy}")
 
 

@@ -11,11 +11,12 @@ from typing import Optional
 import gymnasium as gym
 import numpy as np
 import torch
-from gymnasium import spaces
 
 from ..config import EnvConfig, load_env_config
 from ..core import SwarmCore
+from .actions import vector_action
 from .pettingzoo_env import metrics_info
+from .spaces import centralised_action_space, state_space
 
 
 class VAACentralisedEnv(gym.Env):
@@ -28,18 +29,14 @@ class VAACentralisedEnv(gym.Env):
         if config is None:
             config = load_env_config(preset, **overrides)
         elif overrides:
-            config = load_env_config(config, **overrides)
+            config = config.replace(**overrides)
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         self.config = config
         self.render_mode = render_mode
         self.core = SwarmCore(config, n_envs=1)
-        n = config.n_uavs
-        self.observation_space = spaces.Box(-np.inf, np.inf, (self.core.state_dim,), np.float32)
-        if config.action_mode == "discrete":
-            self.action_space = spaces.MultiDiscrete([config.n_levels] * n)
-        else:
-            self.action_space = spaces.Box(0.0, 1.0, (n,), np.float32)
+        self.observation_space = state_space(self.core.state_dim)
+        self.action_space = centralised_action_space(config)
 
     def _obs(self) -> np.ndarray:
         return self.core.state()[0].detach().cpu().numpy().astype(np.float32)
@@ -55,11 +52,9 @@ class VAACentralisedEnv(gym.Env):
 
     def step(self, action):
         """All N weights at once; returns (state, reward, terminated, truncated, info)."""
-        a = np.asarray(action, dtype=np.float64).reshape(-1)
-        if a.shape != (self.config.n_uavs,):
-            raise ValueError(f"action must have shape ({self.config.n_uavs},), got {np.shape(action)}")
-        if not np.isfinite(a).all():
-            raise ValueError(f"action has non-finite weight(s) at uav index {np.flatnonzero(~np.isfinite(a)).tolist()}")
+        if not getattr(self, "_seeded", False):
+            raise RuntimeError("call reset() before step()")
+        a = vector_action(action, (self.config.n_uavs,))
         reward, truncated = self.core.step(torch.tensor(a[None], dtype=self.core.dtype, device=self.core.device))
         return self._obs(), float(reward[0]), False, bool(truncated[0]), metrics_info(self.core)
 

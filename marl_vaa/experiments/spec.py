@@ -9,7 +9,7 @@ key and the allowed values)::
     fixed_policies: [static, phase_rule, oracle]  # non-learning, evaluated everywhere (once: no seed)
     presets: [paper-8, paper-16]
     seeds: [0, 1, 2]                              # training seeds
-    torch_threads: 2                              # torch.set_num_threads for training and evaluation
+    torch_threads: 1                              # torch.set_num_threads for training and evaluation (default 1)
     base_configs: configs                         # where configs/<algo>-<preset>.yaml live (default: the repo's)
     train_env:                                    # EnvConfig overrides for training (no 'preset')
       motion: hold
@@ -25,7 +25,7 @@ key and the allowed values)::
       refined_episodes: 3                         # episodes with refined / held-out M (last step); 0 = none
       seed: 1000003                               # evaluation seed (default evaluate.EVAL_SEED)
       wind_params: {dryden: {intensity: moderate}}   # per wind type; defaults below
-      refined_sampler: {coarse_points: 4194304, top_k: 1024, rounds: 40}   # RefinedSampler arguments
+      refined_sampler: {top_k: 1024, rounds: 40}       # RefinedSampler arguments
       env: {}                                     # extra EnvConfig overrides for evaluation only
     generalisation:                               # optional
       wind: dryden                                # reference scenario (default: dryden if evaluated, else
@@ -56,7 +56,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Optional
 
-import yaml
 
 from ..algos.policies import POLICY_NAMES
 from ..config import FIELD_NAMES, EnvConfig, load_env_config, preset_names
@@ -64,6 +63,7 @@ from ..evaluate import EVAL_SEED
 from ..physics import RefinedSampler
 from ..train import ALGOS, TrainConfig, apply_sets, load_train_config, read_config_dir
 from ..wind import WIND_MODELS
+from ..yaml_input import read_yaml_mapping
 
 TOP_KEYS = ("name", "algos", "fixed_policies", "presets", "seeds", "torch_threads", "base_configs", "train_env",
             "train_budget", "eval", "generalisation", "paper_values")
@@ -210,8 +210,7 @@ class Experiment:
         if not path.is_file():
             raise ValueError(f"no base training config {path} for algo {algo!r} on preset {preset!r} "
                              f"(base_configs: {self.base_configs})")
-        with open(path) as f:
-            data = yaml.safe_load(f) or {}
+        data = read_yaml_mapping(path, what="training config")
         if data.get("algo") != algo:
             raise ValueError(f"{path}: algo is {data.get('algo')!r}, expected {algo!r}")
         return data
@@ -306,8 +305,10 @@ def load_experiment(path: Optional[str | Path] = None, sets: Optional[list[str]]
     if data is None:
         if path is None:
             raise ValueError("an experiment config is required (--config configs/experiments/<name>.yaml)")
-        with open(path) as f:
-            data = yaml.safe_load(f) or {}
+        try:
+            data = read_yaml_mapping(path, what="experiment config")
+        except FileNotFoundError as e:
+            raise ValueError(str(e)) from None
     if not isinstance(data, dict):
         raise ValueError(f"an experiment config must be a mapping of {', '.join(TOP_KEYS)}")
     return _validate(apply_sets(data, sets))
@@ -330,7 +331,7 @@ def _validate(data: dict) -> Experiment:
     seeds = _list("seeds", data["seeds"])
     for s in seeds:
         _int("seeds[]", s, 0)
-    threads = _int("torch_threads", data.get("torch_threads", 2), 1)
+    threads = _int("torch_threads", data.get("torch_threads", 1), 1)
     base_configs = Path(data.get("base_configs") or _default_base_configs())
 
     train_env = _mapping("train_env", data.get("train_env"), [f for f in FIELD_NAMES])
