@@ -3,6 +3,9 @@
 - :mod:`.ppo`: recurrent PPO (MAPPO and PPO-LA wirings) and its evaluation ``RecurrentPolicy``.
 - :mod:`.policies`: the evaluation-policy interface, the reference policies (static, phase_rule,
   oracle, gradient_oracle) and the policy file format (``save_policy`` / ``load_policy``).
+- :mod:`.rules`: the hand-made decentralised rules (consensus_rule, velocity_rule, kalman_rule,
+  kalman_consensus_rule); :mod:`.references`: the clairvoyant ceilings (clairvoyant_local,
+  clairvoyant_consensus, clairvoyant). Both are registered in ``POLICY_NAMES`` here.
 - :mod:`.sb3_baselines`: Stable-Baselines3 baselines (ppo, ddpg, sac, dqn); imported lazily, so
   ``import marl_vaa.algos`` does not import Stable-Baselines3.
 - :mod:`.registry`: every algorithm name (``ALGOS``), readable without Stable-Baselines3.
@@ -21,7 +24,12 @@ from .policies import (
     save_policy,
 )
 from .ppo import WIRINGS, ActorCritic, PPOConfig, RecurrentPolicy, RecurrentPPO, compute_gae
+from .references import REFERENCE_POLICIES
+from .rules import RULE_POLICIES
 from .registry import ALGOS, RECURRENT_ALGOS, SB3_ALGOS
+
+POLICY_NAMES.update(RULE_POLICIES)  # the one registry of non-learning policy names (algos.policies)
+POLICY_NAMES.update(REFERENCE_POLICIES)
 
 _SB3_NAMES = ("CentralisedVecEnv", "SB3Policy", "train_sb3")
 

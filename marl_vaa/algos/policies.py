@@ -200,12 +200,8 @@ def true_reward(core, weights: torch.Tensor) -> torch.Tensor:
 #: experiment files' ``fixed_policies`` accept)
 POLICY_NAMES = {"static": StaticPolicy, "phase_rule": PhaseRulePolicy, "oracle": OraclePolicy,
                 "gradient_oracle": GradientOraclePolicy}
-# the hand-made rules and the clairvoyant references (they subclass Policy, defined above)
-from .references import REFERENCE_POLICIES  # noqa: E402
-from .rules import RULE_POLICIES  # noqa: E402
-
-POLICY_NAMES.update(RULE_POLICIES)
-POLICY_NAMES.update(REFERENCE_POLICIES)
+# the hand-made rules (algos.rules) and the clairvoyant references (algos.references) subclass Policy and
+# are added to this registry by the package (algos/__init__.py), which every import of this module runs first
 
 
 def make_policy(name_or_path, **kw) -> Policy:
