@@ -127,12 +127,16 @@ class RecurrentNet(nn.Module):
         """
         z = self.encoder(x)
         h, c = hc
+        T = x.shape[0]
+        # one LSTM call per stretch of steps in which no row starts an episode (exactly the per-step
+        # recurrence, without T Python-level calls): BPTT chunks usually hold a single stretch
+        cuts = [0] + (starts[1:].any(-1).nonzero().flatten() + 1).tolist() + [T] if T > 1 else [0, 1]
         outs = []
-        for t in range(x.shape[0]):
-            keep = (1.0 - starts[t]).view(1, -1, 1)
-            y, (h, c) = self.lstm(z[t : t + 1], (h * keep, c * keep))
+        for a, b in zip(cuts[:-1], cuts[1:]):
+            keep = (1.0 - starts[a]).view(1, -1, 1)
+            y, (h, c) = self.lstm(z[a:b], (h * keep, c * keep))
             outs.append(y)
-        return self.head(torch.cat(outs, 0)), (h, c)
+        return self.head(outs[0] if len(outs) == 1 else torch.cat(outs, 0)), (h, c)
 
 
 def beta_dist(out: torch.Tensor) -> torch.distributions.Beta:
