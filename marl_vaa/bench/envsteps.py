@@ -1,51 +1,95 @@
-"""Env-steps/s of the batched core against the PettingZoo and SuperSuit paths, and the sin/cos floor.
+"""Env-steps/s of the batched core, the B = 1 faces and the recurrent trainer; every ratio timed interleaved.
 
-One run measures, for N in {8, 16} and B in {1, 16, 64, 256}: the batched core (SwarmVectorEnv,
-tensors in and out), a PettingZoo ParallelEnv stepped one env at a time, SuperSuit's
-pettingzoo_env_to_vec_env_v1 + concat_vec_envs_v1(base_class="stable_baselines3") over B copies,
-and the floor: N x P sin + cos evaluations per env-step on a [B, N, P] tensor, timed in the same
-run. All paths use the same scenario (paper-N preset, moderate Dryden turbulence, position hold,
-4096-direction training sampler, oracle off as in training).
+    python -m marl_vaa.bench --json docs/performance.json --markdown docs/performance.md
+    python -m marl_vaa.bench --from-json docs/performance.json --markdown docs/performance.md  # re-render only
+    python -m marl_vaa.bench --device cuda --sections core --ns 16 --bs 1024,16384
+
+Sections (``--sections``, default all that run on the device):
+- ``core``: SwarmVectorEnv.step (decision timing) against the floor, N x P sin + cos evaluations
+  per env-step on a [B, N, P] tensor, for every N in ``--ns`` and B in ``--bs``; at N = 16,
+  B = 64 also SuperSuit's SB3 vector path when SuperSuit is installed.
+- ``faces``: PettingZoo ParallelEnv and Gymnasium ``marl_vaa/VAACentralised-v0`` stepped one env at
+  a time (as SuperSuit and RLlib use them) with 1 and 2 torch threads (CPU only).
+- ``trainer``: ``RecurrentPPO.update()`` against the core alone at the same N, B and scenario, for
+  the shipped MAPPO / PPO-LA configs (:mod:`marl_vaa.bench.trainer`).
+- ``variants``: the core with other EnvConfig options (``beam_timing: interval``,
+  ``shared: phasor``) against the default at N = 16, B = 64, where this EnvConfig has those fields.
+
+Every comparison alternates repeats of its sides in one process and keeps the best of
+``--repeats`` (>= 5 by default) of each, so that a ratio survives a busy machine; the load
+average and the torch thread count are stored with the rows. Scenario: paper-N preset, moderate
+Dryden turbulence, position hold, the 4096-direction antipodal training sampler, oracle off (as in
+training).
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
-import os
-import platform
-import time
+import sys
 from datetime import date
 from pathlib import Path
 
 import numpy as np
 import torch
 
+from .timing import interleaved, machine, set_threads
+
 SCENARIO = dict(wind="dryden", wind_params={"intensity": "moderate"}, motion="hold", info_oracle=False)
+SECTIONS = ("core", "faces", "trainer", "variants")
+TRAINER_CONFIGS = ("configs/mappo-paper-8.yaml", "configs/mappo-paper-16.yaml", "configs/ppo_la-paper-8.yaml",
+                   "configs/ppo_la-paper-16.yaml")
+#: EnvConfig options compared with the default core at N = 16, B = 64 when the fields exist
+VARIANTS = (("beam_timing", "interval"), ("shared", "phasor"))
+HEADLINE = (16, 64)
 
 
-def _rate(fn, env_steps_per_call: int, min_time: float, min_calls: int = 3) -> float:
-    fn()  # warm-up
-    calls, t0 = 0, time.perf_counter()
-    while calls < min_calls or time.perf_counter() - t0 < min_time:
-        fn()
-        calls += 1
-    return calls * env_steps_per_call / (time.perf_counter() - t0)
-
-
-def bench_batched(n: int, b: int, min_time: float, **extra) -> float:
-    """Env-steps/s of SwarmVectorEnv.step with B envs of N UAVs."""
+# ---------------------------------------------------------------------- sides
+def core_side(n: int, b: int, device=None, **extra):
+    """(fn, env_steps_per_call): one SwarmVectorEnv.step of B envs of N UAVs (auto-reset included)."""
     from ..envs import SwarmVectorEnv
 
-    env = SwarmVectorEnv(num_envs=b, seed=0, preset=f"paper-{n}", **{**SCENARIO, **extra})
+    env = SwarmVectorEnv(num_envs=b, seed=0, preset=f"paper-{n}", device=device, **{**SCENARIO, **extra})
     env.reset(seed=0)
-    g = torch.Generator().manual_seed(0)
-    actions = torch.rand(b, n, generator=g)
-    return _rate(lambda: env.step(actions), b, min_time)
+    g = torch.Generator(device=env.device).manual_seed(0)
+    actions = torch.rand(b, n, generator=g, device=env.device)
+    return (lambda: env.step(actions)), b
 
 
-def bench_pettingzoo(n: int, min_time: float) -> float:
-    """Env-steps/s of one ParallelEnv stepped with dict actions (B copies would run one after another)."""
+def floor_side(n: int, b: int, n_points: int, device=None):
+    """(fn, B): the cost of a naive pattern evaluation, N x P sin + cos on a [B, N, P] float32 tensor."""
+    g = torch.Generator(device=device or "cpu").manual_seed(0)
+    x = torch.rand(b, n, n_points, generator=g, device=device) * 100.0
+    return (lambda: (torch.sin(x), torch.cos(x))), b
+
+
+def supersuit_side(n: int, b: int):
+    """(fn, B): SuperSuit's SB3 vector path over B ParallelEnv copies (CPU, numpy)."""
+    import supersuit as ss
+
+    from ..envs import parallel_env
+
+    vec = ss.pettingzoo_env_to_vec_env_v1(parallel_env(preset=f"paper-{n}", **SCENARIO))
+    vec = ss.concat_vec_envs_v1(vec, b, num_cpus=0, base_class="stable_baselines3")
+    vec.reset()
+    actions = np.random.default_rng(0).random((b * n, 1), dtype=np.float32)
+    return (lambda: vec.step(actions)), b
+
+
+def _with_threads(fn, threads: int):
+    def run():
+        before = torch.get_num_threads()
+        torch.set_num_threads(threads)
+        try:
+            return fn()
+        finally:
+            torch.set_num_threads(before)
+    return run
+
+
+def pettingzoo_side(n: int):
+    """(fn, 1): one ParallelEnv.step with dict actions (reset when the episode ends)."""
     from ..envs import parallel_env
 
     env = parallel_env(preset=f"paper-{n}", **SCENARIO)
@@ -58,99 +102,289 @@ def bench_pettingzoo(n: int, min_time: float) -> float:
             env.reset()
         env.step(actions)
 
-    return _rate(step, 1, min_time)
+    return step, 1
 
 
-def bench_supersuit(n: int, b: int, min_time: float) -> float:
-    """Env-steps/s of SuperSuit's SB3 vector path over B ParallelEnv copies."""
-    import supersuit as ss
+def gymnasium_side(n: int):
+    """(fn, 1): one step of gymnasium.make("marl_vaa/VAACentralised-v0") (reset when the episode ends)."""
+    import gymnasium
 
-    from ..envs import parallel_env
+    import marl_vaa  # noqa: F401  (registers the id)
 
-    vec = ss.pettingzoo_env_to_vec_env_v1(parallel_env(preset=f"paper-{n}", **SCENARIO))
-    vec = ss.concat_vec_envs_v1(vec, b, num_cpus=0, base_class="stable_baselines3")
-    vec.reset()
-    actions = np.random.default_rng(0).random((b * n, 1), dtype=np.float32)
-    return _rate(lambda: vec.step(actions), b, min_time, min_calls=2)
+    env = gymnasium.make("marl_vaa/VAACentralised-v0", preset=f"paper-{n}", **SCENARIO)
+    env.reset(seed=0)
+    action = np.random.default_rng(0).random(n, dtype=np.float32)
+
+    def step():
+        _, _, term, trunc, _ = env.step(action)
+        if term or trunc:
+            env.reset()
+
+    return step, 1
 
 
-def bench_floor(n: int, b: int, n_points: int, min_time: float) -> float:
-    """Env-steps/s if a step cost only N x P sin + cos evaluations (float32, [B, N, P])."""
-    x = torch.rand(b, n, n_points) * 100.0
-    return _rate(lambda: (torch.sin(x), torch.cos(x)), b, min_time)
-
-
-def run(ns=(8, 16), bs=(1, 16, 64, 256), n_points: int = 4096, min_time: float = 1.0) -> list[dict]:
-    """All rows of the benchmark (see module doc)."""
+# ---------------------------------------------------------------------- sections
+def bench_core(ns, bs, n_points: int, repeats: int, min_time: float, device=None, supersuit: bool = True) -> list[dict]:
+    """Core vs floor (and SuperSuit at the headline size) for every (N, B), interleaved per row."""
     rows = []
-    pz = {n: bench_pettingzoo(n, min_time) for n in ns}
     for n in ns:
         for b in bs:
-            row = {
-                "N": n,
-                "B": b,
-                "batched_steps_per_s": bench_batched(n, b, min_time),
-                "pettingzoo_steps_per_s": pz[n],
-                "supersuit_steps_per_s": bench_supersuit(n, b, min_time),
-                "floor_steps_per_s": bench_floor(n, b, n_points, min_time),
-                "batched_with_oracle_steps_per_s": bench_batched(n, b, min_time, info_oracle=True),
-            }
+            sides = {"core": core_side(n, b, device), "floor": floor_side(n, b, n_points, device)}
+            if supersuit and (n, b) == HEADLINE and torch.device(device or "cpu").type == "cpu":
+                try:
+                    sides["supersuit"] = supersuit_side(n, b)
+                except ImportError:
+                    pass
+            r = interleaved(sides, repeats=repeats, min_time=min_time, device=device)
+            row = {"N": n, "B": b, "P": n_points, **{f"{k}_steps_per_s": v["steps_per_s"] for k, v in r.items()},
+                   **{f"{k}_median_steps_per_s": v["median_steps_per_s"] for k, v in r.items()}}
+            row["core_over_floor"] = row["core_steps_per_s"] / row["floor_steps_per_s"]
             rows.append(row)
-            print(json.dumps({k: round(v, 1) if isinstance(v, float) else v for k, v in row.items()}), flush=True)
+            _echo(row)
+            del sides
+            if torch.device(device or "cpu").type == "cuda":
+                torch.cuda.empty_cache()
     return rows
 
 
-def to_markdown(rows: list[dict], command: str) -> str:
-    """The docs/performance.md table."""
+def bench_faces(ns, repeats: int, min_time: float) -> list[dict]:
+    """PettingZoo and Gymnasium at B = 1 with 1 and 2 torch threads, the four sides interleaved."""
+    rows = []
+    for n in ns:
+        pz, gy = pettingzoo_side(n)[0], gymnasium_side(n)[0]
+        sides = {f"{name}_{t}t": (_with_threads(fn, t), 1) for name, fn in (("pettingzoo", pz), ("gymnasium", gy))
+                 for t in (1, 2)}
+        r = interleaved(sides, repeats=repeats, min_time=min_time)
+        row = {"N": n, "B": 1, **{f"{k}_steps_per_s": v["steps_per_s"] for k, v in r.items()}}
+        rows.append(row)
+        _echo(row)
+    return rows
+
+
+def bench_trainer(configs, repeats: int, device=None, sets=None) -> list[dict]:
+    """Trainer vs core for each training config (see :func:`marl_vaa.bench.trainer.speed`); ``sets``:
+    dotted overrides applied to every config (``train.num_envs=4``)."""
+    from .trainer import speed
+
+    rows = []
+    for cfg in configs:
+        row = speed(cfg, repeats=repeats, device=device, sets=sets)
+        rows.append(row)
+        _echo(row)
+    return rows
+
+
+def available_variants() -> list[tuple[str, str]]:
+    """The VARIANTS whose field exists on this EnvConfig."""
+    from ..config import EnvConfig
+
+    names = {f.name for f in dataclasses.fields(EnvConfig)}
+    return [(k, v) for k, v in VARIANTS if k in names]
+
+
+def bench_variants(n_points: int, repeats: int, min_time: float, device=None) -> list[dict]:
+    """Each available variant against the default core at the headline size, interleaved."""
+    n, b = HEADLINE
+    rows = []
+    present = dict(available_variants())
+    for field, value in VARIANTS:
+        if field not in present:
+            rows.append({"N": n, "B": b, "field": field, "value": value, "available": False})
+            continue
+        sides = {"default": core_side(n, b, device), "variant": core_side(n, b, device, **{field: value})}
+        r = interleaved(sides, repeats=repeats, min_time=min_time, device=device)
+        row = {"N": n, "B": b, "field": field, "value": value, "available": True,
+               "default_steps_per_s": r["default"]["steps_per_s"], "variant_steps_per_s": r["variant"]["steps_per_s"]}
+        row["variant_over_default"] = row["variant_steps_per_s"] / row["default_steps_per_s"]
+        rows.append(row)
+        _echo(row)
+    return rows
+
+
+def _echo(row: dict) -> None:
+    print(json.dumps({k: round(v, 3) if isinstance(v, float) else v for k, v in row.items()
+                      if not isinstance(v, dict)}), flush=True)
+
+
+def run(sections=SECTIONS, ns=(8, 16), bs=(1, 16, 64, 256), n_points: int = 4096, repeats: int = 5,
+        min_time: float = 0.2, device=None, trainer_configs=TRAINER_CONFIGS, face_ns=(16,), trainer_sets=None) -> dict:
+    """Every requested section; the machine's state is recorded before and after."""
+    dev = torch.device(device or "cpu")
+    out = {"date": date.today().isoformat(), "machine": machine(dev), "repeats": repeats, "min_time_s": min_time}
+    if "core" in sections:
+        out["core"] = bench_core(ns, bs, n_points, repeats, min_time, device)
+    if "faces" in sections and dev.type == "cpu":
+        out["faces"] = bench_faces(face_ns, repeats, min_time)
+    if "trainer" in sections:
+        out["trainer"] = bench_trainer(trainer_configs, repeats, device, trainer_sets)
+    if "variants" in sections:
+        out["variants"] = bench_variants(n_points, repeats, min_time, device)
+    out["machine_after"] = machine(dev)
+    return out
+
+
+# ---------------------------------------------------------------------- markdown
+def _f(x: float) -> str:
+    return f"{x:,.0f}"
+
+
+def to_markdown(data: dict, command: str, curves_md: str | None = None) -> str:
+    """The docs/performance.md page from a bench JSON (``curves_md``: the learning-curve section)."""
+    m, ma = data["machine"], data.get("machine_after", data["machine"])
+    dev = m["device"] + (f" ({m['gpu']})" if "gpu" in m else "")
     lines = [
-        "# Simulator performance",
-        "",
-        f"Produced by `{command}` on {date.today().isoformat()}, {os.cpu_count()} CPU cores "
-        f"({platform.processor() or platform.machine()}), torch {torch.__version__}, "
-        f"{torch.get_num_threads()} torch threads, CPU.",
-        "",
-        "Scenario: paper-N preset, moderate Dryden turbulence, position hold, M on the 4096-direction "
-        "antipodal Fibonacci training sampler, oracle off (as in training). Env-steps/s = environment "
-        "transitions per second (one transition moves all N UAVs). `floor` = N x P sin + cos "
-        "evaluations per env-step on a [B, N, P] float32 tensor, timed in the same run: the cost of a "
-        "naive pattern evaluation. The antipodal sampler gets u and -u from one sin/cos evaluation, so "
-        "the core can exceed the floor.",
-        "",
-        "| N | B | batched core | PettingZoo (one by one) | SuperSuit SB3 path | floor | batched / floor | batched / SuperSuit | batched with per-step oracle |",
-        "|---|---|---|---|---|---|---|---|---|",
-    ]
-    for r in rows:
-        lines.append(
-            f"| {r['N']} | {r['B']} | {r['batched_steps_per_s']:.0f} | {r['pettingzoo_steps_per_s']:.0f} | "
-            f"{r['supersuit_steps_per_s']:.0f} | {r['floor_steps_per_s']:.0f} | "
-            f"{r['batched_steps_per_s'] / r['floor_steps_per_s']:.0%} | "
-            f"{r['batched_steps_per_s'] / r['supersuit_steps_per_s']:.1f}x | {r['batched_with_oracle_steps_per_s']:.0f} |")
-    target = [r for r in rows if r["N"] == 16 and r["B"] == 64]
-    if target:
-        r = target[0]
-        f, s = r["batched_steps_per_s"] / r["floor_steps_per_s"], r["batched_steps_per_s"] / r["supersuit_steps_per_s"]
-        lines += ["", f"Targets at B=64, N=16: batched >= 60% of the floor: **{f:.0%}** "
-                      f"({'met' if f >= 0.6 else 'missed'}); batched >= 10x SuperSuit: **{s:.1f}x** "
-                      f"({'met' if s >= 10 else 'missed'})."]
+        "# Simulator and trainer performance", "",
+        f"Produced by `{command}` on {data['date']}: {m['cpu_cores']} CPU cores ({m['processor']}), torch {m['torch']}, "
+        f"**{m['torch_threads']} torch thread(s)**, device {dev}. **Load average** (1, 5, 15 min) "
+        f"{', '.join(map(str, m['load_average']))} at the start and {', '.join(map(str, ma['load_average']))} at the "
+        f"end: the machine was shared with other jobs, so absolute rates move with the load; each ratio below "
+        f"comes from its two sides timed in alternation in one process (best of {data['repeats']} repeats of at "
+        f"least {data['min_time_s']} s each), which is what makes it comparable across runs.", "",
+        "Scenario: paper-N preset, moderate Dryden turbulence, position hold, M on the 4096-direction antipodal "
+        "Fibonacci training sampler, oracle off (as in training). Env-steps/s = environment transitions per second "
+        "(one transition moves all N UAVs).", ""]
+    if data.get("core"):
+        lines += ["## Batched core against the sin/cos floor", "",
+                  "`core` = `SwarmVectorEnv.step` (decision timing, auto-reset included), tensors in and out. "
+                  "`floor` = N x P sin + cos evaluations per env-step on a [B, N, P] float32 tensor: the cost of a "
+                  "naive pattern evaluation (the antipodal sampler gets u and -u from one sin/cos evaluation, so "
+                  "the core can in principle exceed it).", "",
+                  "| N | B | core | floor | core / floor | SuperSuit SB3 path | core / SuperSuit |",
+                  "|---|---|---|---|---|---|---|"]
+        for r in data["core"]:
+            ss = r.get("supersuit_steps_per_s")
+            lines.append(f"| {r['N']} | {r['B']} | {_f(r['core_steps_per_s'])} | {_f(r['floor_steps_per_s'])} | "
+                         f"{r['core_over_floor']:.2f}x | {_f(ss) if ss else '-'} | "
+                         f"{r['core_steps_per_s'] / ss:.1f}x |" if ss else
+                         f"| {r['N']} | {r['B']} | {_f(r['core_steps_per_s'])} | {_f(r['floor_steps_per_s'])} | "
+                         f"{r['core_over_floor']:.2f}x | - | - |")
+        head = [r for r in data["core"] if (r["N"], r["B"]) == HEADLINE]
+        if head:
+            f = head[0]["core_over_floor"]
+            lines += ["", f"Target at N = 16, B = 64: core >= 1.0x the floor: **{f:.2f}x** "
+                          f"({'met' if f >= 1.0 else 'not met'})."]
+        lines.append("")
+    if data.get("faces"):
+        lines += ["## B = 1 faces, one env at a time", "",
+                  "PettingZoo `parallel_env` and Gymnasium `marl_vaa/VAACentralised-v0` stepped one env at a "
+                  "time (how SuperSuit and RLlib use them), with 1 and 2 torch threads, the four interleaved.", "",
+                  "| N | PettingZoo, 1 thread | PettingZoo, 2 threads | Gymnasium, 1 thread | Gymnasium, 2 threads |",
+                  "|---|---|---|---|---|"]
+        for r in data["faces"]:
+            lines.append(f"| {r['N']} | {_f(r['pettingzoo_1t_steps_per_s'])} | {_f(r['pettingzoo_2t_steps_per_s'])} | "
+                         f"{_f(r['gymnasium_1t_steps_per_s'])} | {_f(r['gymnasium_2t_steps_per_s'])} |")
+        lines += ["", "A B = 1 step is a few hundred small kernels: a second thread cannot split them usefully and "
+                      "costs a busy machine more than it gives, so run single-env faces with "
+                      "`torch.set_num_threads(1)` (the B = 1 rates above with 1 and 2 threads are within noise of "
+                      "each other or favour 1).", ""]
+    if data.get("trainer"):
+        lines += ["## Recurrent trainer against the core", "",
+                  "`trainer` = `RecurrentPPO.update()` (rollout + learning) of the shipped config; `core` = "
+                  "`SwarmVectorEnv.step` alone at the same N, B and scenario; the two interleaved. The split "
+                  "(seconds per update, each part timed alone): rollout (of which the core's own share), "
+                  "learning (of which the LSTM forward + backward share, from torch.profiler), and the amplitude "
+                  "oracle sampled for logging.", "",
+                  "| config | N | B | epochs x minibatches | hidden | trainer | core | trainer / core | rollout s "
+                  "(core s) | learn s (LSTM share) | oracle s |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|"]
+        for r in data["trainer"]:
+            t = r["train"]
+            lines.append(f"| {Path(r['config']).name} | {r['N']} | {r['B']} | {t['epochs']} x {t['minibatches']} | "
+                         f"{t['hidden']} | {_f(r['trainer_steps_per_s'])} | {_f(r['core_steps_per_s'])} | "
+                         f"{r['ratio']:.2f}x | {r['rollout_s']:.3f} ({r['core_s']:.3f}) | {r['learn_s']:.3f} "
+                         f"({r.get('lstm_share_of_learn', float('nan')):.0%}) | {r['oracle_s']:.3f} |")
+        lines += ["", "Target: trainer >= 0.5x the core at the same N and B.", ""]
+    if curves_md:
+        lines += [curves_md.rstrip(), ""]
+    if data.get("variants") is not None:
+        lines += ["## Core options at N = 16, B = 64", "",
+                  "| option | env-steps/s | default core | option / default |", "|---|---|---|---|"]
+        for r in data["variants"]:
+            if r["available"]:
+                lines.append(f"| `{r['field']}: {r['value']}` | {_f(r['variant_steps_per_s'])} | "
+                             f"{_f(r['default_steps_per_s'])} | {r['variant_over_default']:.2f}x |")
+            else:
+                lines.append(f"| `{r['field']}: {r['value']}` | not in this EnvConfig | - | - |")
+        lines.append("")
+    if m["device"].startswith("cuda"):
+        lines += ["## GPU", "", f"Measured on {dev} (rows above)."]
+    else:
+        lines += ["## GPU", "",
+                  "GPU figures are **not measured yet**: the project has not been run on CUDA. "
+                  "`scripts/gpu_check.sh` runs the CUDA tests and this bench with `--device cuda` sweeping B up to "
+                  "16,384 at N = 16 on one GPU, writing JSON and markdown (`scripts/gpu_check.sh --device cpu` is "
+                  "its small dry run)."]
     return "\n".join(lines) + "\n"
 
 
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(prog="marl-vaa bench", description=__doc__.splitlines()[0])
-    p.add_argument("--json", nargs="?", const="-", default=None, help="write the rows as JSON (to a file or stdout)")
-    p.add_argument("--markdown", default=None, help="also write the markdown table to this file")
-    p.add_argument("--min-time", type=float, default=1.0, help="seconds per measurement")
-    p.add_argument("--ns", default="8,16")
-    p.add_argument("--bs", default="1,16,64,256")
+    p.add_argument("--json", nargs="?", const="-", default=None, help="write the results as JSON (to a file or stdout)")
+    p.add_argument("--markdown", default=None, help="also write the markdown page to this file")
+    p.add_argument("--from-json", default=None, help="render --markdown from this bench JSON without measuring")
+    p.add_argument("--curves-json", default=None,
+                   help="learning-curve JSON from `python -m marl_vaa.bench.trainer curves` to include in the page")
+    p.add_argument("--sections", default=",".join(SECTIONS), help=f"comma list of {', '.join(SECTIONS)}")
+    p.add_argument("--ns", default="8,16", help="swarm sizes N of the core section")
+    p.add_argument("--bs", default="1,16,64,256", help="batch sizes B of the core section")
+    p.add_argument("--repeats", type=int, default=5, help="interleaved repeats per side (best is kept)")
+    p.add_argument("--min-time", type=float, default=0.2, help="seconds per repeat and side")
+    p.add_argument("--device", default="cpu", help="torch device of the core and the trainer (cpu, cuda, cuda:1)")
+    p.add_argument("--threads", type=int, default=1, help="torch threads (default 1: the machine is shared)")
+    p.add_argument("--trainer-configs", default=",".join(TRAINER_CONFIGS), help="training YAMLs of the trainer section")
+    p.add_argument("--trainer-set", action="append", default=None,
+                   help="dotted override of every trainer config, e.g. train.num_envs=4 (repeatable)")
     a = p.parse_args(argv)
-    rows = run(tuple(int(x) for x in a.ns.split(",")), tuple(int(x) for x in a.bs.split(",")), min_time=a.min_time)
+    try:
+        sections = tuple(s for s in a.sections.split(",") if s)
+        bad = sorted(set(sections) - set(SECTIONS))
+        if bad:
+            raise ValueError(f"unknown section(s) {bad}; allowed: {', '.join(SECTIONS)}")
+        ns, bs = (tuple(int(x) for x in s.split(",")) for s in (a.ns, a.bs))
+        if a.repeats < 1 or a.min_time < 0 or min(ns) < 2 or min(bs) < 1:
+            raise ValueError("need --repeats >= 1, --min-time >= 0, N >= 2 and B >= 1")
+        dev = torch.device(a.device)
+        if dev.type == "cuda" and not torch.cuda.is_available():
+            raise ValueError(f"--device {a.device}: no CUDA device is available here; allowed: cpu")
+        curves_md = None
+        if a.curves_json:
+            from .trainer import curves_markdown
+
+            cj = json.loads(Path(a.curves_json).read_text())
+            curves_md = _curves_section(cj, a.curves_json, curves_markdown(cj))
+    except ValueError as e:
+        raise SystemExit(f"marl-vaa bench: {e}") from None
+    if a.from_json:
+        data = json.loads(Path(a.from_json).read_text())
+    else:
+        set_threads(a.threads)
+        data = run(sections, ns, bs, repeats=a.repeats, min_time=a.min_time, device=a.device,
+                   trainer_configs=tuple(c for c in a.trainer_configs.split(",") if c), trainer_sets=a.trainer_set)
+        data["command"] = "python -m marl_vaa.bench " + " ".join(sys.argv[1:] if argv is None else argv)
     if a.json == "-":
-        print(json.dumps(rows, indent=1))
-    elif a.json:
-        Path(a.json).write_text(json.dumps(rows, indent=1))
+        print(json.dumps(data, indent=1))
+    elif a.json and not a.from_json:
+        _atomic_write(Path(a.json), json.dumps(data, indent=1))
     if a.markdown:
-        cmd = "python -m marl_vaa.bench --json " + (a.json if a.json not in (None, "-") else "") + f" --markdown {a.markdown}"
-        Path(a.markdown).write_text(to_markdown(rows, " ".join(cmd.split())))
+        _atomic_write(Path(a.markdown), to_markdown(data, data.get("command", "python -m marl_vaa.bench"), curves_md))
+
+
+def _curves_section(cj: dict, path: str, table: str) -> str:
+    s = cj["settings"]
+    desc = "; ".join(f"`{k}`: " + (", ".join(f"{kk}={vv}" for kk, vv in v.items()) or "the config as shipped")
+                     for k, v in s.items())
+    return "\n".join([
+        "## Learning curves: old and new PPO settings", "",
+        f"`{cj.get('command', 'python -m marl_vaa.bench.trainer curves')}` ({path}): {Path(cj['config']).name}, "
+        f"seed 0, {cj['env_steps']:,} env steps per setting, {cj['machine']['torch_threads']} torch thread(s), "
+        f"load average {', '.join(map(str, cj['machine']['load_average']))} at the start. Settings: {desc}.", "",
+        table])
+
+
+def _atomic_write(path: Path, text: str) -> None:
+    from ..runio import atomic_write_text
+
+    atomic_write_text(path, text)
 
 
 if __name__ == "__main__":
