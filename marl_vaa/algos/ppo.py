@@ -367,20 +367,22 @@ class RecurrentPPO:
                     log["entropy"].append(ent.detach())
                     log["approx_kl"].append(kl)
                     log["clipfrac"].append(((ratio - 1).abs() > cfg.clip_coef).float().mean())
-        # KL between the rollout policy and the updated one over the whole batch (drives kl_adaptive)
-        with torch.no_grad():
-            x = c_actor_in.reshape(L, n_chunks * R, -1)
-            out, _ = net.actor(x, (a_h, a_c), c_starts.repeat_interleave(R, dim=1))
-            logr = beta_dist(out.view(L, n_chunks, R, 2 * A)).log_prob(c_actions).sum(-1) - c_logp
-            final_kl = float(((torch.exp(logr) - 1) - logr).mean())
         if cfg.lr_schedule == "kl_adaptive":
+            # KL between the rollout policy and the updated one over the whole batch (one more actor pass)
+            with torch.no_grad():
+                x = c_actor_in.reshape(L, n_chunks * R, -1)
+                out, _ = net.actor(x, (a_h, a_c), c_starts.repeat_interleave(R, dim=1))
+                logr = beta_dist(out.view(L, n_chunks, R, 2 * A)).log_prob(c_actions).sum(-1) - c_logp
+                final_kl = float(((torch.exp(logr) - 1) - logr).mean())
             if final_kl > 2.0 * cfg.target_kl:
                 self.lr = max(self.lr / 1.5, 1e-6)
             elif final_kl < 0.5 * cfg.target_kl:
                 self.lr = min(self.lr * 1.5, 1e-2)
             self._set_lr(self.lr)
         stats = {k: float(torch.stack(v).mean()) for k, v in log.items()}
-        stats["approx_kl"] = final_kl
+        # kl_adaptive: the whole-batch KL after the last step; otherwise the last epoch's minibatch KLs
+        stats["approx_kl"] = final_kl if cfg.lr_schedule == "kl_adaptive" else float(
+            torch.stack(log["approx_kl"][-cfg.minibatches:]).mean())
         return stats
 
     def _set_lr(self, lr: float) -> None:
