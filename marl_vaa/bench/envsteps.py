@@ -273,10 +273,15 @@ def to_markdown(data: dict, command: str, curves_md: str | None = None) -> str:
         for r in data["faces"]:
             lines.append(f"| {r['N']} | {_f(r['pettingzoo_1t_steps_per_s'])} | {_f(r['pettingzoo_2t_steps_per_s'])} | "
                          f"{_f(r['gymnasium_1t_steps_per_s'])} | {_f(r['gymnasium_2t_steps_per_s'])} |")
-        lines += ["", "A B = 1 step is a few hundred small kernels: a second thread cannot split them usefully and "
-                      "costs a busy machine more than it gives, so run single-env faces with "
-                      "`torch.set_num_threads(1)` (the B = 1 rates above with 1 and 2 threads are within noise of "
-                      "each other or favour 1).", ""]
+        for r in data["faces"]:
+            pz = r["pettingzoo_2t_steps_per_s"] / r["pettingzoo_1t_steps_per_s"]
+            gy = r["gymnasium_2t_steps_per_s"] / r["gymnasium_1t_steps_per_s"]
+            lines += ["", f"N = {r['N']}, 2 threads / 1 thread: PettingZoo {pz:.2f}x, Gymnasium {gy:.2f}x. " + (
+                          "A B = 1 step is a few hundred small kernels that a second thread cannot split usefully; "
+                          "on a busy machine it mostly waits for a core: single-env users (SuperSuit, RLlib "
+                          "workers) are better served by `torch.set_num_threads(1)` per process."
+                          if max(pz, gy) < 1.0 else "Here a second thread helped.")]
+        lines.append("")
     if data.get("trainer"):
         lines += ["## Recurrent trainer against the core", "",
                   "`trainer` = `RecurrentPPO.update()` (rollout + learning) of the shipped config; `core` = "
