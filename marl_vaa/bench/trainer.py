@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 import time
 from pathlib import Path
 from typing import Optional
@@ -130,6 +131,8 @@ def curve(config: str, overrides: dict, env_steps: int, sets=None, device=None) 
         st = trainer.update()
         rows.append({"env_steps": trainer.global_step, "D_dB": st["D_dB"], "M_dB": st["M_dB"],
                      "reward_mean": st["reward_mean"], "wall_time_s": time.perf_counter() - t0})
+    print(f"{config} {overrides}: {rows[-1]['env_steps']} env steps in {rows[-1]['wall_time_s']:.0f} s, "
+          f"final D {rows[-1]['D_dB']:.2f} dB", file=sys.stderr, flush=True)
     return rows
 
 
@@ -213,6 +216,7 @@ def main(argv=None) -> None:
                 print(json.dumps({k: round(v, 3) if isinstance(v, float) else v for k, v in r.items()}), flush=True)
         else:
             out = curves(a.config, dict(parse_setting(t) for t in a.setting), a.env_steps, a.set, a.device)
+            out["command"] = "python -m marl_vaa.bench.trainer " + " ".join(sys.argv[1:] if argv is None else argv)
             print(curves_markdown(out))
             if a.png:
                 curves_png(out, a.png)
