@@ -21,12 +21,12 @@ train:
   gae_lambda: 0.95
   lr: 0.003
   lr_schedule: constant
-  epochs: 10
-  minibatches: 1
+  epochs: 3             # 3 epochs x 4 minibatches, hidden 32: the learning curve in env steps of 10 x 1, hidden 64,
+  minibatches: 4        # at ~2.5x its env-steps/s (docs/performance.md); runs made with the old values still load
   clip_coef: 0.2
   value_clip: 0.2
   ent_coef: 0.001
   max_grad_norm: 0.5
-  hidden: 64
+  hidden: 32
 checkpoint_every: 10
 torch_threads: 2

@@ -327,8 +327,9 @@ def main(argv=None) -> None:
     p.add_argument("--json", nargs="?", const="-", default=None, help="write the results as JSON (to a file or stdout)")
     p.add_argument("--markdown", default=None, help="also write the markdown page to this file")
     p.add_argument("--from-json", default=None, help="render --markdown from this bench JSON without measuring")
-    p.add_argument("--curves-json", default=None,
-                   help="learning-curve JSON from `python -m marl_vaa.bench.trainer curves` to include in the page")
+    p.add_argument("--curves-json", action="append", default=None,
+                   help="learning-curve JSON from `python -m marl_vaa.bench.trainer curves` to include (repeatable; "
+                        "a PNG of the same name beside it is linked)")
     p.add_argument("--sections", default=",".join(SECTIONS), help=f"comma list of {', '.join(SECTIONS)}")
     p.add_argument("--ns", default="8,16", help="swarm sizes N of the core section")
     p.add_argument("--bs", default="1,16,64,256", help="batch sizes B of the core section")
@@ -355,8 +356,11 @@ def main(argv=None) -> None:
         if a.curves_json:
             from .trainer import curves_markdown
 
-            cj = json.loads(Path(a.curves_json).read_text())
-            curves_md = _curves_section(cj, a.curves_json, curves_markdown(cj))
+            parts = ["## Learning curves: old and new PPO settings", ""]
+            for path in a.curves_json:
+                cj = json.loads(Path(path).read_text())
+                parts.append(_curves_section(cj, path, curves_markdown(cj), a.markdown))
+            curves_md = "\n".join(parts)
     except ValueError as e:
         raise SystemExit(f"marl-vaa bench: {e}") from None
     if a.from_json:
@@ -374,16 +378,21 @@ def main(argv=None) -> None:
         _atomic_write(Path(a.markdown), to_markdown(data, data.get("command", "python -m marl_vaa.bench"), curves_md))
 
 
-def _curves_section(cj: dict, path: str, table: str) -> str:
+def _curves_section(cj: dict, path: str, table: str, markdown_path=None) -> str:
+    import os
+
     s = cj["settings"]
-    desc = "; ".join(f"`{k}`: " + (", ".join(f"{kk}={vv}" for kk, vv in v.items()) or "the config as shipped")
+    desc = "; ".join(f"`{k}`: " + (", ".join(f"{kk}={vv}" for kk, vv in v.items()) or "the config's own values")
                      for k, v in s.items())
-    return "\n".join([
-        "## Learning curves: old and new PPO settings", "",
-        f"`{cj.get('command', 'python -m marl_vaa.bench.trainer curves')}` ({path}): {Path(cj['config']).name}, "
-        f"seed 0, {cj['env_steps']:,} env steps per setting, {cj['machine']['torch_threads']} torch thread(s), "
-        f"load average {', '.join(map(str, cj['machine']['load_average']))} at the start. Settings: {desc}.", "",
-        table])
+    out = [f"### {Path(cj['config']).name}", "",
+           f"`{cj.get('command', 'python -m marl_vaa.bench.trainer curves')}`: seed 0, {cj['env_steps']:,} env steps "
+           f"per setting, {cj['machine']['torch_threads']} torch thread(s), load average "
+           f"{', '.join(map(str, cj['machine']['load_average']))} at the start. Settings: {desc}.", "", table]
+    png = Path(path).with_suffix(".png")
+    if png.exists():
+        rel = os.path.relpath(png, Path(markdown_path).parent if markdown_path else ".")
+        out += ["", f"![learning curves]({rel})", ""]
+    return "\n".join(out)
 
 
 def _atomic_write(path: Path, text: str) -> None:
