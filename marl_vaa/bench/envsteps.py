@@ -375,7 +375,11 @@ def main(argv=None) -> None:
     elif a.json and not a.from_json:
         _atomic_write(Path(a.json), json.dumps(data, indent=1))
     if a.markdown:
-        _atomic_write(Path(a.markdown), to_markdown(data, data.get("command", "python -m marl_vaa.bench"), curves_md))
+        command = data.get("command", "python -m marl_vaa.bench")
+        if a.from_json:
+            command += "` (measured), rendered by `python -m marl_vaa.bench " + " ".join(
+                sys.argv[1:] if argv is None else argv)
+        _atomic_write(Path(a.markdown), to_markdown(data, command, curves_md))
 
 
 def _curves_section(cj: dict, path: str, table: str, markdown_path=None) -> str:
