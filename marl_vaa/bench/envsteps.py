@@ -298,7 +298,11 @@ def to_markdown(data: dict, command: str, curves_md: str | None = None) -> str:
                          f"{t['hidden']} | {_f(r['trainer_steps_per_s'])} | {_f(r['core_steps_per_s'])} | "
                          f"{r['ratio']:.2f}x | {r['rollout_s']:.3f} ({r['core_s']:.3f}) | {r['learn_s']:.3f} "
                          f"({r.get('lstm_share_of_learn', float('nan')):.0%}) | {r['oracle_s']:.3f} |")
-        lines += ["", "Target: trainer >= 0.5x the core at the same N and B.", ""]
+        lines += ["", "Target: trainer >= 0.5x the core at the same N and B. Where the time goes: the LSTM "
+                      "forward + backward over the BPTT chunks, once per epoch, is most of the learning phase; the "
+                      "rollout adds the actor and critic steps to the core's own time. Fewer epochs over more "
+                      "minibatches and a smaller LSTM cut the first, a smaller LSTM the second"
+                      + (" (learning curves below)." if curves_md else "."), ""]
     if curves_md:
         lines += [curves_md.rstrip(), ""]
     if data.get("variants") is not None:

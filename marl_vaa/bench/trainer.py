@@ -223,7 +223,9 @@ def main(argv=None) -> None:
     except (ValueError, FileNotFoundError) as e:
         raise SystemExit(f"python -m marl_vaa.bench.trainer: {e}") from None
     if a.json:
-        Path(a.json).write_text(json.dumps(out, indent=1))
+        from ..runio import atomic_write_text
+
+        atomic_write_text(a.json, json.dumps(out, indent=1))
 
 
 if __name__ == "__main__":
