@@ -15,7 +15,8 @@ from ..config import EnvConfig, load_env_config
 from ..core import SwarmCore
 from .spaces import agent_action_space, local_observation_space, state_space
 
-INFO_KEYS = ("D_dB", "M_dB", "oracle_D_dB", "static_D_dB", "separation_violations", "penalty")
+INFO_KEYS = ("D_dB", "M_dB", "oracle_D_dB", "static_D_dB", "separation_violations", "penalty", "D_decision_dB",
+             "M_decision_dB")
 
 
 def metrics_info(core: SwarmCore, env: int = 0) -> dict:
