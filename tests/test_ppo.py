@@ -117,8 +117,9 @@ def test_truncation_bootstraps_from_final_state_value():
     assert t_trunc == [7]
     env_r = torch.stack([r for r, _, _ in raw])
     others = [t for t in range(10) if t != 7]
-    assert torch.allclose(s["rewards"][others], env_r[others].float())
-    bonus = s["rewards"][7] - env_r[7].float()
+    assert s["rewards"].shape == (10, 2, 1)  # [T, B, critic rows]
+    assert torch.allclose(s["rewards"][others, :, 0], env_r[others].float())
+    bonus = s["rewards"][7, :, 0] - env_r[7].float()
     assert torch.all(bonus.abs() > 0)  # gamma * V(final) added at the truncation step
     assert torch.equal(s["dones"][7], torch.ones(2))
     assert torch.equal(s["starts"][8], torch.ones(2))  # the reset flag reaches the next step

@@ -233,11 +233,9 @@ def _plain(x: Any) -> Any:
 
 def _recurrent_ppo_data(policy_or_net, meta: dict) -> dict:
     net = policy_or_net if isinstance(policy_or_net, ActorCritic) else policy_or_net.net
-    actor_in = net.actor.encoder[0].in_features
-    state_dim = net.critic.encoder[0].in_features
-    ctor = {"wiring": net.wiring, "n_agents": net.n_agents,
-            "obs_dim": actor_in if net.wiring == "mappo" else meta.get("obs_dim"),
-            "state_dim": state_dim, "hidden": net.actor.hidden}
+    ctor = net.ctor_args()  # files without the newer keys (actor, critic, ...) load with their defaults
+    if ctor["obs_dim"] is None:
+        ctor["obs_dim"] = meta.get("obs_dim")
     return {"kind": "recurrent_ppo", "algo": net.wiring, "ctor": ctor,
             "state_dict": {k: v.detach().cpu().clone() for k, v in net.state_dict().items()}}
 

@@ -1,10 +1,16 @@
 """One recurrent PPO, two wirings, trained on the batched core (CleanRL-style: read top to bottom).
 
-Wirings:
+Wirings (the networks are in :mod:`.networks`):
 - ``mappo``: one LSTM actor shared by all UAVs over each UAV's *local* observation (decentralised
   execution), and a centralised LSTM critic over the global state. Actor rows R = N, action dim 1.
 - ``ppo_la`` (the paper's PPO-LA): one centralised LSTM actor over the global state choosing all
-  N weights, and an LSTM critic over the same state. Actor rows R = 1, action dim N.
+  N weights, and an LSTM critic over the same state. Actor rows R = 1, action dim N. With
+  ``actor: shared`` the centralised actor is one per-UAV head over each UAV's state row and a
+  permutation-invariant swarm summary (R = N, action dim 1).
+
+Ablation switches (``PPOConfig``): ``recurrent: false`` (an MLP of the same width instead of the
+LSTMs), ``critic: local`` (IPPO: a value per UAV over its own row, C = N critic rows, one advantage
+per UAV), ``wind_input: zeros`` (no shared wind estimate in the actor's input).
 
 Every PPO detail is here: rollout storage [T, B, R, ...]; Beta policy (weights live in [0, 1]
 with no clipping bias); hidden states reset with the done flag from *before* each step;
@@ -27,6 +33,7 @@ import torch.nn as nn
 import torch.nn.functional as F
 
 from ..physics.beam import recovery_fraction
+from .networks import ACTORS, CRITICS, POOLS, WIND_INPUTS, ActorCritic, RecurrentNet, beta_dist, per_uav_dim
 
 WIRINGS = ("mappo", "ppo_la")  #: the recurrent algorithms (``train.RECURRENT_ALGOS`` reads this registry)
 LR_SCHEDULES = ("constant", "linear", "kl_adaptive")
@@ -59,11 +66,27 @@ class PPOConfig:
     value_norm: bool = True
     adv_norm: bool = True
     oracle_every: int = 10  #: compute the oracle D every k rollout steps (for beam/recovery_fraction)
+    actor: str = "flat"  #: ppo_la only: "flat" (the paper's PPO-LA) or "shared" (one per-UAV head + swarm summary)
+    critic: str = "centralised"  #: "centralised" (global state) or "local" (each UAV's own row: IPPO)
+    recurrent: bool = True  #: LSTM memory; false: an MLP of the same width (no recurrent state)
+    pool: str = "mean"  #: swarm summary of the shared actor: "mean" or "attention"
+    wind_input: str = "observed"  #: the shared wind estimate in the actor's input: "observed" or "zeros"
 
     def validate(self) -> "PPOConfig":
         """Raise ValueError naming the bad hyperparameter and its allowed range."""
         if self.wiring not in WIRINGS:
             raise ValueError(f"unknown wiring {self.wiring!r}; allowed: {', '.join(WIRINGS)}")
+        for k, allowed in (("actor", ACTORS), ("critic", CRITICS), ("pool", POOLS), ("wind_input", WIND_INPUTS)):
+            if getattr(self, k) not in allowed:
+                raise ValueError(f"unknown {k} {getattr(self, k)!r}; allowed: {', '.join(allowed)}")
+        if self.wiring == "mappo" and self.actor != "flat":
+            raise ValueError(f"actor {self.actor!r} applies to ppo_la only (mappo's actor is always one network "
+                             "shared by the UAVs over their local rows); allowed for mappo: flat (the default)")
+        if self.wiring == "ppo_la" and self.actor == "flat" and self.critic == "local":
+            raise ValueError("critic 'local' needs one actor row per UAV: mappo, or ppo_la with actor: shared; "
+                             "allowed for the flat ppo_la actor: centralised")
+        if not isinstance(self.recurrent, bool):
+            raise ValueError(f"recurrent must be true or false, got {self.recurrent!r}")
         if self.lr_schedule not in LR_SCHEDULES:
             raise ValueError(f"unknown lr_schedule {self.lr_schedule!r}; allowed: {', '.join(LR_SCHEDULES)}")
         ints = dict(num_envs=1, rollout_steps=1, total_env_steps=1, epochs=1, minibatches=1, bptt_chunk=1, hidden=1,
@@ -95,80 +118,6 @@ class PPOConfig:
             if not (isinstance(v, (int, float)) and v >= 0 and math.isfinite(v)):
                 raise ValueError(f"{k} must be a finite number >= 0, got {v!r}")
         return self
-
-
-# ---------------------------------------------------------------------- networks
-def _layer(i: int, o: int, std: float = math.sqrt(2)) -> nn.Linear:
-    lin = nn.Linear(i, o)
-    nn.init.orthogonal_(lin.weight, std)
-    nn.init.zeros_(lin.bias)
-    return lin
-
-
-class RecurrentNet(nn.Module):
-    """MLP encoder -> LSTM -> linear head, run over [T, M, in] with per-step episode-start masks."""
-
-    def __init__(self, in_dim: int, out_dim: int, hidden: int, head_std: float):
-        super().__init__()
-        self.encoder = nn.Sequential(_layer(in_dim, hidden), nn.Tanh(), _layer(hidden, hidden), nn.Tanh())
-        self.lstm = nn.LSTM(hidden, hidden)
-        for name, p in self.lstm.named_parameters():
-            if "bias" in name:
-                nn.init.zeros_(p)
-            else:
-                nn.init.orthogonal_(p, 1.0)
-        self.head = _layer(hidden, out_dim, head_std)
-        self.hidden = hidden
-
-    def initial_state(self, m: int, device) -> tuple[torch.Tensor, torch.Tensor]:
-        """Zero (h, c), each [1, M, hidden]."""
-        z = torch.zeros(1, m, self.hidden, device=device)
-        return z, z.clone()
-
-    def forward(self, x: torch.Tensor, hc: tuple, starts: torch.Tensor):
-        """x [T, M, in], hc ([1, M, H], [1, M, H]), starts [T, M] (1 where an episode starts at t).
-
-        The hidden state is zeroed *before* processing step t when an episode starts at t.
-        Returns (out [T, M, out], new hc).
-        """
-        z = self.encoder(x)
-        h, c = hc
-        T = x.shape[0]
-        # one LSTM call per stretch of steps in which no row starts an episode (exactly the per-step
-        # recurrence, without T Python-level calls): BPTT chunks usually hold a single stretch
-        cuts = [0] + (starts[1:].any(-1).nonzero().flatten() + 1).tolist() + [T] if T > 1 else [0, 1]
-        outs = []
-        for a, b in zip(cuts[:-1], cuts[1:]):
-            keep = (1.0 - starts[a]).view(1, -1, 1)
-            y, (h, c) = self.lstm(z[a:b], (h * keep, c * keep))
-            outs.append(y)
-        return self.head(outs[0] if len(outs) == 1 else torch.cat(outs, 0)), (h, c)
-
-
-def beta_dist(out: torch.Tensor) -> torch.distributions.Beta:
-    """Beta(alpha, beta) with alpha, beta = 1 + softplus(.) (unimodal) from a head output [..., 2A]."""
-    a, b = out.chunk(2, dim=-1)
-    return torch.distributions.Beta(1.0 + F.softplus(a), 1.0 + F.softplus(b))
-
-
-class ActorCritic(nn.Module):
-    """The two recurrent networks of one wiring. Actor rows R and action dim A depend on the wiring."""
-
-    def __init__(self, wiring: str, n_agents: int, obs_dim: int, state_dim: int, hidden: int):
-        super().__init__()
-        self.wiring, self.n_agents = wiring, n_agents
-        self.rows, self.act_dim = (n_agents, 1) if wiring == "mappo" else (1, n_agents)
-        actor_in = obs_dim if wiring == "mappo" else state_dim
-        self.actor = RecurrentNet(actor_in, 2 * self.act_dim, hidden, head_std=0.01)
-        self.critic = RecurrentNet(state_dim, 1, hidden, head_std=1.0)
-
-    def actor_input(self, obs: torch.Tensor, state: torch.Tensor) -> torch.Tensor:
-        """[B, R, in]: local observations per UAV (mappo) or the global state (ppo_la)."""
-        return obs if self.wiring == "mappo" else state.unsqueeze(1)
-
-    def to_weights(self, action: torch.Tensor) -> torch.Tensor:
-        """[B, R, A] actions -> [B, N] weights."""
-        return action.reshape(action.shape[0], self.n_agents)
 
 
 # ---------------------------------------------------------------------- value normalisation
@@ -227,15 +176,17 @@ class RecurrentPPO:
         self.env, self.cfg = env, cfg.validate()
         self.device = torch.device(device) if device is not None else env.device
         torch.manual_seed(seed)
-        self.net = ActorCritic(cfg.wiring, env.n_agents, env.obs_dim, env.state_dim, cfg.hidden).to(self.device)
+        self.net = ActorCritic(cfg.wiring, env.n_agents, env.obs_dim, env.state_dim, cfg.hidden, actor=cfg.actor,
+                               critic=cfg.critic, recurrent=cfg.recurrent, pool=cfg.pool, wind_input=cfg.wind_input,
+                               per_uav_dim=per_uav_dim(env.core.feature_names())).to(self.device)
         self.value_norm = RunningNorm().to(self.device)
         self.opt = torch.optim.Adam(self.net.parameters(), lr=cfg.lr, eps=1e-5)
         self.lr = cfg.lr
-        B, R = env.num_envs, self.net.rows
+        B, R, C = env.num_envs, self.net.rows, self.net.critic_rows
         self.obs, self.state, _ = env.reset(seed=seed)
         self.starts = torch.ones(B, device=self.device)  # an episode starts at the next step
         self.actor_hc = self.net.actor.initial_state(B * R, self.device)
-        self.critic_hc = self.net.critic.initial_state(B, self.device)
+        self.critic_hc = self.net.critic.initial_state(B * C, self.device)
         self.global_step = 0
         self.updates = 0
         self.episode_returns = torch.zeros(B, device=self.device)
@@ -245,34 +196,36 @@ class RecurrentPPO:
     def rollout(self) -> dict:
         """Collect T steps from all B envs. Returns the storage dict and rollout statistics."""
         cfg, env, net = self.cfg, self.env, self.net
-        T, B, R, A = cfg.rollout_steps, env.num_envs, net.rows, net.act_dim
+        T, B, R, A, C = cfg.rollout_steps, env.num_envs, net.rows, net.act_dim, net.critic_rows
         dev = self.device
         s = {
-            "actor_in": torch.zeros(T, B, R, self.net.actor.encoder[0].in_features, device=dev),
-            "state": torch.zeros(T, B, env.state_dim, device=dev),
+            "actor_in": torch.zeros(T, B, R, net.actor.in_dim, device=dev),
+            "critic_in": torch.zeros(T, B, C, net.critic.in_dim, device=dev),
             "actions": torch.zeros(T, B, R, A, device=dev),
             "logp": torch.zeros(T, B, R, device=dev),
-            "values": torch.zeros(T, B, device=dev),
-            "rewards": torch.zeros(T, B, device=dev),
+            "values": torch.zeros(T, B, C, device=dev),
+            "rewards": torch.zeros(T, B, C, device=dev),  # the shared reward (plus each row's bootstrap)
             "dones": torch.zeros(T, B, device=dev),
             "starts": torch.zeros(T, B, device=dev),
-            "actor_h": torch.zeros(T, 1, B * R, net.actor.hidden, device=dev),
-            "actor_c": torch.zeros(T, 1, B * R, net.actor.hidden, device=dev),
-            "critic_h": torch.zeros(T, 1, B, net.critic.hidden, device=dev),
-            "critic_c": torch.zeros(T, 1, B, net.critic.hidden, device=dev),
+            "actor_h": torch.zeros(T, 1, B * R, net.actor.state_size, device=dev),
+            "actor_c": torch.zeros(T, 1, B * R, net.actor.state_size, device=dev),
+            "critic_h": torch.zeros(T, 1, B * C, net.critic.state_size, device=dev),
+            "critic_c": torch.zeros(T, 1, B * C, net.critic.state_size, device=dev),
         }
         stats = {"D_dB": [], "M_dB": [], "static_D_dB": [], "oracle_D_dB": [], "oracle_static_D_dB": [],
                  "oracle_policy_D_dB": [], "episode_returns": []}
         for t in range(T):
             x = net.actor_input(self.obs, self.state)
-            s["actor_in"][t], s["state"][t], s["starts"][t] = x, self.state, self.starts
+            xc = net.critic_input(self.obs, self.state)
+            s["actor_in"][t], s["critic_in"][t], s["starts"][t] = x, xc, self.starts
             s["actor_h"][t], s["actor_c"][t] = self.actor_hc
             s["critic_h"][t], s["critic_c"][t] = self.critic_hc
-            actor_starts = self.starts.repeat_interleave(R)
-            out, self.actor_hc = net.actor(x.reshape(1, B * R, -1), self.actor_hc, actor_starts.view(1, -1))
+            out, self.actor_hc = net.actor(x.reshape(1, B * R, -1), self.actor_hc,
+                                           self.starts.repeat_interleave(R).view(1, -1))
             dist = beta_dist(out[0].view(B, R, 2 * A))
             action = dist.sample().clamp(1e-6, 1 - 1e-6)
-            v, self.critic_hc = net.critic(self.state.unsqueeze(0), self.critic_hc, self.starts.view(1, -1))
+            v, self.critic_hc = net.critic(xc.reshape(1, B * C, -1), self.critic_hc,
+                                           self.starts.repeat_interleave(C).view(1, -1))
             if t % cfg.oracle_every == 0:
                 oracle_db = env.core.oracle_D_dB()
             obs, state, reward, term, trunc, info = env.step(net.to_weights(action))
@@ -280,38 +233,42 @@ class RecurrentPPO:
                 stats["oracle_D_dB"].append(oracle_db.mean())
                 stats["oracle_policy_D_dB"].append(info["D_dB"].mean())
                 stats["oracle_static_D_dB"].append(info["static_D_dB"].mean())
-            reward = reward.to(dev).float()
-            self.episode_returns += reward
+            reward = reward.to(dev).float().unsqueeze(-1).expand(B, C)  # the shared reward, per critic row
+            self.episode_returns += reward[:, 0]
             done = (term | trunc).float()
             if bool(trunc.any()):  # time limit: bootstrap from the value of the final state
-                v_final, _ = net.critic(info["final_state"].unsqueeze(0).float(), self.critic_hc,
-                                        torch.zeros(1, B, device=dev))
-                v_final = self.value_norm.denormalize(v_final[0, :, 0]) if cfg.value_norm else v_final[0, :, 0]
-                reward = reward + cfg.gamma * v_final * (trunc & ~term).float()
+                xf = net.critic_input(info["final_obs"].float(), info["final_state"].float())
+                v_final, _ = net.critic(xf.reshape(1, B * C, -1), self.critic_hc, torch.zeros(1, B * C, device=dev))
+                v_final = v_final[0, :, 0].view(B, C)
+                v_final = self.value_norm.denormalize(v_final) if cfg.value_norm else v_final
+                reward = reward + cfg.gamma * v_final * (trunc & ~term).float().unsqueeze(-1)
                 stats["episode_returns"].extend(self.episode_returns[trunc].tolist())
                 self.episode_returns[trunc] = 0.0
             s["actions"][t], s["logp"][t] = action, dist.log_prob(action).sum(-1)
-            s["values"][t] = v[0, :, 0]
+            s["values"][t] = v[0, :, 0].view(B, C)
             s["rewards"][t], s["dones"][t] = reward, done
             stats["D_dB"].append(info["D_dB"].mean())
             stats["M_dB"].append(info["M_dB"].mean())
             stats["static_D_dB"].append(info["static_D_dB"].mean())
             self.obs, self.state, self.starts = obs.float(), state.float(), done
             self.global_step += B
-        v_next, _ = net.critic(self.state.unsqueeze(0), self.critic_hc, self.starts.view(1, -1))
-        s["next_value"] = v_next[0, :, 0]
+        xc = net.critic_input(self.obs, self.state)
+        v_next, _ = net.critic(xc.reshape(1, B * C, -1), self.critic_hc, self.starts.repeat_interleave(C).view(1, -1))
+        s["next_value"] = v_next[0, :, 0].view(B, C)
         return s, stats
 
     # -------------------------------------------------------------- learning
     def learn(self, s: dict) -> dict:
         """PPO epochs over BPTT chunks of the rollout. Returns loss statistics."""
         cfg, net = self.cfg, self.net
-        T, B = s["rewards"].shape
+        T, B, C = s["rewards"].shape
         R, A, L = net.rows, net.act_dim, cfg.bptt_chunk
         norm = self.value_norm
-        values = norm.denormalize(s["values"]) if cfg.value_norm else s["values"]
+        values = norm.denormalize(s["values"]) if cfg.value_norm else s["values"]  # [T, B, C]
         next_value = norm.denormalize(s["next_value"]) if cfg.value_norm else s["next_value"]
-        adv, returns = compute_gae(s["rewards"], values, s["dones"], next_value, cfg.gamma, cfg.gae_lambda)
+        adv, returns = compute_gae(s["rewards"], values, s["dones"].unsqueeze(-1), next_value, cfg.gamma,
+                                   cfg.gae_lambda)
+        explained_var = float(1.0 - (returns - values).var() / returns.var().clamp_min(1e-8))
         if cfg.value_norm:
             norm.update(returns)
             target = norm.normalize(returns)
@@ -327,34 +284,38 @@ class RecurrentPPO:
         def chunks(x):  # [T, B, ...] -> [L, K*B, ...]
             return x.reshape(K, L, B, *x.shape[2:]).transpose(0, 1).reshape(L, K * B, *x.shape[2:])
 
+        def rows_of(idx, n):  # chunk indices [mb] -> their n rows each in the flattened [K*B*n] order
+            return (idx.unsqueeze(1) * n + torch.arange(n, device=self.device)).reshape(-1)
+
         c_actor_in, c_actions, c_logp = chunks(s["actor_in"]), chunks(s["actions"]), chunks(s["logp"])
-        c_state, c_starts = chunks(s["state"]), chunks(s["starts"])
-        c_adv, c_target, c_oldv = chunks(adv), chunks(target), chunks(old_v)
-        # hidden states at chunk starts: actor [K, 1, B*R, H] -> [1, K*B*R, H]
-        a_h = s["actor_h"][::L].reshape(K, B * R, -1).reshape(1, K * B * R, -1)
-        a_c = s["actor_c"][::L].reshape(K, B * R, -1).reshape(1, K * B * R, -1)
-        v_h = s["critic_h"][::L].reshape(1, K * B, -1)
-        v_c = s["critic_c"][::L].reshape(1, K * B, -1)
+        c_critic_in, c_starts = chunks(s["critic_in"]), chunks(s["starts"])
+        c_adv, c_target, c_oldv = chunks(adv), chunks(target), chunks(old_v)  # [L, K*B, C]
+        # hidden states at chunk starts: actor [K, 1, B*R, S] -> [1, K*B*R, S]; critic likewise with C rows
+        Sa, Sc = net.actor.state_size, net.critic.state_size  # 0 without recurrence
+        a_h = s["actor_h"][::L].reshape(1, K * B * R, Sa)
+        a_c = s["actor_c"][::L].reshape(1, K * B * R, Sa)
+        v_h = s["critic_h"][::L].reshape(1, K * B * C, Sc)
+        v_c = s["critic_c"][::L].reshape(1, K * B * C, Sc)
 
         n_chunks = K * B
         mb = n_chunks // cfg.minibatches
-        log = {"policy_loss": [], "value_loss": [], "entropy": [], "approx_kl": [], "clipfrac": []}
+        log = {"policy_loss": [], "value_loss": [], "entropy": [], "approx_kl": [], "clipfrac": [], "action_std": []}
         for epoch in range(cfg.epochs):
             perm = torch.randperm(n_chunks, device=self.device)
             for start in range(0, mb * cfg.minibatches, mb):
                 idx = perm[start : start + mb]
-                ridx = (idx.unsqueeze(1) * R + torch.arange(R, device=self.device)).reshape(-1)  # actor rows
+                ridx, cidx = rows_of(idx, R), rows_of(idx, C)
                 x = c_actor_in[:, idx].reshape(L, mb * R, -1)
-                starts_r = c_starts[:, idx].repeat_interleave(R, dim=1)
-                out, _ = net.actor(x, (a_h[:, ridx], a_c[:, ridx]), starts_r)
+                out, _ = net.actor(x, (a_h[:, ridx], a_c[:, ridx]), c_starts[:, idx].repeat_interleave(R, dim=1))
                 dist = beta_dist(out.view(L, mb, R, 2 * A))
                 logp = dist.log_prob(c_actions[:, idx]).sum(-1)  # [L, mb, R]
                 entropy = dist.entropy().sum(-1)
                 ratio = torch.exp(logp - c_logp[:, idx])
-                a = c_adv[:, idx].unsqueeze(-1)  # shared reward: one advantage for all rows
+                a = c_adv[:, idx]  # [L, mb, C]: one advantage for all rows (C = 1) or one per UAV (local critic)
                 pg = -torch.min(ratio * a, ratio.clamp(1 - cfg.clip_coef, 1 + cfg.clip_coef) * a).mean()
-                v, _ = net.critic(c_state[:, idx], (v_h[:, idx], v_c[:, idx]), c_starts[:, idx])
-                v = v[..., 0]
+                xc = c_critic_in[:, idx].reshape(L, mb * C, -1)
+                v, _ = net.critic(xc, (v_h[:, cidx], v_c[:, cidx]), c_starts[:, idx].repeat_interleave(C, dim=1))
+                v = v[..., 0].view(L, mb, C)
                 tgt, vold = c_target[:, idx], c_oldv[:, idx]
                 v_clip = vold + (v - vold).clamp(-cfg.value_clip, cfg.value_clip)
                 huber = lambda d: F.huber_loss(d, torch.zeros_like(d), delta=cfg.huber_delta, reduction="none")
@@ -373,6 +334,7 @@ class RecurrentPPO:
                     log["entropy"].append(ent.detach())
                     log["approx_kl"].append(kl)
                     log["clipfrac"].append(((ratio - 1).abs() > cfg.clip_coef).float().mean())
+                    log["action_std"].append(dist.variance.sqrt().mean())  # mean per-weight Beta std
         if cfg.lr_schedule == "kl_adaptive":
             # KL between the rollout policy and the updated one over the whole batch (one more actor pass)
             with torch.no_grad():
@@ -386,6 +348,7 @@ class RecurrentPPO:
                 self.lr = min(self.lr * 1.5, 1e-2)
             self._set_lr(self.lr)
         stats = {k: float(torch.stack(v).mean()) for k, v in log.items()}
+        stats["explained_variance"] = explained_var
         # kl_adaptive: the whole-batch KL after the last step; otherwise the last epoch's minibatch KLs
         stats["approx_kl"] = final_kl if cfg.lr_schedule == "kl_adaptive" else float(
             torch.stack(log["approx_kl"][-cfg.minibatches:]).mean())

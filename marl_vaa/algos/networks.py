@@ -1,0 +1,214 @@
+"""The actor and critic networks of recurrent PPO (:mod:`.ppo`), one wiring and its variants each.
+
+Every network maps rows ``x [T, M, in]`` (T steps, M rows) to ``[T, M, out]`` through an encoder, a
+memory (an LSTM, or with ``recurrent=False`` one more tanh layer of the same width and no state) and
+a linear head. What a row is depends on the wiring and its options:
+
+- ``mappo``: actor rows are the UAVs' *local* observations (one shared network, R = N rows per env,
+  one weight each): decentralised execution.
+- ``ppo_la`` with ``actor: flat`` (the paper's PPO-LA): one row per env, the whole global state,
+  and a head emitting all N weights (R = 1, action dim N).
+- ``ppo_la`` with ``actor: shared``: one row per UAV, that UAV's features from the global state plus
+  the swarm-wide ones (wind estimate, D, M, episode time); a :class:`SwarmEncoder` adds a
+  permutation-invariant summary of the whole swarm (the mean, or one attention layer, over the UAV
+  embeddings) to each row, so the actor sees everything yet learns one per-UAV mapping from N
+  samples per step; permuting the UAVs permutes the weights.
+
+Critic: ``centralised`` (one row per env, the global state) or ``local`` (IPPO: one row per UAV,
+the actor's own row: the UAV's local observation for mappo, its state row for ``actor: shared``).
+``wind_input: zeros`` zeroes the shared wind estimate in the actor's input (an ablation of the wind
+information; the critic still sees it).
+
+Layouts used (:mod:`marl_vaa.core`): a local observation row is ``[per-UAV features (P) | wind
+estimate (3) | agent id (N, optional)]``; the global state is ``[N x P per-UAV features | wind
+estimate (3) | D_dB/10, M_dB/10, time fraction]``. ``per_uav_dim`` (P) comes from
+:func:`per_uav_dim` of the core's feature names.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Optional
+
+import torch
+import torch.nn as nn
+import torch.nn.functional as F
+
+from ..core import WIND_FEATURES
+
+ACTORS = ("flat", "shared")  #: ppo_la actor: one flat network over the state, or one per-UAV head
+CRITICS = ("centralised", "local")  #: value over the global state, or over each UAV's own row (IPPO)
+POOLS = ("mean", "attention")  #: swarm summary of the shared actor
+WIND_INPUTS = ("observed", "zeros")  #: the shared wind estimate in the actor's input, as observed or zeroed
+N_WIND = len(WIND_FEATURES)
+
+__all__ = ["ACTORS", "CRITICS", "POOLS", "WIND_INPUTS", "RecurrentNet", "SwarmEncoder", "ActorCritic",
+           "beta_dist", "per_uav_dim"]
+
+
+def per_uav_dim(feature_names: tuple[str, ...]) -> int:
+    """P: the per-UAV features of a local observation row (``core.feature_names()`` without the wind
+    estimate and the agent id), which are also each UAV's block of the global state."""
+    return sum(1 for f in feature_names if f not in WIND_FEATURES and not f.startswith("id_"))
+
+
+def _layer(i: int, o: int, std: float = math.sqrt(2)) -> nn.Linear:
+    lin = nn.Linear(i, o)
+    nn.init.orthogonal_(lin.weight, std)
+    nn.init.zeros_(lin.bias)
+    return lin
+
+
+def _mlp_encoder(in_dim: int, hidden: int) -> nn.Sequential:
+    return nn.Sequential(_layer(in_dim, hidden), nn.Tanh(), _layer(hidden, hidden), nn.Tanh())
+
+
+class SwarmEncoder(nn.Module):
+    """Per-UAV embedding joined with a permutation-invariant swarm summary: rows [T, B*N, in] -> [T, B*N, hidden].
+
+    ``pool="mean"``: the summary is the mean of the N embeddings; ``"attention"``: one single-head
+    self-attention layer over them (no positional encoding, so also permutation-equivariant)."""
+
+    def __init__(self, in_dim: int, hidden: int, n_agents: int, pool: str = "mean"):
+        super().__init__()
+        self.n_agents, self.pool, self.in_features = n_agents, pool, in_dim
+        self.embed = nn.Sequential(_layer(in_dim, hidden), nn.Tanh())
+        self.attn = nn.MultiheadAttention(hidden, 1, batch_first=True) if pool == "attention" else None
+        self.mix = nn.Sequential(_layer(2 * hidden, hidden), nn.Tanh())
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        T, M, _ = x.shape
+        e = self.embed(x).reshape(T * (M // self.n_agents), self.n_agents, -1)  # [T*B, N, H]
+        if self.attn is None:
+            summary = e.mean(1, keepdim=True).expand_as(e)
+        else:
+            summary, _ = self.attn(e, e, e, need_weights=False)
+        return self.mix(torch.cat([e, summary], -1)).reshape(T, M, -1)
+
+
+class RecurrentNet(nn.Module):
+    """Encoder -> LSTM (or, ``recurrent=False``, a tanh layer of the same width) -> linear head over
+    [T, M, in] with per-step episode-start masks."""
+
+    def __init__(self, in_dim: int, out_dim: int, hidden: int, head_std: float, recurrent: bool = True,
+                 encoder: Optional[nn.Module] = None):
+        super().__init__()
+        self.encoder = encoder if encoder is not None else _mlp_encoder(in_dim, hidden)
+        self.in_dim, self.hidden, self.recurrent = in_dim, hidden, recurrent
+        if recurrent:
+            self.lstm = nn.LSTM(hidden, hidden)
+            for name, p in self.lstm.named_parameters():
+                if "bias" in name:
+                    nn.init.zeros_(p)
+                else:
+                    nn.init.orthogonal_(p, 1.0)
+        else:
+            self.mlp = nn.Sequential(_layer(hidden, hidden), nn.Tanh())
+        self.state_size = hidden if recurrent else 0  #: width of h and c (0: no recurrent state)
+        self.head = _layer(hidden, out_dim, head_std)
+
+    def initial_state(self, m: int, device) -> tuple[torch.Tensor, torch.Tensor]:
+        """Zero (h, c), each [1, M, state_size] (empty without recurrence)."""
+        z = torch.zeros(1, m, self.state_size, device=device)
+        return z, z.clone()
+
+    def forward(self, x: torch.Tensor, hc: tuple, starts: torch.Tensor):
+        """x [T, M, in], hc ([1, M, S], [1, M, S]), starts [T, M] (1 where an episode starts at t).
+
+        The hidden state is zeroed *before* processing step t when an episode starts at t.
+        Returns (out [T, M, out], new hc).
+        """
+        z = self.encoder(x)
+        if not self.recurrent:
+            return self.head(self.mlp(z)), hc
+        h, c = hc
+        T = x.shape[0]
+        # one LSTM call per stretch of steps in which no row starts an episode (exactly the per-step
+        # recurrence, without T Python-level calls): BPTT chunks usually hold a single stretch
+        cuts = [0] + (starts[1:].any(-1).nonzero().flatten() + 1).tolist() + [T] if T > 1 else [0, 1]
+        outs = []
+        for a, b in zip(cuts[:-1], cuts[1:]):
+            keep = (1.0 - starts[a]).view(1, -1, 1)
+            y, (h, c) = self.lstm(z[a:b], (h * keep, c * keep))
+            outs.append(y)
+        return self.head(outs[0] if len(outs) == 1 else torch.cat(outs, 0)), (h, c)
+
+
+def beta_dist(out: torch.Tensor) -> torch.distributions.Beta:
+    """Beta(alpha, beta) with alpha, beta = 1 + softplus(.) (unimodal) from a head output [..., 2A]."""
+    a, b = out.chunk(2, dim=-1)
+    return torch.distributions.Beta(1.0 + F.softplus(a), 1.0 + F.softplus(b))
+
+
+class ActorCritic(nn.Module):
+    """The actor and critic of one wiring and its options (module docstring). Actor rows R, action
+    dim A and critic rows C follow from them: ``rows``, ``act_dim``, ``critic_rows``."""
+
+    def __init__(self, wiring: str, n_agents: int, obs_dim: Optional[int], state_dim: int, hidden: int,
+                 actor: str = "flat", critic: str = "centralised", recurrent: bool = True, pool: str = "mean",
+                 wind_input: str = "observed", per_uav_dim: Optional[int] = None):
+        super().__init__()
+        self.wiring, self.n_agents, self.obs_dim, self.state_dim = wiring, n_agents, obs_dim, state_dim
+        self.actor_kind, self.critic_kind, self.pool, self.wind_input = actor, critic, pool, wind_input
+        self.per_uav_dim = per_uav_dim
+        rows_needed = actor == "shared" or critic == "local" or wind_input != "observed"
+        if rows_needed and per_uav_dim is None:
+            raise ValueError("per_uav_dim is needed for actor: shared, critic: local or wind_input: zeros")
+        self.shared = wiring == "ppo_la" and actor == "shared"
+        P = per_uav_dim or 0
+        self.global_dim = state_dim - n_agents * P  # wind estimate + D, M, time
+        row_dim = P + self.global_dim  # one UAV's state row for the shared actor / its local critic
+        if wiring == "mappo":
+            self.rows, self.act_dim, actor_in = n_agents, 1, obs_dim
+        elif self.shared:
+            self.rows, self.act_dim, actor_in = n_agents, 1, row_dim
+        else:
+            self.rows, self.act_dim, actor_in = 1, n_agents, state_dim
+        enc = SwarmEncoder(actor_in, hidden, n_agents, pool) if self.shared else None
+        self.actor = RecurrentNet(actor_in, 2 * self.act_dim, hidden, head_std=0.01, recurrent=recurrent, encoder=enc)
+        if critic == "local":
+            self.critic_rows, critic_in = n_agents, (obs_dim if wiring == "mappo" else row_dim)
+        else:
+            self.critic_rows, critic_in = 1, state_dim
+        self.critic = RecurrentNet(critic_in, 1, hidden, head_std=1.0, recurrent=recurrent)
+
+    def ctor_args(self) -> dict:
+        """The constructor arguments (what a policy file stores to rebuild this network)."""
+        return {"wiring": self.wiring, "n_agents": self.n_agents, "obs_dim": self.obs_dim, "state_dim": self.state_dim,
+                "hidden": self.actor.hidden, "actor": self.actor_kind, "critic": self.critic_kind,
+                "recurrent": self.actor.recurrent, "pool": self.pool, "wind_input": self.wind_input,
+                "per_uav_dim": self.per_uav_dim}
+
+    def state_rows(self, state: torch.Tensor) -> torch.Tensor:
+        """[B, S] global state -> [B, N, P + global] rows: each UAV's block joined with the swarm-wide features."""
+        B, N, P = state.shape[0], self.n_agents, self.per_uav_dim
+        per = state[:, : N * P].reshape(B, N, P)
+        glob = state[:, N * P:].unsqueeze(1).expand(B, N, self.global_dim)
+        return torch.cat([per, glob], -1)
+
+    def _masked(self, obs: torch.Tensor, state: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        if self.wind_input == "observed":
+            return obs, state
+        P, NP = self.per_uav_dim, self.n_agents * self.per_uav_dim
+        obs, state = obs.clone(), state.clone()
+        obs[..., P: P + N_WIND] = 0.0
+        state[..., NP: NP + N_WIND] = 0.0
+        return obs, state
+
+    def actor_input(self, obs: torch.Tensor, state: torch.Tensor) -> torch.Tensor:
+        """[B, R, in]: local observations per UAV (mappo), the global state (flat ppo_la) or per-UAV
+        state rows (shared ppo_la); with ``wind_input: zeros`` the wind estimate is zeroed."""
+        obs, state = self._masked(obs, state)
+        if self.wiring == "mappo":
+            return obs
+        return self.state_rows(state) if self.shared else state.unsqueeze(1)
+
+    def critic_input(self, obs: torch.Tensor, state: torch.Tensor) -> torch.Tensor:
+        """[B, C, in]: the global state (centralised) or each UAV's own row (local)."""
+        if self.critic_kind == "centralised":
+            return state.unsqueeze(1)
+        return obs if self.wiring == "mappo" else self.state_rows(state)
+
+    def to_weights(self, action: torch.Tensor) -> torch.Tensor:
+        """[B, R, A] actions -> [B, N] weights."""
+        return action.reshape(action.shape[0], self.n_agents)
