@@ -1,0 +1,259 @@
+"""Learner variants of recurrent PPO: the shared-parameter centralised actor, the MLP, the local critic,
+the wind-input mask, their config errors, old policy files, and a smoke training run of each."""
+
+import copy
+
+import pytest
+import torch
+
+import marl_vaa
+from marl_vaa.algos.networks import ActorCritic, per_uav_dim
+from marl_vaa.algos.policies import load_policy, save_policy
+from marl_vaa.algos.ppo import PPOConfig, RecurrentPPO
+from marl_vaa.core import WIND_FEATURES
+
+FAST_ENV = dict(preset="paper-8", wind="dryden", wind_params={"intensity": "moderate"}, motion="hold",
+                info_oracle=False, sampler_params={"n_points": 256, "antipodal": True}, reward="db")
+
+
+def _env(num_envs=2, **kw):
+    return marl_vaa.SwarmVectorEnv(num_envs=num_envs, seed=0, max_cycles=8, **{**FAST_ENV, **kw})
+
+
+def _net(env, wiring="ppo_la", hidden=16, **kw):
+    torch.manual_seed(0)
+    net = ActorCritic(wiring, env.n_agents, env.obs_dim, env.state_dim, hidden,
+                      per_uav_dim=per_uav_dim(env.core.feature_names()), **kw)
+    for p in net.parameters():  # non-trivial weights (the heads start near zero)
+        p.data.normal_(0, 0.5)
+    return net
+
+
+def _actor_seq(net, x_seq):
+    """Run the actor over x_seq [T, B, R, in] from a zero state; returns the head output [T, B, R, out]."""
+    T, B, R, _ = x_seq.shape
+    out, _ = net.actor(x_seq.reshape(T, B * R, -1), net.actor.initial_state(B * R, "cpu"), torch.zeros(T, B * R))
+    return out.reshape(T, B, R, -1)
+
+
+def _states(env, T=3):
+    """T global states [T, B, S] and local observations [T, B, N, D] from a few random steps."""
+    obs, state, _ = env.reset(seed=1)
+    obs_l, st_l = [], []
+    for _ in range(T):
+        obs_l.append(obs.float())
+        st_l.append(state.float())
+        obs, state, *_ = env.step(torch.rand(env.num_envs, env.n_agents))
+    return torch.stack(st_l), torch.stack(obs_l)
+
+
+# ---------------------------------------------------------------------- layout of the global state
+@pytest.mark.parametrize("extra", [{}, {"observe_velocity": True, "shared": "phasor", "agent_id": True}])
+def test_state_rows_are_each_uavs_features_and_the_swarm_wide_ones(extra):
+    env = _env(**extra)
+    net = _net(env, actor="shared")
+    obs, state, _ = env.reset(seed=0)
+    P = net.per_uav_dim
+    names = env.core.feature_names()
+    assert names[P:P + len(WIND_FEATURES)] == WIND_FEATURES  # per-UAV block first, then the wind estimate
+    rows = net.state_rows(state.float())
+    assert rows.shape == (2, env.n_agents, P + net.global_dim) and net.global_dim == len(WIND_FEATURES) + 3
+    assert torch.allclose(rows[..., :P], obs[..., :P].float())  # UAV i's block of the state = its own features
+    assert torch.allclose(rows[..., P:P + 3], obs[..., P:P + 3].float())  # the shared wind estimate
+    assert torch.equal(rows[:, 0, P:], rows[:, 5, P:])  # swarm-wide part identical for every UAV
+
+
+# ---------------------------------------------------------------------- shared centralised actor
+@pytest.mark.parametrize("pool", ["mean", "attention"])
+def test_shared_actor_is_permutation_equivariant_and_sees_the_whole_swarm(pool):
+    env = _env()
+    net = _net(env, actor="shared", pool=pool)
+    assert (net.rows, net.act_dim) == (env.n_agents, 1)
+    states, _ = _states(env)
+    N, P = env.n_agents, net.per_uav_dim
+    x = torch.stack([net.actor_input(None, s) for s in states])  # [T, B, N, in]
+    base = _actor_seq(net, x)
+    perm = torch.randperm(N, generator=torch.Generator().manual_seed(3))
+    blocks = states[..., : N * P].reshape(*states.shape[:2], N, P)[..., perm, :]
+    permuted = torch.cat([blocks.reshape(*states.shape[:2], N * P), states[..., N * P:]], -1)
+    xp = torch.stack([net.actor_input(None, s) for s in permuted])
+    out = _actor_seq(net, xp)
+    assert torch.allclose(out, base[:, :, perm], atol=1e-5)  # permuting the UAVs permutes their outputs
+    changed = x.clone()
+    changed[:, :, 3, :P] += 1.0  # UAV 3's features only
+    other = _actor_seq(net, changed)
+    assert not torch.allclose(other[:, :, 0], base[:, :, 0], atol=1e-4)  # UAV 0 sees UAV 3: centralised
+
+
+def test_flat_ppo_la_is_the_paper_network():
+    env = _env()
+    net = _net(env)
+    assert (net.rows, net.act_dim, net.critic_rows) == (1, env.n_agents, 1)
+    _, state, _ = env.reset(seed=0)
+    assert torch.equal(net.actor_input(None, state.float()), state.float().unsqueeze(1))
+
+
+# ---------------------------------------------------------------------- mappo variants stay decentralised
+@pytest.mark.parametrize("kw", [{}, {"recurrent": False}, {"critic": "local"}, {"wind_input": "zeros"}])
+def test_mappo_variants_execute_decentralised(kw):
+    env = _env()
+    net = _net(env, "mappo", **kw)
+    states, obs = _states(env)
+    x = torch.stack([net.actor_input(o, s) for o, s in zip(obs, states)])
+    base = _actor_seq(net, x)
+    for j in (0, 5):
+        changed = x.clone()
+        changed[:, :, j] += torch.randn_like(changed[:, :, j])
+        out = _actor_seq(net, changed)
+        others = [i for i in range(env.n_agents) if i != j]
+        assert torch.equal(out[:, :, others], base[:, :, others])
+        assert not torch.allclose(out[:, :, j], base[:, :, j])
+    other_state = torch.randn_like(states[0])
+    assert torch.equal(net.actor_input(obs[0], other_state), net.actor_input(obs[0], states[0]))
+
+
+def test_mlp_variant_has_no_recurrent_state():
+    env = _env()
+    net = _net(env, "mappo", recurrent=False)
+    h, c = net.actor.initial_state(16, "cpu")
+    assert h.numel() == 0 and c.numel() == 0 and net.actor.state_size == 0 and net.critic.state_size == 0
+    assert not any("lstm" in k for k in net.state_dict())
+    _, obs = _states(env)
+    seq = _actor_seq(net, obs)
+    alone = _actor_seq(net, obs[2:])  # the last step without its history
+    assert torch.allclose(seq[2], alone[0], atol=1e-6)
+    lstm = _net(env, "mappo")
+    assert not torch.allclose(_actor_seq(lstm, obs)[2], _actor_seq(lstm, obs[2:])[0], atol=1e-4)  # the LSTM remembers
+
+
+@pytest.mark.parametrize("wiring,kw", [("mappo", {}), ("ppo_la", {"actor": "shared"})])
+def test_local_critic_sees_only_the_uavs_row(wiring, kw):
+    env = _env()
+    net = _net(env, wiring, critic="local", **kw)
+    assert net.critic_rows == env.n_agents
+    states, obs = _states(env)
+    xc = torch.stack([net.critic_input(o, s) for o, s in zip(obs, states)])  # [T, B, N, in]
+    if wiring == "mappo":
+        assert torch.equal(xc, obs)
+    else:
+        assert torch.equal(xc, torch.stack([net.state_rows(s) for s in states]))
+    T, B, N, _ = xc.shape
+
+    def values(x):
+        v, _ = net.critic(x.reshape(T, B * N, -1), net.critic.initial_state(B * N, "cpu"), torch.zeros(T, B * N))
+        return v.reshape(T, B, N)
+
+    base = values(xc)
+    changed = xc.clone()
+    changed[:, :, 2] += 1.0
+    out = values(changed)
+    assert torch.equal(out[:, :, [0, 1, 3]], base[:, :, [0, 1, 3]]) and not torch.allclose(out[:, :, 2], base[:, :, 2])
+
+
+@pytest.mark.parametrize("wiring,kw", [("mappo", {}), ("ppo_la", {}), ("ppo_la", {"actor": "shared"})])
+def test_wind_input_zeros_removes_the_wind_estimate_from_the_actor(wiring, kw):
+    env = _env()
+    net = _net(env, wiring, wind_input="zeros", **kw)
+    obs, state, _ = env.reset(seed=0)
+    obs, state = obs.float(), state.float()
+    ref = net.actor_input(obs, state)
+    P, NP = net.per_uav_dim, env.n_agents * net.per_uav_dim
+    obs2, state2 = obs.clone(), state.clone()
+    obs2[..., P:P + 3] = torch.randn(3)
+    state2[..., NP:NP + 3] = obs2[0, 0, P:P + 3]
+    assert torch.equal(net.actor_input(obs2, state2), ref)  # the wind columns do not reach the actor
+    assert not torch.equal(_net(env, wiring, **kw).actor_input(obs2, state2), _net(env, wiring, **kw).actor_input(obs, state))
+    assert torch.equal(net.critic_input(obs2, state2)[..., NP:NP + 3], state2.unsqueeze(1)[..., NP:NP + 3])
+
+
+# ---------------------------------------------------------------------- config errors
+@pytest.mark.parametrize("kw,match", [
+    (dict(actor="tree"), "unknown actor 'tree'; allowed: flat, shared"),
+    (dict(critic="central"), "unknown critic 'central'; allowed: centralised, local"),
+    (dict(pool="max"), "unknown pool 'max'; allowed: mean, attention"),
+    (dict(wind_input="noise"), "unknown wind_input 'noise'; allowed: observed, zeros"),
+    (dict(recurrent="yes"), "recurrent must be true or false"),
+    (dict(wiring="mappo", actor="shared"), "applies to ppo_la only"),
+    (dict(wiring="ppo_la", critic="local"), "critic 'local' needs one actor row per UAV"),
+])
+def test_new_fields_give_clear_errors(kw, match):
+    with pytest.raises(ValueError, match=match.replace("(", r"\(")):
+        PPOConfig(**kw).validate()
+
+
+def test_bad_field_from_a_training_config_is_one_line(tiny_train):
+    from marl_vaa.train import load_train_config
+
+    with pytest.raises(ValueError) as e:
+        load_train_config(data=tiny_train, sets=["train.critic=global"])
+    assert "\n" not in str(e.value) and "allowed: centralised, local" in str(e.value)
+
+
+# ---------------------------------------------------------------------- old files and configs
+OLD_KEYS = {"actor.encoder.0.weight", "actor.encoder.0.bias", "actor.encoder.2.weight", "actor.encoder.2.bias",
+            "actor.lstm.weight_ih_l0", "actor.lstm.weight_hh_l0", "actor.lstm.bias_ih_l0", "actor.lstm.bias_hh_l0",
+            "actor.head.weight", "actor.head.bias"}
+OLD_KEYS |= {k.replace("actor.", "critic.") for k in OLD_KEYS}
+
+
+@pytest.mark.parametrize("wiring", ["mappo", "ppo_la"])
+def test_old_format_policy_file_loads_and_acts_the_same(wiring, tmp_path):
+    env = _env()
+    net = ActorCritic(wiring, env.n_agents, env.obs_dim, env.state_dim, 16)  # the defaults: the old network
+    assert set(net.state_dict()) == OLD_KEYS
+    old = {"format": 1, "kind": "recurrent_ppo", "algo": wiring, "meta": {"obs_dim": env.obs_dim},
+           "ctor": {"wiring": wiring, "n_agents": env.n_agents, "obs_dim": env.obs_dim, "state_dim": env.state_dim,
+                    "hidden": 16},  # a policy file written before the actor / critic options existed
+           "state_dict": net.state_dict()}
+    torch.save(old, tmp_path / "old.pt")
+    pol = load_policy(tmp_path / "old.pt")
+    assert pol.net.ctor_args()["actor"] == "flat" and pol.net.ctor_args()["critic"] == "centralised"
+    obs, state, _ = env.reset(seed=0)
+    from marl_vaa.algos.ppo import RecurrentPolicy
+
+    ref = RecurrentPolicy(copy.deepcopy(net))
+    for p in (pol, ref):
+        p.reset(2)
+    starts = torch.ones(2)
+    assert torch.equal(pol.act(obs, state, env.core, starts), ref.act(obs, state, env.core, starts))
+
+
+def test_bundled_configs_parse_with_the_old_defaults():
+    from marl_vaa.train import load_train_config
+
+    for name in ("mappo-paper-8", "ppo_la-paper-8", "ppo_la-paper-16"):
+        cfg = load_train_config(f"configs/{name}.yaml").ppo_config()
+        assert (cfg.actor, cfg.critic, cfg.recurrent, cfg.wind_input) == ("flat", "centralised", True, "observed")
+
+
+# ---------------------------------------------------------------------- smoke training of each variant
+VARIANTS = [
+    ("mappo", {"recurrent": False}),
+    ("mappo", {"critic": "local"}),
+    ("mappo", {"wind_input": "zeros"}),
+    ("ppo_la", {"actor": "shared"}),
+    ("ppo_la", {"actor": "shared", "pool": "attention", "critic": "local"}),
+    ("ppo_la", {"recurrent": False}),
+]
+
+
+@pytest.mark.parametrize("wiring,kw", VARIANTS)
+def test_smoke_training_of_each_variant(wiring, kw, tmp_path):
+    env = _env()
+    cfg = PPOConfig(wiring=wiring, num_envs=2, rollout_steps=10, bptt_chunk=5, epochs=2, total_env_steps=40,
+                    lr_schedule="kl_adaptive", **kw)
+    ppo = RecurrentPPO(env, cfg, seed=0)
+    before = copy.deepcopy(ppo.net.state_dict())
+    for _ in range(2):
+        st = ppo.update()
+    assert all(torch.isfinite(torch.tensor(v)) for k, v in st.items() if k.startswith("loss/"))
+    assert {"loss/entropy", "loss/approx_kl", "loss/explained_variance", "loss/action_std"} <= set(st)
+    assert any(not torch.equal(before[k], v) for k, v in ppo.net.state_dict().items())
+    path = save_policy(ppo.net, tmp_path / "p.pt", meta={"obs_dim": env.obs_dim})
+    pol = load_policy(path)
+    assert pol.net.ctor_args() == ppo.net.ctor_args()
+    obs, state, _ = env.reset(seed=0)
+    pol.reset(2)
+    w = pol.act(obs, state, env.core, torch.ones(2))
+    assert w.shape == (2, env.n_agents) and bool(((w >= 0) & (w <= 1)).all())
+    assert pol.decentralised == (wiring == "mappo")
