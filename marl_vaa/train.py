@@ -214,6 +214,8 @@ def train_recurrent(tc: TrainConfig, run_dir: Path, resume: bool = False, progre
             row = {"update": trainer.updates, "env_steps": step, "wall_time_s": round(elapsed, 3), "SPS": sps}
             row.update({k: st[k] for k in ("episodic_return", "reward_mean", "D_dB", "M_dB", "static_D_dB",
                                             "oracle_D_dB", "recovery_fraction") if k in st})
+            row.update({k[5:]: st[k] for k in ("loss/entropy", "loss/approx_kl", "loss/explained_variance",
+                                               "loss/action_std") if k in st})
             rows.append(row)
             if "episodic_return" in st:
                 writer.add_scalar("charts/episodic_return", st["episodic_return"], step)

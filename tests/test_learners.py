@@ -257,3 +257,57 @@ def test_smoke_training_of_each_variant(wiring, kw, tmp_path):
     w = pol.act(obs, state, env.core, torch.ones(2))
     assert w.shape == (2, env.n_agents) and bool(((w >= 0) & (w <= 1)).all())
     assert pol.decentralised == (wiring == "mappo")
+
+
+# ---------------------------------------------------------------------- the ablation command
+def _tiny_configs(tmp_path, tiny_train):
+    import yaml
+
+    cfgs = tmp_path / "configs"
+    cfgs.mkdir()
+    for stem, algo, extra in (("mappo", "mappo", {}), ("ppo_la_shared", "ppo_la", {"actor": "shared"})):
+        data = copy.deepcopy(tiny_train)
+        data["algo"] = algo
+        data["train"].update(extra)
+        (cfgs / f"{stem}-paper-8.yaml").write_text(yaml.safe_dump(data))
+    return cfgs
+
+
+def test_ablation_trains_evaluates_tabulates_and_reuses(tmp_path, tiny_train):
+    from marl_vaa.experiments import ablation
+    from marl_vaa.train import train
+
+    cfgs = _tiny_configs(tmp_path, tiny_train)
+    calls, logs = [], []
+
+    def counting(tc, **kw):
+        calls.append(tc.run_dir)
+        return train(tc, **kw)
+
+    def small_eval(policy, env_config, episodes, **kw):
+        return ablation.evaluate_policy(policy, env_config=env_config.replace(max_cycles=6), episodes=episodes, **kw)
+
+    kw = dict(preset="paper-8", variants=["mappo", "mappo-mlp", "ppo_la-shared"], seeds=[0, 1], env_steps=20,
+              episodes=2, out=tmp_path / "out", references=("phase_rule",), configs=cfgs, log=logs.append,
+              trainer=counting, evaluate=small_eval)
+    res = ablation.run_ablation(**kw)
+    assert len(calls) == 6 and (tmp_path / "out" / "runs" / "mappo-mlp-paper-8-s1" / "tb").is_dir()
+    assert set(res["variants"]) == {"mappo", "mappo-mlp", "ppo_la-shared"} and "phase_rule" in res["references"]
+    table = ablation.ablation_table(res)
+    assert table.count("\n") == 2 + 4 and " ± " in table  # two seeds: a CI per cell
+    again = ablation.run_ablation(**kw)  # everything reused: no training, same numbers
+    assert len(calls) == 6 and again["variants"]["mappo"]["seeds"] == res["variants"]["mappo"]["seeds"]
+    with pytest.raises(ValueError, match="different config"):
+        ablation.run_ablation(**{**kw, "env_steps": 40})
+    with pytest.raises(ValueError, match="unknown variant"):
+        ablation.run_ablation(**{**kw, "variants": ["mappo-lstm"]})
+
+
+def test_ablation_cli_errors_are_one_line(capsys):
+    from marl_vaa.experiments import ablation
+
+    for argv, msg in ((["--variants", "nope"], "unknown variant(s) ['nope']"), (["--seeds", "a"], "--seeds must be"),
+                      (["--references", "kalman"], "unknown reference policy")):
+        with pytest.raises(SystemExit) as e:
+            ablation.main(argv + ["--out", "/nonexistent/never-written"])
+        assert str(e.value).startswith("ablation: ") and msg in str(e.value) and "\n" not in str(e.value)

@@ -1,0 +1,28 @@
+# mappo on realistic-8: interval-scored beam, noisy estimates, shared centroid + wind estimate (--set env.shared=phasor for the phasor).
+# Train: marl-vaa train --config configs/mappo-realistic-8.yaml
+algo: mappo
+seed: 0
+run_dir: runs/mappo-realistic-8-s0
+env:
+  preset: realistic-8       # interval-scored beam, RTK-like noisy estimates, velocity estimates, moderate Dryden, hold
+  reward: db            # D_dB - M_dB - p0 (better conditioned than the ratio)
+  info_oracle: false    # the trainer samples the oracle every train.oracle_every steps instead
+train:
+  num_envs: 32
+  rollout_steps: 50
+  bptt_chunk: 25        # 12.5 s of BPTT: the estimates' biases are correlated over 30-60 s (docs/training.md)
+  total_env_steps: 2000000
+  max_wall_time_s: 1800
+  gamma: 0.0            # still a contextual bandit: the held weights' interval score is this step's reward
+  gae_lambda: 0.95
+  lr: 0.003
+  lr_schedule: constant
+  epochs: 3
+  minibatches: 4
+  clip_coef: 0.2
+  value_clip: 0.2
+  ent_coef: 0.001
+  max_grad_norm: 0.5
+  hidden: 64            # 13 inputs per UAV (velocity estimate) and a filter to learn: twice the paper-preset width
+checkpoint_every: 10
+torch_threads: 1

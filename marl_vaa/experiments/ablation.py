@@ -1,0 +1,234 @@
+"""Learner ablations: variants x seeds trained at one env-step budget on one preset, evaluated on the
+same held-out episodes, into an ablation table (mean and 95% CI over seeds).
+
+    python -m marl_vaa.experiments.ablation --preset realistic-8 --variants mappo,mappo-mlp,ippo \\
+        --seeds 0,1,2 --env-steps 400000 --episodes 16 --out out/ablation-realistic-8
+
+A variant is a training config (``configs/<config>-<preset>.yaml``) plus ``--set`` overrides
+(:data:`VARIANTS`). Every run is step-budgeted (``train.total_env_steps``; the wall-time cap is lifted),
+so the same command gives the same numbers on CPU. Output folder: ``runs/<variant>-<preset>-s<seed>/``
+(one training run each, with ``tb/``: ``tensorboard --logdir OUT/runs`` shows one named curve per
+variant and seed), ``evals/<variant>-<preset>-s<seed>.json`` (its held-out evaluation), ``results.json``
+and ``table.md``. Running the command again reuses finished runs and evaluations, resumes an unfinished
+run from its checkpoint, and refuses a finished run trained with another config.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Optional
+
+from ..evaluate import EVAL_SEED, evaluate_policy, mean_ci, resolve_policy
+from ..runio import atomic_write_text, write_json
+from ..train import load_train_config, read_config_dir, train
+from .runs import Trainer, config_diff, run_finished, run_meta
+
+__all__ = ["Variant", "VARIANTS", "run_ablation", "ablation_table", "main"]
+
+
+@dataclass(frozen=True)
+class Variant:
+    """A learner variant: the training config ``<config>-<preset>.yaml`` with ``sets`` applied."""
+
+    name: str
+    config: str
+    sets: tuple[str, ...]
+    question: str  #: what the variant tests, for the table
+
+
+VARIANTS: dict[str, Variant] = {v.name: v for v in (
+    Variant("mappo", "mappo", (), "MAPPO: shared LSTM actor over local rows, centralised LSTM critic"),
+    Variant("mappo-mlp", "mappo", ("train.recurrent=false",), "memory: MLP of the same width instead of the LSTMs"),
+    Variant("mappo-no-wind", "mappo", ("train.wind_input=zeros",), "wind information: the actor's wind estimate zeroed"),
+    Variant("mappo-noisy-wind", "mappo", ("env.wind_speed_noise=5.0", "env.wind_direction_noise=1.5"),
+            "wind information: 5 m/s / 1.5 rad white noise on the shared wind estimate (training and evaluation)"),
+    Variant("ippo", "mappo", ("train.critic=local",), "credit assignment: local critic over the UAV's own row (IPPO)"),
+    Variant("mappo-phasor", "mappo", ("env.shared=phasor",), "sharing: the swarm's mean phasor besides the centroid"),
+    Variant("ppo_la", "ppo_la", (), "the paper's PPO-LA: one flat centralised LSTM actor emitting N weights"),
+    Variant("ppo_la-shared", "ppo_la_shared", (), "centralised shared-parameter actor, mean pooling"),
+    Variant("ppo_la-shared-attention", "ppo_la_shared", ("train.pool=attention",),
+            "centralised shared-parameter actor, attention pooling"),
+)}
+REFERENCES = ("static", "phase_rule", "oracle")  #: fixed policies evaluated beside the variants
+METRICS = ("D_dB", "M_dB", "reward", "recovery_fraction")
+
+
+def _label(variant: str, preset: str, seed: int) -> str:
+    return f"{variant}-{preset}-s{seed}"
+
+
+def variant_config(variant: Variant, preset: str, seed: int, env_steps: int, run_dir: Path,
+                   sets: tuple[str, ...] = (), configs: Optional[Path] = None):
+    """The validated training config of one run: the variant's config and overrides, then ``sets``, the
+    seed, the step budget (no wall-time cap) and the run directory."""
+    path = Path(configs or read_config_dir()) / f"{variant.config}-{preset}.yaml"
+    if not path.is_file():
+        raise ValueError(f"variant {variant.name} needs the training config {path}, which does not exist")
+    return load_train_config(path, sets=list(variant.sets) + list(sets) + [
+        f"seed={seed}", f"train.total_env_steps={env_steps}", "train.max_wall_time_s=1000000000.0", f"run_dir={run_dir}"])
+
+
+def ensure_run(tc, log: Callable[[str], None] = print, trainer: Trainer = train) -> Path:
+    """Train ``tc`` into its run directory unless a finished run with the same config is there (an
+    unfinished run with a checkpoint is resumed). Returns the policy file."""
+    run_dir = Path(tc.run_dir)
+    diff = config_diff(run_dir, tc)
+    if diff and (run_finished(run_dir) or (run_dir / "checkpoints" / "latest.pt").is_file()):
+        raise ValueError(f"{run_dir} holds a run trained with a different config (differs in {', '.join(diff)}); "
+                         "delete it or use another --out")
+    if run_finished(run_dir):
+        log(f"[train] {run_dir.name}: finished run reused")
+        return run_dir / "policy.pt"
+    t0 = time.perf_counter()
+    if (run_dir / "checkpoints" / "latest.pt").is_file():
+        log(f"[train] {run_dir.name}: resuming from its checkpoint")
+        path = trainer(tc, resume_dir=run_dir, progress=False)
+    else:
+        log(f"[train] {run_dir.name}: training {tc.ppo_config().total_env_steps} env steps")
+        path = trainer(tc, progress=False)
+    log(f"[train] {run_dir.name}: done in {time.perf_counter() - t0:.0f} s")
+    return Path(path)
+
+
+def _evaluate_cached(name: str, policy_spec, env_cfg, episodes: int, path: Path, log, evaluate) -> dict:
+    key = {"policy": str(policy_spec), "episodes": episodes, "seed": EVAL_SEED, "env": env_cfg.to_dict(),
+           "env_steps": run_meta(Path(policy_spec).parent).get("env_steps") if str(policy_spec).endswith(".pt") else None}
+    if path.is_file():
+        import json
+
+        cached = json.loads(path.read_text())
+        if cached.get("key") == json.loads(json.dumps(key, default=str)):
+            return cached["summary"]
+    t0 = time.perf_counter()
+    summary = evaluate(resolve_policy(str(policy_spec)), env_config=env_cfg, episodes=episodes,
+                       refined_episodes=0, keep_steps=False)["summary"]
+    write_json(path, {"key": key, "summary": summary})
+    log(f"[eval] {name}: D {summary['D_dB']:.2f} dB, M {summary['M_dB']:.2f} dB, reward {summary['reward']:.3f} "
+        f"({time.perf_counter() - t0:.0f} s)")
+    return summary
+
+
+def run_ablation(preset: str, variants: list[str], seeds: list[int], env_steps: int, episodes: int, out: Path,
+                 sets: tuple[str, ...] = (), references: tuple[str, ...] = REFERENCES, configs: Optional[Path] = None,
+                 log: Callable[[str], None] = print, trainer: Trainer = train,
+                 evaluate: Callable[..., dict] = evaluate_policy) -> dict:
+    """Train (or reuse) every variant x seed, evaluate each on the same ``episodes`` held-out episodes
+    (seed ``EVAL_SEED``) of its own scenario, and the ``references`` on the base scenario (the
+    ``mappo-<preset>.yaml`` env). Returns {"variants": {name: {"seeds": {seed: summary}, "train": [...]}},
+    "references": {name: summary}}."""
+    bad = [v for v in variants if v not in VARIANTS]
+    if bad:
+        raise ValueError(f"unknown variant(s) {bad}; allowed: {', '.join(VARIANTS)}")
+    out = Path(out)
+    res: dict = {"variants": {}, "references": {}}
+    tcs = {(v, s): variant_config(VARIANTS[v], preset, s, env_steps, out / "runs" / _label(v, preset, s), sets, configs)
+           for v in variants for s in seeds}  # validate every config before training anything
+    for v in variants:
+        entry = res["variants"].setdefault(v, {"seeds": {}, "train": []})
+        for s in seeds:
+            tc = tcs[(v, s)]
+            policy = ensure_run(tc, log, trainer)
+            meta = run_meta(policy.parent)
+            entry["train"].append({"seed": s, "env_steps": meta.get("env_steps"), "wall_time_s": meta.get("wall_time_s")})
+            entry["seeds"][s] = _evaluate_cached(_label(v, preset, s), policy, tc.env_config(), episodes,
+                                                 out / "evals" / f"{_label(v, preset, s)}.json", log, evaluate)
+    base = variant_config(VARIANTS["mappo"], preset, 0, env_steps, out / "runs" / "unused", sets, configs).env_config()
+    for r in references:
+        res["references"][r] = _evaluate_cached(r, r, base, episodes, out / "evals" / f"{r}-{preset}.json", log, evaluate)
+    return res
+
+
+def _cell(values: list[float], fmt: str) -> str:
+    m, ci = mean_ci(values)
+    if m != m:  # nan
+        return "-"
+    return (fmt % m) + ("" if ci != ci else " ± " + (fmt % ci))
+
+
+def ablation_table(res: dict) -> str:
+    """Markdown table: one row per variant (mean ± 95% CI over seeds of the held-out means), then the references."""
+    head = ("| variant | what it tests | D (dB) | M (dB) | reward | recovery | seeds | env steps | train s / run |\n"
+            "|---|---|---|---|---|---|---|---|---|\n")
+    rows = []
+    for name, e in res["variants"].items():
+        per = list(e["seeds"].values())
+        cells = [_cell([p[k] for p in per], "%.3f" if k == "recovery_fraction" else "%.2f") for k in METRICS]
+        steps = sorted({t["env_steps"] for t in e["train"]})
+        wall = sum(t["wall_time_s"] or 0.0 for t in e["train"]) / max(len(e["train"]), 1)
+        rows.append(f"| {name} | {VARIANTS[name].question} | " + " | ".join(cells) +
+                    f" | {len(per)} | {', '.join(map(str, steps))} | {wall:.0f} |")
+    for name, p in res["references"].items():
+        cells = [("%.3f" if k == "recovery_fraction" else "%.2f") % p[k] for k in METRICS]
+        rows.append(f"| {name} | fixed policy (reference) | " + " | ".join(cells) + " | - | - | - |")
+    return head + "\n".join(rows) + "\n"
+
+
+def _ints(text: str, what: str) -> list[int]:
+    try:
+        vals = [int(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise ValueError(f"{what} must be comma-separated integers, got {text!r}") from None
+    if not vals:
+        raise ValueError(f"{what} must name at least one integer, got {text!r}")
+    return vals
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser (plain-text help, every option with its default)."""
+    first, rest = __doc__.split("\n\n", 1)
+    p = argparse.ArgumentParser(prog="python -m marl_vaa.experiments.ablation", description=first, epilog=rest,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--preset", default="realistic-8", help="environment preset of the training configs (default: realistic-8)")
+    p.add_argument("--variants", default="mappo,mappo-mlp,mappo-no-wind,ippo,mappo-phasor",
+                   help=f"comma-separated variants; allowed: {', '.join(VARIANTS)} (default: %(default)s)")
+    p.add_argument("--seeds", default="0,1,2", help="comma-separated training seeds (default: %(default)s)")
+    p.add_argument("--env-steps", type=int, default=400_000, help="env-step budget of every run (default: %(default)s)")
+    p.add_argument("--episodes", type=int, default=16, help="held-out evaluation episodes (default: %(default)s)")
+    p.add_argument("--references", default=",".join(REFERENCES),
+                   help="comma-separated fixed policies evaluated beside the variants, or '' (default: %(default)s)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override for every run, dotted keys, YAML values, repeatable, e.g. --set train.num_envs=16 "
+                        "(default: none)")
+    p.add_argument("--out", default=None, help="output folder (default: out/ablation-<preset>)")
+    return p
+
+
+def main(argv=None) -> None:
+    """Command-line entry point; a user mistake exits with one line naming it."""
+    from ..algos.policies import POLICY_NAMES
+
+    a = build_parser().parse_args(argv)
+    t0 = time.perf_counter()
+    try:
+        variants = [v.strip() for v in a.variants.split(",") if v.strip()]
+        seeds = _ints(a.seeds, "--seeds")
+        refs = tuple(r.strip() for r in a.references.split(",") if r.strip())
+        bad = [r for r in refs if r not in POLICY_NAMES]
+        if bad:
+            raise ValueError(f"unknown reference policy {bad}; allowed: {', '.join(POLICY_NAMES)}")
+        if a.env_steps < 1 or a.episodes < 1:
+            raise ValueError(f"--env-steps and --episodes must be >= 1, got {a.env_steps} and {a.episodes}")
+        out = Path(a.out or f"out/ablation-{a.preset}")
+        res = run_ablation(a.preset, variants, seeds, a.env_steps, a.episodes, out, tuple(a.set), refs)
+    except (ValueError, FileNotFoundError) as e:
+        raise SystemExit(f"ablation: {e}")
+    wall = time.perf_counter() - t0
+    command = "python -m marl_vaa.experiments.ablation " + " ".join(shlex.quote(x) for x in (argv if argv is not None else sys.argv[1:]))
+    res.update({"command": command, "wall_time_s": wall, "preset": a.preset, "env_steps": a.env_steps,
+                "episodes": a.episodes, "eval_seed": EVAL_SEED})
+    write_json(out / "results.json", res)
+    text = (f"# Ablation on {a.preset}: {a.env_steps} env steps per run, {len(seeds)} seed(s), {a.episodes} held-out "
+            f"episodes\n\nCommand: `{command}` (this invocation: {wall:.0f} s wall time; runs it reused count 0 s).\n"
+            "Each cell: mean ± 95% CI (Student t) over seeds of the per-run held-out means (no CI with one seed); "
+            "recovery = (D - D_static) / (D_oracle - D_static) in dB.\n\n" + ablation_table(res))
+    atomic_write_text(out / "table.md", text)
+    print(text)
+
+
+if __name__ == "__main__":
+    main()
