@@ -1,6 +1,8 @@
 """Learning algorithms and evaluation policies.
 
 - :mod:`.ppo`: recurrent PPO (MAPPO and PPO-LA wirings) and its evaluation ``RecurrentPolicy``.
+- :mod:`.networks`: its actor and critic networks (flat or shared-parameter centralised actor, LSTM or
+  MLP, centralised or local critic).
 - :mod:`.policies`: the evaluation-policy interface, the reference policies (static, phase_rule,
   oracle, gradient_oracle) and the policy file format (``save_policy`` / ``load_policy``).
 - :mod:`.sb3_baselines`: Stable-Baselines3 baselines (ppo, ddpg, sac, dqn); imported lazily, so
