@@ -311,3 +311,12 @@ def test_ablation_cli_errors_are_one_line(capsys):
         with pytest.raises(SystemExit) as e:
             ablation.main(argv + ["--out", "/nonexistent/never-written"])
         assert str(e.value).startswith("ablation: ") and msg in str(e.value) and "\n" not in str(e.value)
+
+
+def test_ablation_help_lists_every_variant_and_default(capsys):
+    from marl_vaa.experiments import ablation
+
+    with pytest.raises(SystemExit):
+        ablation.main(["--help"])
+    text = "".join(capsys.readouterr().out.split())  # argparse wraps lines (also at hyphens)
+    assert all(v in text for v in ablation.VARIANTS) and "default:realistic-8" in text and "default:0,1,2" in text
