@@ -31,12 +31,12 @@ REWARD_NAMES = ("ratio", "db")
 ACTION_NAMES = ("continuous", "discrete")
 DOMAIN_NAMES = ("sphere", "upper_hemisphere")
 DTYPE_NAMES = ("float32", "float64")
+BEAM_TIMING_NAMES = ("decision", "interval", "end")
+SHARED_NAMES = ("centroid", "phasor")
 #: action mode of every evaluation: all evaluation policies output weights in [0, 1]
 EVALUATION_ACTION_MODE = "continuous"
 #: largest swarm the simulator accepts; see ``EnvConfig.validate`` for the measured cost per step
 MAX_UAVS = 1024
-BEAM_TIMING_NAMES = ("decision", "interval", "end")
-SHARED_NAMES = ("centroid", "phasor")
 
 
 @dataclass
@@ -149,6 +149,33 @@ class EnvConfig:
         self._check_models()
         return self
 
+    def _validate_timing_noise_sharing(self) -> None:
+        """Beam timing, estimation-noise and sharing fields (one clear error each)."""
+        _choice("beam_timing", self.beam_timing, BEAM_TIMING_NAMES)
+        _choice("shared", self.shared, SHARED_NAMES)
+        _integer("beam_substeps", self.beam_substeps, 1)
+        if self.sidelobe_substeps is not None:
+            _integer("sidelobe_substeps", self.sidelobe_substeps, 1, "null (every beam sub-step) or ")
+            if self.beam_substeps % self.sidelobe_substeps:
+                raise ValueError(f"sidelobe_substeps ({self.sidelobe_substeps}) must divide beam_substeps "
+                                 f"({self.beam_substeps}) or be null (every beam sub-step)")
+        _integer("obs_delay_steps", self.obs_delay_steps, 0)
+        if self.consensus_rounds is not None:
+            _integer("consensus_rounds", self.consensus_rounds, 0, "null (the exact mean) or ")
+        if not isinstance(self.observe_velocity, bool):
+            raise ValueError(f"observe_velocity must be true or false, got {self.observe_velocity!r}")
+        for name in ("velocity_noise", "position_bias_sigma", "wind_speed_bias_sigma", "wind_direction_bias_sigma"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise ValueError(f"{name} must be a finite number >= 0, got {v!r}")
+        for name in ("position_bias_tau", "wind_bias_tau"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be a finite number > 0 seconds, got {v!r}")
+        v = self.comm_range
+        if isinstance(v, bool) or not (isinstance(v, (int, float)) and v > 0 and not math.isnan(v)):
+            raise ValueError(f"comm_range must be a number > 0 metres (.inf: every pair), got {v!r}")
+
     def _check_models(self) -> None:
         """Build the wind, motion and sampler once (one env, CPU, no random draws) so that their own
         parameter checks run when the config loads."""
@@ -176,33 +203,6 @@ class EnvConfig:
         policies output weights in [0, 1]; a policy trained on discrete levels maps them itself) and
         ``info_oracle`` as given."""
         return self.replace(action_mode=EVALUATION_ACTION_MODE, info_oracle=info_oracle)
-
-    def _validate_timing_noise_sharing(self) -> None:
-        """Beam timing, estimation-noise and sharing fields (one clear error each)."""
-        _choice("beam_timing", self.beam_timing, BEAM_TIMING_NAMES)
-        _choice("shared", self.shared, SHARED_NAMES)
-        _integer("beam_substeps", self.beam_substeps, 1)
-        if self.sidelobe_substeps is not None:
-            _integer("sidelobe_substeps", self.sidelobe_substeps, 1, "null (every beam sub-step) or ")
-            if self.beam_substeps % self.sidelobe_substeps:
-                raise ValueError(f"sidelobe_substeps ({self.sidelobe_substeps}) must divide beam_substeps "
-                                 f"({self.beam_substeps}) or be null (every beam sub-step)")
-        _integer("obs_delay_steps", self.obs_delay_steps, 0)
-        if self.consensus_rounds is not None:
-            _integer("consensus_rounds", self.consensus_rounds, 0, "null (the exact mean) or ")
-        if not isinstance(self.observe_velocity, bool):
-            raise ValueError(f"observe_velocity must be true or false, got {self.observe_velocity!r}")
-        for name in ("velocity_noise", "position_bias_sigma", "wind_speed_bias_sigma", "wind_direction_bias_sigma"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
-                raise ValueError(f"{name} must be a finite number >= 0, got {v!r}")
-        for name in ("position_bias_tau", "wind_bias_tau"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise ValueError(f"{name} must be a finite number > 0 seconds, got {v!r}")
-        v = self.comm_range
-        if isinstance(v, bool) or not (isinstance(v, (int, float)) and v > 0 and not math.isnan(v)):
-            raise ValueError(f"comm_range must be a number > 0 metres (.inf: every pair), got {v!r}")
 
     def to_dict(self) -> dict:
         """Plain-data form (lists for tuples) suitable for YAML/JSON."""

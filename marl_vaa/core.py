@@ -116,13 +116,13 @@ class SwarmCore:
         self.steps = torch.zeros(self.B, dtype=torch.long, device=self.device)
         self.metrics: Optional[BeamMetrics] = None
         self._warned_disconnected = False
-        self._pattern = None  # the sidelobe Pattern of the current positions, if the last step computed it
+        self._sidelobe_terms = None  # the SidelobeTerms of the current positions, if the last step computed it
 
     def __getstate__(self) -> dict:
         """Picklable state (the generator is stored as its state): checkpoints hold the whole core."""
         d = dict(self.__dict__)
         d["generator"] = self.generator.get_state()
-        d["_pattern"] = None  # a cache (recomputed to the same numbers when needed)
+        d["_sidelobe_terms"] = None  # a cache (recomputed to the same numbers when needed)
         return d
 
     def __setstate__(self, d: dict) -> None:
@@ -155,7 +155,7 @@ class SwarmCore:
     def instant_beam(self, weights: torch.Tensor) -> Beam:
         """Linear D and M [B] of ``weights`` [B, N] at the current true positions (the decision instant),
         measured as the step measures them."""
-        beam, _ = self.meter.measure(self.positions, self.phases, weights, self.mainlobe, pattern=self._pattern)
+        beam, _ = self.meter.measure(self.positions, self.phases, weights, self.mainlobe, terms=self._sidelobe_terms)
         return beam
 
     def beam_terms(self) -> BeamTerms:
@@ -218,7 +218,7 @@ class SwarmCore:
             radii = mainlobe_radius(pos - c.unsqueeze(1), a0, u0, cfg.wavelength)
         else:
             radii = torch.full((n, 1), float(cfg.mainlobe), device=self.device, dtype=self.dtype)
-        self._pattern = None  # the positions (and phases) change
+        self._sidelobe_terms = None  # the positions (and phases) change
         self.positions[idx] = pos
         self.init_positions[idx] = pos
         self.init_centroid[idx] = c
@@ -275,7 +275,7 @@ class SwarmCore:
         timing = self.config.beam_timing
         m, at_t = self._measure_instant(self.positions, self.weights, penalty, want_oracle=timing != "decision")
         path, self.last_wind = self._fly_hold(self.wind, self.motion, self.generator)
-        self.positions, self._pattern = path[:, -1], None
+        self.positions, self._sidelobe_terms = path[:, -1], None
         if timing != "decision":
             m = self._measure_hold(path, m, at_t)
         self.metrics = m
@@ -318,8 +318,8 @@ class SwarmCore:
         """(BeamMetrics at one instant, (linear static D [B], oracle weights [B, N] or None, their linear D [B]
         or None) if ``want_oracle`` else None; the oracle only with info_oracle)."""
         cfg = self.config
-        pattern = self._pattern if positions is self.positions else None
-        beam, d_static = self.meter.measure(positions, self.phases, weights, self.mainlobe, self.init_weights, pattern)
+        terms = self._sidelobe_terms if positions is self.positions else None
+        beam, d_static = self.meter.measure(positions, self.phases, weights, self.mainlobe, self.init_weights, terms)
         oracle_w = None
         if cfg.info_oracle:
             oracle_w, d_or = oracle_weights(positions, self.phases, self.bs, cfg.wavelength)
@@ -349,9 +349,9 @@ class SwarmCore:
         oracle = oracle_w is not None
         extra = [self.init_weights] + ([oracle_w] if oracle else [])
         # M at the end of the hold: its weight-independent part is kept for the next decision instant, where the
-        # UAVs are at the same positions (self._pattern, valid until the positions change)
-        m_end, self._pattern = self.meter.hold_sidelobes(path[:, -1:], self.phases, self.weights, self.mainlobe,
-                                                         keep_pattern=True)
+        # UAVs are at the same positions (self._sidelobe_terms, valid until the positions change)
+        m_end, self._sidelobe_terms = self.meter.hold_sidelobes(path[:, -1:], self.phases, self.weights,
+                                                                self.mainlobe, keep_terms=True)
         if cfg.beam_timing == "end":
             d_all = [d[:, 0] for d in self.meter.hold_directivity(path[:, -1:], self.phases, self.weights, *extra)]
             m_lin = m_end[:, 0]
