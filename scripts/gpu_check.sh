@@ -30,7 +30,8 @@ PY
     python -c "import torch; print('torch', torch.__version__, 'cuda', torch.version.cuda, torch.cuda.get_device_name(0))" \
       | tee -a "$out/gpu.txt"
     # every test that touches CUDA (skipped on a CPU-only machine, so run here on the GPU)
-    python -m pytest -q -rs tests -k "cuda" 2>&1 | tee "$out/cuda_tests.txt"
+    tests_rc=0
+    python -m pytest -q -rs tests -k "cuda" 2>&1 | tee "$out/cuda_tests.txt" || tests_rc=$?
     bs=64,256,1024,4096,16384
     repeats=5
     min_time=0.2
@@ -38,6 +39,7 @@ PY
     trainer_sets=()
     ;;
   cpu)
+    tests_rc=0
     bs=2,4
     repeats=2
     min_time=0.0
@@ -53,3 +55,4 @@ python -m marl_vaa.bench --device "$device" --threads "$threads" --sections core
   --repeats "$repeats" --min-time "$min_time" --trainer-configs configs/mappo-paper-16.yaml,configs/ppo_la-paper-16.yaml \
   "${trainer_sets[@]}" --json "$out/bench_${device%%:*}.json" --markdown "$out/bench_${device%%:*}.md"
 echo "gpu_check.sh: wrote $out/bench_${device%%:*}.json, $out/bench_${device%%:*}.md, $out/cuda_tests.txt"
+if [ "$tests_rc" != 0 ]; then echo "gpu_check.sh: CUDA tests failed (see $out/cuda_tests.txt)" >&2; exit "$tests_rc"; fi

@@ -129,13 +129,20 @@ def bench_core(ns, bs, n_points: int, repeats: int, min_time: float, device=None
     rows = []
     for n in ns:
         for b in bs:
-            sides = {"core": core_side(n, b, device), "floor": floor_side(n, b, n_points, device)}
-            if supersuit and (n, b) == HEADLINE and torch.device(device or "cpu").type == "cpu":
-                try:
-                    sides["supersuit"] = supersuit_side(n, b)
-                except ImportError:
-                    pass
-            r = interleaved(sides, repeats=repeats, min_time=min_time, device=device)
+            try:
+                sides = {"core": core_side(n, b, device), "floor": floor_side(n, b, n_points, device)}
+                if supersuit and (n, b) == HEADLINE and torch.device(device or "cpu").type == "cpu":
+                    try:
+                        sides["supersuit"] = supersuit_side(n, b)
+                    except ImportError:
+                        pass
+                r = interleaved(sides, repeats=repeats, min_time=min_time, device=device)
+            except torch.cuda.OutOfMemoryError:  # the sweep goes on with the next size
+                sides = None
+                torch.cuda.empty_cache()
+                rows.append({"N": n, "B": b, "P": n_points, "error": "out of device memory"})
+                _echo(rows[-1])
+                continue
             row = {"N": n, "B": b, "P": n_points, **{f"{k}_steps_per_s": v["steps_per_s"] for k, v in r.items()},
                    **{f"{k}_median_steps_per_s": v["median_steps_per_s"] for k, v in r.items()}}
             row["core_over_floor"] = row["core_steps_per_s"] / row["floor_steps_per_s"]
@@ -252,6 +259,9 @@ def to_markdown(data: dict, command: str, curves_md: str | None = None) -> str:
                   "| N | B | core | floor | core / floor | SuperSuit SB3 path | core / SuperSuit |",
                   "|---|---|---|---|---|---|---|"]
         for r in data["core"]:
+            if "error" in r:
+                lines.append(f"| {r['N']} | {r['B']} | {r['error']} | - | - | - | - |")
+                continue
             ss = r.get("supersuit_steps_per_s")
             lines.append(f"| {r['N']} | {r['B']} | {_f(r['core_steps_per_s'])} | {_f(r['floor_steps_per_s'])} | "
                          f"{r['core_over_floor']:.2f}x | {_f(ss) if ss else '-'} | "
