@@ -178,7 +178,10 @@ def curves_png(data: dict, path: str | Path) -> None:
         x = [r["env_steps"] for r in rows]
         axes[0].plot(x, [r["D_dB"] for r in rows], label=name, lw=1)
         axes[1].plot(x, [r["M_dB"] for r in rows], label=name, lw=1)
+    from matplotlib.ticker import FuncFormatter
+
     for ax, lab in zip(axes, ("D (dB)", "M (dB)")):
+        ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v / 1000:.0f}k"))
         ax.set_xlabel("env steps")
         ax.set_ylabel(lab)
         ax.grid(alpha=0.3)
