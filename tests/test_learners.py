@@ -295,6 +295,8 @@ def test_ablation_trains_evaluates_tabulates_and_reuses(tmp_path, tiny_train):
     assert set(res["variants"]) == {"mappo", "mappo-mlp", "ppo_la-shared"} and "phase_rule" in res["references"]
     table = ablation.ablation_table(res)
     assert table.count("\n") == 2 + 4 and " ± " in table  # two seeds: a CI per cell
+    curves = ablation.curve_table(res)
+    assert curves.count("\n") == 2 + 3 and "| - |" not in curves  # entropy, KL, ... read from every run
     again = ablation.run_ablation(**kw)  # everything reused: no training, same numbers
     assert len(calls) == 6 and again["variants"]["mappo"]["seeds"] == res["variants"]["mappo"]["seeds"]
     with pytest.raises(ValueError, match="different config"):

@@ -16,6 +16,7 @@ run from its checkpoint, and refuses a finished run trained with another config.
 from __future__ import annotations
 
 import argparse
+import math
 import shlex
 import sys
 import time
@@ -24,11 +25,11 @@ from pathlib import Path
 from typing import Callable, Optional
 
 from ..evaluate import EVAL_SEED, evaluate_policy, mean_ci, resolve_policy
-from ..runio import atomic_write_text, write_json
+from ..runio import atomic_write_text, read_progress, write_json
 from ..train import load_train_config, read_config_dir, train
 from .runs import Trainer, config_diff, run_finished, run_meta
 
-__all__ = ["Variant", "VARIANTS", "run_ablation", "ablation_table", "main"]
+__all__ = ["Variant", "VARIANTS", "run_ablation", "ablation_table", "curve_table", "main"]
 
 
 @dataclass(frozen=True)
@@ -56,6 +57,9 @@ VARIANTS: dict[str, Variant] = {v.name: v for v in (
 )}
 REFERENCES = ("static", "phase_rule", "oracle")  #: fixed policies evaluated beside the variants
 METRICS = ("D_dB", "M_dB", "reward", "recovery_fraction")
+#: learning-curve columns of progress.csv summarised over the last CURVE_TAIL updates of each run
+CURVE_KEYS = ("D_dB", "M_dB", "entropy", "approx_kl", "explained_variance", "action_std")
+CURVE_TAIL = 5
 
 
 def _label(variant: str, preset: str, seed: int) -> str:
@@ -134,7 +138,10 @@ def run_ablation(preset: str, variants: list[str], seeds: list[int], env_steps: 
             tc = tcs[(v, s)]
             policy = ensure_run(tc, log, trainer)
             meta = run_meta(policy.parent)
-            entry["train"].append({"seed": s, "env_steps": meta.get("env_steps"), "wall_time_s": meta.get("wall_time_s")})
+            tail = read_progress(policy.parent)[-CURVE_TAIL:]
+            entry["train"].append({"seed": s, "env_steps": meta.get("env_steps"), "wall_time_s": meta.get("wall_time_s"),
+                                   "curve_tail": {k: sum(float(r[k]) for r in tail) / len(tail)
+                                                  for k in CURVE_KEYS if tail and all(math.isfinite(r.get(k, math.nan)) for r in tail)}})
             entry["seeds"][s] = _evaluate_cached(_label(v, preset, s), policy, tc.env_config(), episodes,
                                                  out / "evals" / f"{_label(v, preset, s)}.json", log, evaluate)
     base = variant_config(VARIANTS["mappo"], preset, 0, env_steps, out / "runs" / "unused", sets, configs).env_config()
@@ -165,6 +172,21 @@ def ablation_table(res: dict) -> str:
     for name, p in res["references"].items():
         cells = [("%.3f" if k == "recovery_fraction" else "%.2f") % p[k] for k in METRICS]
         rows.append(f"| {name} | fixed policy (reference) | " + " | ".join(cells) + " | - | - | - |")
+    return head + "\n".join(rows) + "\n"
+
+
+def curve_table(res: dict) -> str:
+    """Markdown table of the end of each variant's learning curves: the mean over the last ``CURVE_TAIL``
+    updates of the training D and M (dB, sampled actions), the policy entropy, the approximate KL per
+    update, the critic's explained variance and the mean per-weight Beta std (mean ± 95% CI over seeds)."""
+    head = ("| variant | train D (dB) | train M (dB) | entropy | approx KL | explained variance | action std |\n"
+            "|---|---|---|---|---|---|---|\n")
+    rows = []
+    for name, e in res["variants"].items():
+        tails = [t.get("curve_tail", {}) for t in e["train"]]
+        cells = [_cell([t[k] for t in tails if k in t], "%.2f" if k in ("D_dB", "M_dB", "entropy") else "%.4f")
+                 for k in CURVE_KEYS]
+        rows.append(f"| {name} | " + " | ".join(cells) + " |")
     return head + "\n".join(rows) + "\n"
 
 
@@ -225,7 +247,9 @@ def main(argv=None) -> None:
     text = (f"# Ablation on {a.preset}: {a.env_steps} env steps per run, {len(seeds)} seed(s), {a.episodes} held-out "
             f"episodes\n\nCommand: `{command}` (this invocation: {wall:.0f} s wall time; runs it reused count 0 s).\n"
             "Each cell: mean ± 95% CI (Student t) over seeds of the per-run held-out means (no CI with one seed); "
-            "recovery = (D - D_static) / (D_oracle - D_static) in dB.\n\n" + ablation_table(res))
+            "recovery = (D - D_static) / (D_oracle - D_static) in dB.\n\n" + ablation_table(res) +
+            f"\nEnd of the learning curves (progress.csv, mean over the last {CURVE_TAIL} updates of each run):\n\n"
+            + curve_table(res))
     atomic_write_text(out / "table.md", text)
     print(text)
 
