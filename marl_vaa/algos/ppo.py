@@ -35,6 +35,9 @@ import torch.nn.functional as F
 from ..physics.beam import recovery_fraction
 from .networks import ACTORS, CRITICS, POOLS, WIND_INPUTS, ActorCritic, RecurrentNet, beta_dist, per_uav_dim
 
+__all__ = ["WIRINGS", "LR_SCHEDULES", "PPOConfig", "RunningNorm", "compute_gae", "RecurrentPPO", "RecurrentPolicy",
+           "ActorCritic", "RecurrentNet", "beta_dist"]  # the networks live in .networks, re-exported here
+
 WIRINGS = ("mappo", "ppo_la")  #: the recurrent algorithms (``train.RECURRENT_ALGOS`` reads this registry)
 LR_SCHEDULES = ("constant", "linear", "kl_adaptive")
 
