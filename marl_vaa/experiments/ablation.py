@@ -245,7 +245,8 @@ def main(argv=None) -> None:
                 "episodes": a.episodes, "eval_seed": EVAL_SEED})
     write_json(out / "results.json", res)
     text = (f"# Ablation on {a.preset}: {a.env_steps} env steps per run, {len(seeds)} seed(s), {a.episodes} held-out "
-            f"episodes\n\nCommand: `{command}` (this invocation: {wall:.0f} s wall time; runs it reused count 0 s).\n"
+            f"episodes\n\nCommand: `{command}` (wall time of this invocation: {wall:.0f} s; runs and evaluations it "
+            "reused from an earlier invocation take no time here, their training time is in the table).\n"
             "Each cell: mean ± 95% CI (Student t) over seeds of the per-run held-out means (no CI with one seed); "
             "recovery = (D - D_static) / (D_oracle - D_static) in dB.\n\n" + ablation_table(res) +
             f"\nEnd of the learning curves (progress.csv, mean over the last {CURVE_TAIL} updates of each run):\n\n"
