@@ -10,7 +10,7 @@ env:
 train:
   num_envs: 32
   rollout_steps: 50
-  bptt_chunk: 25        # 12.5 s of BPTT: the estimates' biases are correlated over 30-60 s (docs/training.md)
+  bptt_chunk: 10        # 25 (12.5 s) learnt slower at 48k env steps (docs/training.md): the paper-preset value
   total_env_steps: 2000000
   max_wall_time_s: 1800
   gamma: 0.0            # still a contextual bandit: the held weights' interval score is this step's reward
@@ -23,6 +23,6 @@ train:
   value_clip: 0.2
   ent_coef: 0.001
   max_grad_norm: 0.5
-  hidden: 64            # 13 inputs per UAV (velocity estimate) and a filter to learn: twice the paper-preset width
+  hidden: 32            # 64 learnt slower at 48k env steps (docs/training.md): the paper-preset width
 checkpoint_every: 10
 torch_threads: 1

@@ -10,7 +10,7 @@ env:
 train:
   num_envs: 32
   rollout_steps: 50
-  bptt_chunk: 25        # 12.5 s of BPTT: the estimates' biases are correlated over 30-60 s (docs/training.md)
+  bptt_chunk: 10        # as for mappo-realistic (docs/training.md)
   total_env_steps: 2000000
   max_wall_time_s: 1800
   gamma: 0.0            # still a contextual bandit: the held weights' interval score is this step's reward

@@ -12,7 +12,7 @@ train:
   pool: mean
   num_envs: 32
   rollout_steps: 50
-  bptt_chunk: 25        # 12.5 s of BPTT for the noisy estimates (docs/training.md)
+  bptt_chunk: 10        # as for mappo-realistic (docs/training.md)
   total_env_steps: 2000000
   max_wall_time_s: 1800
   gamma: 0.0            # weights do not influence future states: a contextual bandit (docs/training.md)
@@ -25,6 +25,6 @@ train:
   value_clip: 0.2
   ent_coef: 0.001
   max_grad_norm: 0.5
-  hidden: 64
+  hidden: 32
 checkpoint_every: 10
 torch_threads: 1
