@@ -568,7 +568,7 @@ def test_vector_shapes_and_auto_reset():
     for t in range(1, 5):
         obs, state, rew, term, trunc, info = v.step(a)
         assert rew.shape == (3,) and term.dtype == torch.bool and trunc.dtype == torch.bool
-        assert not trunc.any() and not term.any() and "final_obs" not in info
+        assert not trunc.any() and not term.any() and torch.equal(info["final_obs"], obs)
         assert (v.core.steps == t).all()
     obs, state, rew, term, trunc, info = v.step(a)
     assert trunc.all() and not term.any()  # a time limit is a truncation, not a termination

@@ -15,7 +15,7 @@ from gymnasium import spaces
 
 from ..config import EnvConfig, load_env_config
 from ..core import SwarmCore
-from .pettingzoo_env import metrics_info
+from .info import metrics_info
 
 
 class VAACentralisedEnv(gym.Env):
@@ -51,7 +51,7 @@ class VAACentralisedEnv(gym.Env):
             seed = int(self.np_random.integers(0, 2**31 - 1))
         self._seeded = True
         self.core.reset(seed=seed)
-        return self._obs(), metrics_info(self.core)
+        return self._obs(), metrics_info(self.core, truncated=False)
 
     def step(self, action):
         """All N weights at once; returns (state, reward, terminated, truncated, info)."""
@@ -61,7 +61,8 @@ class VAACentralisedEnv(gym.Env):
         if not np.isfinite(a).all():
             raise ValueError(f"action has non-finite weight(s) at uav index {np.flatnonzero(~np.isfinite(a)).tolist()}")
         reward, truncated = self.core.step(torch.tensor(a[None], dtype=self.core.dtype, device=self.core.device))
-        return self._obs(), float(reward[0]), False, bool(truncated[0]), metrics_info(self.core)
+        trunc = bool(truncated[0])
+        return self._obs(), float(reward[0]), False, trunc, metrics_info(self.core, truncated=trunc)
 
     def render(self):
         """rgb_array frame, or None without a render mode."""

@@ -13,17 +13,7 @@ from pettingzoo.utils import parallel_to_aec
 
 from ..config import EnvConfig, load_env_config
 from ..core import SwarmCore
-
-INFO_KEYS = ("D_dB", "M_dB", "oracle_D_dB", "static_D_dB", "separation_violations", "penalty")
-
-
-def metrics_info(core: SwarmCore, env: int = 0) -> dict:
-    """Per-step info of one env as plain floats/ints."""
-    m = core.metrics
-    skip = ("separation_violations",) if core.config.info_oracle else ("separation_violations", "oracle_D_dB")
-    out = {k: float(getattr(m, k)[env]) for k in INFO_KEYS if k not in skip}  # no NaN placeholder
-    out["separation_violations"] = int(m.separation_violations[env])
-    return out
+from .info import INFO_KEYS, metrics_info  # noqa: F401  (INFO_KEYS: the keys of every info dict)
 
 
 class SwarmParallelEnv(ParallelEnv):
@@ -46,6 +36,7 @@ class SwarmParallelEnv(ParallelEnv):
         self.max_cycles = self.config.max_cycles
         self.state_space = spaces.Box(-np.inf, np.inf, (self.core.state_dim,), np.float32)
         self._reset_done = False
+        self._ended_truncated = False  # the last episode ended at the time limit (see envs.info)
 
     @functools.lru_cache(maxsize=None)
     def observation_space(self, agent: str) -> spaces.Space:
@@ -66,9 +57,10 @@ class SwarmParallelEnv(ParallelEnv):
     def reset(self, seed: Optional[int] = None, options: Optional[dict] = None):
         """New episode; ``seed`` makes it reproducible. Returns (observations, infos)."""
         self.core.reset(seed=seed)
+        ended, self._ended_truncated = self._ended_truncated, False
         self.agents = list(self.possible_agents)
         self._reset_done = True
-        info = metrics_info(self.core)
+        info = metrics_info(self.core, truncated=ended)
         return self._obs(), {a: dict(info) for a in self.agents}
 
     def step(self, actions: dict):
@@ -100,16 +92,15 @@ class SwarmParallelEnv(ParallelEnv):
         reward, truncated = self.core.step(act)
         r = float(reward[0])
         trunc = bool(truncated[0])
-        info = metrics_info(self.core)
+        info = metrics_info(self.core, truncated=trunc)  # same keys every step; True here only at the limit
         obs = self._obs()
         rewards = {a: r for a in self.agents}
         terminations = {a: False for a in self.agents}
         truncations = {a: trunc for a in self.agents}
-        if trunc:  # SB3 (via SuperSuit, which merges truncation into done) bootstraps only with this key
-            info["TimeLimit.truncated"] = True
         infos = {a: dict(info) for a in self.agents}
         if trunc:
             self.agents = []
+            self._ended_truncated = True
         return obs, rewards, terminations, truncations, infos
 
     def state(self) -> np.ndarray:

@@ -2,9 +2,11 @@
 
 ``SwarmVectorEnv(config, num_envs)`` wraps one SwarmCore. ``step(weights [B, N])`` returns
 observations [B, N, obs_dim], global states [B, state_dim], the shared reward [B], terminated and
-truncated [B] (bool) and an info dict of tensors. Envs that finish are reset at once; their last
-observation and state are in ``info["final_obs"]`` / ``info["final_state"]`` (rows where
-``truncated``), so a learner can bootstrap the value at a time-limit truncation.
+truncated [B] (bool) and an info dict of tensors with the keys of ``marl_vaa.envs.info.INFO_KEYS``
+plus ``final_obs`` / ``final_state``, the same keys at reset and on every step. Envs that finish are
+reset at once; their last observation and state are in ``info["final_obs"]`` / ``info["final_state"]``
+(rows where ``truncated``; other rows equal the returned obs and state), so a learner can bootstrap
+the value at a time-limit truncation.
 """
 
 from __future__ import annotations
@@ -15,8 +17,7 @@ import torch
 
 from ..config import EnvConfig, load_env_config
 from ..core import SwarmCore
-
-METRIC_KEYS = ("D_dB", "M_dB", "oracle_D_dB", "static_D_dB", "separation_violations", "penalty")
+from .info import METRIC_KEYS, metrics_info_batch  # noqa: F401
 
 
 class SwarmVectorEnv:
@@ -39,11 +40,10 @@ class SwarmVectorEnv:
     def reset(self, seed: Optional[int] = None) -> tuple[torch.Tensor, torch.Tensor, dict]:
         """Reset every env. Returns (obs [B, N, D], state [B, S], info)."""
         self.core.reset(seed=seed)
-        return self.core.observe(), self.core.state(), self._info()
-
-    def _info(self) -> dict:
-        m = self.core.metrics
-        return {k: getattr(m, k) for k in METRIC_KEYS}
+        obs, state = self.core.observe(), self.core.state()
+        info = metrics_info_batch(self.core, torch.zeros(self.num_envs, dtype=torch.bool, device=self.device))
+        info["final_obs"], info["final_state"] = obs.clone(), state.clone()
+        return obs, state, info
 
     def step(self, actions: torch.Tensor):
         """Step all envs with ``actions`` [B, N]; auto-reset finished ones.
@@ -51,10 +51,13 @@ class SwarmVectorEnv:
         Returns (obs, state, reward [B], terminated [B], truncated [B], info).
         """
         reward, truncated = self.core.step(actions)
-        info = self._info()
         terminated = torch.zeros_like(truncated)
+        info = metrics_info_batch(self.core, truncated & ~terminated)
+        obs, state = self.core.observe(), self.core.state()
+        info["final_obs"], info["final_state"] = obs, state
         if bool(truncated.any()):
-            info["final_obs"] = self.core.observe()
-            info["final_state"] = self.core.state()
             self.core.reset(truncated)
-        return self.core.observe(), self.core.state(), reward, terminated, truncated, info
+            obs, state = self.core.observe(), self.core.state()
+        else:
+            obs, state = obs.clone(), state.clone()
+        return obs, state, reward, terminated, truncated, info
