@@ -16,6 +16,7 @@ from gymnasium import spaces
 from ..config import EnvConfig, load_env_config
 from ..core import SwarmCore
 from .info import metrics_info
+from .threads import DEFAULT_THREADS, check_threads, scoped_threads
 
 
 class VAACentralisedEnv(gym.Env):
@@ -24,7 +25,8 @@ class VAACentralisedEnv(gym.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 2}
 
     def __init__(self, config: Optional[EnvConfig] = None, render_mode: Optional[str] = None,
-                 preset: Optional[str] = "paper-8", **overrides):
+                 preset: Optional[str] = "paper-8", num_threads: Optional[int] = DEFAULT_THREADS, **overrides):
+        self.num_threads = check_threads(num_threads)  # torch intra-op threads while stepping (envs.threads)
         if config is None:
             config = load_env_config(preset, **overrides)
         elif overrides:
@@ -44,6 +46,7 @@ class VAACentralisedEnv(gym.Env):
     def _obs(self) -> np.ndarray:
         return self.core.state()[0].detach().cpu().numpy().astype(np.float32)
 
+    @scoped_threads
     def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
         """New episode; returns (state, info)."""
         super().reset(seed=seed)
@@ -53,6 +56,7 @@ class VAACentralisedEnv(gym.Env):
         self.core.reset(seed=seed)
         return self._obs(), metrics_info(self.core, truncated=False)
 
+    @scoped_threads
     def step(self, action):
         """All N weights at once; returns (state, reward, terminated, truncated, info)."""
         a = np.asarray(action, dtype=np.float64).reshape(-1)

@@ -14,18 +14,22 @@ from pettingzoo.utils import parallel_to_aec
 from ..config import EnvConfig, load_env_config
 from ..core import SwarmCore
 from .info import INFO_KEYS, metrics_info  # noqa: F401  (INFO_KEYS: the keys of every info dict)
+from .threads import DEFAULT_THREADS, check_threads, scoped_threads
 
 
 class SwarmParallelEnv(ParallelEnv):
     """N UAV agents ``uav_0..uav_{N-1}``, each choosing its own excitation weight in [0, 1].
 
     All agents share the reward. ``state()`` gives the global state for a centralised critic.
-    Build it with ``marl_vaa.parallel_env(preset="paper-8", **overrides)``.
+    Build it with ``marl_vaa.parallel_env(preset="paper-8", **overrides)``. ``num_threads``: torch
+    intra-op threads while it resets and steps (1; None leaves torch's setting; see envs.threads).
     """
 
     metadata = {"name": "marl_vaa_v0", "render_modes": ["rgb_array"], "is_parallelizable": True, "render_fps": 2}
 
-    def __init__(self, config: Optional[EnvConfig] = None, render_mode: Optional[str] = None, seed: Optional[int] = None):
+    def __init__(self, config: Optional[EnvConfig] = None, render_mode: Optional[str] = None, seed: Optional[int] = None,
+                 num_threads: Optional[int] = DEFAULT_THREADS):
+        self.num_threads = check_threads(num_threads)
         self.config = config if config is not None else load_env_config("paper-8")
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
@@ -54,6 +58,7 @@ class SwarmParallelEnv(ParallelEnv):
         obs = self.core.observe()[0].detach().cpu().numpy().astype(np.float32)
         return {a: obs[i] for i, a in enumerate(self.possible_agents) if a in self.agents}
 
+    @scoped_threads
     def reset(self, seed: Optional[int] = None, options: Optional[dict] = None):
         """New episode; ``seed`` makes it reproducible. Returns (observations, infos)."""
         self.core.reset(seed=seed)
@@ -63,6 +68,7 @@ class SwarmParallelEnv(ParallelEnv):
         info = metrics_info(self.core, truncated=ended)
         return self._obs(), {a: dict(info) for a in self.agents}
 
+    @scoped_threads
     def step(self, actions: dict):
         """One 0.5 s control period. Returns (observations, rewards, terminations, truncations, infos)."""
         if not self._reset_done:
@@ -103,6 +109,7 @@ class SwarmParallelEnv(ParallelEnv):
             self._ended_truncated = True
         return obs, rewards, terminations, truncations, infos
 
+    @scoped_threads
     def state(self) -> np.ndarray:
         """Global state vector (float32), shape ``state_space.shape``."""
         return self.core.state()[0].detach().cpu().numpy().astype(np.float32)
@@ -123,13 +130,14 @@ class SwarmParallelEnv(ParallelEnv):
 
 
 def parallel_env(config: Optional[EnvConfig] = None, *, preset: Optional[str] = "paper-8", render_mode=None,
-                 seed: Optional[int] = None, config_path=None, **overrides) -> SwarmParallelEnv:
+                 seed: Optional[int] = None, config_path=None, num_threads: Optional[int] = DEFAULT_THREADS,
+                 **overrides) -> SwarmParallelEnv:
     """PettingZoo ParallelEnv from a preset and keyword overrides (``marl_vaa.parallel_env(wind="dryden")``)."""
     if config is None:
         config = load_env_config(preset, path=config_path, **overrides)
     elif overrides:
         config = load_env_config(config, **overrides)
-    return SwarmParallelEnv(config, render_mode=render_mode, seed=seed)
+    return SwarmParallelEnv(config, render_mode=render_mode, seed=seed, num_threads=num_threads)
 
 
 def env(config: Optional[EnvConfig] = None, **kwargs):
