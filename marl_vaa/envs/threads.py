@@ -1,8 +1,8 @@
 """Intra-op thread count for the single-swarm (B = 1) faces, set only while they compute.
 
 A B = 1 step works on tensors of a few dozen elements: extra torch intra-op threads gain nothing and,
-on a busy machine, cost a lot (each op waits for the whole thread pool; 2 threads on a loaded 2-core
-machine made a paper-8 step about 8x slower than 1 thread). ``torch.set_num_threads`` is process-global,
+on a busy machine, cost a lot (each op waits for the whole thread pool; on a loaded 2-core machine a
+paper-8 step with 2 threads is several times slower than with 1). ``torch.set_num_threads`` is process-global,
 so the faces switch to their own count around each ``reset`` / ``step`` / ``state`` call and restore the
 caller's count afterwards: the caller's training code keeps its setting. The switch is not thread-safe:
 another Python thread running torch ops during a step runs with the face's count; pass
