@@ -18,6 +18,7 @@ import sys
 from pathlib import Path
 
 from .experiments import Experiment, RunSpec, Runner, Scenario, load_experiment, plan_text, run_finished, run_meta
+from .experiments.ray_runner import make_runner
 
 __all__ = ["main", "Experiment", "RunSpec", "Scenario", "load_experiment", "plan_text", "run_finished", "run_meta"]
 
@@ -40,6 +41,14 @@ def build_parser() -> argparse.ArgumentParser:
                    help="partial run for one worker: train and evaluate these presets only and write no report; "
                         "workers on disjoint presets may run at once on the same --out, then one run without "
                         "--presets writes the report (default: every preset of the experiment)")
+    p.add_argument("--executor", default="local", choices=("local", "ray"),
+                   help="local: train and evaluate in this process; ray: every training run and evaluation cell "
+                        "as a Ray task (pip install 'marl-vaa[ray]'; same run folders, cells and report) "
+                        "(default: local)")
+    p.add_argument("--address", default=None, metavar="ADDRESS",
+                   help="with --executor ray: the Ray cluster to join ('auto' or HOST:PORT of `ray start --head`; "
+                        "--out must then be on a file system every node shares) (default: start Ray on this "
+                        "machine)")
     p.add_argument("--no-progress", action="store_true",
                    help="no progress bars for training runs, evaluation cells and the report; log lines only "
                         "(default: bars on)")
@@ -63,9 +72,9 @@ def main(argv=None) -> None:
     progress = not a.no_progress
     log = (lambda s: tqdm.write(s)) if progress else (lambda s: print(s, flush=True))
     out = Path(a.out) if a.out else Path("out") / exp.name
-    runner = Runner(exp, out, log=log, progress=progress)
     only = [x.strip() for x in a.presets.split(",") if x.strip()] if a.presets else None
     try:
+        runner = make_runner(a.executor, exp, out, address=a.address, log=log, progress=progress)
         times = runner.run(only_presets=only)
     except ValueError as e:
         raise SystemExit(f"marl-vaa compare: {e}")
