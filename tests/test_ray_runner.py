@@ -152,3 +152,50 @@ def test_interrupted_ray_run_resumes(tmp_path, local_ray):
     ref = tmp_path / "local"
     Runner(exp, ref, log=lambda s: None).run()
     assert _cells(ref) == _cells(out)
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@needs_ray
+def test_docs_cluster_recipe_joins_a_started_head(tmp_path):
+    """The recipe of docs/ecosystem.md on one machine: `ray start --head`, then compare --address."""
+    import os
+    import re
+    import shlex
+    import signal
+    import subprocess
+
+    docs = (Path(__file__).resolve().parents[1] / "docs" / "ecosystem.md").read_text()
+    recipe = re.search(r"## Comparisons on a Ray cluster.*?```bash\n(.*?)```", docs, flags=re.S).group(1)
+    lines = [ln for ln in recipe.splitlines() if ln and not ln.startswith("#")]
+    head = next(ln for ln in lines if ln.startswith("ray start --head"))
+    run = next(ln for ln in lines if ln.startswith("marl-vaa compare"))
+    port = _free_port()
+    bin_dir = Path(sys.executable).parent
+    head_cmd = shlex.split(head.replace("6379", str(port))) + ["--block", "--include-dashboard=false",
+                                                               "--disable-usage-stats"]
+    head_cmd[0] = str(bin_dir / "ray")
+    args = shlex.split(run.replace("HEAD_IP", "127.0.0.1").replace("6379", str(port)))
+    args = [str(_config(tmp_path)) if a == "configs/experiments/quick.yaml" else
+            str(tmp_path / "out") if a == "/shared/quick" else a for a in args]
+    assert args[:2] == ["marl-vaa", "compare"] and "--address" in args
+    proc = subprocess.Popen(head_cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    try:
+        env = dict(os.environ, OMP_NUM_THREADS="1")
+        res = subprocess.run([sys.executable, "-m", "marl_vaa.cli", *args[1:], "--no-progress"], env=env,
+                             capture_output=True, text=True, timeout=400)
+        assert res.returncode == 0, res.stderr[-2000:]
+        assert (tmp_path / "out" / "report.md").is_file()
+        assert "Ray tasks of 1 CPU(s)" in res.stdout + res.stderr
+    finally:
+        os.killpg(proc.pid, signal.SIGTERM)  # the head and the processes it started (its own session)
+        try:
+            proc.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
