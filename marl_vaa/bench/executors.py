@@ -56,7 +56,7 @@ def main(argv=None) -> None:
         compare(["--config", str(cfg), "--out", str(Path(d) / "local"), "--no-progress"])
         rows.append(("compare, --executor local", time.perf_counter() - t0))
         t0 = time.perf_counter()
-        ray.init(num_cpus=a.cpus, include_dashboard=False, log_to_driver=False)
+        ray.init(address="local", num_cpus=a.cpus, include_dashboard=False, log_to_driver=False)
         rows.append(("start a local Ray (ray.init)", time.perf_counter() - t0))
         t0 = time.perf_counter()
         compare(["--config", str(cfg), "--out", str(Path(d) / "ray"), "--no-progress", "--executor", "ray"])

@@ -7,8 +7,9 @@ atomically), with the same trainer and evaluation function, so the run folders, 
 the report are the same; what is already finished is not sent again, so an interrupted run resumes.
 The report is written by the driver, as with the local executor.
 
-With no address Ray starts on this machine; with ``address`` (``"auto"`` or ``"HOST:6379"`` of a
-``ray start --head``) it joins that cluster. On a cluster ``out`` must be a folder every node sees
+With no address a new Ray starts on this machine (``address="local"``: never one that is already
+running); with ``address`` (``"auto"`` or ``"HOST:6379"`` of a ``ray start --head``) it joins that
+cluster. On a cluster ``out`` must be a folder every node sees
 at the same path (a shared file system). Needs ``pip install marl-vaa[ray]``.
 """
 
@@ -76,7 +77,7 @@ class RayRunner(Runner):
         if ray.is_initialized():
             return
         if self.address is None:
-            ray.init(num_cpus=self.num_cpus, include_dashboard=False)
+            ray.init(address="local", num_cpus=self.num_cpus, include_dashboard=False)  # a new Ray, never another's
         else:
             ray.init(address=self.address)
 
