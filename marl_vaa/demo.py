@@ -13,9 +13,10 @@ from pathlib import Path
 import numpy as np
 from .config import load_env_config
 from .core import SwarmCore
-from .physics import amplitude_oracle, phase_rule_weights
+from .physics import phase_rule_weights
 from .physics.pattern import beam_window
 from .report.demo import beam_panels_figure
+from .yaml_input import parse_sets
 
 
 def run_demo(preset: str = "paper-8", out_dir: str = "out/demo", seed: int = 0, every: int = 20, **overrides) -> dict:
@@ -36,8 +37,7 @@ def run_demo(preset: str = "paper-8", out_dir: str = "out/demo", seed: int = 0, 
                 delta = core.phase_offsets(core.estimates)
                 w = phase_rule_weights(delta)
             else:
-                c, u0 = core.bs_direction(core.positions)
-                w, _ = amplitude_oracle(core.positions - c.unsqueeze(1), core.phases, u0, cfg.wavelength)
+                w = core.oracle_weights()
             core.step(w)
             m = core.metrics
             rows["t"].append(float(core.t[0]) - cfg.dt)
@@ -79,15 +79,19 @@ def main(argv=None) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="config override (YAML value)")
     a = p.parse_args(argv)
-    run_demo(a.preset, a.out, a.seed, **parse_overrides(a.set))
+    overrides = parse_overrides(a.set)
+    try:
+        load_env_config(a.preset, **overrides)  # bad input: one line, no traceback
+    except ValueError as e:
+        raise SystemExit(f"marl-vaa demo: {e}") from None
+    run_demo(a.preset, a.out, a.seed, **overrides)
 
 
 def parse_overrides(items) -> dict:
-    """['wind=dryden', 'wind_params.intensity=moderate'] -> {'wind': 'dryden', 'wind_params': {...}} (YAML values)."""
-    from .train import apply_sets
-
+    """['wind=dryden', 'wind_params.intensity=moderate'] -> {'wind': 'dryden', 'wind_params': {...}} (YAML values);
+    SystemExit with one line for a malformed item."""
     try:
-        return apply_sets({}, items)
+        return parse_sets(items)
     except ValueError as e:
         raise SystemExit(str(e)) from None
 

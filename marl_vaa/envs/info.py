@@ -5,7 +5,8 @@ reset info, so a key may never appear or vanish mid-episode. The PettingZoo (par
 and Gymnasium faces report exactly :func:`info_keys` of their config, ``SwarmVectorEnv`` always all of
 :data:`INFO_KEYS` as tensors ``[B]`` (plus ``final_obs`` / ``final_state``):
 
-- ``D_dB``, ``M_dB``, ``oracle_D_dB``, ``static_D_dB``, ``penalty``: float (dB, or the p0 penalty);
+- ``D_dB``, ``M_dB``, ``oracle_D_dB``, ``static_D_dB``, ``penalty``, ``D_decision_dB``,
+  ``M_decision_dB``: float (dB, or the p0 penalty);
   without the amplitude oracle (``info_oracle=False``) ``oracle_D_dB`` is left out of the dict infos
   (a NaN there would fail Gymnasium's determinism check, NaN != NaN) and NaN in the vector env;
 - ``separation_violations``: int (UAV pairs closer than d_min);
@@ -21,7 +22,8 @@ from __future__ import annotations
 
 import torch
 
-METRIC_KEYS = ("D_dB", "M_dB", "oracle_D_dB", "static_D_dB", "separation_violations", "penalty")
+METRIC_KEYS = ("D_dB", "M_dB", "oracle_D_dB", "static_D_dB", "separation_violations", "penalty", "D_decision_dB",
+               "M_decision_dB")
 TRUNCATION_KEY = "TimeLimit.truncated"
 INFO_KEYS = METRIC_KEYS + (TRUNCATION_KEY,)
 INT_KEYS = ("separation_violations",)
