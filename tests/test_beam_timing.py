@@ -262,7 +262,7 @@ def test_info_keys_stable_across_reset_and_step(timing):
     keys = set(info)
     for _ in range(3):
         *_, info = v.step(torch.full((2, 8), 0.5, dtype=torch.float64))
-        assert {k for k in info if not k.startswith("final_")} == keys
+        assert set(info) == keys  # final_obs / final_state included: the same keys at reset and every step
     assert {"D_decision_dB", "M_decision_dB"} <= keys
 
 

@@ -68,10 +68,16 @@ def _graph() -> dict[str, set[str]]:
     return g
 
 
+OPTIONAL = {"marl_vaa.integrations.torchrl": "torchrl", "marl_vaa.integrations.rllib": "ray.rllib",
+            "marl_vaa.integrations.benchmarl": "benchmarl"}
+
+
 @pytest.mark.parametrize("module", sorted(MODULES))
 def test_every_module_imports(module):
     if module.endswith("sb3_baselines"):
         pytest.importorskip("stable_baselines3")
+    if module in OPTIONAL:  # adapters behind an optional extra
+        pytest.importorskip(OPTIONAL[module], reason=f"{module} needs its extra (docs/ecosystem.md)")
     importlib.import_module(module)
 
 
@@ -126,7 +132,7 @@ LAYERS = [
     ("marl_vaa.config",),
     ("marl_vaa.core",),
     ("marl_vaa.envs",),
-    ("marl_vaa.algos", "marl_vaa.train"),
+    ("marl_vaa.algos", "marl_vaa.train", "marl_vaa.integrations"),
     ("marl_vaa.evaluate", "marl_vaa.demo"),
     ("marl_vaa.compare", "marl_vaa.quickstart", "marl_vaa.bench"),
     ("marl_vaa.cli",),
