@@ -14,8 +14,10 @@ import torch
 
 from ..config import EnvConfig, load_env_config
 from ..core import SwarmCore
-from .pettingzoo_env import metrics_info
+from .actions import vector_action
+from .info import metrics_info
 from .spaces import centralised_action_space, state_space
+from .threads import DEFAULT_THREADS, check_threads, scoped_threads
 
 
 class VAACentralisedEnv(gym.Env):
@@ -24,7 +26,8 @@ class VAACentralisedEnv(gym.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 2}
 
     def __init__(self, config: Optional[EnvConfig] = None, render_mode: Optional[str] = None,
-                 preset: Optional[str] = "paper-8", **overrides):
+                 preset: Optional[str] = "paper-8", num_threads: Optional[int] = DEFAULT_THREADS, **overrides):
+        self.num_threads = check_threads(num_threads)  # torch intra-op threads while stepping (envs.threads)
         if config is None:
             config = load_env_config(preset, **overrides)
         elif overrides:
@@ -40,6 +43,7 @@ class VAACentralisedEnv(gym.Env):
     def _obs(self) -> np.ndarray:
         return self.core.state()[0].detach().cpu().numpy().astype(np.float32)
 
+    @scoped_threads
     def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
         """New episode; returns (state, info)."""
         super().reset(seed=seed)
@@ -47,17 +51,17 @@ class VAACentralisedEnv(gym.Env):
             seed = int(self.np_random.integers(0, 2**31 - 1))
         self._seeded = True
         self.core.reset(seed=seed)
-        return self._obs(), metrics_info(self.core)
+        return self._obs(), metrics_info(self.core, truncated=False)
 
+    @scoped_threads
     def step(self, action):
         """All N weights at once; returns (state, reward, terminated, truncated, info)."""
-        a = np.asarray(action, dtype=np.float64).reshape(-1)
-        if a.shape != (self.config.n_uavs,):
-            raise ValueError(f"action must have shape ({self.config.n_uavs},), got {np.shape(action)}")
-        if not np.isfinite(a).all():
-            raise ValueError(f"action has non-finite weight(s) at uav index {np.flatnonzero(~np.isfinite(a)).tolist()}")
+        if not getattr(self, "_seeded", False):
+            raise RuntimeError("call reset() before step()")
+        a = vector_action(action, (self.config.n_uavs,))
         reward, truncated = self.core.step(torch.tensor(a[None], dtype=self.core.dtype, device=self.core.device))
-        return self._obs(), float(reward[0]), False, bool(truncated[0]), metrics_info(self.core)
+        trunc = bool(truncated[0])
+        return self._obs(), float(reward[0]), False, trunc, metrics_info(self.core, truncated=trunc)
 
     def render(self):
         """rgb_array frame, or None without a render mode."""

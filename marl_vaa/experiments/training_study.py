@@ -34,7 +34,7 @@ def train_one(algo: str, preset: str, minutes: float, out: Path, reuse: bool, se
     tc = load_train_config(Path(configs or read_config_dir()) / f"{algo}-{preset}.yaml",
                            sets=[f"train.max_wall_time_s={minutes * 60}", f"run_dir={run_dir}", f"seed={seed}"])
     t0 = time.perf_counter()
-    path = trainer(tc, progress=False)
+    path = trainer(tc, progress=False, overwrite=True)  # not reused: train again
     print(f"trained {algo} on {preset} in {time.perf_counter() - t0:.0f} s", flush=True)
     return Path(path)
 
