@@ -73,7 +73,7 @@ def policy_dims(policy) -> Optional[dict]:
     actors) or "state_dim" (global-state input)}; None for the non-learning policies (any swarm)."""
     net = getattr(policy, "net", None)
     if net is not None and hasattr(net, "actor"):
-        first = net.actor.encoder[0].in_features
+        first = net.actor.in_dim if net.wiring == "mappo" else net.state_dim  # ppo_la: flat or per-UAV state rows
         return {"n_uavs": int(net.n_agents), ("obs_dim" if net.wiring == "mappo" else "state_dim"): int(first)}
     model = getattr(policy, "model", None)
     if model is not None and getattr(model, "observation_space", None) is not None:

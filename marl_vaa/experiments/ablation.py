@@ -94,7 +94,7 @@ def ensure_run(tc, log: Callable[[str], None] = print, trainer: Trainer = train)
         path = trainer(tc, resume_dir=run_dir, progress=False)
     else:
         log(f"[train] {run_dir.name}: training {tc.ppo_config().total_env_steps} env steps")
-        path = trainer(tc, progress=False)
+        path = trainer(tc, progress=False, overwrite=True)  # an unfinished run without a checkpoint starts again
     log(f"[train] {run_dir.name}: done in {time.perf_counter() - t0:.0f} s")
     return Path(path)
 
