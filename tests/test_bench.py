@@ -10,7 +10,7 @@ import pytest
 import torch
 
 from marl_vaa.bench import envsteps, timing
-from marl_vaa.bench.trainer import at_marks, curves_markdown, parse_setting
+from marl_vaa.bench.trainer import at_marks, curves_markdown, curves_png, parse_setting
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -87,7 +87,7 @@ def test_cli_bad_input_is_one_line(args, msg):
     assert msg in str(e.value) and "\n" not in str(e.value)
 
 
-def test_setting_parser_and_curve_table():
+def test_setting_parser_and_curve_table(tmp_path):
     assert parse_setting("after:epochs=2,minibatches=4,hidden=32") == ("after", {"epochs": 2, "minibatches": 4, "hidden": 32})
     assert parse_setting("before:") == ("before", {})
     with pytest.raises(ValueError, match="key=value"):
@@ -97,6 +97,8 @@ def test_setting_parser_and_curve_table():
     assert at_marks(rows, [500, 1000], window=2) == [3.5, 8.5]
     md = curves_markdown({"curves": {"a": rows, "b": rows}}, n_marks=2, window=2)
     assert "| 500 | 3.50 | -3.50 | 3.50 | -3.50 |" in md and "| 1000 | 8.50 |" in md
+    curves_png({"config": "configs/mappo-paper-8.yaml", "curves": {"a": rows, "b": rows}}, tmp_path / "c.png")
+    assert (tmp_path / "c.png").read_bytes()[:4] == b"\x89PNG"
 
 
 def test_gpu_check_dry_run_on_cpu(tmp_path):

@@ -170,7 +170,7 @@ def curves_markdown(data: dict, n_marks: int = 8, window: int = 5) -> str:
 
 def curves_png(data: dict, path: str | Path) -> None:
     """D and M against env steps for every setting."""
-    from ..envs.render import offscreen_pyplot
+    from ..report.plots import offscreen_pyplot
 
     plt = offscreen_pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(9, 3.2))
@@ -221,14 +221,14 @@ def main(argv=None) -> None:
             out = curves(a.config, dict(parse_setting(t) for t in a.setting), a.env_steps, a.set, a.device)
             out["command"] = "python -m marl_vaa.bench.trainer " + " ".join(sys.argv[1:] if argv is None else argv)
             print(curves_markdown(out))
-            if a.png:
-                curves_png(out, a.png)
     except (ValueError, FileNotFoundError) as e:
         raise SystemExit(f"python -m marl_vaa.bench.trainer: {e}") from None
     if a.json:
         from ..runio import atomic_write_text
 
         atomic_write_text(a.json, json.dumps(out, indent=1))
+    if a.cmd == "curves" and a.png:
+        curves_png(out, a.png)
 
 
 if __name__ == "__main__":
