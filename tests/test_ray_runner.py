@@ -113,20 +113,20 @@ def test_ray_and_local_give_the_same_runs_cells_and_report(tmp_path, local_ray):
 FAIL_ONCE = {"label": "mappo-paper-8-s1"}
 
 
-def flaky_trainer(tc, resume_dir=None, progress=False):
+def flaky_trainer(tc, resume_dir=None, progress=False, overwrite=False):
     """Trains like marl_vaa.train.train, but the first attempt at one run dies (an interrupted worker)."""
     marker = Path(tc.run_dir).parent.parent / f"attempt-{Path(tc.run_dir).name}"
     first = not marker.exists()
     marker.write_text("tried")
     if first and Path(tc.run_dir).name == FAIL_ONCE["label"]:
         raise KeyboardInterrupt("worker interrupted")
-    return train(tc, resume_dir=resume_dir, progress=progress)
+    return train(tc, resume_dir=resume_dir, progress=progress, overwrite=overwrite)
 
 
-def counting_trainer(tc, resume_dir=None, progress=False):
+def counting_trainer(tc, resume_dir=None, progress=False, overwrite=False):
     calls = Path(tc.run_dir).parent.parent / "trained.txt"
     calls.write_text(calls.read_text() + Path(tc.run_dir).name + "\n" if calls.exists() else Path(tc.run_dir).name + "\n")
-    return train(tc, resume_dir=resume_dir, progress=progress)
+    return train(tc, resume_dir=resume_dir, progress=progress, overwrite=overwrite)
 
 
 @needs_ray
