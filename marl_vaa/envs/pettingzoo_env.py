@@ -14,31 +14,24 @@ from pettingzoo.utils import parallel_to_aec
 from ..config import EnvConfig, load_env_config
 from ..core import SwarmCore
 from .actions import agent_action
+from .info import INFO_KEYS, metrics_info  # noqa: F401  (INFO_KEYS: the keys of every info dict)
 from .spaces import agent_action_space, local_observation_space, state_space
-
-INFO_KEYS = ("D_dB", "M_dB", "oracle_D_dB", "static_D_dB", "separation_violations", "penalty", "D_decision_dB",
-             "M_decision_dB")
-
-
-def metrics_info(core: SwarmCore, env: int = 0) -> dict:
-    """Per-step info of one env as plain floats/ints."""
-    m = core.metrics
-    skip = ("separation_violations",) if core.config.info_oracle else ("separation_violations", "oracle_D_dB")
-    out = {k: float(getattr(m, k)[env]) for k in INFO_KEYS if k not in skip}  # no NaN placeholder
-    out["separation_violations"] = int(m.separation_violations[env])
-    return out
+from .threads import DEFAULT_THREADS, check_threads, scoped_threads
 
 
 class SwarmParallelEnv(ParallelEnv):
     """N UAV agents ``uav_0..uav_{N-1}``, each choosing its own excitation weight in [0, 1].
 
     All agents share the reward. ``state()`` gives the global state for a centralised critic.
-    Build it with ``marl_vaa.parallel_env(preset="paper-8", **overrides)``.
+    Build it with ``marl_vaa.parallel_env(preset="paper-8", **overrides)``. ``num_threads``: torch
+    intra-op threads while it resets and steps (1; None leaves torch's setting; see envs.threads).
     """
 
     metadata = {"name": "marl_vaa_v0", "render_modes": ["rgb_array"], "is_parallelizable": True, "render_fps": 2}
 
-    def __init__(self, config: Optional[EnvConfig] = None, render_mode: Optional[str] = None, seed: Optional[int] = None):
+    def __init__(self, config: Optional[EnvConfig] = None, render_mode: Optional[str] = None, seed: Optional[int] = None,
+                 num_threads: Optional[int] = DEFAULT_THREADS):
+        self.num_threads = check_threads(num_threads)
         self.config = config if config is not None else load_env_config("paper-8")
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
@@ -49,6 +42,7 @@ class SwarmParallelEnv(ParallelEnv):
         self.max_cycles = self.config.max_cycles
         self.state_space = state_space(self.core.state_dim)
         self._reset_done = False
+        self._ended_truncated = False  # the last episode ended at the time limit (see envs.info)
 
     @functools.lru_cache(maxsize=None)
     def observation_space(self, agent: str) -> spaces.Space:
@@ -64,14 +58,17 @@ class SwarmParallelEnv(ParallelEnv):
         obs = self.core.observe()[0].detach().cpu().numpy().astype(np.float32)
         return {a: obs[i] for i, a in enumerate(self.possible_agents) if a in self.agents}
 
+    @scoped_threads
     def reset(self, seed: Optional[int] = None, options: Optional[dict] = None):
         """New episode; ``seed`` makes it reproducible. Returns (observations, infos)."""
         self.core.reset(seed=seed)
+        ended, self._ended_truncated = self._ended_truncated, False
         self.agents = list(self.possible_agents)
         self._reset_done = True
-        info = metrics_info(self.core)
+        info = metrics_info(self.core, truncated=ended)
         return self._obs(), {a: dict(info) for a in self.agents}
 
+    @scoped_threads
     def step(self, actions: dict):
         """One 0.5 s control period. Returns (observations, rewards, terminations, truncations, infos)."""
         if not self._reset_done:
@@ -93,18 +90,18 @@ class SwarmParallelEnv(ParallelEnv):
         reward, truncated = self.core.step(act)
         r = float(reward[0])
         trunc = bool(truncated[0])
-        info = metrics_info(self.core)
+        info = metrics_info(self.core, truncated=trunc)  # same keys every step; True here only at the limit
         obs = self._obs()
         rewards = {a: r for a in self.agents}
         terminations = {a: False for a in self.agents}
         truncations = {a: trunc for a in self.agents}
-        if trunc:  # SB3 (via SuperSuit, which merges truncation into done) bootstraps only with this key
-            info["TimeLimit.truncated"] = True
         infos = {a: dict(info) for a in self.agents}
         if trunc:
             self.agents = []
+            self._ended_truncated = True
         return obs, rewards, terminations, truncations, infos
 
+    @scoped_threads
     def state(self) -> np.ndarray:
         """Global state vector (float32), shape ``state_space.shape``."""
         if not self._reset_done:
@@ -127,13 +124,14 @@ class SwarmParallelEnv(ParallelEnv):
 
 
 def parallel_env(config: Optional[EnvConfig] = None, *, preset: Optional[str] = "paper-8", render_mode=None,
-                 seed: Optional[int] = None, config_path=None, **overrides) -> SwarmParallelEnv:
+                 seed: Optional[int] = None, config_path=None, num_threads: Optional[int] = DEFAULT_THREADS,
+                 **overrides) -> SwarmParallelEnv:
     """PettingZoo ParallelEnv from a preset and keyword overrides (``marl_vaa.parallel_env(wind="dryden")``)."""
     if config is None:
         config = load_env_config(preset, path=config_path, **overrides)
     elif overrides:
         config = config.replace(**overrides)
-    return SwarmParallelEnv(config, render_mode=render_mode, seed=seed)
+    return SwarmParallelEnv(config, render_mode=render_mode, seed=seed, num_threads=num_threads)
 
 
 def env(config: Optional[EnvConfig] = None, **kwargs):
