@@ -12,6 +12,7 @@ import torch
 import yaml
 
 from marl_vaa import compare
+from marl_vaa.bench.executors import TINY as EXECUTOR_BENCH_EXPERIMENT
 from marl_vaa.experiments import Runner, load_experiment, run_finished
 from marl_vaa.train import train
 
@@ -19,21 +20,7 @@ torch.set_num_threads(1)
 HAS_RAY = importlib.util.find_spec("ray") is not None
 needs_ray = pytest.mark.skipif(not HAS_RAY, reason="Ray not installed: pip install 'marl-vaa[ray]'")
 
-TINY = {
-    "name": "tiny",
-    "algos": ["mappo"],
-    "fixed_policies": ["static", "phase_rule"],
-    "presets": ["paper-8"],
-    "seeds": [0, 1],
-    "torch_threads": 1,
-    "train_env": {"motion": "hold", "reward": "db", "max_cycles": 8,
-                  "sampler_params": {"n_points": 256, "antipodal": True}, "wind": "dryden"},
-    "train_budget": {"mappo": {"num_envs": 2, "rollout_steps": 8, "bptt_chunk": 4, "epochs": 1,
-                               "total_env_steps": 32, "oracle_every": 4}},
-    "eval": {"episodes": 2, "winds": ["dryden"], "speeds": [5.0], "refined_episodes": 0},
-    "generalisation": {"noise": {"position_noise": [0.0, 0.02]}},
-    "paper_values": {"swarms": 0},
-}
+TINY = copy.deepcopy(EXECUTOR_BENCH_EXPERIMENT)  #: the tiny experiment of the executor bench
 
 
 def _config(tmp_path) -> Path:

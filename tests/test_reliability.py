@@ -1,6 +1,7 @@
 """Faults and bad input: Ctrl-C at chosen points resumes exactly, damaged checkpoints fall back, run
 directories are never silently mixed, failed resumes write nothing, files get normal permissions."""
 
+import copy
 import os
 import stat
 
@@ -10,21 +11,12 @@ import yaml
 
 from marl_vaa.artifacts import atomic_write_bytes, atomic_write_text, torch_load
 from marl_vaa.bench.reliability import state_differences
+from conftest import TINY_TRAIN
 from marl_vaa.train import load_train_config, main as train_main, train
 
 torch.set_num_threads(1)
 
-TINY = {
-    "algo": "mappo",
-    "seed": 3,
-    "env": {"preset": "paper-8", "wind": "dryden", "wind_params": {"intensity": "moderate"}, "motion": "hold",
-            "max_cycles": 12, "info_oracle": False, "sampler_params": {"n_points": 256, "antipodal": True},
-            "reward": "db"},
-    "train": {"num_envs": 2, "rollout_steps": 10, "bptt_chunk": 5, "epochs": 2, "total_env_steps": 80,
-              "max_wall_time_s": 600, "oracle_every": 5},
-    "checkpoint_every": 3,
-    "torch_threads": 1,
-}
+TINY = {**copy.deepcopy(TINY_TRAIN), "checkpoint_every": 3, "torch_threads": 1}
 
 
 def _tc(tmp_path, name, **over):

@@ -1,23 +1,17 @@
 """Training CLI: config validation, run-directory artefacts, and exact resume after a checkpoint."""
 
+import copy
+
 import pytest
 import torch
 
 from marl_vaa.runio import torch_load
+from conftest import TINY_TRAIN
 from marl_vaa.train import load_train_config, train, train_recurrent
 
 torch.set_num_threads(1)
 
-TINY = {
-    "algo": "mappo",
-    "seed": 3,
-    "env": {"preset": "paper-8", "wind": "dryden", "wind_params": {"intensity": "moderate"}, "motion": "hold",
-            "max_cycles": 12, "info_oracle": False, "sampler_params": {"n_points": 256, "antipodal": True},
-            "reward": "db"},
-    "train": {"num_envs": 2, "rollout_steps": 10, "bptt_chunk": 5, "epochs": 2, "total_env_steps": 80,
-              "max_wall_time_s": 600, "oracle_every": 5},
-    "checkpoint_every": 1,
-}
+TINY = copy.deepcopy(TINY_TRAIN)
 
 
 def _cfg(tmp_path, name, **over):
