@@ -41,7 +41,7 @@ def test_supersuit_sb3_ppo_learns():
 
 
 def test_supersuit_copies_need_explicit_seed():
-    """PHYSICS.md pitfall: the SB3 wrapper has no seed(), and unseeded copies start identical."""
+    """Known SuperSuit pitfall (docs/environments.md): the SB3 wrapper has no seed(), and unseeded copies start identical."""
     vec = _sb3_vec()
     obs = vec.reset()
     np.testing.assert_array_equal(obs[:8], obs[8:])  # deep copies of one env: same swarm

@@ -155,7 +155,7 @@ def test_batched_leading_dims():
 @pytest.mark.parametrize("n", [8, 16])
 def test_directivity_closed_form_matches_sphere_quadrature(n):
     # The 1-deg quadrature cannot resolve the lobes; its error on the ~N^2 oscillating cross terms is
-    # swarm-dependent: 0.01-0.035 dB seen on this geometry (PHYSICS.md's 0.03 dB is typical, not a
+    # swarm-dependent: 0.01-0.035 dB seen on this geometry (a quoted 0.03 dB is typical, not a
     # bound), so 0.05 dB at 1 deg, and the quadrature must converge onto the closed form at 0.25 deg.
     r, ph, u0, _ = paper_swarm(n, 100 + n)
     for a in (np.exp(1j * ph), np.random.default_rng(n).uniform(0, 1, n) * np.exp(1j * ph)):

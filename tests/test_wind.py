@@ -44,7 +44,7 @@ def test_dryden_scales_hand_values():
     assert torch.allclose(l_w, torch.tensor([30.0, 50.0], dtype=torch.float64), rtol=1e-9)
     assert torch.allclose(s_w, torch.tensor([0.77, 0.77], dtype=torch.float64))
     assert torch.allclose(s_u, torch.tensor([0.77 * 1.7193, 0.77 * 1.5934], dtype=torch.float64), rtol=2e-3)
-    # PHYSICS.md: L_u ~ 150-200 m at 30-50 m, light sigma_u ~ 1.2-1.3 m/s
+    # docs/model.md, Appendix B4: L_u ~ 150-200 m at 30-50 m, light sigma_u ~ 1.2-1.3 m/s
     assert 150 < float(l_u[0]) < 205 and 150 < float(l_u[1]) < 205
     assert 1.2 < float(s_u[1]) < 1.35 and 1.2 < float(s_u[0]) < 1.35
     # intensities and the 10 ft clamp

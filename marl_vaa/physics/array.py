@@ -70,7 +70,7 @@ def steering_phases(positions, direction, wavelength: float, reference=None):
     positions (..., N, 3) m, direction (..., 3) unit vector -> (..., N). ``reference`` (..., 3) m
     is the phase centre (None: the origin); it only adds a common phase, which leaves |AF|
     unchanged. The project calibrates these once, from the initial positions with the initial
-    centroid as phase centre, and never re-computes them (PHYSICS.md).
+    centroid as phase centre, and never re-computes them (docs/model.md, section 1; the paper's calibration).
     """
     k = wavenumber(wavelength)
     u0 = as_tensor(direction, like=positions)

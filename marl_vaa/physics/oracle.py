@@ -8,7 +8,7 @@ b_psi = cos(delta - psi). For each psi the inner problem is the convex non-negat
 min_{w >= 0} 1/2 w^T Q w - b^T w, whose solution w* gives D = b^T w* (KKT). We solve it by
 projected gradient (Q is close to the identity: |S_ij| <= 1/(k d_min) = 0.03 at 0.5 m), and
 search psi on a grid refined three times. With S = I this reduces to w_i = max(0, cos(delta_i - psi)),
-D = sum max(0, cos(delta_i - psi))^2 (PHYSICS.md).
+D = sum max(0, cos(delta_i - psi))^2 (docs/model.md, section 4).
 """
 
 from __future__ import annotations
