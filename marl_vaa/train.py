@@ -436,7 +436,7 @@ def train(tc: TrainConfig, resume_dir: Optional[Path] = None, progress: bool = T
     try:
         path = Path(train_sb3(tc.algo, tc.env_config(), num_envs=sb3.num_envs, total_env_steps=sb3.total_env_steps,
                               seed=tc.seed, run_dir=run_dir, hyperparams=sb3.hyperparams,
-                              max_wall_time_s=sb3.max_wall_time_s, tb_log=True))
+                              max_wall_time_s=sb3.max_wall_time_s, tb_log=True, progress=progress))
     except KeyboardInterrupt:
         log(f"{tc.algo}: stopped: interrupted; SB3 runs keep no resumable state, so {run_dir} holds no policy: "
             "train again with --overwrite")

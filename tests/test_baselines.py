@@ -292,3 +292,13 @@ def test_retarget_runs_the_shared_mappo_actor_on_another_swarm_size():
         retarget(RecurrentPolicy(ActorCritic("ppo_la", n_agents=8, obs_dim=obs_dim, state_dim=40, hidden=16)), 16)
     with pytest.raises(ValueError, match="n_uavs must be >= 1"):
         retarget(pol8, 0)
+
+
+def test_sb3_training_shows_a_progress_bar_over_its_env_step_budget(tmp_path, capsys):
+    from marl_vaa.algos.sb3_baselines import train_sb3
+
+    cfg = load_env_config("paper-8", wind="dryden", max_cycles=16, info_oracle=False)
+    train_sb3("sac", cfg, num_envs=2, total_env_steps=64, seed=0, run_dir=tmp_path, hyperparams=SMOKE_HP["sac"],
+              max_wall_time_s=60, tb_log=False, progress=True)
+    err = capsys.readouterr().err
+    assert "sac 8 UAVs" in err and "/64" in err and "env-step" in err

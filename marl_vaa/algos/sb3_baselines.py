@@ -199,8 +199,10 @@ class _CapCallback(BaseCallback):
     stops one vector step past the cap and is not trained on) and the wall-time cap.
     """
 
-    def __init__(self, max_env_steps: int, max_wall_time_s: float, slots_per_env_step: int):
+    def __init__(self, max_env_steps: int, max_wall_time_s: float, slots_per_env_step: int, progress: bool = False,
+                 label: str = "sb3"):
         super().__init__()
+        self.progress, self.label, self.bar = bool(progress), label, None
         self.max_env_steps, self.max_wall_time_s, self.slots = int(max_env_steps), float(max_wall_time_s), slots_per_env_step
         self.t0 = None
         self.stopped_by: Optional[str] = None
@@ -213,6 +215,14 @@ class _CapCallback(BaseCallback):
     def _on_training_start(self) -> None:
         self.t0 = time.perf_counter()
         self.rows, self._acc, self._last_row = [], {}, 0
+        if self.progress:
+            from tqdm.auto import tqdm
+
+            self.bar = tqdm(total=self.max_env_steps, desc=self.label, unit="env-step", dynamic_ncols=True)
+
+    def _on_training_end(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
 
     def _on_step(self) -> bool:
         infos = self.locals.get("infos") or []
@@ -224,6 +234,8 @@ class _CapCallback(BaseCallback):
         rewards = self.locals.get("rewards")
         if rewards is not None:
             self._acc.setdefault("reward_mean", []).append(float(np.mean(rewards)))
+        if self.bar is not None and self.env_steps > self.bar.n:
+            self.bar.update(min(self.env_steps, self.max_env_steps) - self.bar.n)
         if self.env_steps - self._last_row >= self.log_every:  # one learning-curve row per log_every env steps
             self._last_row = self.env_steps
             row = {"env_steps": self.env_steps, "wall_time_s": round(time.perf_counter() - self.t0, 3)}
@@ -368,7 +380,7 @@ def _default_hyperparams(algo: str, cfg: EnvConfig, num_envs: int, total_env_ste
 
 def train_sb3(algo: str, env_config: EnvConfig, *, num_envs: int = 16, total_env_steps: int = 100_000, seed: int = 0,
               run_dir="runs/sb3", hyperparams: Optional[dict] = None, max_wall_time_s: float = 840.0,
-              tb_log: bool = True, verbose: int = 0, device: str = "cpu") -> Path:
+              tb_log: bool = True, verbose: int = 0, device: str = "cpu", progress: bool = False) -> Path:
     """Train an SB3 baseline; writes ``run_dir/sb3_<algo>.zip`` (the SB3 model) and ``run_dir/policy.pt``
     (a policy file for :func:`load_policy`), both atomically, and returns the policy path.
 
@@ -377,6 +389,7 @@ def train_sb3(algo: str, env_config: EnvConfig, *, num_envs: int = 16, total_env
     ``hyperparams``: SB3 constructor arguments (see :func:`allowed_hyperparams`); defaults here:
     gamma 0.95 (as PPOConfig), PPO n_steps 128, replay buffers capped at the run's transitions, DDPG
     Gaussian action noise of std ``action_noise_sigma`` (0.1). TensorBoard logs in ``run_dir/tb``.
+    ``progress``: a tqdm bar over the env-step budget.
     """
     _check_algo(algo)
     for k, v in dict(num_envs=num_envs, total_env_steps=total_env_steps).items():
@@ -413,7 +426,7 @@ def train_sb3(algo: str, env_config: EnvConfig, *, num_envs: int = 16, total_env
     env, slots = _build_env(algo, cfg, num_envs, seed)
     cls = _algo_class(algo)
     model = cls("MlpPolicy", env, seed=seed, device=device, tensorboard_log=tb_dir, verbose=verbose, **kw)
-    cap = _CapCallback(total_env_steps, max_wall_time_s, slots)
+    cap = _CapCallback(total_env_steps, max_wall_time_s, slots, progress=progress, label=f"{algo} {cfg.n_uavs} UAVs")
     t0 = time.perf_counter()
     model.learn(total_timesteps=total_env_steps * slots, callback=cap, tb_log_name=algo, progress_bar=False)
     wall = time.perf_counter() - t0
