@@ -11,7 +11,7 @@ import argparse
 from pathlib import Path
 
 import numpy as np
-from .config import load_env_config
+from .config import load_env_config, preset_names
 from .core import SwarmCore
 from .physics import phase_rule_weights
 from .physics.pattern import beam_window
@@ -139,7 +139,7 @@ def main(argv=None) -> None:
                                 description="A swarm in the wind with three non-learning weightings (static, "
                                             "phase rule, oracle): prints D and M over time and writes two PNGs.",
                                 epilog=HELP_EPILOG)
-    p.add_argument("--preset", default="paper-8", help="scenario preset: paper-8 or paper-16 (default: paper-8)")
+    p.add_argument("--preset", default="paper-8", help=f"scenario preset: {', '.join(preset_names())} (default: paper-8)")
     p.add_argument("--out", default="out/demo", metavar="DIR", help="folder for the PNGs (default: out/demo)")
     p.add_argument("--seed", type=int, default=0, help="seed of the swarm and the wind (default: 0)")
     p.add_argument("--every", type=int, default=20, help="print every k-th control step (default: 20, i.e. 10 s)")

@@ -24,7 +24,7 @@ from typing import Optional, Sequence
 import numpy as np
 import torch
 
-from .config import EnvConfig, load_env_config
+from .config import EnvConfig, load_env_config, preset_names
 from .physics import FibonacciSampler, RefinedSampler, max_sidelobe_level
 from .artifacts import write_csv, write_json
 from .physics.beam import MIN_GAP_DB, recovery_fraction  # noqa: F401  (the project's one definition)
@@ -263,7 +263,7 @@ def main(argv=None) -> None:
 
     p.add_argument("policy", help=f"a run directory (its policy.pt), a policy file, or one of {', '.join(POLICY_NAMES)}")
     p.add_argument("--scenario", default=None, metavar="PRESET_OR_YAML",
-                   help="preset name (paper-8, paper-16) or env YAML (default: the policy's training scenario; "
+                   help=f"preset name ({', '.join(preset_names())}) or env YAML (default: the policy's training scenario; "
                         "paper-8 for the non-learning policies)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scenario value (YAML value), repeatable, e.g. --set wind_speed=12 (default: none)")

@@ -280,3 +280,15 @@ def test_top_level_help_lists_command_help(capsys):
     main(["--help"])
     out = capsys.readouterr().out
     assert "marl-vaa COMMAND --help" in out and all(c in out for c in COMMANDS)
+
+
+@pytest.mark.parametrize("module", ["marl_vaa.evaluate", "marl_vaa.demo"])
+def test_help_names_every_shipped_preset(module, capsys):
+    import importlib
+
+    from marl_vaa.config import preset_names
+
+    with pytest.raises(SystemExit):
+        importlib.import_module(module).main(["--help"])
+    out = " ".join(capsys.readouterr().out.split())
+    assert preset_names() and all(name in out for name in preset_names())
