@@ -320,5 +320,7 @@ def test_ablation_help_lists_every_variant_and_default(capsys):
 
     with pytest.raises(SystemExit):
         ablation.main(["--help"])
-    text = "".join(capsys.readouterr().out.split())  # argparse wraps lines (also at hyphens)
+    out = capsys.readouterr().out
+    assert "``" not in out and ":data:" not in out, "help must be plain text"
+    text = "".join(out.split())  # argparse wraps lines (also at hyphens)
     assert all(v in text for v in ablation.VARIANTS) and "default:realistic-8" in text and "default:0,1,2" in text

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import re
 import shlex
 import sys
 import time
@@ -203,6 +204,7 @@ def _ints(text: str, what: str) -> list[int]:
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser (plain-text help, every option with its default)."""
     first, rest = __doc__.split("\n\n", 1)
+    rest = re.sub(r":\w+:`([^`]+)`", r"\1", rest).replace("``", "")  # plain text, no reST markup
     p = argparse.ArgumentParser(prog="python -m marl_vaa.experiments.ablation", description=first, epilog=rest,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--preset", default="realistic-8", help="environment preset of the training configs (default: realistic-8)")
