@@ -68,3 +68,15 @@ def test_training_report_rewrites_the_page_from_json(tmp_path):
     assert "M > 0 dB means some sidelobe is stronger than the beam toward the base station" in text
     assert "| mappo | 5.10 ± 0.50 | 1.00 ± 0.20 | n/a | n/a | 3.500 ± 0.100 | 0.40 ± 0.10 | 1000 | 10 | 100 |" in text
     assert "MAPPO beats `phase_rule` on mean reward: **met**" in text
+
+
+def test_fixed_policies_help_describes_every_option_with_its_default(capsys):
+    import re
+
+    from train import fixed_policies
+
+    with pytest.raises(SystemExit):
+        fixed_policies.main(["--help"])
+    opts = capsys.readouterr().out.split("options:\n", 1)[1]
+    entries = [e for e in re.split(r"\n(?=  -)", opts) if not e.strip().startswith("-h, --help")]
+    assert len(entries) >= 9 and all("default" in e for e in entries), entries

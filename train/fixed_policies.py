@@ -151,15 +151,16 @@ def write_page(cells: dict, args, wall_s: float, page: Path) -> None:
 def main(argv=None) -> None:
     argv = sys.argv[1:] if argv is None else list(argv)
     p = argparse.ArgumentParser(prog="python train/fixed_policies.py", description=__doc__.split("\n\n")[0])
-    p.add_argument("--episodes", type=int, default=50)
-    p.add_argument("--steps", type=int, default=200, help="steps per episode (max_cycles)")
-    p.add_argument("--seed", type=int, default=EVAL_SEED)
-    p.add_argument("--presets", nargs="+", default=list(PRESETS))
-    p.add_argument("--scenarios", nargs="+", default=list(SCENARIOS))
-    p.add_argument("--policies", nargs="+", default=list(POLICIES))
-    p.add_argument("--out", default="out/baselines")
-    p.add_argument("--page", default="docs/baselines.md")
-    p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--episodes", type=int, default=50, help="held-out episodes per cell (default: %(default)s)")
+    p.add_argument("--steps", type=int, default=200, help="steps per episode, max_cycles (default: %(default)s)")
+    p.add_argument("--seed", type=int, default=EVAL_SEED, help="seed of the held-out episodes (default: %(default)s)")
+    p.add_argument("--presets", nargs="+", default=list(PRESETS), help=f"presets (default: {' '.join(PRESETS)})")
+    p.add_argument("--scenarios", nargs="+", default=list(SCENARIOS),
+                   help=f"scenarios (default and allowed: {' '.join(SCENARIOS)})")
+    p.add_argument("--policies", nargs="+", default=list(POLICIES), help=f"fixed policies (default: {' '.join(POLICIES)})")
+    p.add_argument("--out", default="out/baselines", help="folder of the cells (default: %(default)s)")
+    p.add_argument("--page", default="docs/baselines.md", help="markdown page written (default: %(default)s)")
+    p.add_argument("--threads", type=int, default=1, help="torch threads (default: %(default)s)")
     args = p.parse_args(argv)
     args.argv = argv
     bad = [s for s in args.scenarios if s not in SCENARIOS]
