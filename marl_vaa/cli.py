@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+import warnings
 
 COMMANDS = {
     "quickstart": ("marl_vaa.quickstart", "short MAPPO + PPO-LA training and evaluation on paper-8"),
@@ -35,7 +36,10 @@ def main(argv=None) -> None:
                          "(marl-vaa --help lists them)")
     import importlib
 
-    importlib.import_module(COMMANDS[cmd][0]).main(argv)
+    with warnings.catch_warnings():  # a warning reads as one line on the terminal, not a source excerpt
+        warnings.showwarning = lambda message, category, *_a, **_k: print(
+            f"marl-vaa {cmd}: warning: {message}", file=sys.stderr)
+        importlib.import_module(COMMANDS[cmd][0]).main(argv)
 
 
 if __name__ == "__main__":

@@ -292,3 +292,14 @@ def test_help_names_every_shipped_preset(module, capsys):
         importlib.import_module(module).main(["--help"])
     out = " ".join(capsys.readouterr().out.split())
     assert preset_names() and all(name in out for name in preset_names())
+
+
+def test_cli_prints_a_warning_as_one_line(tmp_path, capsys):
+    from marl_vaa.cli import main
+
+    main(["evaluate", "consensus_rule", "--scenario", "realistic-8", "--episodes", "1", "--no-progress",
+          "--set", "max_cycles=2", "--set", "sampler_params={n_points: 256, antipodal: true}",
+          "--out", str(tmp_path / "ev")])
+    err = capsys.readouterr().err
+    assert "marl-vaa evaluate: warning: consensus_rule reads the swarm's shared mean phasor" in err
+    assert "RuntimeWarning" not in err and "policy.act(" not in err
