@@ -283,6 +283,9 @@ def main(argv=None) -> None:
             cfg = EnvConfig.from_dict(meta_env).replace(**overrides) if meta_env else load_env_config("paper-8", **overrides)
         elif Path(a.scenario).exists():
             cfg = load_env_config(path=a.scenario, **overrides)
+        elif a.scenario.endswith((".yaml", ".yml")):
+            raise FileNotFoundError(f"--scenario {a.scenario}: no such file (allowed: a preset, {', '.join(preset_names())}, "
+                                    "or an existing env YAML file)")
         else:
             cfg = load_env_config(a.scenario, **overrides)
         res = evaluate_policy(policy, cfg, episodes=a.episodes, seed=a.seed, progress=not a.no_progress)

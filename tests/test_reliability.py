@@ -303,3 +303,12 @@ def test_cli_prints_a_warning_as_one_line(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "marl-vaa evaluate: warning: consensus_rule reads the swarm's shared mean phasor" in err
     assert "RuntimeWarning" not in err and "policy.act(" not in err
+
+
+def test_evaluate_missing_scenario_yaml_names_the_file(tmp_path):
+    from marl_vaa.evaluate import main as eval_main
+
+    missing = tmp_path / "nothere.yaml"
+    msg = rf"--scenario {missing}: no such file \(allowed: a preset, .*realistic-8, or an existing env YAML file\)"
+    with pytest.raises(SystemExit, match=msg):
+        eval_main(["static", "--scenario", str(missing), "--episodes", "1", "--no-progress"])
