@@ -256,7 +256,8 @@ def test_evaluate_policy_for_another_swarm_or_observation_names_both(tmp_path, r
 
 
 # ---------------------------------------------------------------------- help text
-@pytest.mark.parametrize("module", ["marl_vaa.train", "marl_vaa.evaluate", "marl_vaa.quickstart", "marl_vaa.demo"])
+@pytest.mark.parametrize("module", ["marl_vaa.train", "marl_vaa.evaluate", "marl_vaa.quickstart", "marl_vaa.demo",
+                                    "marl_vaa.bench.envsteps"])
 def test_help_is_plain_text_with_every_option_described_with_its_default(module, capsys):
     import importlib
     import re

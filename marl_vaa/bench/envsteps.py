@@ -338,22 +338,22 @@ def to_markdown(data: dict, command: str, curves_md: str | None = None) -> str:
 
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(prog="marl-vaa bench", description=__doc__.splitlines()[0])
-    p.add_argument("--json", nargs="?", const="-", default=None, help="write the results as JSON (to a file or stdout)")
-    p.add_argument("--markdown", default=None, help="also write the markdown page to this file")
-    p.add_argument("--from-json", default=None, help="render --markdown from this bench JSON without measuring")
+    p.add_argument("--json", nargs="?", const="-", default=None, help="write the results as JSON to this file, or to stdout with no file (default: no JSON)")
+    p.add_argument("--markdown", default=None, help="also write the markdown page to this file (default: none)")
+    p.add_argument("--from-json", default=None, help="render --markdown from this bench JSON without measuring (default: measure)")
     p.add_argument("--curves-json", action="append", default=None,
                    help="learning-curve JSON from `python -m marl_vaa.bench.trainer curves` to include (repeatable; "
-                        "a PNG of the same name beside it is linked)")
-    p.add_argument("--sections", default=",".join(SECTIONS), help=f"comma list of {', '.join(SECTIONS)}")
-    p.add_argument("--ns", default="8,16", help="swarm sizes N of the core section")
-    p.add_argument("--bs", default="1,16,64,256", help="batch sizes B of the core section")
-    p.add_argument("--repeats", type=int, default=5, help="interleaved repeats per side (best is kept)")
-    p.add_argument("--min-time", type=float, default=0.2, help="seconds per repeat and side")
-    p.add_argument("--device", default="cpu", help="torch device of the core and the trainer (cpu, cuda, cuda:1)")
+                        "a PNG of the same name beside it is linked; default: none)")
+    p.add_argument("--sections", default=",".join(SECTIONS), help=f"comma list of {', '.join(SECTIONS)} (default: %(default)s)")
+    p.add_argument("--ns", default="8,16", help="swarm sizes N of the core section (default: %(default)s)")
+    p.add_argument("--bs", default="1,16,64,256", help="batch sizes B of the core section (default: %(default)s)")
+    p.add_argument("--repeats", type=int, default=5, help="interleaved repeats per side, best is kept (default: %(default)s)")
+    p.add_argument("--min-time", type=float, default=0.2, help="seconds per repeat and side (default: %(default)s)")
+    p.add_argument("--device", default="cpu", help="torch device of the core and the trainer: cpu, cuda, cuda:1 (default: %(default)s)")
     p.add_argument("--threads", type=int, default=1, help="torch threads (default 1: the machine is shared)")
-    p.add_argument("--trainer-configs", default=",".join(TRAINER_CONFIGS), help="training YAMLs of the trainer section")
+    p.add_argument("--trainer-configs", default=",".join(TRAINER_CONFIGS), help="training YAMLs of the trainer section (default: %(default)s)")
     p.add_argument("--trainer-set", action="append", default=None,
-                   help="dotted override of every trainer config, e.g. train.num_envs=4 (repeatable)")
+                   help="dotted override of every trainer config, e.g. train.num_envs=4, repeatable (default: none)")
     a = p.parse_args(argv)
     try:
         sections = tuple(s for s in a.sections.split(",") if s)
