@@ -2,7 +2,8 @@
 
 ``python -m marl_vaa.bench.beam_timing`` builds one ``SwarmVectorEnv`` per variant (paper-N geometry,
 moderate Dryden, position hold, 4096-direction training sampler, oracle off as in training), then
-``--repeats`` times steps each variant in turn for ``--seconds`` and keeps each variant's best rate, so
+``--repeats`` times steps each variant in turn for at least ``--seconds`` (``timing.interleaved``, the order
+reversed every other round) and keeps each variant's best rate, so
 that load on a shared machine hits every variant alike. Prints env-steps/s and the ratio to decision timing.
 """
 
@@ -10,9 +11,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import time
 
 import torch
+
+from .timing import interleaved
 
 SCENARIO = dict(wind="dryden", wind_params={"intensity": "moderate"}, motion="hold", info_oracle=False)
 VARIANTS = {
@@ -35,24 +37,16 @@ def bench(n_uavs: int = 16, n_envs: int = 64, repeats: int = 5, seconds: float =
         env.reset(seed=0)
         envs[name] = env
     actions = torch.rand(n_envs, n_uavs, generator=torch.Generator().manual_seed(0))
-    best = {name: 0.0 for name in envs}
-    for _ in range(repeats):
-        for name, env in envs.items():
-            env.step(actions)  # warm
-            calls, t0 = 0, time.perf_counter()
-            while time.perf_counter() - t0 < seconds:
-                env.step(actions)
-                calls += 1
-            best[name] = max(best[name], calls * n_envs / (time.perf_counter() - t0))
-    return best
+    sides = {name: ((lambda env=env: env.step(actions)), n_envs) for name, env in envs.items()}
+    return {name: r["steps_per_s"] for name, r in interleaved(sides, repeats=repeats, min_time=seconds).items()}
 
 
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--uavs", type=int, default=16)
-    ap.add_argument("--envs", type=int, default=64)
-    ap.add_argument("--repeats", type=int, default=5)
-    ap.add_argument("--seconds", type=float, default=1.0)
+    ap.add_argument("--uavs", type=int, default=16, help="UAVs per swarm N (default: 16)")
+    ap.add_argument("--envs", type=int, default=64, help="swarms stepped at once B (default: 64)")
+    ap.add_argument("--repeats", type=int, default=5, help="interleaved rounds; the best is kept (default: 5)")
+    ap.add_argument("--seconds", type=float, default=1.0, help="minimum time per variant per round, s (default: 1.0)")
     ap.add_argument("--json", default=None, help="also write the rates to this JSON file")
     args = ap.parse_args(argv)
     torch.set_num_threads(1)

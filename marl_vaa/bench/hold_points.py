@@ -57,10 +57,11 @@ def hold_point_errors(preset: str, n_envs: int = 16, steps: int = 100, seed: int
 
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--presets", nargs="+", default=["realistic-8", "realistic-16"])
-    ap.add_argument("--envs", type=int, default=16)
-    ap.add_argument("--steps", type=int, default=100)
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--presets", nargs="+", default=["realistic-8", "realistic-16"],
+                    help="presets to measure (default: realistic-8 realistic-16)")
+    ap.add_argument("--envs", type=int, default=16, help="swarms per preset (default: 16)")
+    ap.add_argument("--steps", type=int, default=100, help="steps per swarm (default: 100)")
+    ap.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
     ap.add_argument("--json", default=None, help="also write the numbers to this JSON file")
     args = ap.parse_args(argv)
     torch.set_num_threads(1)
