@@ -17,7 +17,9 @@ a linear head. What a row is depends on the wiring and its options:
 Critic: ``centralised`` (one row per env, the global state) or ``local`` (IPPO: one row per UAV,
 the actor's own row: the UAV's local observation for mappo, its state row for ``actor: shared``).
 ``wind_input: zeros`` zeroes the shared wind estimate in the actor's input (an ablation of the wind
-information; the critic still sees it).
+information; the critic still sees it). ``obs_norm: true`` standardises every input feature of actor
+and critic by its running mean and standard deviation (:class:`InputNorm`; e.g. the velocity estimates,
+~0.1 m/s rms, otherwise enter ~5x smaller than the other features).
 
 Layouts used (:mod:`marl_vaa.core`): a local observation row is ``[per-UAV features (P) | wind
 estimate (3) | agent id (N, optional)]``; the global state is ``[N x P per-UAV features | wind
@@ -42,7 +44,7 @@ POOLS = ("mean", "attention")  #: swarm summary of the shared actor
 WIND_INPUTS = ("observed", "zeros")  #: the shared wind estimate in the actor's input, as observed or zeroed
 N_WIND = len(WIND_FEATURES)
 
-__all__ = ["ACTORS", "CRITICS", "POOLS", "WIND_INPUTS", "RecurrentNet", "SwarmEncoder", "ActorCritic",
+__all__ = ["ACTORS", "CRITICS", "POOLS", "WIND_INPUTS", "InputNorm", "RecurrentNet", "SwarmEncoder", "ActorCritic",
            "beta_dist", "per_uav_dim"]
 
 
@@ -86,13 +88,44 @@ class SwarmEncoder(nn.Module):
         return self.mix(torch.cat([e, summary], -1)).reshape(T, M, -1)
 
 
+class InputNorm(nn.Module):
+    """Per-feature running mean and variance of a network's inputs (buffers, saved with the network);
+    ``forward`` standardises [..., dim] and clips to +-``clip`` standard deviations. Starts as the identity
+    (mean 0, variance 1, count 0); ``update`` merges a batch (Chan et al.'s parallel mean/variance)."""
+
+    def __init__(self, dim: int, clip: float = 10.0, min_var: float = 1e-4):
+        super().__init__()
+        self.clip, self.min_var = clip, min_var
+        self.register_buffer("mean", torch.zeros(dim))
+        self.register_buffer("var", torch.ones(dim))
+        self.register_buffer("count", torch.zeros(()))
+
+    @torch.no_grad()
+    def update(self, x: torch.Tensor) -> None:
+        """Merge the rows of x [..., dim] into the running statistics."""
+        x = x.reshape(-1, self.mean.numel()).to(self.mean.dtype)
+        n = x.shape[0]
+        if n == 0:
+            return
+        m, v = x.mean(0), x.var(0, unbiased=False)
+        tot = self.count + n
+        d = m - self.mean
+        self.var.copy_((self.var * self.count + v * n + d * d * self.count * n / tot) / tot)
+        self.mean.add_(d * n / tot)
+        self.count.copy_(tot)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return ((x - self.mean) / self.var.clamp_min(self.min_var).sqrt()).clamp(-self.clip, self.clip)
+
+
 class RecurrentNet(nn.Module):
     """Encoder -> LSTM (or, ``recurrent=False``, a tanh layer of the same width) -> linear head over
     [T, M, in] with per-step episode-start masks."""
 
     def __init__(self, in_dim: int, out_dim: int, hidden: int, head_std: float, recurrent: bool = True,
-                 encoder: Optional[nn.Module] = None):
+                 encoder: Optional[nn.Module] = None, input_norm: bool = False):
         super().__init__()
+        self.norm = InputNorm(in_dim) if input_norm else None  #: optional input standardisation
         self.encoder = encoder if encoder is not None else _mlp_encoder(in_dim, hidden)
         self.in_dim, self.hidden, self.recurrent = in_dim, hidden, recurrent
         if recurrent:
@@ -118,7 +151,7 @@ class RecurrentNet(nn.Module):
         The hidden state is zeroed *before* processing step t when an episode starts at t.
         Returns (out [T, M, out], new hc).
         """
-        z = self.encoder(x)
+        z = self.encoder(x if self.norm is None else self.norm(x))
         if not self.recurrent:
             return self.head(self.mlp(z)), hc
         h, c = hc
@@ -146,9 +179,10 @@ class ActorCritic(nn.Module):
 
     def __init__(self, wiring: str, n_agents: int, obs_dim: Optional[int], state_dim: int, hidden: int,
                  actor: str = "flat", critic: str = "centralised", recurrent: bool = True, pool: str = "mean",
-                 wind_input: str = "observed", per_uav_dim: Optional[int] = None):
+                 wind_input: str = "observed", per_uav_dim: Optional[int] = None, obs_norm: bool = False):
         super().__init__()
         self.wiring, self.n_agents, self.obs_dim, self.state_dim = wiring, n_agents, obs_dim, state_dim
+        self.obs_norm = obs_norm
         self.actor_kind, self.critic_kind, self.pool, self.wind_input = actor, critic, pool, wind_input
         self.per_uav_dim = per_uav_dim
         rows_needed = actor == "shared" or critic == "local" or wind_input != "observed"
@@ -165,19 +199,26 @@ class ActorCritic(nn.Module):
         else:
             self.rows, self.act_dim, actor_in = 1, n_agents, state_dim
         enc = SwarmEncoder(actor_in, hidden, n_agents, pool) if self.shared else None
-        self.actor = RecurrentNet(actor_in, 2 * self.act_dim, hidden, head_std=0.01, recurrent=recurrent, encoder=enc)
+        self.actor = RecurrentNet(actor_in, 2 * self.act_dim, hidden, head_std=0.01, recurrent=recurrent, encoder=enc,
+                                  input_norm=obs_norm)
         if critic == "local":
             self.critic_rows, critic_in = n_agents, (obs_dim if wiring == "mappo" else row_dim)
         else:
             self.critic_rows, critic_in = 1, state_dim
-        self.critic = RecurrentNet(critic_in, 1, hidden, head_std=1.0, recurrent=recurrent)
+        self.critic = RecurrentNet(critic_in, 1, hidden, head_std=1.0, recurrent=recurrent, input_norm=obs_norm)
 
     def ctor_args(self) -> dict:
         """The constructor arguments (what a policy file stores to rebuild this network)."""
         return {"wiring": self.wiring, "n_agents": self.n_agents, "obs_dim": self.obs_dim, "state_dim": self.state_dim,
                 "hidden": self.actor.hidden, "actor": self.actor_kind, "critic": self.critic_kind,
                 "recurrent": self.actor.recurrent, "pool": self.pool, "wind_input": self.wind_input,
-                "per_uav_dim": self.per_uav_dim}
+                "per_uav_dim": self.per_uav_dim, "obs_norm": self.obs_norm}
+
+    def update_input_norms(self, actor_in: torch.Tensor, critic_in: torch.Tensor) -> None:
+        """With ``obs_norm``: merge a rollout's actor and critic inputs into their running statistics."""
+        if self.obs_norm:
+            self.actor.norm.update(actor_in)
+            self.critic.norm.update(critic_in)
 
     def state_rows(self, state: torch.Tensor) -> torch.Tensor:
         """[B, S] global state -> [B, N, P + global] rows: each UAV's block joined with the swarm-wide features."""

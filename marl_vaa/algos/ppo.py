@@ -10,7 +10,8 @@ Wirings (the networks are in :mod:`.networks`):
 
 Ablation switches (``PPOConfig``): ``recurrent: false`` (an MLP of the same width instead of the
 LSTMs), ``critic: local`` (IPPO: a value per UAV over its own row, C = N critic rows, one advantage
-per UAV), ``wind_input: zeros`` (no shared wind estimate in the actor's input).
+per UAV), ``wind_input: zeros`` (no shared wind estimate in the actor's input), ``obs_norm: true``
+(inputs standardised by running per-feature statistics, updated after each learning phase).
 
 Every PPO detail is here: rollout storage [T, B, R, ...]; Beta policy (weights live in [0, 1]
 with no clipping bias); hidden states reset with the done flag from *before* each step;
@@ -74,6 +75,7 @@ class PPOConfig:
     recurrent: bool = True  #: LSTM memory; false: an MLP of the same width (no recurrent state)
     pool: str = "mean"  #: swarm summary of the shared actor: "mean" or "attention"
     wind_input: str = "observed"  #: the shared wind estimate in the actor's input: "observed" or "zeros"
+    obs_norm: bool = False  #: standardise actor and critic inputs by running per-feature statistics
 
     def validate(self) -> "PPOConfig":
         """Raise ValueError naming the bad hyperparameter and its allowed range."""
@@ -107,7 +109,7 @@ class PPOConfig:
             v = getattr(self, k)
             if not (isinstance(v, (int, float)) and not isinstance(v, bool) and 0.0 <= v <= 1.0):
                 raise ValueError(f"{k} must be in [0, 1] (a number), got {v!r}")
-        for k in ("value_norm", "adv_norm"):
+        for k in ("value_norm", "adv_norm", "obs_norm"):
             if not isinstance(getattr(self, k), bool):
                 raise ValueError(f"{k} must be true or false, got {getattr(self, k)!r}")
         for k in ("lr", "clip_coef", "max_grad_norm", "huber_delta", "max_wall_time_s", "target_kl"):
@@ -181,7 +183,8 @@ class RecurrentPPO:
         torch.manual_seed(seed)
         self.net = ActorCritic(cfg.wiring, env.n_agents, env.obs_dim, env.state_dim, cfg.hidden, actor=cfg.actor,
                                critic=cfg.critic, recurrent=cfg.recurrent, pool=cfg.pool, wind_input=cfg.wind_input,
-                               per_uav_dim=per_uav_dim(env.core.feature_names())).to(self.device)
+                               per_uav_dim=per_uav_dim(env.core.feature_names()),
+                               obs_norm=cfg.obs_norm).to(self.device)
         self.value_norm = RunningNorm().to(self.device)
         self.opt = torch.optim.Adam(self.net.parameters(), lr=cfg.lr, eps=1e-5)
         self.lr = cfg.lr
@@ -350,6 +353,9 @@ class RecurrentPPO:
             elif final_kl < 0.5 * cfg.target_kl:
                 self.lr = min(self.lr * 1.5, 1e-2)
             self._set_lr(self.lr)
+        # obs_norm: this rollout's inputs enter the statistics only now, so its stored log-probabilities and
+        # hidden states stay those of the normalisation they were computed with
+        net.update_input_norms(s["actor_in"], s["critic_in"])
         stats = {k: float(torch.stack(v).mean()) for k, v in log.items()}
         stats["explained_variance"] = explained_var
         # kl_adaptive: the whole-batch KL after the last step; otherwise the last epoch's minibatch KLs
