@@ -8,9 +8,9 @@ u the direction to the base station and h the prediction horizon (s; h = 0 is ``
 v_i is the UAV's velocity estimate (or, as a reference, its true velocity) and v_c the swarm's mean
 velocity, true or estimated alike. D is the step's score (the hold-interval mean under
 ``beam_timing: interval``), averaged over the episodes' 200 steps on the held-out episodes of the
-evaluation (seed 1000003). It also prints the rms phase change over 0.3 s of the hold that the own
-velocity predicts, with and without the swarm's common motion: the common part moves the phase
-centre too and cancels in delta.
+evaluation (seed 1000003). It also prints the rms error of delta_hat_i at the decision instant and
+the rms phase change over 0.3 s of the hold that the own velocity predicts, with and without the
+swarm's common motion: the common part moves the phase centre too and cancels in delta.
 """
 
 from __future__ import annotations
@@ -45,21 +45,24 @@ def mean_D(cfg, h: float, true_velocity: bool, episodes: int, seed: int) -> floa
     return total / cfg.max_cycles
 
 
-def phase_change_rms(cfg, episodes: int, seed: int, horizon: float = 0.3) -> tuple[float, float]:
-    """rms phase change (rad) over ``horizon`` s predicted by the true own velocity, and by the velocity
-    relative to the swarm's mean, under the phase rule's weights."""
+def phase_change_rms(cfg, episodes: int, seed: int, horizon: float = 0.3) -> tuple[float, float, float]:
+    """rms (rad) of the estimate error delta_hat - delta at the decision instant, and of the phase change
+    over ``horizon`` s predicted by the true own velocity and by the velocity relative to the swarm's
+    mean, under the phase rule's weights."""
     env = SwarmVectorEnv(cfg, num_envs=episodes, seed=seed)
     env.reset(seed=seed)
     core, k = env.core, 2 * math.pi / cfg.wavelength
-    own, rel = [], []
+    own, rel, err = [], [], []
     for _ in range(cfg.max_cycles // 2):
+        e = core.phase_error_estimates() - core.phase_offsets(core.positions)
+        err.append(torch.atan2(torch.sin(e), torch.cos(e)).flatten())
         _, u = core.bs_direction(core.positions)
         v = core.velocities
         own.append(k * horizon * torch.einsum("bnc,bc->bn", v, u).flatten())
         rel.append(k * horizon * torch.einsum("bnc,bc->bn", v - v.mean(1, keepdim=True), u).flatten())
         env.step(torch.clamp(torch.cos(core.phase_error_estimates()), min=0.0))
     rms = lambda xs: float(torch.cat(xs).pow(2).mean().sqrt())
-    return rms(own), rms(rel)
+    return rms(err), rms(own), rms(rel)
 
 
 def main(argv=None) -> None:
@@ -70,8 +73,8 @@ def main(argv=None) -> None:
     args = ap.parse_args(argv)
     torch.set_num_threads(1)
     cfg = load_env_config(args.preset, reward="db")
-    own, rel = phase_change_rms(cfg, args.episodes, args.seed)
-    print(f"{args.preset}: rms phase change over 0.3 s from the own velocity {own:.2f} rad, "
+    err, own, rel = phase_change_rms(cfg, args.episodes, args.seed)
+    print(f"{args.preset}: rms error of delta_hat at the decision instant {err:.2f} rad; rms phase change over 0.3 s from the own velocity {own:.2f} rad, "
           f"from the velocity relative to the swarm's mean {rel:.2f} rad")
     print("| h (s) | D, true velocities (dB) | D, velocity estimates (dB) |")
     print("|---|---|---|")
