@@ -23,7 +23,7 @@ from ..algos.policies import retarget
 from ..config import EnvConfig
 from ..evaluate import evaluate_policy, reference_trace, resolve_policy
 from ..runio import write_json
-from .spec import Experiment, RunSpec, Scenario
+from .spec import SHARING_FIELDS, Experiment, RunSpec, Scenario
 
 Source = Union[str, RunSpec]  # a fixed policy's name or a training run
 
@@ -54,6 +54,19 @@ def env_key(cfg: EnvConfig) -> dict:
     """The scenario part of a cell's cache key: ``cfg.to_dict()`` without later fields left at their default."""
     d, default = cfg.to_dict(), EnvConfig().to_dict()
     return {k: v for k, v in d.items() if k in FIRST_RELEASE_FIELDS or v != default[k]}
+
+
+def reference_config(cfg: EnvConfig) -> EnvConfig:
+    """The env config an oracle reference is solved on: ``cfg`` with the sharing fields (``spec.SHARING_FIELDS``:
+    what the UAVs observe, never the physics or a random draw) at their defaults, so every sharing mode and
+    consensus round count of a scenario shares one reference (evaluate checks its static directivity)."""
+    default = EnvConfig()
+    return cfg.replace(**{k: getattr(default, k) for k in SHARING_FIELDS})
+
+
+def source_name(source) -> Optional[str]:
+    """The experiment's policy name of a source (a fixed name, or a RunSpec's variant or algorithm)."""
+    return source if isinstance(source, str) else source.name
 
 
 def digest(key: dict) -> str:
@@ -116,10 +129,11 @@ class CellCache:
             self._policies[key] = pol
         return self._policies[key]
 
-    def reference(self, sc: Scenario) -> dict:
-        """The scenario's per-step oracle and static directivity, solved once and cached."""
+    def reference(self, sc: Scenario, cfg: Optional[EnvConfig] = None) -> dict:
+        """The scenario's per-step oracle and static directivity, solved once and cached (``cfg``: the
+        cell's env config, default the plain scenario's; solved on :func:`reference_config` of it)."""
         exp = self.exp
-        cfg = exp.eval_env_config(sc)
+        cfg = reference_config(exp.eval_env_config(sc) if cfg is None else cfg)
         key = {"env": env_key(cfg), "episodes": exp.episodes, "seed": exp.eval_seed}
         path = self.out / "cells" / "_reference" / f"{sc.label}-{digest(key)}.json"
         if path in self._memo:
@@ -135,7 +149,7 @@ class CellCache:
 
     def _locate(self, source: Source, sc: Scenario):
         exp = self.exp
-        cfg = exp.eval_env_config(sc)
+        cfg = exp.eval_env_config(sc, source_name(source))
         cross = (not isinstance(source, str)) and source.preset != sc.preset
         key = {"env": env_key(cfg), "episodes": exp.episodes, "seed": exp.eval_seed,
                "refined_episodes": exp.refined_episodes, "refined_sampler": exp.refined().describe(),
@@ -168,7 +182,7 @@ class CellCache:
         if data is not None:
             return data
         pol = self.policy(source, cfg.n_uavs if cross else None)
-        ref = self.reference(sc)
+        ref = self.reference(sc, cfg)
         t0 = time.perf_counter()
         kw = {"refined_steps": []} if exp.refined_episodes == 0 else {"refined_episodes": exp.refined_episodes,
                                                                        "refined_sampler": exp.refined()}
