@@ -459,21 +459,22 @@ class Experiment:
         m = self.ref_motion_of(preset)
         return [Scenario(preset, w, self.ref_speed, motion=m) for w in self.winds]
 
+    def noise_scenario(self, preset: str, key: str, value: float) -> Scenario:
+        """The reference scenario with noise key ``key`` (a ``generalisation.noise`` key) at ``value``; the
+        plain reference scenario when ``value`` is its own value."""
+        ref = self.ref_scenario(preset)
+        if value == self.base_noise(key, preset):
+            return ref
+        if key in NOISE_KEYS:
+            return dataclasses.replace(ref, **{key: float(value)})
+        return dataclasses.replace(ref, overrides=((key, int(value) if key in INTEGER_SWEEP_KEYS else float(value)),))
+
     def noise_scenarios(self, preset: str, key: Optional[str] = None) -> list[Scenario]:
         """The reference scenario, then each value of each ``generalisation.noise`` key (or of ``key`` only),
-        the other keys at their reference value; a value equal to the reference one is the plain reference
-        scenario."""
-        ref = self.ref_scenario(preset)
-        out = [ref]
+        the other keys at their reference value (without repeats)."""
+        out = [self.ref_scenario(preset)]
         for k in ([key] if key else list(self.noise)):
-            base = self.base_noise(k, preset)
-            for v in self.noise.get(k, []):
-                if v == base:
-                    out.append(ref)
-                elif k in NOISE_KEYS:
-                    out.append(dataclasses.replace(ref, **{k: float(v)}))
-                else:
-                    out.append(dataclasses.replace(ref, overrides=((k, int(v) if k in INTEGER_SWEEP_KEYS else float(v)),)))
+            out += [self.noise_scenario(preset, k, v) for v in self.noise.get(k, [])]
         return list(dict.fromkeys(out))
 
     def consensus_presets(self) -> list:

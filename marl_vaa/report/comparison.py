@@ -14,15 +14,15 @@ from typing import Callable
 from ..evaluate import MIN_GAP_DB
 from ..experiments.cells import CellCache
 from ..experiments.paper_values import PAPER_REPORTED, cached_paper_values
-from ..experiments.plan import policies
+from ..experiments.plan import policies, sources
 from ..experiments.runner import RunTimes, progress_bar
 from ..experiments.runs import plain_yaml, run_meta, stop_reason, stored_train_seconds
-from ..experiments.spec import Experiment, RunSpec, Scenario, n_uavs_of
+from ..experiments.spec import EXACT, PHASOR_POLICIES, Experiment, Scenario, n_uavs_of
 from ..experiments.stats import METRICS, MetricEstimate, estimate_of
 from ..experiments.tables import best_learned, generalisation_tables, preset_tables
 from ..experiments.traces import episode_trace
 from ..runio import atomic_write_text, read_progress
-from . import figures
+from . import figures, sweeps
 from .figures import label
 from .plots import training_curves_figure
 from .text import format_mean_ci, metric_notes, provenance
@@ -34,6 +34,9 @@ METRIC_LABELS = {"D_dB": "D (dB, higher better)", "M_dB": "M train sampler (dB, 
                  "separation_violations": "separation violations / episode (lower better)",
                  "latency_ms_per_decision": "latency (ms / decision, lower better)"}
 MODEL_SECTION_9 = "docs/model.md, section 9 (The paper's reported numbers vs ours)"
+# units of the generalisation.noise keys (spec.NOISE_SWEEP_KEYS)
+NOISE_UNITS = {"position_noise": "m", "wind_speed_noise": "m/s", "position_bias_sigma": "m", "velocity_noise": "m/s",
+               "wind_speed_bias_sigma": "m/s", "obs_delay_steps": "steps"}
 
 
 def format_estimate(est: MetricEstimate, digits: int = 2) -> str:
@@ -53,51 +56,65 @@ class ComparisonReport:
     def __init__(self, exp: Experiment, out: Path, cells: CellCache):
         self.exp, self.out, self.cells = exp, Path(out), cells
         self.fig_dir = self.out / "figures"
+        self.sweep_figs: list = []  # (preset, title, path) of the generalisation sweeps' figures
 
     def rel(self, p: Path) -> str:
         return os.path.relpath(p, self.out)
 
     # ------------------------------------------------------------------ figures
-    def preset_figures(self, preset: str, tables: dict) -> dict:
-        """Draw the figures of ``preset``; returns {kind: path} plus "best" (learned policy traced) and "ref"."""
+    def tag(self, preset: str, motion) -> str:
+        """File-name tag of a preset's figures under a Scenario motion field (the preset alone for the base motion)."""
+        return preset if motion is None else f"{preset}_{motion}"
+
+    def motion_name(self, preset: str, motion) -> str:
+        return self.exp.base_motion(preset) if motion is None else motion
+
+    def preset_figures(self, preset: str, tables: dict, motion=None) -> dict:
+        """Draw the figures of ``preset`` under ``motion``; returns {kind: path} plus "best" (learned policy
+        traced) and "ref"."""
         exp = self.exp
         self.fig_dir.mkdir(parents=True, exist_ok=True)
-        pols = policies(exp)
+        pols = policies(exp, preset)
+        tag = self.tag(preset, motion)
         figs = {}
-        if exp.algos:
-            curves = {label(a): [read_progress(self.out / "runs" / RunSpec(a, preset, s).label) for s in exp.seeds]
-                      for a in exp.algos}
+        learned = [a for a in exp.learned() if exp.on_preset(a, preset)]
+        if learned and motion is None:  # training does not depend on the evaluation motion
+            curves = {label(a): [read_progress(self.out / "runs" / src.label) for src in sources(exp, a, preset).values()]
+                      for a in learned}
             f = self.fig_dir / f"training_curves_{preset}.png"
-            if training_curves_figure(curves, f, f"Training curves, {preset} ({len(exp.seeds)} seed(s) per algorithm; "
+            if training_curves_figure(curves, f, f"Training curves, {preset} (seeds per policy as in the tables; "
                                       "thin: raw progress rows, bold: rolling mean); training-time (stochastic) "
                                       "actions on the training wind (randomised per episode)"):
                 figs["training"] = f
-        f = self.fig_dir / f"d_vs_m_{preset}.png"
-        figures.d_vs_m(tables["by_wind"], pols, exp.winds, preset, f)
+        where = preset if motion is None and not exp.motions else f"{preset}, motion {self.motion_name(preset, motion)}"
+        f = self.fig_dir / f"d_vs_m_{tag}.png"
+        figures.d_vs_m(tables["by_wind"], pols, exp.winds, where, f)
         figs["d_vs_m"] = f
-        head = figures.headline_policies(tables["overall"], exp.algos, exp.fixed_policies)
-        f = self.fig_dir / f"speed_{preset}.png"
-        figures.d_m_vs_speed(tables["by_ws"], head, exp.winds, exp.speeds, preset, f,
-                             title=f"D and M against wind speed, {preset}: the best learned policy, the best hand-made "
+        head = figures.headline_policies(tables["overall"], learned, exp.fixed_policies)
+        f = self.fig_dir / f"speed_{tag}.png"
+        figures.d_m_vs_speed(tables["by_ws"], head, exp.winds, exp.speeds, where, f,
+                             title=f"D and M against wind speed, {where}: the best learned policy, the best hand-made "
                                    "policy and the oracle (error bars: 95% CI)", names=figures.headline_names(head))
         figs["speed"] = f
-        f = self.fig_dir / f"speed_all_{preset}.png"
-        figures.d_m_vs_speed(tables["by_ws"], pols, exp.winds, exp.speeds, preset, f)
+        f = self.fig_dir / f"speed_all_{tag}.png"
+        figures.d_m_vs_speed(tables["by_ws"], pols, exp.winds, exp.speeds, where, f)
         figs["speed_all"] = f
-        figs.update(self.episode_figures(preset, tables["overall"]))
+        figs.update(self.episode_figures(preset, tables["overall"], motion))
         return figs
 
-    def episode_figures(self, preset: str, overall: dict) -> dict:
+    def episode_figures(self, preset: str, overall: dict, motion=None) -> dict:
         exp = self.exp
-        sc = Scenario(preset, exp.ref_wind, exp.ref_speed)
+        sc = Scenario(preset, exp.ref_wind, exp.ref_speed, motion=motion)
         cfg = exp.eval_env_config(sc)
         best = best_learned(exp, overall)
         traces = {"static": episode_trace(self.cells.policy("static"), cfg, exp.eval_seed)}
         if best is not None:
-            traces[f"{label(best)} (seed {exp.seeds[0]})"] = episode_trace(
-                self.cells.policy(RunSpec(best, preset, exp.seeds[0])), cfg, exp.eval_seed)
+            seed, src = next(iter(sources(exp, best, preset).items()))
+            traces[f"{label(best)} (seed {seed})"] = episode_trace(self.cells.policy(src), exp.eval_env_config(sc, best),
+                                                                  exp.eval_seed)
         traces["oracle"] = episode_trace(self.cells.policy("oracle"), cfg, exp.eval_seed)
-        f1, f2 = self.fig_dir / f"beam_{preset}.png", self.fig_dir / f"displacement_{preset}.png"
+        tag = self.tag(preset, motion)
+        f1, f2 = self.fig_dir / f"beam_{tag}.png", self.fig_dir / f"displacement_{tag}.png"
         figures.beam(traces, cfg, preset, f1)
         figures.displacement(traces["static"], cfg, preset, f2)
         return {"beam": f1, "displacement": f2, "best": best, "ref": sc}
@@ -105,8 +122,10 @@ class ComparisonReport:
     # ------------------------------------------------------------------ text
     def stats_note(self) -> str:
         exp = self.exp
-        return (f"± is the 95% confidence interval over the {len(exp.seeds)} training seeds "
-                f"({', '.join(map(str, exp.seeds))}; Student t on the per-seed means, each the mean of {exp.episodes} "
+        seeds = (f"the {len(exp.seeds)} training seeds ({', '.join(map(str, exp.seeds))})" if not exp.variants else
+                 "the training seeds (their count is the seeds column; seeds per variant and preset in experiment.yaml)")
+        return (f"± is the 95% confidence interval over {seeds} "
+                f"(Student t on the per-seed means, each the mean of {exp.episodes} "
                 f"evaluation episodes per scenario). † marks values whose CI is over evaluation episodes instead "
                 f"(pooled over the scenarios of the cell): the fixed policies, which do not depend on a training "
                 f"seed, and learned ones when there is a single seed. M refined and M held-out are measured on the "
@@ -135,11 +154,11 @@ class ComparisonReport:
         return (f"Compute stored in this folder over all invocations: {n_runs} training runs, {train_s:.0f} s; "
                 f"{n_cells} evaluated cells, {eval_s:.0f} s (oracle references and paper values not counted).")
 
-    def preset_section(self, preset: str, r: dict) -> list[str]:
+    def preset_section(self, preset: str, r: dict, motion=None) -> list[str]:
         exp = self.exp
-        pols = policies(exp)
+        pols = policies(exp, preset)
         n = r["figs"]["ref"]
-        L = [f"## {preset}", ""]
+        L = [f"## {preset}" + (f", motion {self.motion_name(preset, motion)}" if exp.motions else ""), ""]
         for mk in ("D_dB", "M_dB", "M_refined_dB"):
             L += [f"### {METRIC_LABELS[mk]} by policy and wind type (mean over speeds {', '.join(f'{v:g}' for v in exp.speeds)} m/s)", "",
                   "| policy | " + " | ".join(exp.winds) + " | all |", "|---" * (len(exp.winds) + 2) + "|"]
@@ -152,7 +171,7 @@ class ComparisonReport:
         for p in pols:
             o = r["overall"][p]
             ns = o["D_dB"].n_seeds
-            L.append(f"| {label(p)} | {ns if p in exp.algos else '- (fixed)'} | "
+            L.append(f"| {label(p)} | {ns if p in exp.learned() else '- (fixed)'} | "
                      + " | ".join(format_estimate(o[k], _digits(k)) for k in METRICS) + " |")
         L += ["", metric_notes(METRICS), "",
               f"Episodes per cell: {exp.episodes} ({exp.refined_episodes} with refined / held-out M).", ""]
@@ -170,24 +189,27 @@ class ComparisonReport:
 
     def mappo_vs_ppo_la(self, res: dict) -> list[str]:
         exp = self.exp
-        cols = [p for p in ("mappo", "ppo_la", "phase_rule", "oracle", "static") if p in policies(exp)]
-        if not ({"mappo", "ppo_la"} & set(cols)):
+        learned = [n for n in exp.learned() if exp.algo_of(n) in ("mappo", "ppo_la")]
+        if not learned:
             return []
-        learned = [c for c in cols if c in ("mappo", "ppo_la")]
+        cols = learned + [p for p in ("phase_rule", "consensus_rule", "oracle", "clairvoyant", "static")
+                          if p in exp.fixed_policies]
         L = ["## Decentralised MAPPO vs centralised PPO-LA vs the oracle", "",
              "MAPPO: each UAV's weight from its own local observation (shared actor); PPO-LA: one centralised LSTM actor "
              "on the global state; oracle: per-step amplitude optimum with full knowledge (the ceiling of amplitude-only "
              "control); phase_rule: the local rule w_i = max(0, cos delta_i); static: no recovery. D in dB (higher is "
-             "better) and recovery fraction (0 = static, 1 = oracle; higher is better), mean over speeds.", "",
+             "better) and recovery fraction (0 = static, 1 = oracle; higher is better), mean over speeds"
+             + (f", motion {exp.ref_motion}" if exp.motions else "") + "; n/a: not compared at that size.", "",
              "| N | wind | " + " | ".join(f"D {label(c)} (dB)" for c in cols) + " | "
              + " | ".join(f"recovery {label(c)}" for c in learned) + " |",
              "|---" * (2 + len(cols) + len(learned)) + "|"]
         for p in exp.presets:
-            n = n_uavs_of(p)
+            n = n_uavs_of(p) if len({n_uavs_of(q) for q in exp.presets}) == len(exp.presets) else p
             for w in exp.winds + ["all"]:
-                get = (lambda c: res[p]["overall"][c]) if w == "all" else (lambda c: res[p]["by_wind"][(c, w)])
-                L.append(f"| {n} | {w} | " + " | ".join(format_estimate(get(c)["D_dB"]) for c in cols) + " | "
-                         + " | ".join(format_estimate(get(c)["recovery_fraction"], 3) for c in learned) + " |")
+                get = (lambda c: res[p]["overall"].get(c)) if w == "all" else (lambda c: res[p]["by_wind"].get((c, w)))
+                fmt = lambda c, k, d=2: format_estimate(get(c)[k], d) if get(c) else "n/a"  # noqa: E731
+                L.append(f"| {n} | {w} | " + " | ".join(fmt(c, "D_dB") for c in cols) + " | "
+                         + " | ".join(fmt(c, "recovery_fraction", 3) for c in learned) + " |")
         return L + [""]
 
     def generalisation_section(self, gen: dict) -> list[str]:
@@ -219,20 +241,82 @@ class ComparisonReport:
                          + " | ".join(format_estimate(row[w]["D_dB"]) for w in exp.winds) + f" | {format_estimate(row['all']['D_dB'])} |")
             L.append("")
         if "noise" in gen:
-            L += [f"### Noise robustness ({exp.ref_wind} at {exp.ref_speed:g} m/s)", "",
-                  "position_noise: std (m) of each UAV's own position estimate (at 0.1 m wavelength 1 cm is 0.63 rad of "
-                  "phase); wind_speed_noise: std (m/s) of the shared wind-speed estimate. The policies were trained without "
-                  "noise. Each entry: D (dB, higher is better) / reward (higher is better).", ""]
-            for p in exp.presets:
-                scs = exp.noise_scenarios(p)
-                cfgs = [exp.eval_env_config(s) for s in scs]
-                hdr = [f"pos {c.position_noise:g} m, wind {c.wind_speed_noise:g} m/s" for c in cfgs]
-                L += [f"{p}:", "", "| policy | " + " | ".join(hdr) + " |", "|---" * (len(hdr) + 1) + "|"]
-                for name in exp.noise_policies:
-                    L.append(f"| {label(name)} | " + " | ".join(
-                        f"{format_estimate(gen['noise'][(p, name, s)]['D_dB'])} / "
-                        f"{format_estimate(gen['noise'][(p, name, s)]['reward'])}" for s in scs) + " |")
+            L += self.noise_section(gen["noise"])
+        if "consensus" in gen:
+            L += self.consensus_section(gen["consensus"], gen["consensus_refs"])
+        return L
+
+    def ref_text(self, preset: str) -> str:
+        exp = self.exp
+        return f"{exp.ref_wind} at {exp.ref_speed:g} m/s, motion {self.motion_name(preset, exp.ref_motion_of(preset))}"
+
+    def noise_section(self, rows: dict) -> list[str]:
+        """One table per preset and swept key (D / reward per value) and a D-against-noise figure per preset."""
+        exp = self.exp
+        L = [f"### Noise robustness ({exp.ref_wind} at {exp.ref_speed:g} m/s)", "",
+             "Each key is swept alone from the scenario's own value (the others stay at it): position_noise, std (m) of "
+             "each UAV's own position estimate (white; at 0.1 m wavelength 1 cm is 0.63 rad of phase); "
+             "position_bias_sigma, std (m) of its slowly varying (Gauss-Markov) bias; velocity_noise (m/s); "
+             "wind_speed_noise and wind_speed_bias_sigma (m/s) of the shared wind-speed estimate; obs_delay_steps, how "
+             "many decision steps old the observation is. The policies were trained at the preset's own values. "
+             "Each entry: D (dB, higher is better) / reward (higher is better).", ""]
+        for p in exp.presets:
+            names = [n for n in exp.noise_policies if exp.on_preset(n, p)]
+            if not names:
+                continue
+            L += [f"{p} ({self.ref_text(p)}):", ""]
+            fig_rows, sweeps_ = {}, {}
+            for k, vals in exp.noise.items():
+                by_value = {v: exp.noise_scenario(p, k, v) for v in vals}
+                sweeps_[k] = list(by_value)
+                L += [f"| policy | " + " | ".join(f"{k} {v:g} {NOISE_UNITS[k]}" for v in by_value) + " |",
+                      "|---" * (len(by_value) + 1) + "|"]
+                for name in names:
+                    cells = [rows[(p, name, sc)] for sc in by_value.values()]
+                    L.append(f"| {label(name)} | " + " | ".join(f"{format_estimate(c['D_dB'])} / {format_estimate(c['reward'])}"
+                                                             for c in cells) + " |")
+                    fig_rows.update({(name, k, v): rows[(p, name, sc)] for v, sc in by_value.items()})
                 L.append("")
+            self.fig_dir.mkdir(parents=True, exist_ok=True)
+            f = self.fig_dir / f"noise_{p}.png"
+            if sweeps.noise_figure(fig_rows, sweeps_, names, p, self.ref_text(p), f, NOISE_UNITS):
+                L += [f"![D against noise {p}]({self.rel(f)})", ""]
+                self.sweep_figs.append((p, "D against noise and delay", f))
+        return L
+
+    def consensus_section(self, rows: dict, refs: dict) -> list[str]:
+        """The decentralisation trade-off: D against consensus rounds per policy and range, tables and figures."""
+        exp = self.exp
+        c = exp.consensus
+        L = ["### The decentralisation trade-off: D against consensus rounds", "",
+             "Each UAV's estimate of the swarm's mean phasor after R rounds of average consensus (Metropolis weights) "
+             "over the graph of UAVs within the communication range (docs/model.md); 0 rounds: each UAV's own phasor; "
+             f"{EXACT}: the exact mean (no communication limit). The learned policies were trained with their own "
+             "env's rounds (default: the exact mean). References: the policies in the last rows on the same scenario "
+             "(centralised learners and the oracle do not use the consensus). D in dB, higher is better.", ""]
+        for p in exp.consensus_presets():
+            names = [n for n in c["policies"] if exp.on_preset(n, p)]
+            if not names:
+                continue
+            L += [f"{p} ({self.ref_text(p)}):", "",
+                  "| policy | range (m) | " + " | ".join(f"D, {k} rounds" if k != EXACT else f"D, {EXACT}"
+                                                          for k in c["rounds"]) + " |",
+                  "|---" * (len(c["rounds"]) + 2) + "|"]
+            fig_rows = {}
+            for name in names:
+                for r in c["comm_range"]:
+                    L.append(f"| {label(name)} | {r:g} | " + " | ".join(format_estimate(rows[(p, name, r, k)]["D_dB"])
+                                                                      for k in c["rounds"]) + " |")
+                    fig_rows.update({(name, r, k): rows[(p, name, r, k)] for k in c["rounds"]})
+            prefs = {n: e for (pp, n), e in refs.items() if pp == p}
+            for n, e in prefs.items():
+                L.append(f"| {label(n)} (reference) | - | " + " | ".join(format_estimate(e["D_dB"]) for _ in c["rounds"]) + " |")
+            L.append("")
+            self.fig_dir.mkdir(parents=True, exist_ok=True)
+            f = self.fig_dir / f"consensus_{p}.png"
+            if sweeps.consensus_figure(fig_rows, prefs, c["rounds"], c["comm_range"], names, p, self.ref_text(p), f):
+                L += [f"![D against consensus rounds {p}]({self.rel(f)})", ""]
+                self.sweep_figs.append((p, "D against consensus rounds", f))
         return L
 
     def paper_section(self, paper: dict) -> list[str]:
@@ -269,11 +353,16 @@ class ComparisonReport:
                 f"(training {times.train_seconds:.0f} s, {cells.evaluated} cells evaluated in {cells.eval_seconds:.0f} s, "
                 f"{cells.reused} cells reused from the cache). {self.stored_compute()} The experiment config is in "
                 "`experiment.yaml` beside this file.", "",
-                "Setup: learned policies " + (", ".join(label(a) for a in exp.algos) or "none") +
-                f", trained once per swarm size and seed (seeds {', '.join(map(str, exp.seeds))}) on the training env "
+                "Setup: learned policies " + (", ".join(label(a) for a in exp.learned()) or "none") +
+                f", trained once per swarm size and seed (seeds {', '.join(map(str, exp.seeds))}"
+                + (" for the algorithms; the variants' own seeds, base configs and env / train overrides in "
+                   "experiment.yaml" if exp.variants else "") + ") on the training env "
                 f"`{json.dumps(plain_yaml(exp.train_env))}`; fixed policies " + (", ".join(exp.fixed_policies) or "none") +
+                (f" ({', '.join(sorted(set(PHASOR_POLICIES) & set(exp.fixed_policies)))} evaluated with shared: phasor, "
+                 "the swarm's mean phasor they read)" if set(PHASOR_POLICIES) & set(exp.fixed_policies) else "") +
                 f". Evaluation: every policy on the same {exp.episodes} held-out episodes (seed {exp.eval_seed}) per scenario; "
-                f"scenarios = wind types {', '.join(exp.winds)} x mean speeds {', '.join(f'{v:g}' for v in exp.speeds)} m/s; "
+                f"scenarios = " + (f"motions {', '.join(exp.motions)} x " if exp.motions else "") +
+                f"wind types {', '.join(exp.winds)} x mean speeds {', '.join(f'{v:g}' for v in exp.speeds)} m/s; "
                 "deterministic actions" + (f"; wind parameters {wind_params}" if wind_params else "") +
                 ". D is the exact sphere directivity; M train sampler is the training env's sampler, M refined "
                 f"`{exp.refined().describe()}`, M held-out a randomly rotated 4096-point Fibonacci set. "
@@ -287,30 +376,34 @@ def write_report(exp: Experiment, out: Path, cells: CellCache, times: RunTimes, 
     """Draw every figure and write ``<out>/report.md`` from stored runs and cells; returns its path.
     ``command``: the command line named in the provenance header."""
     rep = ComparisonReport(exp, out, cells)
-    res = {}
+    res = {}  # {(preset, Scenario motion field): tables with their figures}
     with progress_bar(len(exp.presets) + 1, "report", progress) as bar:
         for p in exp.presets:
-            res[p] = preset_tables(exp, cells, p)
-            res[p]["figs"] = rep.preset_figures(p, res[p])
+            for m in exp.eval_motions(p):
+                res[(p, m)] = preset_tables(exp, cells, p, m)
+                res[(p, m)]["figs"] = rep.preset_figures(p, res[(p, m)], m)
             bar.update()
         gen = generalisation_tables(exp, cells)
         paper = {p: cached_paper_values(exp, p, out) for p in exp.presets}
         L = rep.header(command, times)
         L += rep.training_table()
-        for p in exp.presets:
-            L += rep.preset_section(p, res[p])
-        L += rep.mappo_vs_ppo_la(res)
+        for (p, m), r in res.items():
+            L += rep.preset_section(p, r, m)
+        L += rep.mappo_vs_ppo_la({p: res[(p, exp.ref_motion_of(p))] for p in exp.presets})
         L += rep.generalisation_section(gen)
         L += rep.paper_section(paper)
         L += ["## Figures", ""]
-        for p in exp.presets:
+        for (p, m), r in res.items():
+            where = p + (f", motion {rep.motion_name(p, m)}" if exp.motions else "")
             for k, title in (("training", "training curves"), ("d_vs_m", "D against M"),
                              ("speed", "D and M against wind speed (headline policies)"),
                              ("speed_all", "D and M against wind speed (every policy)"),
                              ("beam", "beam before / degraded / recovered"), ("displacement", "swarm displacement")):
-                f = res[p]["figs"].get(k)
+                f = r["figs"].get(k)
                 if f:
-                    L.append(f"- {p}, {title}: [{rep.rel(f)}]({rep.rel(f)})")
+                    L.append(f"- {where}, {title}: [{rep.rel(f)}]({rep.rel(f)})")
+        for p, title, f in rep.sweep_figs:
+            L.append(f"- {p}, {title}: [{rep.rel(f)}]({rep.rel(f)})")
         L.append("")
         path = Path(out) / "report.md"
         atomic_write_text(path, "\n".join(L) + "\n")
