@@ -135,7 +135,8 @@ class CellCache:
         exp = self.exp
         cfg = reference_config(exp.eval_env_config(sc) if cfg is None else cfg)
         key = {"env": env_key(cfg), "episodes": exp.episodes, "seed": exp.eval_seed}
-        path = self.out / "cells" / "_reference" / f"{sc.label}-{digest(key)}.json"
+        plain = dataclasses.replace(sc, overrides=tuple((k, v) for k, v in sc.overrides if k not in SHARING_FIELDS))
+        path = self.out / "cells" / "_reference" / f"{plain.label}-{digest(key)}.json"
         if path in self._memo:
             return self._memo[path]
         data = read_cached(path)

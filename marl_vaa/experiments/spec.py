@@ -534,13 +534,13 @@ def _validate(data: dict) -> Experiment:
     seeds = _list("seeds", data["seeds"])
     for s in seeds:
         _int("seeds[]", s, 0)
-    variants = _variants(data.get("variants"), presets, seeds, algos, fixed)
+    threads = _int("torch_threads", data.get("torch_threads", 1), 1)
+    base_configs = Path(data.get("base_configs") or _default_base_configs())
+    variants = _variants(data.get("variants"), presets, seeds, base_configs)
     if not algos and not fixed and not variants:
         raise ValueError(f"algos, variants and fixed_policies are all empty: nothing to compare; allowed algos: "
                          f"{', '.join(ALGOS)}; fixed_policies: {', '.join(FIXED_POLICIES)}")
     learned = algos + list(variants)
-    threads = _int("torch_threads", data.get("torch_threads", 1), 1)
-    base_configs = Path(data.get("base_configs") or _default_base_configs())
 
     train_env = _mapping("train_env", data.get("train_env"), [f for f in FIELD_NAMES])
     if "preset" in (data.get("train_env") or {}):
@@ -650,7 +650,7 @@ def _validate(data: dict) -> Experiment:
     return exp
 
 
-def _variants(value, presets: list, seeds: list, algos: list, fixed: list) -> dict:
+def _variants(value, presets: list, seeds: list, base_configs: Path) -> dict:
     """{name: Variant} of the ``variants`` mapping (see the module docstring)."""
     out = {}
     for name, v in _mapping("variants", value).items():
@@ -661,19 +661,25 @@ def _variants(value, presets: list, seeds: list, algos: list, fixed: list) -> di
             raise ValueError(f"{where}: {name!r} is an algorithm or fixed-policy name; choose another variant name")
         v = _mapping(where, v, VARIANT_KEYS)
         cfg = v.get("config")
-        algo = v.get("algo", cfg if isinstance(cfg, str) else None)
-        if algo is None:
-            raise ValueError(f"{where} needs algo (one of {', '.join(ALGOS)}) when config is not an algorithm name")
+        if "algo" not in v and cfg is None:
+            raise ValueError(f"{where} needs algo (one of {', '.join(ALGOS)}) or config (a base config file stem)")
+        vp = _list(f"{where}.presets", v.get("presets", presets), presets)
+        algo = v.get("algo")
+        if algo is None:  # the base config's own algo
+            stem = cfg if isinstance(cfg, str) else next(iter(_mapping(f"{where}.config", cfg).values()), "")
+            path = base_configs / (f"{stem}-{vp[0]}.yaml" if isinstance(cfg, str) else f"{stem}.yaml")
+            if not path.is_file():
+                raise ValueError(f"{where}: no base training config {path} (base_configs: {base_configs})")
+            algo = read_yaml_mapping(path, what="training config").get("algo")
         if algo not in ALGOS:
             raise ValueError(f"unknown {where}.algo {algo!r}; allowed: {', '.join(ALGOS)}")
-        vp = _list(f"{where}.presets", v.get("presets", presets), presets)
         if cfg is None or isinstance(cfg, str):
             stem = cfg or algo
             if not re.fullmatch(r"[A-Za-z0-9_.-]+", stem):
                 raise ValueError(f"{where}.config must be a file stem (letters, digits, '-', '_', '.'), got {stem!r}")
             config = {p: f"{stem}-{p}" for p in vp}
         else:
-            config = _mapping(f"{where}.config", cfg, vp)
+            config = _mapping(f"{where}.config", cfg, presets)
             lacking = [p for p in vp if p not in config]
             if lacking:
                 raise ValueError(f"{where}.config has no file stem for preset(s) {lacking}")
