@@ -36,6 +36,7 @@ key and the allowed values)::
         config: ppo_la_shared                     # <base_configs>/ppo_la_shared-<preset>.yaml (default: <algo>);
                                                   #   or {preset: file stem} per preset
         train: {total_env_steps: 200000}          # merged into the base config's train block
+        preset_train: {paper-8: {total_env_steps: 96000}}   # then this, per preset (default {})
         seeds: {realistic-8: [0, 1, 2, 3, 4]}     # a list, or per preset (default: seeds); a preset left out
         presets: [realistic-8]                    #   of a mapping, or of presets (default: all), has no run
     generalisation:                               # optional
@@ -111,7 +112,7 @@ EVAL_KEYS = ("episodes", "winds", "speeds", "refined_episodes", "seed", "wind_pa
 GEN_KEYS = ("wind", "speed", "motion", "cross_size", "cross_size_policies", "cross_wind", "noise", "noise_policies",
             "consensus")
 CROSS_WIND_KEYS = ("winds", "presets", "seeds", "policy")
-VARIANT_KEYS = ("algo", "config", "env", "train", "seeds", "presets")
+VARIANT_KEYS = ("algo", "config", "env", "train", "preset_train", "seeds", "presets")
 CONSENSUS_KEYS = ("rounds", "comm_range", "policies", "references", "presets")
 NOISE_KEYS = ("position_noise", "wind_speed_noise")  # Scenario fields (the first release's noise sweep)
 #: generalisation.noise keys: EnvConfig fields swept one at a time (m, m/s or steps) and their cell-label codes
@@ -263,6 +264,11 @@ class Variant:
     env: dict
     train: dict
     seeds: dict  # {preset: [seed, ...]}
+    preset_train: dict = field(default_factory=dict)  # {preset: train overrides merged over train}
+
+    def train_for(self, preset: str) -> dict:
+        """The train overrides of this variant on ``preset``: ``train`` updated by ``preset_train[preset]``."""
+        return {**self.train, **self.preset_train.get(preset, {})}
 
 
 @dataclass
@@ -361,7 +367,7 @@ class Experiment:
                **copy.deepcopy(self.train_env), **copy.deepcopy(var.env if var else {})}
         if spec.wind is not None:
             env = self._single_wind_env(env, spec.wind)
-        extra = var.train if var else self.train_budget.get(spec.algo, {})
+        extra = var.train_for(spec.preset) if var else self.train_budget.get(spec.algo, {})
         train_hp = {**(base.get("train") or {}), **copy.deepcopy(extra)}
         data = {"algo": spec.algo, "seed": int(spec.seed), "run_dir": str(out / "runs" / spec.label), "env": env,
                 "train": train_hp, "checkpoint_every": base.get("checkpoint_every", 10),
@@ -688,6 +694,9 @@ def _variants(value, presets: list, seeds: list, base_configs: Path) -> dict:
                     raise ValueError(f"{where}.config.{p} must be a file stem such as ppo-paper-8, got {stem!r}")
         env = _mapping(f"{where}.env", v.get("env"), [f for f in FIELD_NAMES if f != "preset"])
         train = _mapping(f"{where}.train", v.get("train"))
+        preset_train = _mapping(f"{where}.preset_train", v.get("preset_train"), vp)
+        for p, t in preset_train.items():
+            preset_train[p] = _mapping(f"{where}.preset_train.{p}", t)
         vs = v.get("seeds", seeds)
         if isinstance(vs, dict):
             per = {p: list(_list(f"{where}.seeds.{p}", s)) for p, s in _mapping(f"{where}.seeds", vs, vp).items()}
@@ -696,7 +705,7 @@ def _variants(value, presets: list, seeds: list, base_configs: Path) -> dict:
         for p, ss in per.items():
             for s in ss:
                 _int(f"{where}.seeds[]", s, 0)
-        out[name] = Variant(name, algo, config, env, train, {p: ss for p, ss in per.items() if p in vp})
+        out[name] = Variant(name, algo, config, env, train, {p: ss for p, ss in per.items() if p in vp}, preset_train)
     return out
 
 
