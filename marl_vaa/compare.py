@@ -7,7 +7,9 @@ an interrupted comparison resumes where it stopped; a finished run trained with 
 an error, never silently reused.
 
 The experiment YAML schema: marl_vaa/experiments/spec.py. Examples: configs/experiments/quick.yaml,
-configs/experiments/paper.yaml. The layout of the output folder: marl_vaa/experiments/__init__.py.
+configs/experiments/paper.yaml, configs/experiments/comparison.yaml (both problem settings, hold and
+drift, policy variants, the consensus-rounds and noise sweeps). The layout of the output folder:
+marl_vaa/experiments/__init__.py.
 """
 
 from __future__ import annotations

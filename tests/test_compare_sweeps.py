@@ -80,6 +80,8 @@ def _exp(**over):
     ("variants.v", {"algo": "mappo", "config": "ppo_la_shared"}, r"ppo_la_shared-paper-8.yaml: algo is 'ppo_la', expected 'mappo'"),
     ("variants.v", {"algo": "mappo", "train": {"learning_rate": 1}}, r"training config for v-paper-8-s0 \(variants.v\): .*learning_rate"),
     ("variants.v", {"algo": "ppo", "config": {"paper-16": "ppo-paper-16"}}, r"unknown variants.v.config key\(s\) \['paper-16'\]"),
+    ("fixed_presets", {"gradient_oracle": ["paper-8"]}, r"unknown fixed_presets key\(s\) \['gradient_oracle'\]; allowed: static"),
+    ("fixed_presets", {"oracle": ["paper-32"]}, r"unknown fixed_presets.oracle \['paper-32'\]; allowed: paper-8"),
     ("generalisation.noise", {"obs_delay_steps": [0.5]}, r"generalisation.noise.obs_delay_steps must hold integers >= 0"),
     ("generalisation.noise", {"position_bias_sigma": [-1.0]}, r"generalisation.noise.position_bias_sigma must hold finite numbers >= 0"),
     ("generalisation.noise", {"gps": [1.0]}, r"unknown generalisation.noise key\(s\) \['gps'\]; allowed: position_noise, wind_speed_noise, position_bias_sigma"),
@@ -113,6 +115,7 @@ def test_plan_expands_motions_variants_per_preset_seeds_and_the_sweeps():
     d["variants"]["sb3_ppo"] = {"algo": "ppo", "config": {"paper-8": "ppo-paper-16", "paper-16": "ppo-paper-16"},
                                 "presets": ["paper-16"], "seeds": [7]}
     d["generalisation"]["cross_size"] = True
+    d["fixed_presets"] = {"oracle": ["paper-16"]}
     exp = load_experiment(data=d)
     labels = [r.label for r in exp.runs()]
     assert labels == ["mappo-paper-8-s0", "mappo-paper-8-s1", "mappo_phasor-paper-8-s0", "mappo_phasor-paper-8-s1",
@@ -131,7 +134,8 @@ def test_plan_expands_motions_variants_per_preset_seeds_and_the_sweeps():
     cells = preset_cells(exp, "paper-8")
     assert len(cells) == len(set(cells))
     main = [c for c in cells if c[1] in grid]
-    assert len(main) == 2 * (2 + 2 + 3 + 4)  # motions x (mappo, mappo_phasor, ppo_la_shared seeds, fixed)
+    assert len(main) == 2 * (2 + 2 + 3 + 3)  # motions x (mappo, mappo_phasor, ppo_la_shared seeds, fixed but oracle)
+    assert "oracle" not in [c[0] for c in cells] and "oracle" in [c[0] for c in preset_cells(exp, "paper-16")]
     assert not [c for c in preset_cells(exp, "paper-16") if isinstance(c[0], RunSpec) and c[0].name == "ppo_la_shared"]
     # the phasor rule and the phasor variant read the shared phasor; the others keep the plain scenario
     sc = grid[0]

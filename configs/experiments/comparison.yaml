@@ -41,6 +41,7 @@
 name: comparison
 algos: []
 fixed_policies: [static, phase_rule, consensus_rule, kalman_rule, kalman_consensus_rule, oracle, clairvoyant]
+fixed_presets: {clairvoyant: [realistic-8, realistic-16]}   # the ceiling of the realistic setting (interval scoring)
 presets: [paper-8, paper-16, realistic-8, realistic-16]
 seeds: [0, 1, 2]                 # the SB3 baselines and the ablations
 torch_threads: 1

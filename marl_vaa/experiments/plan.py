@@ -21,7 +21,9 @@ def policies(exp: Experiment, preset: str | None = None) -> list[str]:
 
 def sources(exp: Experiment, name: str, preset: str) -> dict:
     """{seed: source} of a policy on ``preset``: ``{None: name}`` for a fixed policy, one main-run
-    RunSpec per training seed for a learned one ({} where it has no run on ``preset``)."""
+    RunSpec per training seed for a learned one ({} where the policy is not compared on ``preset``)."""
+    if not exp.on_preset(name, preset):
+        return {}
     if name not in exp.learned():
         return {None: name}
     return {s: exp.run_spec(name, preset, s) for s in exp.seeds_of(name, preset)}

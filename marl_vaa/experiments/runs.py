@@ -85,7 +85,8 @@ def ensure_trained(exp: Experiment, spec: RunSpec, out: Path, trainer: Trainer, 
         log(f"[train] {spec.label}: resuming from {ckpt}")
         trainer(tc, resume_dir=run_dir, progress=progress)
     else:
-        log(f"[train] {spec.label}: training ({', '.join(f'{k}={v}' for k, v in exp.train_budget.get(spec.algo, {}).items())})")
+        budget = exp.variants[spec.variant].train_for(spec.preset) if spec.variant else exp.train_budget.get(spec.algo, {})
+        log(f"[train] {spec.label}: training ({', '.join(f'{k}={v}' for k, v in budget.items())})")
         trainer(tc, progress=progress, overwrite=True)  # an unfinished or stale run of this cell: start again
     log(f"[train] {spec.label}: done in {time.perf_counter() - t0:.0f} s")
     return run_dir

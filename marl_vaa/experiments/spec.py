@@ -7,6 +7,7 @@ key and the allowed values)::
     name: paper                                   # output folder out/<name>; letters, digits, - _ .
     algos: [mappo, ppo_la, ppo, ddpg, sac, dqn]   # learned; each trained once per preset and seed
     fixed_policies: [static, phase_rule, oracle]  # non-learning, evaluated everywhere (once: no seed)
+    fixed_presets: {clairvoyant: [realistic-8]}   # optional: a fixed policy only on these presets
     presets: [paper-8, paper-16]
     seeds: [0, 1, 2]                              # training seeds
     torch_threads: 1                              # torch.set_num_threads for training and evaluation (default 1)
@@ -104,8 +105,8 @@ from ..train import ALGOS, TrainConfig, apply_sets, load_train_config, read_conf
 from ..wind import WIND_MODELS
 from ..yaml_input import read_yaml_mapping
 
-TOP_KEYS = ("name", "algos", "variants", "fixed_policies", "presets", "seeds", "torch_threads", "base_configs",
-            "train_env", "train_budget", "eval", "generalisation", "paper_values")
+TOP_KEYS = ("name", "algos", "variants", "fixed_policies", "fixed_presets", "presets", "seeds", "torch_threads",
+            "base_configs", "train_env", "train_budget", "eval", "generalisation", "paper_values")
 REQUIRED_KEYS = ("name", "presets", "seeds", "eval")
 EVAL_KEYS = ("episodes", "winds", "speeds", "refined_episodes", "seed", "wind_params", "refined_sampler", "env",
              "motions", "motion_params")
@@ -301,6 +302,7 @@ class Experiment:
     paper_swarms: int
     paper_seed: int
     raw: dict = field(default_factory=dict)
+    fixed_presets: dict = field(default_factory=dict)  # {fixed policy: [preset, ...]}; absent: every preset
     variants: dict = field(default_factory=dict)  # {name: Variant}
     motions: list = field(default_factory=list)  # [] : the base motion only
     motion_params: dict = field(default_factory=dict)
@@ -328,7 +330,9 @@ class Experiment:
 
     def on_preset(self, name: str, preset: str) -> bool:
         """Whether policy ``name`` is compared on ``preset`` (a fixed policy everywhere, a learned one where it has seeds)."""
-        return name not in self.learned() or bool(self.seeds_of(name, preset))
+        if name in self.learned():
+            return bool(self.seeds_of(name, preset))
+        return preset in self.fixed_presets.get(name, [preset])
 
     def run_spec(self, name: str, preset: str, seed: int, wind: Optional[str] = None) -> RunSpec:
         """The RunSpec of learned policy ``name`` on ``preset`` with ``seed``."""
@@ -547,6 +551,9 @@ def _validate(data: dict) -> Experiment:
         raise ValueError(f"algos, variants and fixed_policies are all empty: nothing to compare; allowed algos: "
                          f"{', '.join(ALGOS)}; fixed_policies: {', '.join(FIXED_POLICIES)}")
     learned = algos + list(variants)
+    fixed_presets = _mapping("fixed_presets", data.get("fixed_presets"), fixed)
+    for f, ps in fixed_presets.items():
+        fixed_presets[f] = _list(f"fixed_presets.{f}", ps, presets)
 
     train_env = _mapping("train_env", data.get("train_env"), [f for f in FIELD_NAMES])
     if "preset" in (data.get("train_env") or {}):
@@ -634,7 +641,7 @@ def _validate(data: dict) -> Experiment:
                      ref_speed=ref_speed, cross_size=cross_size, cross_wind=cross_wind, noise=noise,
                      noise_policies=noise_policies, paper_swarms=paper_swarms, paper_seed=paper_seed, raw=data,
                      variants=variants, motions=motions, motion_params=motion_params, ref_motion=ref_motion,
-                     cross_size_groups=groups, cross_size_policies=cs_policies)
+                     cross_size_groups=groups, cross_size_policies=cs_policies, fixed_presets=fixed_presets)
     exp.consensus = _consensus(gen.get("consensus"), exp)
     # build every env and training config now: a bad value fails before hours of training
     for p in presets:

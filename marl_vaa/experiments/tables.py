@@ -56,7 +56,7 @@ def generalisation_tables(exp: Experiment, cells: CellCache) -> dict:
             rows[(a, tp, ep)] = _by_ref_wind(exp, cells, sources(exp, a, tp), ep)
         for ep in dict.fromkeys(p for g in exp.cross_size_groups for p in g):
             for p in ("phase_rule", "oracle"):
-                if p in exp.fixed_policies:
+                if p in exp.fixed_policies and exp.on_preset(p, ep):
                     rows[(p, None, ep)] = _by_ref_wind(exp, cells, {None: p}, ep)
         gen["cross_size"] = rows
     if exp.cross_wind:
