@@ -279,3 +279,21 @@ def test_comparison_experiment_validates_and_plans_both_settings():
     assert {exp.algo_of(n) for n in exp.learned()} >= {"mappo", "ppo_la", "ppo", "ddpg", "sac", "dqn"}
     assert exp.consensus["rounds"] == [0, 1, 2, 5, "exact"] and len(exp.consensus["comm_range"]) == 2
     assert set(exp.noise) >= {"position_noise", "position_bias_sigma", "obs_delay_steps"}
+    assert exp.noise["obs_delay_steps"] == [0, 1, 2] and exp.cross_size_groups == [["paper-8", "paper-16"],
+                                                                                  ["realistic-8", "realistic-16"]]
+    # the realistic headline learners get the longest budgets; the SB3 baselines and ablations shorter ones
+    steps = lambda n, p: exp.train_config(exp.run_spec(n, p, 0), Path("o")).train["total_env_steps"]  # noqa: E731
+    headline = [steps(n, p) for n in ("mappo_centroid", "mappo_phasor", "ppo_la_flat", "ppo_la_shared")
+                for p in ("realistic-8", "realistic-16")]
+    others = [steps(n, p) for n in exp.learned() for p in exp.presets
+              if exp.on_preset(n, p) and not (n in ("mappo_centroid", "mappo_phasor", "ppo_la_flat", "ppo_la_shared")
+                                              and p.startswith("realistic"))]
+    assert min(headline) > max(others)
+    assert [p for p in exp.presets if exp.on_preset("mappo_mlp", p)] == ["realistic-8"]
+    assert [p for p in exp.presets if exp.on_preset("clairvoyant", p)] == ["realistic-8", "realistic-16"]
+
+
+@pytest.mark.parametrize("name", ["quick", "paper", "comparison", "eval_cost"])
+def test_shipped_experiment_configs_validate(name):
+    exp = load_experiment(ROOT / "configs" / "experiments" / f"{name}.yaml")
+    assert exp.name == name and exp.runs() is not None

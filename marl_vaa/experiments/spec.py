@@ -50,7 +50,9 @@ key and the allowed values)::
       cross_wind: [dryden, shear]                 # MAPPO trained on one wind type only, run on every wind;
                                                   #   or {winds: [...], presets: [...], seeds: [...], policy: mappo}
       noise: {position_noise: [0.0, 0.01, 0.02], wind_speed_noise: [0.0, 1.0],
-              position_bias_sigma: [0.0, 0.02], obs_delay_steps: [0, 1, 2]}   # see NOISE_SWEEP_KEYS
+              position_bias_sigma: [0.0, 0.02], obs_delay_steps: [0, 1, 2]}   # keys: position_noise,
+                                                  #   wind_speed_noise, position_bias_sigma, velocity_noise,
+                                                  #   wind_speed_bias_sigma (m, m/s), obs_delay_steps (steps)
       noise_policies: [mappo, ppo_la, phase_rule]   # default: those of them in the experiment
       consensus:                                  # the decentralisation trade-off (optional)
         rounds: [0, 1, 2, 5, exact]               # consensus_rounds; exact: the exact mean (consensus_rounds null)
@@ -69,9 +71,10 @@ Default wind parameters: dryden ``{intensity: moderate}``; schedule ``{segments:
 [33.0, shear], [66.0, dryden, {intensity: moderate}]]}`` (times in s, a 100 s episode).
 
 A variant is trained like an algorithm (per preset and seed, run folder ``runs/<variant>-<preset>-s<seed>``)
-from its own base config, with ``variants.<name>.env`` added to its training env and to its evaluation
-env (where it changes what the policy observes, such as ``shared: phasor``), and ``variants.<name>.train``
-merged into the train block (``train_budget`` is for ``algos``). Policies that read the swarm's shared
+from its own base config, with ``variants.<name>.env`` added to its training env and (without its wind
+keys) to its evaluation env, so the policy sees what it was trained on (such as ``shared: phasor``), and
+``variants.<name>.train`` then ``preset_train[preset]`` merged into the train block (``train_budget`` is
+for ``algos``). A consensus-sweep policy must be evaluated with ``shared: phasor`` (checked). Policies that read the swarm's shared
 mean phasor (``PHASOR_POLICIES``: consensus_rule, kalman_consensus_rule) are evaluated with
 ``shared: phasor`` set in their evaluation env, so the phasor they read is the one the swarm shares
 (sharing is observation only: the wind, the motion and the oracle reference are the same).
@@ -310,6 +313,8 @@ class Experiment:
     cross_size_groups: list = field(default_factory=list)  # [[preset, ...], ...]
     cross_size_policies: list = field(default_factory=list)
     consensus: dict = field(default_factory=dict)  # {} or {"rounds", "comm_range", "policies", "references", "presets"}
+    _presets: dict = field(default_factory=dict, repr=False, compare=False)  # preset name -> its EnvConfig (read once)
+    _configs: dict = field(default_factory=dict, repr=False, compare=False)  # (Scenario, policy) -> EnvConfig; path -> YAML
 
     # ------------------------------------------------------------------ policies
     def learned(self) -> list[str]:
@@ -357,7 +362,9 @@ class Experiment:
         if not path.is_file():
             raise ValueError(f"no base training config {path} for algo {algo!r} on preset {preset!r} "
                              f"(base_configs: {self.base_configs})")
-        data = read_yaml_mapping(path, what="training config")
+        if path not in self._configs:
+            self._configs[path] = read_yaml_mapping(path, what="training config")
+        data = copy.deepcopy(self._configs[path])
         if data.get("algo") != algo:
             raise ValueError(f"{path}: algo is {data.get('algo')!r}, expected {algo!r}")
         return data
@@ -418,7 +425,13 @@ class Experiment:
 
     def eval_env_config(self, sc: Scenario, policy: Optional[str] = None) -> EnvConfig:
         """The EnvConfig of an evaluation scenario for ``policy`` (None: the plain scenario; see the
-        module docstring for how it is built)."""
+        module docstring for how it is built). Built once per (scenario, policy); treat it as read-only."""
+        key = (sc, policy if policy in self.variants or policy in PHASOR_POLICIES else None)
+        if key not in self._configs:
+            self._configs[key] = self._build_eval_env(sc, policy)
+        return self._configs[key]
+
+    def _build_eval_env(self, sc: Scenario, policy: Optional[str]) -> EnvConfig:
         env = {k: v for k, v in copy.deepcopy(self.train_env).items() if k not in WIND_KEYS}
         env.update(copy.deepcopy(self.eval_env))
         env.update(self.policy_env(policy))
@@ -429,7 +442,9 @@ class Experiment:
         if sc.motion is not None:
             env.update(motion=sc.motion, motion_params=copy.deepcopy(self.motion_params.get(sc.motion, {})))
         env.update(dict(sc.overrides))
-        return load_env_config(sc.preset, **env)
+        if sc.preset not in self._presets:
+            self._presets[sc.preset] = load_env_config(sc.preset)
+        return self._presets[sc.preset].replace(**env)
 
     def base_motion(self, preset: str) -> str:
         """The motion model of ``preset`` + train_env + eval.env (what a scenario with motion None flies)."""
