@@ -64,6 +64,12 @@ def reference_config(cfg: EnvConfig) -> EnvConfig:
     return cfg.replace(**{k: getattr(default, k) for k in SHARING_FIELDS})
 
 
+def reference_scenario(sc: Scenario) -> Scenario:
+    """The scenario whose oracle reference ``sc`` shares: ``sc`` without its sharing overrides (consensus
+    rounds, communication range)."""
+    return dataclasses.replace(sc, overrides=tuple((k, v) for k, v in sc.overrides if k not in SHARING_FIELDS))
+
+
 def source_name(source) -> Optional[str]:
     """The experiment's policy name of a source (a fixed name, or a RunSpec's variant or algorithm)."""
     return source if isinstance(source, str) else source.name
@@ -135,8 +141,7 @@ class CellCache:
         exp = self.exp
         cfg = reference_config(exp.eval_env_config(sc) if cfg is None else cfg)
         key = {"env": env_key(cfg), "episodes": exp.episodes, "seed": exp.eval_seed}
-        plain = dataclasses.replace(sc, overrides=tuple((k, v) for k, v in sc.overrides if k not in SHARING_FIELDS))
-        path = self.out / "cells" / "_reference" / f"{plain.label}-{digest(key)}.json"
+        path = self.out / "cells" / "_reference" / f"{reference_scenario(sc).label}-{digest(key)}.json"
         if path in self._memo:
             return self._memo[path]
         data = read_cached(path)

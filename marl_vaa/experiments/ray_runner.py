@@ -21,7 +21,7 @@ from typing import Optional
 
 import torch
 
-from .cells import CellCache, MissingCell
+from .cells import CellCache, MissingCell, reference_scenario
 from .paper_values import paper_values
 from .plan import cross_size_cells, preset_cells
 from .runner import Runner, progress_bar
@@ -136,7 +136,7 @@ class RayRunner(Runner):
                 missing.append((src, sc))
         if missing:
             self._start()
-            scenarios = list(dict.fromkeys(sc for _, sc in missing))
+            scenarios = list(dict.fromkeys(reference_scenario(sc) for _, sc in missing))  # one task per reference
             opts = lambda sc: dict(num_cpus=exp.torch_threads, num_gpus=_gpus(exp.eval_env_config(sc).device))  # noqa: E731
             ref_task, cell_task = self.ray.remote(_reference_task), self.ray.remote(_cell_task)
             self._wait([ref_task.options(**opts(sc), name=f"reference {sc.label}").remote(

@@ -122,10 +122,11 @@ class ComparisonReport:
     # ------------------------------------------------------------------ text
     def stats_note(self) -> str:
         exp = self.exp
-        seeds = (f"the {len(exp.seeds)} training seeds ({', '.join(map(str, exp.seeds))})" if not exp.variants else
-                 "the training seeds (their count is the seeds column; seeds per variant and preset in experiment.yaml)")
-        return (f"± is the 95% confidence interval over {seeds} "
-                f"(Student t on the per-seed means, each the mean of {exp.episodes} "
+        seeds = (f"the {len(exp.seeds)} training seeds ({', '.join(map(str, exp.seeds))}; " if not exp.variants else
+                 "the training seeds (their count: the seeds column; the seeds of each variant and preset: "
+                 "experiment.yaml; ")
+        return (f"± is the 95% confidence interval over {seeds}"
+                f"Student t on the per-seed means, each the mean of {exp.episodes} "
                 f"evaluation episodes per scenario). † marks values whose CI is over evaluation episodes instead "
                 f"(pooled over the scenarios of the cell): the fixed policies, which do not depend on a training "
                 f"seed, and learned ones when there is a single seed. M refined and M held-out are measured on the "
@@ -354,9 +355,11 @@ class ComparisonReport:
                 f"{cells.reused} cells reused from the cache). {self.stored_compute()} The experiment config is in "
                 "`experiment.yaml` beside this file.", "",
                 "Setup: learned policies " + (", ".join(label(a) for a in exp.learned()) or "none") +
-                f", trained once per swarm size and seed (seeds {', '.join(map(str, exp.seeds))}"
-                + (" for the algorithms; the variants' own seeds, base configs and env / train overrides in "
-                   "experiment.yaml" if exp.variants else "") + ") on the training env "
+                ", trained once per swarm size and seed ("
+                + (f"seeds {', '.join(map(str, exp.seeds))}" + (" for the algorithms; " if exp.variants else "")
+                   if exp.algos else "")
+                + ("the variants' own seeds, base configs and env / train overrides in experiment.yaml"
+                   if exp.variants else "") + ") on the training env "
                 f"`{json.dumps(plain_yaml(exp.train_env))}`; fixed policies " + (", ".join(exp.fixed_policies) or "none") +
                 (f" ({', '.join(sorted(set(PHASOR_POLICIES) & set(exp.fixed_policies)))} evaluated with shared: phasor, "
                  "the swarm's mean phasor they read)" if set(PHASOR_POLICIES) & set(exp.fixed_policies) else "") +
