@@ -10,34 +10,34 @@
 #
 # Run it as two workers of about equal load at the same time (one torch thread each), then one pass that
 # reuses everything, adds the cross-size cells and figures and writes the report:
-#   marl-vaa compare --config configs/experiments/comparison.yaml --out out/comparison --presets realistic-8,paper-16 &
-#   marl-vaa compare --config configs/experiments/comparison.yaml --out out/comparison --presets realistic-16,paper-8
+#   marl-vaa compare --config configs/experiments/comparison.yaml --out out/comparison --presets realistic-8,paper-8 &
+#   marl-vaa compare --config configs/experiments/comparison.yaml --out out/comparison --presets realistic-16,paper-16
 #   wait; marl-vaa compare --config configs/experiments/comparison.yaml --out out/comparison
 # Resumable: rerun after an interruption (across several sittings); finished runs and cells are reused,
 # unfinished recurrent runs resume from their checkpoint; a changed config for a finished run is refused.
 # `marl-vaa compare --config configs/experiments/comparison.yaml --plan` lists the 122 runs and the cells.
 #
-# Measured on this 2-core machine on 2026-12-14, one torch thread, under a load average of ~4.5-5 from other
-# jobs (an idle core is faster):
-# - evaluation cost per cell (20 episodes + 1 refined episode; dryden 6 m/s; hold / drift, s), the cell
-#   JSONs' eval_seconds of this config with eval.winds [dryden], eval.speeds [6.0], tiny training budgets:
-#     paper-8      learned policies and rules 1.6-2.1 / 3.4-4.1, oracle 3.2 / 4.8
-#     paper-16     learned policies and rules 1.7-2.3 / 4.0-5.0, oracle 3.7 / 5.9
-#     realistic-8  learned policies and rules 2.5-3.5 / 3.3-4.2, oracle 4.3 / 5.4, clairvoyant 44 / 50
-#     realistic-16 learned policies and rules 2.4-3.8 / 3.3-4.4, oracle 5.8 / 13.5, clairvoyant 193 / 172
-#   (clairvoyant at paper-8 / paper-16: 22-26 / 36 s; it is evaluated on the realistic presets only).
-# - training env-steps/s of this config's runs (16k-step runs): MAPPO realistic-8 1120, realistic-16 870,
-#   paper-16 1220; PPO-LA flat realistic-8 950, realistic-16 930; PPO-LA shared realistic-16 820.
-# Estimate per worker (cells x seconds, runs x env steps / rate; SB3 ~80-100 s per run as in paper.yaml):
-#   realistic-8 + paper-16: training ~3.1 h (realistic-8 20 headline runs x 288k steps ~95 min, 6 ablation
-#     and 4 cross-wind runs ~30 min, paper-16 12 runs x 144k ~30 min, 24 SB3 runs ~35 min); evaluation
-#     ~2.2 h (realistic-8 1080 main cells ~77 min of which clairvoyant ~19, paper-16 744 cells ~40 min,
-#     noise / delay / consensus / cross-wind ~15 min). About 5.3 h.
-#   realistic-16 + paper-8: training ~2.8 h (realistic-16 20 x 288k ~110 min, paper-8 12 x 144k ~25 min,
-#     24 SB3 runs ~35 min); evaluation ~3 h (realistic-16 936 main cells ~127 min of which clairvoyant
-#     ~72, paper-8 744 cells ~35 min, sweeps ~15 min). About 5.8 h.
+# Cost, measured with configs/experiments/eval_cost.yaml (its header has the command) on this 2-core machine
+# on 2026-12-14, one torch thread, under a load average of ~5 from other jobs (timings vary ~2x with it):
+# - seconds per evaluation cell (20 episodes + 1 refined episode; dryden 6 m/s; hold / drift):
+#     paper-8      learned policies and rules 1.1-4.1 / 3.1-8.1, oracle 6.1 / 9.7
+#     paper-16     learned policies and rules 0.8-1.6 / 1.9-3.6, oracle 2.0 / 3.4
+#     realistic-8  learned policies and rules 1.7-2.8 / 2.4-3.6, oracle 2.3 / 2.6, clairvoyant 37 / 42
+#     realistic-16 learned policies and rules 3.3-4.9 / 3.0-5.0, oracle 5.8 / 5.7, clairvoyant 130 / 125
+#   (clairvoyant on the paper presets: 19-36 s; it is evaluated on the realistic presets only).
+# - training env-steps/s (16k-step runs of this config's training env): MAPPO paper-8 1515, paper-16 496,
+#   realistic-8 422, realistic-16 486; PPO-LA flat / shared paper-8 1344 / 914, paper-16 494 / 464,
+#   realistic-8 562 / 415, realistic-16 381 / 512 (a run alone on a quiet core measured 820-1220 on the
+#   realistic presets and paper-16).
+# Estimate (runs x env steps / those rates, SB3 ~80-100 s per run as in paper.yaml; cells x seconds):
+#   worker realistic-8,paper-8: training 2-4.5 h (realistic-8 20 headline runs x 192k steps, 6 ablation
+#     and 4 cross-wind runs, paper-8 12 runs x 96k, 24 SB3 runs); evaluation ~2 h (1080 + 720 main cells,
+#     252 sweep cells). About 4-6.5 h.
+#   worker realistic-16,paper-16: training 2-4.2 h (realistic-16 20 x 192k, paper-16 12 x 96k, 24 SB3
+#     runs); evaluation ~2.6 h (936 + 720 main cells, of which the clairvoyant's 24 at realistic-16 ~50 min;
+#     236 sweep cells). About 4.5-7 h.
 #   final pass: 128 cross-size cells, episode traces, figures, report: ~20 min.
-# Whole experiment: about 6 h wall on 2 cores (two workers, ~12 core-hours); `--plan` lists every run.
+# Whole experiment: about 6 h wall on 2 cores (4.5-7 h with the load; two workers, ~12 core-hours).
 # With a cluster (marl-vaa compare --executor ray --address auto), raise the realistic headline budgets
 # (train.total_env_steps, toward the 2M of configs/mappo-realistic-8.yaml), the SB3 budgets (undertrained
 # here), the ablations' budgets and seeds, and the paper learners' budgets; that is a changed config: use
@@ -63,8 +63,8 @@ variants:
   mappo_centroid:                # the preset's sharing: the shared phase centre (centroid) + wind estimate
     algo: mappo
     seeds: &headline_seeds {paper-8: [0, 1, 2], paper-16: [0, 1, 2], realistic-8: [0, 1, 2, 3, 4], realistic-16: [0, 1, 2, 3, 4]}
-    train: &mappo_budget {total_env_steps: 288000, max_wall_time_s: 3600}   # 180 updates of 32 envs x 50 steps
-    preset_train: &paper_budget {paper-8: {total_env_steps: 144000}, paper-16: {total_env_steps: 144000}}
+    train: &mappo_budget {total_env_steps: 192000, max_wall_time_s: 3600}   # 120 updates of 32 envs x 50 steps
+    preset_train: &paper_budget {paper-8: {total_env_steps: 96000}, paper-16: {total_env_steps: 96000}}   # 60 updates
   mappo_phasor:                  # plus the swarm's mean phasor (exact mean in training)
     algo: mappo
     env: {shared: phasor}
@@ -74,7 +74,7 @@ variants:
   ppo_la_flat:                   # the paper's centralised PPO-LA (configs/ppo_la-<preset>.yaml)
     algo: ppo_la
     seeds: *headline_seeds
-    train: &ppo_la_budget {total_env_steps: 288000, max_wall_time_s: 3600}   # the same env steps as MAPPO
+    train: &ppo_la_budget {total_env_steps: 192000, max_wall_time_s: 3600}   # the same env steps as MAPPO
     preset_train: *paper_budget
   ppo_la_shared:                 # one per-UAV head + a mean-pooled swarm summary
     config: ppo_la_shared        # configs/ppo_la_shared-<preset>.yaml
@@ -102,11 +102,11 @@ variants:
   mappo_mlp:
     algo: mappo
     presets: [realistic-8]
-    train: {recurrent: false, total_env_steps: 144000, max_wall_time_s: 1800}
+    train: {recurrent: false, total_env_steps: 96000, max_wall_time_s: 1800}
   mappo_no_wind:
     algo: mappo
     presets: [realistic-8]
-    train: {wind_input: zeros, total_env_steps: 144000, max_wall_time_s: 1800}
+    train: {wind_input: zeros, total_env_steps: 96000, max_wall_time_s: 1800}
 eval:
   episodes: 20
   winds: [constant, shear, dryden, schedule]
