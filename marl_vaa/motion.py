@@ -10,6 +10,7 @@ import math
 import torch
 
 from .wind.base import WindModel, check_range, check_float
+from .physics.array import pair_distances
 
 __all__ = ["deploy_swarm", "check_packable", "separation_violations", "MotionModel", "DriftMotion",
            "HoldMotion", "make_motion", "MOTION_MODELS", "PACKING_DENSITY"]
@@ -46,7 +47,7 @@ def _pair_dist(positions: torch.Tensor) -> torch.Tensor:
 
 def separation_violations(positions: torch.Tensor, d_min: float) -> torch.Tensor:
     """Number of UAV pairs (i < j) closer than ``d_min`` (m), per env: LongTensor [B]."""
-    d = _pair_dist(positions)
+    d = pair_distances(positions)
     n = positions.shape[1]
     upper = torch.triu(torch.ones(n, n, dtype=torch.bool, device=positions.device), diagonal=1)
     return ((d < d_min) & upper).sum(dim=(1, 2)).to(torch.long)

@@ -20,6 +20,8 @@ __all__ = [
     "steering_phases",
     "phase_errors",
     "coupling_matrix",
+    "pair_distances",
+    "sinc_kd",
     "directivity",
     "directivity_quadrature",
     "to_db",
@@ -99,9 +101,23 @@ def coupling_matrix(positions, wavelength: float):
 
     The exact identity: integral over the sphere of |AF|^2 dOmega = 4 pi a^H S a.
     """
-    k = wavenumber(wavelength)
-    d = torch.linalg.norm(positions.unsqueeze(-2) - positions.unsqueeze(-3), dim=-1)
-    return torch.sinc(k * d / math.pi)
+    return sinc_kd(pair_distances(positions), wavenumber(wavelength))
+
+
+def pair_distances(positions: torch.Tensor) -> torch.Tensor:
+    """|r_i - r_j| (m) [..., N, N] of positions [..., N, 3] (m), computed exactly (no Gram-matrix shortcut)."""
+    if positions.dim() == 2:
+        return pair_distances(positions.unsqueeze(0))[0]
+    lead = positions.shape[:-2]
+    flat = positions.reshape(-1, *positions.shape[-2:])
+    d = torch.cdist(flat, flat, compute_mode="donot_use_mm_for_euclid_dist")
+    return d.reshape(*lead, *d.shape[-2:])
+
+
+def sinc_kd(d: torch.Tensor, k: float) -> torch.Tensor:
+    """sin(k d) / (k d) (1 at d = 0) for distances ``d`` (m) and wavenumber ``k`` (rad/m): the coupling term."""
+    x = k * d
+    return torch.where(x > 0, torch.sin(x) / x.clamp_min(1e-30), torch.ones_like(x))
 
 
 @functools.lru_cache(maxsize=8)

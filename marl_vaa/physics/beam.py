@@ -17,7 +17,7 @@ from typing import Optional
 
 import torch
 
-from .array import coupling_matrix, directivity
+from .array import coupling_matrix, directivity, pair_distances, sinc_kd
 from .oracle import amplitude_oracle
 from .sidelobes import inside_mainlobe
 
@@ -231,7 +231,7 @@ class BeamMeter:
         out = []
         if self.domain == "sphere":
             # Q = sinc(k |r_i - r_j|) cos(phase_i - phase_j): the phase factor is the same at every point
-            S = torch.sinc(torch.cdist(rel, rel, compute_mode="donot_use_mm_for_euclid_dist") * (self.k / math.pi))
+            S = sinc_kd(pair_distances(rel), self.k)
             cos_ph = torch.cos(phases.unsqueeze(-1) - phases.unsqueeze(-2)).unsqueeze(1)  # [B, 1, N, N]
             Q = (S.reshape(B, K, N, N) * cos_ph).reshape(B * K, N, N)
         for w in weights:
