@@ -527,11 +527,13 @@ class SwarmCore:
         """Length of one UAV's local observation."""
         return self._per_uav_dim() + len(WIND_FEATURES) + (self.N if self.config.agent_id else 0)
 
-    def state(self) -> torch.Tensor:
+    def state(self, obs: Optional[torch.Tensor] = None) -> torch.Tensor:
         """Global state [B, state_dim]: every UAV's features (without id; with observe_velocity every UAV's
         velocity estimate), the wind estimate, the current D_dB/10 and M_dB/10, and the episode time
-        fraction (for a centralised critic or agent)."""
-        obs = self.observe()[..., : self.obs_dim - (self.N if self.config.agent_id else 0)]
+        fraction (for a centralised critic or agent). ``obs``: :meth:`observe` of this instant if the caller
+        already has it (not recomputed)."""
+        obs = self.observe() if obs is None else obs
+        obs = obs[..., : self.obs_dim - (self.N if self.config.agent_id else 0)]
         n_wind = len(WIND_FEATURES)
         per_uav = obs[..., :-n_wind].reshape(self.B, -1)
         wind = obs[:, 0, -n_wind:]

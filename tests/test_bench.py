@@ -39,7 +39,9 @@ def test_variants_follow_the_envconfig_fields():
     from marl_vaa.config import EnvConfig
 
     names = {f.name for f in dataclasses.fields(EnvConfig)}
-    assert envsteps.available_variants() == [(k, v) for k, v in envsteps.VARIANTS if k in names]
+    assert envsteps.available_variants() == [v for v in envsteps.VARIANTS if all(k in names for k, _ in v)]
+    assert envsteps.option_label((("beam_timing", "interval"), ("sidelobe_substeps", 1))) == \
+        "beam_timing: interval, sidelobe_substeps: 1"
 
 
 def _fake_bench() -> dict:

@@ -40,8 +40,11 @@ SCENARIO = dict(wind="dryden", wind_params={"intensity": "moderate"}, motion="ho
 SECTIONS = ("core", "faces", "trainer", "variants")
 TRAINER_CONFIGS = ("configs/mappo-paper-8.yaml", "configs/mappo-paper-16.yaml", "configs/ppo_la-paper-8.yaml",
                    "configs/ppo_la-paper-16.yaml")
-#: EnvConfig options compared with the default core at N = 16, B = 64 when the fields exist
-VARIANTS = (("beam_timing", "interval"), ("shared", "phasor"))
+#: EnvConfig options compared with the default core at N = 16, B = 64 when the fields exist: each a tuple of
+#: (field, value) overrides. The second is the interval scoring the realistic presets use (M at the decision
+#: instant and the end of the hold only); the first measures M at every sub-step as well.
+VARIANTS = ((("beam_timing", "interval"),), (("beam_timing", "interval"), ("sidelobe_substeps", 1)),
+            (("shared", "phasor"),))
 HEADLINE = (16, 64)
 
 
@@ -181,26 +184,32 @@ def bench_trainer(configs, repeats: int, device=None, sets=None) -> list[dict]:
     return rows
 
 
-def available_variants() -> list[tuple[str, str]]:
-    """The VARIANTS whose field exists on this EnvConfig."""
+def available_variants() -> list[tuple]:
+    """The VARIANTS whose fields all exist on this EnvConfig."""
     from ..config import EnvConfig
 
     names = {f.name for f in dataclasses.fields(EnvConfig)}
-    return [(k, v) for k, v in VARIANTS if k in names]
+    return [v for v in VARIANTS if all(k in names for k, _ in v)]
+
+
+def option_label(overrides) -> str:
+    """``field: value, field: value`` of a variant's overrides."""
+    return ", ".join(f"{k}: {v}" for k, v in overrides)
 
 
 def bench_variants(n_points: int, repeats: int, min_time: float, device=None) -> list[dict]:
     """Each available variant against the default core at the headline size, interleaved."""
     n, b = HEADLINE
     rows = []
-    present = dict(available_variants())
-    for field, value in VARIANTS:
-        if field not in present:
-            rows.append({"N": n, "B": b, "field": field, "value": value, "available": False})
+    present = available_variants()
+    for overrides in VARIANTS:
+        (field, value), label = overrides[0], option_label(overrides)
+        if overrides not in present:
+            rows.append({"N": n, "B": b, "field": field, "value": value, "option": label, "available": False})
             continue
-        sides = {"default": core_side(n, b, device), "variant": core_side(n, b, device, **{field: value})}
+        sides = {"default": core_side(n, b, device), "variant": core_side(n, b, device, **dict(overrides))}
         r = interleaved(sides, repeats=repeats, min_time=min_time, device=device)
-        row = {"N": n, "B": b, "field": field, "value": value, "available": True,
+        row = {"N": n, "B": b, "field": field, "value": value, "option": label, "available": True,
                "default_steps_per_s": r["default"]["steps_per_s"], "variant_steps_per_s": r["variant"]["steps_per_s"]}
         row["variant_over_default"] = row["variant_steps_per_s"] / row["default_steps_per_s"]
         rows.append(row)
@@ -319,12 +328,19 @@ def to_markdown(data: dict, command: str, curves_md: str | None = None) -> str:
         lines += ["## Core options at N = 16, B = 64", "",
                   "| option | env-steps/s | default core | option / default |", "|---|---|---|---|"]
         for r in data["variants"]:
+            label = r.get("option", f"{r['field']}: {r['value']}")
             if r["available"]:
-                lines.append(f"| `{r['field']}: {r['value']}` | {_f(r['variant_steps_per_s'])} | "
+                lines.append(f"| `{label}` | {_f(r['variant_steps_per_s'])} | "
                              f"{_f(r['default_steps_per_s'])} | {r['variant_over_default']:.2f}x |")
             else:
-                lines.append(f"| `{r['field']}: {r['value']}` | not in this EnvConfig | - | - |")
-        lines.append("")
+                lines.append(f"| `{label}` | not in this EnvConfig | - | - |")
+        lines += ["", "`beam_timing: interval` scores the held weights at the decision instant and "
+                      "`beam_substeps` = 5 points of the hold (D) and, with `sidelobe_substeps: 1` as in the realistic "
+                      "presets, M at the decision instant and the end of the hold only; the end-of-hold sidelobe "
+                      "terms serve the next decision instant, so that setting costs one sidelobe evaluation per step "
+                      "like decision timing, plus the 5 motion sub-steps and 5 closed-form D. Without "
+                      "`sidelobe_substeps` M is measured at every sub-step (five sidelobe evaluations per step). "
+                      "Target: interval timing >= 0.5x decision timing at the same N and B.", ""]
     if m["device"].startswith("cuda"):
         lines += ["## GPU", "", f"Measured on {dev} (rows above)."]
     else:

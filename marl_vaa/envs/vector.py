@@ -43,7 +43,8 @@ class SwarmVectorEnv:
         """Reset every env. Returns (obs [B, N, D], state [B, S], info)."""
         self.core.reset(seed=seed)
         self._reset_done = True
-        obs, state = self.core.observe(), self.core.state()
+        obs = self.core.observe()
+        state = self.core.state(obs)
         info = metrics_info_batch(self.core, torch.zeros(self.num_envs, dtype=torch.bool, device=self.device))
         info["final_obs"], info["final_state"] = obs.clone(), state.clone()
         return obs, state, info
@@ -58,11 +59,13 @@ class SwarmVectorEnv:
         reward, truncated = self.core.step(batch_actions(actions, (self.num_envs, self.n_agents)))
         terminated = torch.zeros_like(truncated)
         info = metrics_info_batch(self.core, truncated & ~terminated)
-        obs, state = self.core.observe(), self.core.state()
+        obs = self.core.observe()
+        state = self.core.state(obs)
         info["final_obs"], info["final_state"] = obs, state
         if bool(truncated.any()):
             self.core.reset(truncated)
-            obs, state = self.core.observe(), self.core.state()
+            obs = self.core.observe()
+            state = self.core.state(obs)
         else:
             obs, state = obs.clone(), state.clone()
         return obs, state, reward, terminated, truncated, info

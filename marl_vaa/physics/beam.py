@@ -107,6 +107,7 @@ class BeamMeter:
         self.k = 2.0 * math.pi / self.wavelength
         half = directions[: directions.shape[0] // 2] if self.antipodal else directions
         self._kU = (self.k * half).T.contiguous()  # [3, P] (or [3, P/2] for an antipodal sampler)
+        self._dirT = directions.T.contiguous()  # [3, P]
 
     # ---------------------------------------------------------------- pieces
     def geometry(self, positions: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
@@ -130,6 +131,11 @@ class BeamMeter:
             return torch.where(denom > 0, p0 / denom.clamp_min(1e-30), torch.zeros_like(p0))
         return directivity(rel, torch.polar(weights, phases), u0, self.wavelength, domain=self.domain)
 
+    def _theta(self, rel: torch.Tensor) -> torch.Tensor:
+        """theta = k r . u (rad) [B, N, P/2] over the first half of an antipodal sampler (one matrix product)."""
+        B, N, _ = rel.shape
+        return (rel.reshape(B * N, 3) @ self._kU).reshape(B, N, -1)
+
     def sidelobe_terms(self, rel: torch.Tensor, u0: torch.Tensor, phases: torch.Tensor,
                        mainlobe: torch.Tensor) -> "SidelobeTerms":
         """The weight-independent part of the sidelobe measurement at one instant: cos and sin of the element
@@ -137,7 +143,7 @@ class BeamMeter:
         the same positions)."""
         B = rel.shape[0]
         if self.antipodal:
-            arg = torch.bmm(rel, self._kU.expand(B, 3, -1))  # theta = k r . u, [B, N, P/2]
+            arg = self._theta(rel)
         else:
             arg = torch.baddbmm(phases.unsqueeze(-1), rel, self._kU.expand(B, 3, -1))  # [B, N, P]
         return SidelobeTerms(torch.cos(arg), torch.sin(arg), self.mainlobe_mask(u0, mainlobe))
@@ -160,7 +166,7 @@ class BeamMeter:
         # u and -u from one evaluation of theta = k r . u over the first half of the directions:
         # AF(+-u) = sum (wc + j ws) (cos theta +- j sin theta), wc = w cos(phase), ws = w sin(phase)
         if terms is None:
-            theta = torch.bmm(rel, self._kU.expand(B, 3, -1))  # [B, N, P/2]
+            theta = self._theta(rel)
             cos, sin = torch.cos(theta), torch.sin(theta)
         else:
             cos, sin = terms.cos, terms.sin
@@ -174,7 +180,9 @@ class BeamMeter:
     def mainlobe_mask(self, u0: torch.Tensor, mainlobe: torch.Tensor) -> torch.Tensor:
         """[B, P] bool: sampler directions inside the main lobe around ``u0`` (radii ``mainlobe`` [B, C] rad)."""
         # only directions within the largest first-null angle need the azimuthal test
-        near = (u0 @ self.directions.T) > torch.cos(mainlobe.amax(-1, keepdim=True))  # [B, P]
+        near = (u0 @ self._dirT) > torch.cos(mainlobe.amax(-1, keepdim=True))  # [B, P]
+        if not bool(near.any()):  # the usual case: no sampler direction is that close to u0
+            return near
         pairs = near.nonzero()
         if pairs.numel():
             b, p = pairs[:, 0], pairs[:, 1]
