@@ -127,3 +127,26 @@ def test_cuda_bench_core_and_trainer():
     r = speed(str(ROOT / "configs" / "mappo-paper-8.yaml"), repeats=1, device="cuda",
               sets=["train.num_envs=4", "train.rollout_steps=10", "train.bptt_chunk=5", "train.epochs=1"])
     assert r["trainer_steps_per_s"] > 0 and r["ratio"] > 0
+
+
+def test_merge_replaces_only_the_measured_sections_and_keeps_their_provenance():
+    old = _fake_bench()
+    new = {"date": "2026-02-02", "command": "python -m marl_vaa.bench --sections variants",
+           "machine": {**old["machine"], "load_average": [0.5, 0.4, 0.3]},
+           "variants": [{**old["variants"][1], "variant_over_default": 0.9}]}
+    merged = envsteps.merge_sections(old, new)
+    assert merged["core"] == old["core"] and merged["trainer"] == old["trainer"]
+    assert merged["variants"][0]["variant_over_default"] == 0.9 and merged["date"] == old["date"]
+    assert set(merged["sections_meta"]) == {"variants"}
+    md = envsteps.to_markdown(merged, "python -m marl_vaa.bench --x")
+    assert "*This section: `python -m marl_vaa.bench --sections variants` on 2026-02-02" in md
+    assert md.count("*This section:") == 1
+
+
+def test_core_split_groups_the_step_time():
+    from marl_vaa.bench.core_split import core_split
+
+    sp = core_split(n=8, b=2, steps=3)
+    assert abs(sum(sp["groups"].values()) - 1.0) < 1e-6 and "sin + cos" in sp["groups"]
+    md = envsteps.to_markdown({**_fake_bench(), "split": sp}, "python -m marl_vaa.bench")
+    assert "| sin + cos |" in md and "Top operators:" in md

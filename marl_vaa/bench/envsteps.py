@@ -37,7 +37,7 @@ import torch
 from .timing import interleaved, machine, set_threads
 
 SCENARIO = dict(wind="dryden", wind_params={"intensity": "moderate"}, motion="hold", info_oracle=False)
-SECTIONS = ("core", "faces", "trainer", "variants")
+SECTIONS = ("core", "split", "faces", "trainer", "variants")
 TRAINER_CONFIGS = ("configs/mappo-paper-8.yaml", "configs/mappo-paper-16.yaml", "configs/ppo_la-paper-8.yaml",
                    "configs/ppo_la-paper-16.yaml")
 #: EnvConfig options compared with the default core at N = 16, B = 64 when the fields exist: each a tuple of
@@ -229,6 +229,11 @@ def run(sections=SECTIONS, ns=(8, 16), bs=(1, 16, 64, 256), n_points: int = 4096
     out = {"date": date.today().isoformat(), "machine": machine(dev), "repeats": repeats, "min_time_s": min_time}
     if "core" in sections:
         out["core"] = bench_core(ns, bs, n_points, repeats, min_time, device)
+    if "split" in sections and dev.type == "cpu":
+        from .core_split import core_split
+
+        out["split"] = core_split(*HEADLINE)
+        print(json.dumps({"split": {k: round(v, 3) for k, v in out["split"]["groups"].items()}}), flush=True)
     if "faces" in sections and dev.type == "cpu":
         out["faces"] = bench_faces(face_ns, repeats, min_time)
     if "trainer" in sections:
@@ -240,6 +245,29 @@ def run(sections=SECTIONS, ns=(8, 16), bs=(1, 16, 64, 256), n_points: int = 4096
 
 
 # ---------------------------------------------------------------------- markdown
+def _section_note(data: dict, section: str) -> list[str]:
+    """[] or the lines naming the command, date and load of a section measured apart from the page's header."""
+    meta = data.get("sections_meta", {}).get(section)
+    if not meta:
+        return []
+    la = meta["machine"]["load_average"]
+    return [f"*This section: `{meta['command']}` on {meta['date']}, {meta['machine']['torch_threads']} torch "
+            f"thread(s), load average {', '.join(map(str, la))} at its start.*", ""]
+
+
+def merge_sections(old: dict, new: dict) -> dict:
+    """``old`` bench JSON with the sections measured in ``new`` replaced; each replaced section records the
+    command, date and machine state it was measured with (``sections_meta``)."""
+    out = dict(old)
+    meta = dict(old.get("sections_meta", {}))
+    for k in SECTIONS:
+        if k in new:
+            out[k] = new[k]
+            meta[k] = {"command": new.get("command", ""), "date": new["date"], "machine": new["machine"]}
+    out["sections_meta"] = meta
+    return out
+
+
 def _f(x: float) -> str:
     return f"{x:,.0f}"
 
@@ -260,7 +288,7 @@ def to_markdown(data: dict, command: str, curves_md: str | None = None) -> str:
         "Fibonacci training sampler, oracle off (as in training). Env-steps/s = environment transitions per second "
         "(one transition moves all N UAVs).", ""]
     if data.get("core"):
-        lines += ["## Batched core against the sin/cos floor", "",
+        lines += ["## Batched core against the sin/cos floor", "", *_section_note(data, "core"),
                   "`core` = `SwarmVectorEnv.step` (decision timing, auto-reset included), tensors in and out. "
                   "`floor` = N x P sin + cos evaluations per env-step on a [B, N, P] float32 tensor: the cost of a "
                   "naive pattern evaluation (the antipodal sampler gets u and -u from one sin/cos evaluation, so "
@@ -283,8 +311,26 @@ def to_markdown(data: dict, command: str, curves_md: str | None = None) -> str:
             lines += ["", f"Target at N = 16, B = 64: core >= 1.0x the floor: **{f:.2f}x** "
                           f"({'met' if f >= 1.0 else 'not met'})."]
         lines.append("")
+    if data.get("split"):
+        sp = data["split"]
+        lines += [*_section_note(data, "split"),
+                  f"Where one core step goes at N = {sp['N']}, B = {sp['B']} (`python -m marl_vaa.bench.core_split`: "
+                  f"self CPU time per torch operator over {sp['steps']} steps under torch.profiler, which inflates "
+                  "the many small kernels somewhat):", "",
+                  "| group | share of the step |", "|---|---|"]
+        lines += [f"| {k} | {v:.0%} |" for k, v in sp["groups"].items()]
+        lines += ["", "Top operators: " + ", ".join(f"{o['op'].replace('aten::', '')} {o['share']:.0%}"
+                                                   for o in sp["top_ops"][:8]) + ".", "",
+                  "Why the floor target is hard on a CPU: the antipodal sampler needs N x P / 2 sin and as many cos "
+                  "per env-step, half the floor's work, but those alone already take about half of it, the "
+                  "products that sum the N elements for every direction (reading the [B, N, P/2] cos and sin "
+                  "tensors back from memory) take about another quarter, and the rest of the step (closed-form D, "
+                  "main-lobe mask, motion and wind, noisy estimates, observations) is a long tail of small "
+                  "element-wise kernels. Reaching 1.0x needs the sidelobe search fused into one kernel that never "
+                  "writes the [B, N, P/2] tensors (a compiled or hand-written kernel), not more eager-mode "
+                  "rearrangement.", ""]
     if data.get("faces"):
-        lines += ["## B = 1 faces, one env at a time", "",
+        lines += ["## B = 1 faces, one env at a time", "", *_section_note(data, "faces"),
                   "PettingZoo `parallel_env` and Gymnasium `marl_vaa/VAACentralised-v0` stepped one env at a "
                   "time (how SuperSuit and RLlib use them), with 1 and 2 torch threads, the four interleaved.", "",
                   "| N | PettingZoo, 1 thread | PettingZoo, 2 threads | Gymnasium, 1 thread | Gymnasium, 2 threads |",
@@ -302,7 +348,7 @@ def to_markdown(data: dict, command: str, curves_md: str | None = None) -> str:
                           if max(pz, gy) < 1.0 else "Here a second thread helped.")]
         lines.append("")
     if data.get("trainer"):
-        lines += ["## Recurrent trainer against the core", "",
+        lines += ["## Recurrent trainer against the core", "", *_section_note(data, "trainer"),
                   "`trainer` = `RecurrentPPO.update()` (rollout + learning) of the shipped config; `core` = "
                   "`SwarmVectorEnv.step` alone at the same N, B and scenario; the two interleaved. The split "
                   "(seconds per update, each part timed alone): rollout (of which the core's own share), "
@@ -325,7 +371,7 @@ def to_markdown(data: dict, command: str, curves_md: str | None = None) -> str:
     if curves_md:
         lines += [curves_md.rstrip(), ""]
     if data.get("variants") is not None:
-        lines += ["## Core options at N = 16, B = 64", "",
+        lines += ["## Core options at N = 16, B = 64", "", *_section_note(data, "variants"),
                   "| option | env-steps/s | default core | option / default |", "|---|---|---|---|"]
         for r in data["variants"]:
             label = r.get("option", f"{r['field']}: {r['value']}")
@@ -368,6 +414,10 @@ def main(argv=None) -> None:
     p.add_argument("--device", default="cpu", help="torch device of the core and the trainer: cpu, cuda, cuda:1 (default: %(default)s)")
     p.add_argument("--threads", type=int, default=1, help="torch threads (default 1: the machine is shared)")
     p.add_argument("--trainer-configs", default=",".join(TRAINER_CONFIGS), help="training YAMLs of the trainer section (default: %(default)s)")
+    p.add_argument("--merge-into", default=None,
+                   help="measure the --sections given and replace only those in this bench JSON (created if "
+                        "missing; each replaced section keeps its own command, date and load), then render "
+                        "--markdown from the merged file (default: none)")
     p.add_argument("--trainer-set", action="append", default=None,
                    help="dotted override of every trainer config, e.g. train.num_envs=4, repeatable (default: none)")
     a = p.parse_args(argv)
@@ -400,6 +450,11 @@ def main(argv=None) -> None:
         data = run(sections, ns, bs, repeats=a.repeats, min_time=a.min_time, device=a.device,
                    trainer_configs=tuple(c for c in a.trainer_configs.split(",") if c), trainer_sets=a.trainer_set)
         data["command"] = "python -m marl_vaa.bench " + " ".join(sys.argv[1:] if argv is None else argv)
+    if a.merge_into and not a.from_json:
+        target = Path(a.merge_into)
+        data = merge_sections(json.loads(target.read_text()) if target.exists() else {}, data) \
+            if target.exists() else data
+        _atomic_write(target, json.dumps(data, indent=1))
     if a.json == "-":
         print(json.dumps(data, indent=1))
     elif a.json and not a.from_json:
