@@ -144,9 +144,7 @@ def test_merge_replaces_only_the_measured_sections_and_keeps_their_provenance():
 
 
 def test_core_split_groups_the_step_time():
-    from marl_vaa.bench.core_split import core_split
-
-    sp = core_split(n=8, b=2, steps=3)
+    sp = envsteps.bench_split(8, 2, steps=3)
     assert abs(sum(sp["groups"].values()) - 1.0) < 1e-6 and "sin + cos" in sp["groups"]
     md = envsteps.to_markdown({**_fake_bench(), "split": sp}, "python -m marl_vaa.bench")
     assert "| sin + cos |" in md and "Top operators:" in md

@@ -37,7 +37,7 @@ from .policies import Policy, save_policy
 from .registry import SB3_ACTION_MODES, SB3_ALGOS
 from .registry import SB3_CENTRALISED_ALGOS as CENTRALISED_ALGOS
 
-__all__ = ["CentralisedVecEnv", "SB3Policy", "train_sb3", "SB3_ALGOS", "CENTRALISED_ALGOS", "load_sb3_policy",
+__all__ = ["CentralisedVecEnv", "SB3Policy", "train_sb3", "supersuit_vec_env", "SeedableSuperSuitVecEnv", "SB3_ALGOS", "CENTRALISED_ALGOS", "load_sb3_policy",
            "allowed_hyperparams", "check_hyperparams",
            "check_env_config", "RUN_SETTINGS"]
 #: extra hyperparameters that are not SB3 constructor arguments
@@ -158,7 +158,7 @@ class CentralisedVecEnv(VecEnv):
         return [False] * len(self._indices(indices))
 
 
-class _SeedableSuperSuitVecEnv(VecEnvWrapper):
+class SeedableSuperSuitVecEnv(VecEnvWrapper):
     """Gives SuperSuit's SB3 wrapper (which has no ``seed()``) one: ``seed(s)`` makes the next reset
     call the underlying ConcatVecEnv's ``reset(seed=s)`` (copy i gets seed s + i). SB3's algorithms
     call ``env.seed(seed)`` when built with a seed; without this they fail (docs/environments.md, "SuperSuit +
@@ -188,6 +188,18 @@ class _SeedableSuperSuitVecEnv(VecEnvWrapper):
             n = self.num_envs if indices is None else len([indices] if isinstance(indices, int) else list(indices))
             return [getattr(self.venv, "render_mode", None)] * n
         return self.venv.get_attr(attr_name, indices)
+
+
+def supersuit_vec_env(cfg: EnvConfig, num_envs: int, seed: int):
+    """SB3 VecEnv of ``num_envs`` copies of the PettingZoo parallel env through SuperSuit, the way PettingZoo
+    users train one parameter-shared policy over every agent (each UAV an agent slot), seedable by SB3."""
+    import supersuit as ss
+
+    from ..envs.pettingzoo_env import SwarmParallelEnv
+
+    vec = ss.pettingzoo_env_to_vec_env_v1(SwarmParallelEnv(cfg, seed=seed))
+    vec = ss.concat_vec_envs_v1(vec, num_envs, num_cpus=0, base_class="stable_baselines3")
+    return VecMonitor(SeedableSuperSuitVecEnv(vec))
 
 
 # ---------------------------------------------------------------------- callbacks
@@ -255,14 +267,7 @@ class _CapCallback(BaseCallback):
 def _build_env(algo: str, cfg: EnvConfig, num_envs: int, seed: int):
     """(VecEnv for SB3, swarm transitions -> SB3 timesteps factor)."""
     if algo == "dqn":
-        import supersuit as ss
-
-        from ..envs.pettingzoo_env import SwarmParallelEnv
-
-        pz = SwarmParallelEnv(cfg, seed=seed)
-        vec = ss.pettingzoo_env_to_vec_env_v1(pz)
-        vec = ss.concat_vec_envs_v1(vec, num_envs, num_cpus=0, base_class="stable_baselines3")
-        return VecMonitor(_SeedableSuperSuitVecEnv(vec)), cfg.n_uavs
+        return supersuit_vec_env(cfg, num_envs, seed), cfg.n_uavs
     return VecMonitor(CentralisedVecEnv(cfg, num_envs=num_envs, seed=seed)), 1
 
 

@@ -8,6 +8,8 @@ Sections (``--sections``, default all that run on the device):
 - ``core``: SwarmVectorEnv.step (decision timing) against the floor, N x P sin + cos evaluations
   per env-step on a [B, N, P] tensor, for every N in ``--ns`` and B in ``--bs``; at N = 16,
   B = 64 also SuperSuit's SB3 vector path when SuperSuit is installed.
+- ``split``: where one core step's time goes at N = 16, B = 64 (self CPU time per torch operator under
+  torch.profiler, grouped: sin + cos, matrix products, the rest; CPU only).
 - ``faces``: PettingZoo ParallelEnv and Gymnasium ``marl_vaa/VAACentralised-v0`` stepped one env at
   a time (as SuperSuit and RLlib use them) with 1 and 2 torch threads (CPU only).
 - ``trainer``: ``RecurrentPPO.update()`` against the core alone at the same N, B and scenario, for
@@ -157,6 +159,13 @@ def bench_core(ns, bs, n_points: int, repeats: int, min_time: float, device=None
     return rows
 
 
+def bench_split(n: int, b: int, steps: int = 200) -> dict:
+    """Shares of one core step's self CPU time at N, B over ``steps`` steps (one episode by default)."""
+    from .opsplit import split
+
+    return {"N": n, "B": b, "steps": steps, **split(core_side(n, b, "cpu")[0], steps)}
+
+
 def bench_faces(ns, repeats: int, min_time: float) -> list[dict]:
     """PettingZoo and Gymnasium at B = 1 with 1 and 2 torch threads, the four sides interleaved."""
     rows = []
@@ -230,9 +239,7 @@ def run(sections=SECTIONS, ns=(8, 16), bs=(1, 16, 64, 256), n_points: int = 4096
     if "core" in sections:
         out["core"] = bench_core(ns, bs, n_points, repeats, min_time, device)
     if "split" in sections and dev.type == "cpu":
-        from .core_split import core_split
-
-        out["split"] = core_split(*HEADLINE)
+        out["split"] = bench_split(*HEADLINE)
         print(json.dumps({"split": {k: round(v, 3) for k, v in out["split"]["groups"].items()}}), flush=True)
     if "faces" in sections and dev.type == "cpu":
         out["faces"] = bench_faces(face_ns, repeats, min_time)
@@ -314,7 +321,7 @@ def to_markdown(data: dict, command: str, curves_md: str | None = None) -> str:
     if data.get("split"):
         sp = data["split"]
         lines += [*_section_note(data, "split"),
-                  f"Where one core step goes at N = {sp['N']}, B = {sp['B']} (`python -m marl_vaa.bench.core_split`: "
+                  f"Where one core step goes at N = {sp['N']}, B = {sp['B']} (section `split`: "
                   f"self CPU time per torch operator over {sp['steps']} steps under torch.profiler, which inflates "
                   "the many small kernels somewhat):", "",
                   "| group | share of the step |", "|---|---|"]
