@@ -18,6 +18,11 @@ CURVE_LABELS = {
     "reward_mean": "reward per step (higher is better)",
     "D_dB": "D toward the BS (dB, higher is better)",
     "M_dB": "M, training sampler (dB, lower is better)",
+    "recovery_fraction": "recovery fraction (static 0, oracle 1)",
+    "entropy": "policy entropy (nats per action)",
+    "approx_kl": "approx. KL per update",
+    "explained_variance": "critic explained variance",
+    "action_std": "mean per-weight action std",
 }
 X_LABELS = {"env_steps": "env steps", "wall_time_s": "wall time (s)"}
 BEAM_OFFSET_LABEL = "angular offset from the BS direction (mrad)"
