@@ -16,12 +16,12 @@ import time
 from pathlib import Path
 
 import torch
-import yaml
 
 from .artifacts import read_progress
 from .evaluate import evaluate_policy, reference_trace, resolve_policy, write_results
 from .report.quickstart import quickstart_figure, summary_table
 from .train import DEFAULT_TORCH_THREADS, RunDirError, load_train_config, read_config_dir, train
+from .yaml_input import load_yaml
 
 #: env steps per algorithm: MAPPO learns most of the phase rule's recovery by ~100k (docs/training.md);
 #: PPO-LA runs ~2x more env steps per second. Both take ~2-3 min on one busy core.
@@ -35,7 +35,7 @@ def _reuse_or_claim(tc, run_dir: Path, overwrite: bool, log=print) -> str:
     saved = run_dir / "config.yaml"
     if overwrite or not saved.is_file():
         return "new"
-    old = yaml.safe_load(saved.read_text()) or {}
+    old = load_yaml(saved.read_text()) or {}
     same = {k: old.get(k) for k in ("algo", "seed", "env", "train")} == {k: getattr(tc, k) for k in ("algo", "seed", "env", "train")}
     if not same:
         raise RunDirError(f"{run_dir} holds a quickstart run with other settings: pass --overwrite to replace it, "

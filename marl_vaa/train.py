@@ -488,9 +488,7 @@ def main(argv=None) -> None:
             cfg_file = Path(a.resume) / "config.yaml"
             if not cfg_file.is_file():
                 raise FileNotFoundError(f"--resume {a.resume}: no run there (no {cfg_file})")
-            saved = yaml.safe_load(cfg_file.read_text())
-            if not isinstance(saved, dict):
-                raise ValueError(f"{cfg_file} is not a run config (a YAML mapping)")
+            saved = read_yaml_mapping(cfg_file, what="run config")
             data = {k: saved[k] for k in TOP_KEYS if k in saved}
             tc = load_train_config(data=data, sets=a.set)
             check_resume(data, tc)

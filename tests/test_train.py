@@ -76,3 +76,15 @@ def test_resume_without_checkpoint_is_an_error(tmp_path):
     (tmp_path / "none").mkdir()
     with pytest.raises(FileNotFoundError, match="no checkpoint"):
         train_recurrent(tc, tmp_path / "none", resume=True, progress=False)
+
+
+def test_resume_reads_the_saved_config_as_yaml_1_2_and_names_a_broken_one(tmp_path):
+    from marl_vaa.train import main
+
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "config.yaml").write_text("algo: mappo\ntrain: [unclosed\n")
+    with pytest.raises(SystemExit) as e:
+        main(["--resume", str(run)])
+    msg = str(e.value)
+    assert "not valid YAML" in msg and str(run / "config.yaml") in msg and "\n" not in msg

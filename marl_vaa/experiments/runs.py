@@ -18,6 +18,7 @@ import torch
 import yaml
 
 from ..train import RECURRENT_ALGOS, TrainConfig
+from ..yaml_input import load_yaml
 from .spec import Experiment, RunSpec
 
 # trainer(train_config, resume_dir=None, progress=False) -> policy path; marl_vaa.train.train is one
@@ -51,7 +52,7 @@ def config_diff(run_dir: Path, tc: TrainConfig) -> list[str]:
     p = Path(run_dir) / "config.yaml"
     if not p.is_file():
         return []
-    saved = yaml.safe_load(p.read_text()) or {}
+    saved = load_yaml(p.read_text()) or {}
     want = tc.to_dict()
     diffs = []
     for k in ("algo", "seed", "env", "train"):
