@@ -36,7 +36,7 @@ SWEEPS = {
     "eval": {"episodes": 2, "winds": ["dryden"], "speeds": [5.0], "refined_episodes": 0, "motions": ["hold", "drift"]},
     "generalisation": {"noise": {"obs_delay_steps": [0, 1], "position_bias_sigma": [0.0, 0.01]},
                        "noise_policies": ["mappo_phasor", "phase_rule"],
-                       "consensus": {"rounds": [1, "exact"], "comm_range": [20.0],
+                       "consensus": {"rounds": [1, "exact"], "comm_range": [40.0],
                                      "policies": ["mappo_phasor", "consensus_rule"]}},
     "paper_values": {"swarms": 0},
 }
@@ -146,10 +146,10 @@ def test_plan_expands_motions_variants_per_preset_seeds_and_the_sweeps():
     # consensus: each (range, rounds) for each policy instance; exact is the plain reference scenario
     cons = consensus_cells(exp, "paper-8")
     assert len(cons) == (2 + 1) * 2
-    rounds = dict(exp.consensus_scenarios("paper-8", 20.0))
-    assert rounds["exact"] == exp.ref_scenario("paper-8") and rounds[1].label == "paper-8_dryden_v5_range20_cr1"
+    rounds = dict(exp.consensus_scenarios("paper-8", 40.0))
+    assert rounds["exact"] == exp.ref_scenario("paper-8") and rounds[1].label == "paper-8_dryden_v5_range40_cr1"
     cfg = exp.eval_env_config(rounds[1], "consensus_rule")
-    assert (cfg.consensus_rounds, cfg.comm_range, cfg.shared) == (1, 20.0, "phasor")
+    assert (cfg.consensus_rounds, cfg.comm_range, cfg.shared) == (1, 40.0, "phasor")
     # the delay and bias sweeps: one key at a time from the scenario's own value
     noise = exp.noise_scenarios("paper-8")
     assert [s.label for s in noise] == ["paper-8_dryden_v5", "paper-8_dryden_v5_delay1", "paper-8_dryden_v5_pb0.01"]
@@ -213,7 +213,7 @@ def test_tiny_comparison_with_motions_a_variant_and_the_sweeps_end_to_end_then_r
     # the consensus scenarios share the plain scenario's oracle reference (sharing changes observations only)
     refs = sorted(p.name.rsplit("-", 1)[0] for p in (out / "cells" / "_reference").glob("*.json"))
     assert refs == ["paper-8_dryden_v5", "paper-8_dryden_v5_delay1", "paper-8_dryden_v5_drift", "paper-8_dryden_v5_pb0.01"]
-    cell = json.loads(next((out / "cells" / "consensus_rule").glob("*_range20_cr1-*.json")).read_text())
+    cell = json.loads(next((out / "cells" / "consensus_rule").glob("*_range40_cr1-*.json")).read_text())
     assert cell["key"]["env"]["shared"] == "phasor" and cell["key"]["env"]["consensus_rounds"] == 1
     mtimes = {c: c.stat().st_mtime_ns for c in (out / "cells").rglob("*.json")}
 
