@@ -249,13 +249,6 @@ class Scenario:
             s += f"_{OVERRIDE_CODES[k]}{_fmt(v)}"
         return s
 
-    def value(self, key: str, default=None):
-        """The value this scenario sets for EnvConfig field ``key`` (``default`` when it sets none)."""
-        if key in NOISE_KEYS:
-            v = getattr(self, key)
-            return default if v is None else v
-        return dict(self.overrides).get(key, default)
-
 
 @dataclass
 class Variant:
