@@ -63,10 +63,25 @@ def markdown(runs: dict[str, list[dict]], marks: int, keys: Sequence[str] = KEYS
 
 
 def figure(runs: dict[str, list[dict]], path: str | Path, title: str, keys: Sequence[str] = KEYS) -> bool:
-    """The curves of every key, one panel each (:func:`marl_vaa.report.plots.training_curves_figure`)."""
-    from .plots import training_curves_figure
+    """The curves of every key, one panel each in rows of three (raw faint, rolling mean bold), legend below."""
+    from .plots import draw_training_curves, offscreen_pyplot
 
-    return training_curves_figure({k: [v] for k, v in runs.items()}, path, title, keys=keys)
+    plt = offscreen_pyplot()
+    cols = min(3, len(keys))
+    nrows = -(-len(keys) // cols)
+    fig, axes = plt.subplots(nrows, cols, figsize=(4.6 * cols, 3.3 * nrows + 0.6), dpi=90, squeeze=False)
+    flat = list(axes.ravel())
+    drawn = draw_training_curves(flat[: len(keys)], {k: [v] for k, v in runs.items()}, keys)
+    for ax in flat[len(keys):]:
+        ax.axis("off")
+    fig.suptitle(title, fontsize=10)
+    handles, labels = flat[0].get_legend_handles_labels()
+    if labels:
+        fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 4), fontsize=8, frameon=False)
+    fig.tight_layout(rect=(0, 0.05, 1, 0.95))
+    fig.savefig(path)
+    plt.close(fig)
+    return drawn
 
 
 def main(argv: Optional[list[str]] = None) -> None:
