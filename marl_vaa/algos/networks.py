@@ -134,10 +134,13 @@ class RecurrentNet(nn.Module):
         return self.head(outs[0] if len(outs) == 1 else torch.cat(outs, 0)), (h, c)
 
 
-def beta_dist(out: torch.Tensor) -> torch.distributions.Beta:
-    """Beta(alpha, beta) with alpha, beta = 1 + softplus(.) (unimodal) from a head output [..., 2A]."""
+def beta_dist(out: torch.Tensor, validate: bool = True) -> torch.distributions.Beta:
+    """Beta(alpha, beta) with alpha, beta = 1 + softplus(.) (unimodal) from a head output [..., 2A].
+
+    ``validate=False`` skips torch.distributions' argument and sample checks (each a host sync and a
+    few kernels: the trainer checks its losses once per update instead); the numbers are the same."""
     a, b = out.chunk(2, dim=-1)
-    return torch.distributions.Beta(1.0 + F.softplus(a), 1.0 + F.softplus(b))
+    return torch.distributions.Beta(1.0 + F.softplus(a), 1.0 + F.softplus(b), validate_args=validate)
 
 
 class ActorCritic(nn.Module):

@@ -183,7 +183,7 @@ class RecurrentPPO:
                                critic=cfg.critic, recurrent=cfg.recurrent, pool=cfg.pool, wind_input=cfg.wind_input,
                                per_uav_dim=per_uav_dim(env.core.feature_names())).to(self.device)
         self.value_norm = RunningNorm().to(self.device)
-        self.opt = torch.optim.Adam(self.net.parameters(), lr=cfg.lr, eps=1e-5)
+        self.opt = torch.optim.Adam(self.net.parameters(), lr=cfg.lr, eps=1e-5, foreach=True)
         self.lr = cfg.lr
         B, R, C = env.num_envs, self.net.rows, self.net.critic_rows
         self.obs, self.state, _ = env.reset(seed=seed)
@@ -200,6 +200,7 @@ class RecurrentPPO:
         """Collect T steps from all B envs. Returns the storage dict and rollout statistics."""
         cfg, env, net = self.cfg, self.env, self.net
         T, B, R, A, C = cfg.rollout_steps, env.num_envs, net.rows, net.act_dim, net.critic_rows
+        L, K = cfg.bptt_chunk, cfg.rollout_steps // cfg.bptt_chunk
         dev = self.device
         s = {
             "actor_in": torch.zeros(T, B, R, net.actor.in_dim, device=dev),
@@ -210,10 +211,11 @@ class RecurrentPPO:
             "rewards": torch.zeros(T, B, C, device=dev),  # the shared reward (plus each row's bootstrap)
             "dones": torch.zeros(T, B, device=dev),
             "starts": torch.zeros(T, B, device=dev),
-            "actor_h": torch.zeros(T, 1, B * R, net.actor.state_size, device=dev),
-            "actor_c": torch.zeros(T, 1, B * R, net.actor.state_size, device=dev),
-            "critic_h": torch.zeros(T, 1, B * C, net.critic.state_size, device=dev),
-            "critic_c": torch.zeros(T, 1, B * C, net.critic.state_size, device=dev),
+            # hidden states at the BPTT chunk starts (t = 0, L, 2L, ...), where learning restarts the recurrence
+            "actor_h": torch.zeros(K, 1, B * R, net.actor.state_size, device=dev),
+            "actor_c": torch.zeros(K, 1, B * R, net.actor.state_size, device=dev),
+            "critic_h": torch.zeros(K, 1, B * C, net.critic.state_size, device=dev),
+            "critic_c": torch.zeros(K, 1, B * C, net.critic.state_size, device=dev),
         }
         stats = {"D_dB": [], "M_dB": [], "static_D_dB": [], "oracle_D_dB": [], "oracle_static_D_dB": [],
                  "oracle_policy_D_dB": [], "episode_returns": []}
@@ -221,11 +223,12 @@ class RecurrentPPO:
             x = net.actor_input(self.obs, self.state)
             xc = net.critic_input(self.obs, self.state)
             s["actor_in"][t], s["critic_in"][t], s["starts"][t] = x, xc, self.starts
-            s["actor_h"][t], s["actor_c"][t] = self.actor_hc
-            s["critic_h"][t], s["critic_c"][t] = self.critic_hc
+            if t % L == 0:
+                s["actor_h"][t // L], s["actor_c"][t // L] = self.actor_hc
+                s["critic_h"][t // L], s["critic_c"][t // L] = self.critic_hc
             out, self.actor_hc = net.actor(x.reshape(1, B * R, -1), self.actor_hc,
                                            self.starts.repeat_interleave(R).view(1, -1))
-            dist = beta_dist(out[0].view(B, R, 2 * A))
+            dist = beta_dist(out[0].view(B, R, 2 * A), validate=False)
             action = dist.sample().clamp(1e-6, 1 - 1e-6)
             v, self.critic_hc = net.critic(xc.reshape(1, B * C, -1), self.critic_hc,
                                            self.starts.repeat_interleave(C).view(1, -1))
@@ -255,6 +258,9 @@ class RecurrentPPO:
             stats["static_D_dB"].append(info["static_D_dB"].mean())
             self.obs, self.state, self.starts = obs.float(), state.float(), done
             self.global_step += B
+        if not bool(torch.isfinite(s["logp"]).all()):  # one check per rollout (the Beta skips per-step validation)
+            raise ValueError("RecurrentPPO: the policy's Beta parameters are not finite (training diverged); "
+                                     "allowed: finite network outputs; try a smaller lr or max_grad_norm")
         xc = net.critic_input(self.obs, self.state)
         v_next, _ = net.critic(xc.reshape(1, B * C, -1), self.critic_hc, self.starts.repeat_interleave(C).view(1, -1))
         s["next_value"] = v_next[0, :, 0].view(B, C)
@@ -295,10 +301,10 @@ class RecurrentPPO:
         c_adv, c_target, c_oldv = chunks(adv), chunks(target), chunks(old_v)  # [L, K*B, C]
         # hidden states at chunk starts: actor [K, 1, B*R, S] -> [1, K*B*R, S]; critic likewise with C rows
         Sa, Sc = net.actor.state_size, net.critic.state_size  # 0 without recurrence
-        a_h = s["actor_h"][::L].reshape(1, K * B * R, Sa)
-        a_c = s["actor_c"][::L].reshape(1, K * B * R, Sa)
-        v_h = s["critic_h"][::L].reshape(1, K * B * C, Sc)
-        v_c = s["critic_c"][::L].reshape(1, K * B * C, Sc)
+        a_h = s["actor_h"].reshape(1, K * B * R, Sa)
+        a_c = s["actor_c"].reshape(1, K * B * R, Sa)
+        v_h = s["critic_h"].reshape(1, K * B * C, Sc)
+        v_c = s["critic_c"].reshape(1, K * B * C, Sc)
 
         n_chunks = K * B
         mb = n_chunks // cfg.minibatches
@@ -310,7 +316,7 @@ class RecurrentPPO:
                 ridx, cidx = rows_of(idx, R), rows_of(idx, C)
                 x = c_actor_in[:, idx].reshape(L, mb * R, -1)
                 out, _ = net.actor(x, (a_h[:, ridx], a_c[:, ridx]), c_starts[:, idx].repeat_interleave(R, dim=1))
-                dist = beta_dist(out.view(L, mb, R, 2 * A))
+                dist = beta_dist(out.view(L, mb, R, 2 * A), validate=False)
                 logp = dist.log_prob(c_actions[:, idx]).sum(-1)  # [L, mb, R]
                 entropy = dist.entropy().sum(-1)
                 ratio = torch.exp(logp - c_logp[:, idx])
@@ -327,7 +333,7 @@ class RecurrentPPO:
                 loss = pg + cfg.vf_coef * v_loss - cfg.ent_coef * ent
                 self.opt.zero_grad()
                 loss.backward()
-                nn.utils.clip_grad_norm_(net.parameters(), cfg.max_grad_norm)
+                nn.utils.clip_grad_norm_(net.parameters(), cfg.max_grad_norm, foreach=True)
                 self.opt.step()
                 with torch.no_grad():
                     logr = logp - c_logp[:, idx]
@@ -343,7 +349,7 @@ class RecurrentPPO:
             with torch.no_grad():
                 x = c_actor_in.reshape(L, n_chunks * R, -1)
                 out, _ = net.actor(x, (a_h, a_c), c_starts.repeat_interleave(R, dim=1))
-                logr = beta_dist(out.view(L, n_chunks, R, 2 * A)).log_prob(c_actions).sum(-1) - c_logp
+                logr = beta_dist(out.view(L, n_chunks, R, 2 * A), validate=False).log_prob(c_actions).sum(-1) - c_logp
                 final_kl = float(((torch.exp(logr) - 1) - logr).mean())
             if final_kl > 2.0 * cfg.target_kl:
                 self.lr = max(self.lr / 1.5, 1e-6)

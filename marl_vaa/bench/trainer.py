@@ -130,7 +130,8 @@ def curve(config: str, overrides: dict, env_steps: int, sets=None, device=None) 
     while trainer.global_step < cfg.total_env_steps:
         st = trainer.update()
         rows.append({"env_steps": trainer.global_step, "D_dB": st["D_dB"], "M_dB": st["M_dB"],
-                     "reward_mean": st["reward_mean"], "wall_time_s": time.perf_counter() - t0})
+                     "reward_mean": st["reward_mean"], "approx_kl": st["loss/approx_kl"],
+                     "learning_rate": st["learning_rate"], "wall_time_s": time.perf_counter() - t0})
     print(f"{config} {overrides}: {rows[-1]['env_steps']} env steps in {rows[-1]['wall_time_s']:.0f} s, "
           f"final D {rows[-1]['D_dB']:.2f} dB", file=sys.stderr, flush=True)
     return rows
