@@ -75,3 +75,22 @@ def test_diverged_policy_is_one_clear_error():
         ppo.net.actor.head.bias.fill_(float("nan"))
     with pytest.raises(ValueError, match="not finite"):
         ppo.update()
+
+
+def test_fused_beta_terms_match_torch_distributions_and_their_gradients():
+    from marl_vaa.algos.networks import beta_log_prob, beta_log_prob_entropy, beta_params, beta_std
+
+    torch.manual_seed(0)
+    out = torch.randn(5, 4, 6, dtype=torch.float64, requires_grad=True)
+    x = torch.rand(5, 4, 3, dtype=torch.float64).clamp(1e-6, 1 - 1e-6)
+    ref = beta_dist(out)
+    logp, ent = beta_log_prob_entropy(*beta_params(out), x)
+    assert torch.allclose(logp, ref.log_prob(x), atol=1e-10) and torch.allclose(ent, ref.entropy(), atol=1e-10)
+    assert torch.equal(beta_log_prob(*beta_params(out), x), logp)
+    assert torch.allclose(beta_std(*beta_params(out)), ref.variance.sqrt())
+    g_ref = torch.autograd.grad((ref.log_prob(x) * 0.3 + ref.entropy() * 0.7).sum(), out)[0]
+    g_new = torch.autograd.grad((logp * 0.3 + ent * 0.7).sum(), out)[0]
+    assert torch.allclose(g_new, g_ref, atol=1e-9)
+    a = (1.5 + torch.rand(3, 2, dtype=torch.float64)).requires_grad_()
+    b = (1.5 + torch.rand(3, 2, dtype=torch.float64)).requires_grad_()
+    assert torch.autograd.gradcheck(lambda a, b: beta_log_prob_entropy(a, b, x[0, :3, :2]), (a, b))

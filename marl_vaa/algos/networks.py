@@ -43,7 +43,7 @@ WIND_INPUTS = ("observed", "zeros")  #: the shared wind estimate in the actor's 
 N_WIND = len(WIND_FEATURES)
 
 __all__ = ["ACTORS", "CRITICS", "POOLS", "WIND_INPUTS", "RecurrentNet", "SwarmEncoder", "ActorCritic",
-           "beta_dist", "per_uav_dim"]
+           "beta_dist", "beta_params", "beta_log_prob", "beta_log_prob_entropy", "beta_std", "per_uav_dim"]
 
 
 def per_uav_dim(feature_names: tuple[str, ...]) -> int:
@@ -134,13 +134,68 @@ class RecurrentNet(nn.Module):
         return self.head(outs[0] if len(outs) == 1 else torch.cat(outs, 0)), (h, c)
 
 
+def beta_params(out: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """(alpha, beta) = 1 + softplus(.) (both > 1: a unimodal Beta) from a head output [..., 2A], each [..., A]."""
+    a, b = out.chunk(2, dim=-1)
+    return 1.0 + F.softplus(a), 1.0 + F.softplus(b)
+
+
 def beta_dist(out: torch.Tensor, validate: bool = True) -> torch.distributions.Beta:
-    """Beta(alpha, beta) with alpha, beta = 1 + softplus(.) (unimodal) from a head output [..., 2A].
+    """Beta(alpha, beta) of :func:`beta_params` from a head output [..., 2A].
 
     ``validate=False`` skips torch.distributions' argument and sample checks (each a host sync and a
-    few kernels: the trainer checks its losses once per update instead); the numbers are the same."""
-    a, b = out.chunk(2, dim=-1)
-    return torch.distributions.Beta(1.0 + F.softplus(a), 1.0 + F.softplus(b), validate_args=validate)
+    few kernels: the trainer checks its policy once per rollout instead); the numbers are the same."""
+    return torch.distributions.Beta(*beta_params(out), validate_args=validate)
+
+
+def _log_prob_terms(a: torch.Tensor, b: torch.Tensor, x: torch.Tensor):
+    ab = a + b
+    lnx, ln1x = torch.log(x), torch.log1p(-x)
+    lbeta = torch.lgamma(a) + torch.lgamma(b) - torch.lgamma(ab)
+    return (a - 1.0) * lnx + (b - 1.0) * ln1x - lbeta, ab, lbeta, lnx, ln1x
+
+
+def beta_log_prob(alpha: torch.Tensor, beta: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
+    """Elementwise log density (nats) of Beta(alpha, beta) at x in (0, 1): the same numbers as the
+    log-probability of :func:`beta_log_prob_entropy` (use that one where a gradient is needed)."""
+    return _log_prob_terms(alpha, beta, x)[0]
+
+
+class _BetaLogProbEntropy(torch.autograd.Function):
+    """log p(x) and entropy of Beta(a, b), sharing one set of lgamma / digamma terms, with the
+    analytic gradient in (a, b): d log p / da = ln x - psi(a) + psi(a + b); d H / da =
+    (a + b - 2) psi'(a + b) - (a - 1) psi'(a) (and likewise in b with ln(1 - x))."""
+
+    @staticmethod
+    def forward(ctx, a, b, x):
+        logp, ab, lbeta, lnx, ln1x = _log_prob_terms(a, b, x)
+        da, db, dab = torch.digamma(a), torch.digamma(b), torch.digamma(ab)
+        ent = lbeta - (a - 1.0) * da - (b - 1.0) * db + (ab - 2.0) * dab
+        ctx.save_for_backward(a, b, ab, da, db, dab, lnx, ln1x)
+        return logp, ent
+
+    @staticmethod
+    def backward(ctx, g_logp, g_ent):
+        if ctx.needs_input_grad[2]:
+            raise RuntimeError("beta_log_prob_entropy: no gradient with respect to the sample x")
+        a, b, ab, da, db, dab, lnx, ln1x = ctx.saved_tensors
+        common = (ab - 2.0) * torch.polygamma(1, ab)
+        ga = g_logp * (lnx - da + dab) + g_ent * (common - (a - 1.0) * torch.polygamma(1, a))
+        gb = g_logp * (ln1x - db + dab) + g_ent * (common - (b - 1.0) * torch.polygamma(1, b))
+        return ga, gb, None
+
+
+def beta_log_prob_entropy(alpha: torch.Tensor, beta: torch.Tensor, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """(log density at x, entropy), both elementwise and in nats, of Beta(alpha, beta), differentiable in
+    alpha and beta (not in x). Equal to torch.distributions.Beta's ``log_prob`` and ``entropy`` to float
+    rounding, at about half their forward + backward cost (one set of lgamma / digamma terms for both)."""
+    return _BetaLogProbEntropy.apply(alpha, beta, x)
+
+
+def beta_std(alpha: torch.Tensor, beta: torch.Tensor) -> torch.Tensor:
+    """Standard deviation of Beta(alpha, beta), elementwise."""
+    ab = alpha + beta
+    return (alpha * beta / (ab.pow(2) * (ab + 1))).sqrt()
 
 
 class ActorCritic(nn.Module):

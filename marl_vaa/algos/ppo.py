@@ -33,7 +33,8 @@ import torch.nn as nn
 import torch.nn.functional as F
 
 from ..physics.beam import recovery_fraction
-from .networks import ACTORS, CRITICS, POOLS, WIND_INPUTS, ActorCritic, RecurrentNet, beta_dist, per_uav_dim
+from .networks import (ACTORS, CRITICS, POOLS, WIND_INPUTS, ActorCritic, RecurrentNet, beta_dist, beta_log_prob,
+                       beta_log_prob_entropy, beta_params, beta_std, per_uav_dim)
 
 __all__ = ["WIRINGS", "LR_SCHEDULES", "PPOConfig", "RunningNorm", "compute_gae", "RecurrentPPO", "RecurrentPolicy",
            "ActorCritic", "RecurrentNet", "beta_dist"]  # the networks live in .networks, re-exported here
@@ -228,8 +229,8 @@ class RecurrentPPO:
                 s["critic_h"][t // L], s["critic_c"][t // L] = self.critic_hc
             out, self.actor_hc = net.actor(x.reshape(1, B * R, -1), self.actor_hc,
                                            self.starts.repeat_interleave(R).view(1, -1))
-            dist = beta_dist(out[0].view(B, R, 2 * A), validate=False)
-            action = dist.sample().clamp(1e-6, 1 - 1e-6)
+            alpha, beta = beta_params(out[0].view(B, R, 2 * A))
+            action = torch.distributions.Beta(alpha, beta, validate_args=False).sample().clamp(1e-6, 1 - 1e-6)
             v, self.critic_hc = net.critic(xc.reshape(1, B * C, -1), self.critic_hc,
                                            self.starts.repeat_interleave(C).view(1, -1))
             if t % cfg.oracle_every == 0:
@@ -250,7 +251,7 @@ class RecurrentPPO:
                 reward = reward + cfg.gamma * v_final * (trunc & ~term).float().unsqueeze(-1)
                 stats["episode_returns"].extend(self.episode_returns[trunc].tolist())
                 self.episode_returns[trunc] = 0.0
-            s["actions"][t], s["logp"][t] = action, dist.log_prob(action).sum(-1)
+            s["actions"][t], s["logp"][t] = action, beta_log_prob(alpha, beta, action).sum(-1)
             s["values"][t] = v[0, :, 0].view(B, C)
             s["rewards"][t], s["dones"][t] = reward, done
             stats["D_dB"].append(info["D_dB"].mean())
@@ -316,9 +317,9 @@ class RecurrentPPO:
                 ridx, cidx = rows_of(idx, R), rows_of(idx, C)
                 x = c_actor_in[:, idx].reshape(L, mb * R, -1)
                 out, _ = net.actor(x, (a_h[:, ridx], a_c[:, ridx]), c_starts[:, idx].repeat_interleave(R, dim=1))
-                dist = beta_dist(out.view(L, mb, R, 2 * A), validate=False)
-                logp = dist.log_prob(c_actions[:, idx]).sum(-1)  # [L, mb, R]
-                entropy = dist.entropy().sum(-1)
+                alpha, beta = beta_params(out.view(L, mb, R, 2 * A))
+                logp, entropy = beta_log_prob_entropy(alpha, beta, c_actions[:, idx])
+                logp, entropy = logp.sum(-1), entropy.sum(-1)  # [L, mb, R]
                 ratio = torch.exp(logp - c_logp[:, idx])
                 a = c_adv[:, idx]  # [L, mb, C]: one advantage for all rows (C = 1) or one per UAV (local critic)
                 pg = -torch.min(ratio * a, ratio.clamp(1 - cfg.clip_coef, 1 + cfg.clip_coef) * a).mean()
@@ -343,13 +344,13 @@ class RecurrentPPO:
                     log["entropy"].append(ent.detach())
                     log["approx_kl"].append(kl)
                     log["clipfrac"].append(((ratio - 1).abs() > cfg.clip_coef).float().mean())
-                    log["action_std"].append(dist.variance.sqrt().mean())  # mean per-weight Beta std
+                    log["action_std"].append(beta_std(alpha, beta).mean())  # mean per-weight Beta std
         if cfg.lr_schedule == "kl_adaptive":
             # KL between the rollout policy and the updated one over the whole batch (one more actor pass)
             with torch.no_grad():
                 x = c_actor_in.reshape(L, n_chunks * R, -1)
                 out, _ = net.actor(x, (a_h, a_c), c_starts.repeat_interleave(R, dim=1))
-                logr = beta_dist(out.view(L, n_chunks, R, 2 * A), validate=False).log_prob(c_actions).sum(-1) - c_logp
+                logr = beta_log_prob(*beta_params(out.view(L, n_chunks, R, 2 * A)), c_actions).sum(-1) - c_logp
                 final_kl = float(((torch.exp(logr) - 1) - logr).mean())
             if final_kl > 2.0 * cfg.target_kl:
                 self.lr = max(self.lr / 1.5, 1e-6)
