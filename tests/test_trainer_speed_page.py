@@ -40,3 +40,20 @@ def test_trainer_json_needs_from_json():
     with pytest.raises(SystemExit) as e:
         envsteps.main(["--trainer-json", "t.json", "--markdown", "x.md"])
     assert "--from-json" in str(e.value) and "\n" not in str(e.value)
+
+
+def test_curves_baseline_comes_first_and_must_match_the_config(tmp_path):
+    from marl_vaa.bench.trainer import curves, main
+
+    rows = [{"env_steps": 100, "D_dB": 1.0, "M_dB": 2.0, "reward_mean": 0.0, "wall_time_s": 1.0}]
+    old = tmp_path / "old.json"
+    old.write_text(json.dumps({"config": "configs/mappo-paper-8.yaml", "command": "python -m x curves",
+                               "curves": {"before": rows}}))
+    out = curves("configs/mappo-paper-8.yaml", {}, 100, baselines={"previous": str(old)})
+    assert list(out["curves"]) == ["previous"] and out["curves"]["previous"] == rows
+    assert "python -m x curves" in out["settings"]["previous"]["from"]
+    with pytest.raises(ValueError, match="one curve"):
+        curves("configs/ppo_la-paper-8.yaml", {}, 100, baselines={"previous": str(old)})
+    with pytest.raises(SystemExit) as e:
+        main(["curves", "--config", "configs/mappo-paper-8.yaml", "--setting", "a:", "--baseline", "nofile"])
+    assert "NAME=FILE" in str(e.value) and "\n" not in str(e.value)

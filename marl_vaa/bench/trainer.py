@@ -3,6 +3,8 @@
     python -m marl_vaa.bench.trainer speed --config configs/mappo-paper-16.yaml
     python -m marl_vaa.bench.trainer curves --config configs/mappo-paper-8.yaml --env-steps 128000 \\
         --setting before:epochs=10,minibatches=1,oracle_every=10 --setting after: --json out.json
+    python -m marl_vaa.bench.trainer curves --config configs/mappo-paper-8.yaml --baseline old=old.json \\
+        --setting after: --json out.json   # old.json: the same command run by an older commit
 
 ``speed`` times one ``RecurrentPPO.update()`` (rollout + learning, B x T env steps) against T steps
 of a SwarmVectorEnv of the same config alone, interleaved in one process, and splits the trainer's
@@ -137,10 +139,22 @@ def curve(config: str, overrides: dict, env_steps: int, sets=None, device=None) 
     return rows
 
 
-def curves(config: str, settings: dict[str, dict], env_steps: int, sets=None, device=None) -> dict:
-    """Learning curves of every setting (same config and seed), in env steps."""
-    return {"config": config, "env_steps": env_steps, "settings": settings, "machine": machine(device),
-            "curves": {name: curve(config, over, env_steps, sets, device) for name, over in settings.items()}}
+def curves(config: str, settings: dict[str, dict], env_steps: int, sets=None, device=None,
+           baselines: Optional[dict[str, str]] = None) -> dict:
+    """Learning curves of every setting (same config and seed), in env steps. ``baselines`` maps a name
+    to an earlier ``curves --json`` file (e.g. made by an older version of the code) whose one curve
+    is shown first under that name."""
+    out = {"config": config, "env_steps": env_steps, "settings": {}, "machine": machine(device), "curves": {}}
+    for name, path in (baselines or {}).items():
+        prev = json.loads(Path(path).read_text())
+        if len(prev.get("curves", {})) != 1 or Path(prev.get("config", "")).name != Path(config).name:
+            raise ValueError(f"--baseline {name}={path}: expected a curves JSON of {Path(config).name} with one "
+                             f"curve, got {Path(prev.get('config', '?')).name} with {len(prev.get('curves', {}))}")
+        out["settings"][name] = {"from": f"{path} ({prev.get('command', '?')})"}
+        out["curves"][name] = next(iter(prev["curves"].values()))
+    out["settings"].update(settings)
+    out["curves"].update({name: curve(config, over, env_steps, sets, device) for name, over in settings.items()})
+    return out
 
 
 def at_marks(rows: list[dict], marks: list[int], key: str = "D_dB", window: int = 5) -> list[float]:
@@ -203,6 +217,9 @@ def main(argv=None) -> None:
     c.add_argument("--config", required=True)
     c.add_argument("--env-steps", type=int, default=128_000)
     c.add_argument("--setting", action="append", required=True, help="NAME:key=value,... (train overrides)")
+    c.add_argument("--baseline", action="append", default=None,
+                   help="NAME=FILE: also show the one curve of an earlier `curves --json` FILE (e.g. made by an "
+                        "older version of the code, same config and seed) first, as NAME (repeatable)")
     c.add_argument("--png", default=None)
     for q in (s, c):
         q.add_argument("--set", action="append", default=None, help="dotted override of the config, e.g. train.num_envs=16")
@@ -219,7 +236,13 @@ def main(argv=None) -> None:
             for r in out["rows"]:
                 print(json.dumps({k: round(v, 3) if isinstance(v, float) else v for k, v in r.items()}), flush=True)
         else:
-            out = curves(a.config, dict(parse_setting(t) for t in a.setting), a.env_steps, a.set, a.device)
+            base = {}
+            for item in a.baseline or []:
+                name, eq, path = item.partition("=")
+                if not (name and eq and path):
+                    raise ValueError(f"--baseline {item!r}: expected NAME=FILE")
+                base[name] = path
+            out = curves(a.config, dict(parse_setting(t) for t in a.setting), a.env_steps, a.set, a.device, base)
             out["command"] = "python -m marl_vaa.bench.trainer " + " ".join(sys.argv[1:] if argv is None else argv)
             print(curves_markdown(out))
     except (ValueError, FileNotFoundError) as e:
