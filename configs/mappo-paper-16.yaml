@@ -21,12 +21,13 @@ train:
   gae_lambda: 0.95
   lr: 0.003
   lr_schedule: constant
-  epochs: 3             # 3 epochs x 4 minibatches, hidden 32: the learning curve in env steps of 10 x 1, hidden 64,
-  minibatches: 4        # at ~2.5x its env-steps/s (docs/performance.md); runs made with the old values still load
+  epochs: 2             # 2 epochs x 4 minibatches, hidden 32: the learning curve in env steps of 3 x 4 (and of 10 x 1,
+  minibatches: 4        # hidden 64) at less learning time; 1 x 8 or 2 x 2 stall (docs/performance.md); old runs still load
   clip_coef: 0.2
   value_clip: 0.2
   ent_coef: 0.001
   max_grad_norm: 0.5
   hidden: 32
+  oracle_every: 25      # the amplitude oracle (logged recovery fraction only) twice per 50-step rollout, not 5 times
 checkpoint_every: 10
 torch_threads: 1

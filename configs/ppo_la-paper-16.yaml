@@ -22,12 +22,13 @@ train:
   lr: 0.001
   lr_schedule: kl_adaptive   # the joint 8/16-dim Beta moves fast: keep KL near target_kl
   target_kl: 0.02
-  epochs: 10
-  minibatches: 1
+  epochs: 10            # 5 x 1, 5 x 2, 4 x 2 and 3 x 1 (KL-adaptive too) learnt ~0.4 dB slower by 128k env steps
+  minibatches: 1        # (docs/performance.md): PPO-LA keeps its 10 epochs
   clip_coef: 0.2
   value_clip: 0.2
   ent_coef: 0.001
   max_grad_norm: 0.5
-  hidden: 64
+  hidden: 64            # hidden 32 learnt ~2 dB slower by 128k env steps (docs/performance.md)
+  oracle_every: 25      # the amplitude oracle (logged recovery fraction only) twice per 50-step rollout, not 5 times
 checkpoint_every: 10
 torch_threads: 1

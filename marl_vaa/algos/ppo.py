@@ -313,8 +313,11 @@ class RecurrentPPO:
         for epoch in range(cfg.epochs):
             perm = torch.randperm(n_chunks, device=self.device)
             for start in range(0, mb * cfg.minibatches, mb):
-                idx = perm[start : start + mb]
-                ridx, cidx = rows_of(idx, R), rows_of(idx, C)
+                if cfg.minibatches > 1:
+                    idx = perm[start : start + mb]
+                    ridx, cidx = rows_of(idx, R), rows_of(idx, C)
+                else:  # one minibatch is the whole batch: its order changes nothing, so no gathers (copies)
+                    idx = ridx = cidx = slice(None)
                 x = c_actor_in[:, idx].reshape(L, mb * R, -1)
                 out, _ = net.actor(x, (a_h[:, ridx], a_c[:, ridx]), c_starts[:, idx].repeat_interleave(R, dim=1))
                 alpha, beta = beta_params(out.view(L, mb, R, 2 * A))
