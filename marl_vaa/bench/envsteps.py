@@ -320,9 +320,10 @@ def to_markdown(data: dict, command: str, curves_md: str | None = None) -> str:
         met = f"met for {len(data['trainer']) - len(short)} of {len(data['trainer'])} configs" + (
             f" (not met: {', '.join(short)})" if short else "")
         lines += ["", f"Target: trainer >= 0.5x the core at the same N and B: **{met}**. Where the time goes: the LSTM "
-                      "forward + backward over the BPTT chunks, once per epoch, is most of the learning phase; the "
-                      "rollout adds the actor and critic steps to the core's own time. Fewer epochs over more "
-                      "minibatches and a smaller LSTM cut the first, a smaller LSTM the second"
+                      "forward + backward over the BPTT chunks, once per epoch, is the largest part of the learning "
+                      "phase (the Beta log-probability and entropy come next); the rollout adds the actor and critic "
+                      "steps and the logging oracle to the core's own time. Fewer epochs cut the first where the "
+                      "learning curve in env steps allows it"
                       + (" (learning curves below)." if curves_md else "."), ""]
     if curves_md:
         lines += [curves_md.rstrip(), ""]
