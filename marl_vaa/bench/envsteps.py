@@ -425,7 +425,7 @@ def _curves_section(cj: dict, path: str, table: str, markdown_path=None) -> str:
     desc = "; ".join(f"`{k}`: " + (", ".join(f"{kk}={vv}" for kk, vv in v.items()) or "the config's own values")
                      for k, v in s.items())
     out = [f"### {Path(cj['config']).name}", "",
-           f"`{cj.get('command', 'python -m marl_vaa.bench.trainer curves')}`: seed 0, {cj['env_steps']:,} env steps "
+           f"`{cj.get('command', 'python -m marl_vaa.bench.trainer curves')}`: seed {cj.get('seed', 0)}, {cj['env_steps']:,} env steps "
            f"per setting, {cj['machine']['torch_threads']} torch thread(s), load average "
            f"{', '.join(map(str, cj['machine']['load_average']))} at the start. Settings: {desc}.", "", table]
     png = Path(path).with_suffix(".png")

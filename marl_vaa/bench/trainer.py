@@ -144,7 +144,8 @@ def curves(config: str, settings: dict[str, dict], env_steps: int, sets=None, de
     """Learning curves of every setting (same config and seed), in env steps. ``baselines`` maps a name
     to an earlier ``curves --json`` file (e.g. made by an older version of the code) whose one curve
     is shown first under that name."""
-    out = {"config": config, "env_steps": env_steps, "settings": {}, "machine": machine(device), "curves": {}}
+    out = {"config": config, "env_steps": env_steps, "seed": _load(config, sets=sets).seed, "settings": {},
+           "machine": machine(device), "curves": {}}
     for name, path in (baselines or {}).items():
         prev = json.loads(Path(path).read_text())
         if len(prev.get("curves", {})) != 1 or Path(prev.get("config", "")).name != Path(config).name:
