@@ -21,6 +21,11 @@ step size. BPTT runs over fixed chunks of ``bptt_chunk`` steps starting from the
 stored during the rollout (the reference MAPPO's choice: whole 200-step episodes would need
 rollouts of >= 200 steps per update, and chunks of 10 give many more independent sequences per
 batch; stored states make the chunk start exact for the rollout's own parameters).
+
+Seeded runs: the same config and seed give the same numbers on CPU. The Beta log-probability and
+entropy come from :func:`.networks.beta_log_prob_entropy` (one set of lgamma/digamma terms, an
+analytic gradient), equal to torch.distributions' to float rounding, so runs of versions before it
+repeat the same learning curve in env steps but not the same digits (docs/performance.md shows both).
 """
 
 from __future__ import annotations
@@ -261,7 +266,7 @@ class RecurrentPPO:
             self.global_step += B
         if not bool(torch.isfinite(s["logp"]).all()):  # one check per rollout (the Beta skips per-step validation)
             raise ValueError("RecurrentPPO: the policy's Beta parameters are not finite (training diverged); "
-                                     "allowed: finite network outputs; try a smaller lr or max_grad_norm")
+                             "allowed: finite network outputs; try a smaller lr or max_grad_norm")
         xc = net.critic_input(self.obs, self.state)
         v_next, _ = net.critic(xc.reshape(1, B * C, -1), self.critic_hc, self.starts.repeat_interleave(C).view(1, -1))
         s["next_value"] = v_next[0, :, 0].view(B, C)
