@@ -22,8 +22,8 @@ train:
   lr: 0.001
   lr_schedule: kl_adaptive   # the joint 8/16-dim Beta moves fast: keep KL near target_kl
   target_kl: 0.02
-  epochs: 10            # 5 x 1, 5 x 2, 4 x 2 and 3 x 1 (KL-adaptive too) learnt ~0.4 dB slower by 128k env steps
-  minibatches: 1        # (docs/performance.md): PPO-LA keeps its 10 epochs
+  epochs: 5             # 5 x 1 (the KL-adaptive step size grows to keep KL near target_kl): the learning curve in env
+  minibatches: 1        # steps of 10 x 1 within its own run-to-run spread, at ~half the learning time (docs/performance.md)
   clip_coef: 0.2
   value_clip: 0.2
   ent_coef: 0.001
