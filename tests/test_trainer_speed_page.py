@@ -1,4 +1,4 @@
-"""The trainer section of docs/performance.md can come from its own bench run (``--trainer-json``)."""
+"""The trainer section of docs/performance.md and its learning curves: target line, seed, baselines."""
 
 import json
 
@@ -18,28 +18,20 @@ def _row(config, ratio):
             "lstm_share_of_learn": 0.4, "train": {"epochs": 3, "minibatches": 4, "hidden": 32}}
 
 
-def test_trainer_json_replaces_the_section_and_names_its_command_and_load(tmp_path):
-    page = {"date": "2026-01-01", "machine": _machine([1.0, 1.0, 1.0]), "repeats": 5, "min_time_s": 0.2,
-            "trainer": [_row("configs/old.yaml", 0.3)], "command": "python -m marl_vaa.bench --json p.json"}
-    trainer = {"date": "2026-01-02", "machine": _machine([3.25, 2.0, 1.5]), "machine_after": _machine([2.5, 2.0, 1.5]),
-               "repeats": 7, "command": "python -m marl_vaa.bench --sections trainer --json t.json",
-               "trainer": [_row("configs/mappo-paper-8.yaml", 0.6), _row("configs/ppo_la-paper-8.yaml", 0.45)]}
-    (tmp_path / "p.json").write_text(json.dumps(page))
-    (tmp_path / "t.json").write_text(json.dumps(trainer))
-    envsteps.main(["--from-json", str(tmp_path / "p.json"), "--trainer-json", str(tmp_path / "t.json"),
-                   "--markdown", str(tmp_path / "p.md")])
-    md = (tmp_path / "p.md").read_text()
-    assert "old.yaml" not in md and "| mappo-paper-8.yaml | 8 | 32 | 3 x 4 | 32 | 2,400 | 4,000 | 0.60x |" in md
-    assert "`python -m marl_vaa.bench --sections trainer --json t.json` on 2026-01-02" in md
-    assert "load average** 3.25, 2.0, 1.5 at the start and 2.5, 2.0, 1.5 at the end (best of 7" in md
+def test_trainer_section_says_for_which_configs_the_target_is_met():
+    data = {"date": "2026-01-01", "machine": _machine([1.0, 1.0, 1.0]), "repeats": 5, "min_time_s": 0.2,
+            "trainer": [_row("configs/mappo-paper-8.yaml", 0.6), _row("configs/ppo_la-paper-8.yaml", 0.45)]}
+    md = envsteps.to_markdown(data, "python -m marl_vaa.bench --x")
+    assert "| mappo-paper-8.yaml | 8 | 32 | 3 x 4 | 32 | 2,400 | 4,000 | 0.60x |" in md
     assert "met for 1 of 2 configs (not met: ppo_la-paper-8.yaml)" in md
-    assert "`python -m marl_vaa.bench --json p.json`" in md  # the rest of the page keeps its own command
 
 
-def test_trainer_json_needs_from_json():
-    with pytest.raises(SystemExit) as e:
-        envsteps.main(["--trainer-json", "t.json", "--markdown", "x.md"])
-    assert "--from-json" in str(e.value) and "\n" not in str(e.value)
+def test_curves_section_names_the_seed():
+    rows = [{"env_steps": 100 * (i + 1), "D_dB": 0.0, "M_dB": 0.0, "reward_mean": 0.0, "wall_time_s": 1.0}
+            for i in range(8)]
+    cj = {"config": "configs/mappo-paper-8.yaml", "env_steps": 800, "seed": 1, "settings": {"a": {}},
+          "machine": _machine([1.0, 1.0, 1.0]), "curves": {"a": rows}}
+    assert "seed 1, 800 env steps" in envsteps._curves_section(cj, "x.json", "table")
 
 
 def test_curves_baseline_comes_first_and_must_match_the_config(tmp_path):

@@ -360,16 +360,8 @@ def to_markdown(data: dict, command: str, curves_md: str | None = None) -> str:
                   "`SwarmVectorEnv.step` alone at the same N, B and scenario; the two interleaved. The split "
                   "(seconds per update, each part timed alone): rollout (of which the core's own share), "
                   "learning (of which the LSTM forward + backward share, from torch.profiler), and the amplitude "
-                  "oracle sampled for logging.", ""]
-        src = data.get("trainer_source")
-        if src:  # measured by its own command (``--trainer-json``): say which, and under what load
-            sm, sma = src["machine"], src.get("machine_after", src["machine"])
-            lines += [f"This section: `{src.get('command', 'python -m marl_vaa.bench --sections trainer')}` on "
-                      f"{src.get('date', '?')}, **{sm['torch_threads']} torch thread(s)**, **load average** "
-                      f"{', '.join(map(str, sm['load_average']))} at the start and "
-                      f"{', '.join(map(str, sma['load_average']))} at the end (best of {src.get('repeats', '?')} "
-                      "interleaved repeats of each side).", ""]
-        lines += ["| config | N | B | epochs x minibatches | hidden | trainer | core | trainer / core | rollout s "
+                  "oracle sampled for logging.", "",
+                  "| config | N | B | epochs x minibatches | hidden | trainer | core | trainer / core | rollout s "
                   "(core s) | learn s (LSTM share) | oracle s |",
                   "|---|---|---|---|---|---|---|---|---|---|---|"]
         for r in data["trainer"]:
@@ -425,9 +417,6 @@ def main(argv=None) -> None:
     p.add_argument("--curves-json", action="append", default=None,
                    help="learning-curve JSON from `python -m marl_vaa.bench.trainer curves` to include (repeatable; "
                         "a PNG of the same name beside it is linked; default: none)")
-    p.add_argument("--trainer-json", default=None,
-                   help="with --from-json: take the trainer section from this bench JSON (one made with --sections "
-                        "trainer --json FILE); the page names its command and load (default: the --from-json rows)")
     p.add_argument("--sections", default=",".join(SECTIONS), help=f"comma list of {', '.join(SECTIONS)} (default: %(default)s)")
     p.add_argument("--ns", default="8,16", help="swarm sizes N of the core section (default: %(default)s)")
     p.add_argument("--bs", default="1,16,64,256", help="batch sizes B of the core section (default: %(default)s)")
@@ -451,8 +440,6 @@ def main(argv=None) -> None:
         ns, bs = (tuple(int(x) for x in s.split(",")) for s in (a.ns, a.bs))
         if a.repeats < 1 or a.min_time < 0 or min(ns) < 2 or min(bs) < 1:
             raise ValueError("need --repeats >= 1, --min-time >= 0, N >= 2 and B >= 1")
-        if a.trainer_json and not a.from_json:
-            raise ValueError("--trainer-json renders a page from saved results; give it with --from-json")
         dev = torch.device(a.device)
         if dev.type == "cuda" and not torch.cuda.is_available():
             raise ValueError(f"--device {a.device}: no CUDA device is available here; allowed: cpu")
@@ -469,11 +456,6 @@ def main(argv=None) -> None:
         raise SystemExit(f"marl-vaa bench: {e}") from None
     if a.from_json:
         data = json.loads(Path(a.from_json).read_text())
-        if a.trainer_json:  # the trainer section from its own run (``--sections trainer --json FILE``)
-            tj = json.loads(Path(a.trainer_json).read_text())
-            data["trainer"] = tj["trainer"]
-            data["trainer_source"] = {k: tj[k] for k in ("command", "date", "machine", "machine_after", "repeats")
-                                      if k in tj}
     else:
         set_threads(a.threads)
         data = run(sections, ns, bs, repeats=a.repeats, min_time=a.min_time, device=a.device,
@@ -503,7 +485,8 @@ def _curves_section(cj: dict, path: str, table: str, markdown_path=None) -> str:
     desc = "; ".join(f"`{k}`: " + (", ".join(f"{kk}={vv}" for kk, vv in v.items()) or "the config's own values")
                      for k, v in s.items())
     out = [f"### {Path(cj['config']).name}", "",
-           f"`{cj.get('command', 'python -m marl_vaa.bench.trainer curves')}`: seed {cj.get('seed', 0)}, {cj['env_steps']:,} env steps "
+           f"`{cj.get('command', 'python -m marl_vaa.bench.trainer curves')}`: seed {cj.get('seed', 0)}, "
+           f"{cj['env_steps']:,} env steps "
            f"per setting, {cj['machine']['torch_threads']} torch thread(s), load average "
            f"{', '.join(map(str, cj['machine']['load_average']))} at the start. Settings: {desc}.", "", table]
     png = Path(path).with_suffix(".png")
