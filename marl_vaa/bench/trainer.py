@@ -179,8 +179,16 @@ def curves_markdown(data: dict, n_marks: int = 8, window: int = 5) -> str:
     for i, m in enumerate(marks):
         lines.append(f"| {m} | " + " | ".join(f"{cols[n][0][i]:.2f} | {cols[n][1][i]:.2f}" for n in names) + " |")
     walls = ", ".join(f"{n}: {data['curves'][n][-1]['wall_time_s']:.0f} s" for n in names)
+
+    def late(rows, key):  # mean over the updates in the last quarter of the shortest run's env steps
+        vals = [r[key] for r in rows if 0.75 * last < r["env_steps"] <= last]
+        return sum(vals) / len(vals) if vals else float("nan")
+
+    lates = "; ".join(f"{n}: D {late(data['curves'][n], 'D_dB'):.2f}, M {late(data['curves'][n], 'M_dB'):.2f}, "
+                      f"reward {late(data['curves'][n], 'reward_mean'):.2f}" for n in names)
     lines += ["", f"Each value: mean over the last {window} updates up to the mark (policy sampled during the "
-                  f"rollout). Wall time of the whole run: {walls}."]
+                  f"rollout). Over the last quarter ({round(0.75 * last):,}-{last:,} env steps), mean per update "
+                  f"(dB): {lates}. Wall time of the whole run: {walls}."]
     return "\n".join(lines) + "\n"
 
 
