@@ -22,8 +22,8 @@ train:
   lr: 0.001
   lr_schedule: kl_adaptive   # the joint 8/16-dim Beta moves fast: keep KL near target_kl
   target_kl: 0.02
-  epochs: 5             # 5 x 1 (the KL-adaptive step size grows to keep KL near target_kl): the learning curve in env
-  minibatches: 1        # steps of 10 x 1 within its own run-to-run spread, at ~half the learning time (docs/performance.md)
+  epochs: 5             # 5 x 1, the KL-adaptive step size growing to keep KL near target_kl: by 128k env steps within the
+  minibatches: 1        # ~0.6 dB that float rounding alone moves 10 x 1 by, at half its learning time (docs/performance.md)
   clip_coef: 0.2
   value_clip: 0.2
   ent_coef: 0.001

@@ -31,7 +31,8 @@ def test_curves_section_names_the_seed():
             for i in range(8)]
     cj = {"config": "configs/mappo-paper-8.yaml", "env_steps": 800, "seed": 1, "settings": {"a": {}},
           "machine": _machine([1.0, 1.0, 1.0]), "curves": {"a": rows}}
-    assert "seed 1, 800 env steps" in envsteps._curves_section(cj, "x.json", "table")
+    md = envsteps._curves_section(cj, "x.json", "table")
+    assert md.startswith("### mappo-paper-8.yaml, seed 1") and "seed 1, 800 env steps" in md
 
 
 def test_curves_baseline_comes_first_and_must_match_the_config(tmp_path):

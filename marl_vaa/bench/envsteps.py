@@ -484,7 +484,7 @@ def _curves_section(cj: dict, path: str, table: str, markdown_path=None) -> str:
     s = cj["settings"]
     desc = "; ".join(f"`{k}`: " + (", ".join(f"{kk}={vv}" for kk, vv in v.items()) or "the config's own values")
                      for k, v in s.items())
-    out = [f"### {Path(cj['config']).name}", "",
+    out = [f"### {Path(cj['config']).name}" + (f", seed {cj['seed']}" if cj.get("seed", 0) else ""), "",
            f"`{cj.get('command', 'python -m marl_vaa.bench.trainer curves')}`: seed {cj.get('seed', 0)}, "
            f"{cj['env_steps']:,} env steps "
            f"per setting, {cj['machine']['torch_threads']} torch thread(s), load average "
