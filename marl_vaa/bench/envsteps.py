@@ -370,10 +370,14 @@ def to_markdown(data: dict, command: str, curves_md: str | None = None) -> str:
                          f"{t['hidden']} | {_f(r['trainer_steps_per_s'])} | {_f(r['core_steps_per_s'])} | "
                          f"{r['ratio']:.2f}x | {r['rollout_s']:.3f} ({r['core_s']:.3f}) | {r['learn_s']:.3f} "
                          f"({r.get('lstm_share_of_learn', float('nan')):.0%}) | {r['oracle_s']:.3f} |")
-        lines += ["", "Target: trainer >= 0.5x the core at the same N and B. Where the time goes: the LSTM "
-                      "forward + backward over the BPTT chunks, once per epoch, is most of the learning phase; the "
-                      "rollout adds the actor and critic steps to the core's own time. Fewer epochs over more "
-                      "minibatches and a smaller LSTM cut the first, a smaller LSTM the second"
+        short = [Path(r["config"]).name for r in data["trainer"] if r["ratio"] < 0.5]
+        met = f"met for {len(data['trainer']) - len(short)} of {len(data['trainer'])} configs" + (
+            f" (not met: {', '.join(short)})" if short else "")
+        lines += ["", f"Target: trainer >= 0.5x the core at the same N and B: **{met}**. Where the time goes: the LSTM "
+                      "forward + backward over the BPTT chunks, once per epoch, is the largest part of the learning "
+                      "phase (the Beta log-probability and entropy come next); the rollout adds the actor and critic "
+                      "steps and the logging oracle to the core's own time. Fewer epochs cut the first where the "
+                      "learning curve in env steps allows it"
                       + (" (learning curves below)." if curves_md else "."), ""]
     if curves_md:
         lines += [curves_md.rstrip(), ""]
@@ -480,8 +484,9 @@ def _curves_section(cj: dict, path: str, table: str, markdown_path=None) -> str:
     s = cj["settings"]
     desc = "; ".join(f"`{k}`: " + (", ".join(f"{kk}={vv}" for kk, vv in v.items()) or "the config's own values")
                      for k, v in s.items())
-    out = [f"### {Path(cj['config']).name}", "",
-           f"`{cj.get('command', 'python -m marl_vaa.bench.trainer curves')}`: seed 0, {cj['env_steps']:,} env steps "
+    out = [f"### {Path(cj['config']).name}" + (f", seed {cj['seed']}" if cj.get("seed", 0) else ""), "",
+           f"`{cj.get('command', 'python -m marl_vaa.bench.trainer curves')}`: seed {cj.get('seed', 0)}, "
+           f"{cj['env_steps']:,} env steps "
            f"per setting, {cj['machine']['torch_threads']} torch thread(s), load average "
            f"{', '.join(map(str, cj['machine']['load_average']))} at the start. Settings: {desc}.", "", table]
     png = Path(path).with_suffix(".png")

@@ -3,6 +3,8 @@
     python -m marl_vaa.bench.trainer speed --config configs/mappo-paper-16.yaml
     python -m marl_vaa.bench.trainer curves --config configs/mappo-paper-8.yaml --env-steps 128000 \\
         --setting before:epochs=10,minibatches=1,oracle_every=10 --setting after: --json out.json
+    python -m marl_vaa.bench.trainer curves --config configs/mappo-paper-8.yaml --baseline old=old.json \\
+        --setting after: --json out.json   # old.json: the same command run by an older commit
 
 ``speed`` times one ``RecurrentPPO.update()`` (rollout + learning, B x T env steps) against T steps
 of a SwarmVectorEnv of the same config alone, interleaved in one process, and splits the trainer's
@@ -130,16 +132,30 @@ def curve(config: str, overrides: dict, env_steps: int, sets=None, device=None) 
     while trainer.global_step < cfg.total_env_steps:
         st = trainer.update()
         rows.append({"env_steps": trainer.global_step, "D_dB": st["D_dB"], "M_dB": st["M_dB"],
-                     "reward_mean": st["reward_mean"], "wall_time_s": time.perf_counter() - t0})
+                     "reward_mean": st["reward_mean"], "approx_kl": st["loss/approx_kl"],
+                     "learning_rate": st["learning_rate"], "wall_time_s": time.perf_counter() - t0})
     print(f"{config} {overrides}: {rows[-1]['env_steps']} env steps in {rows[-1]['wall_time_s']:.0f} s, "
           f"final D {rows[-1]['D_dB']:.2f} dB", file=sys.stderr, flush=True)
     return rows
 
 
-def curves(config: str, settings: dict[str, dict], env_steps: int, sets=None, device=None) -> dict:
-    """Learning curves of every setting (same config and seed), in env steps."""
-    return {"config": config, "env_steps": env_steps, "settings": settings, "machine": machine(device),
-            "curves": {name: curve(config, over, env_steps, sets, device) for name, over in settings.items()}}
+def curves(config: str, settings: dict[str, dict], env_steps: int, sets=None, device=None,
+           baselines: Optional[dict[str, str]] = None) -> dict:
+    """Learning curves of every setting (same config and seed), in env steps. ``baselines`` maps a name
+    to an earlier ``curves --json`` file (e.g. made by an older version of the code) whose one curve
+    is shown first under that name."""
+    out = {"config": config, "env_steps": env_steps, "seed": _load(config, sets=sets).seed, "settings": {},
+           "machine": machine(device), "curves": {}}
+    for name, path in (baselines or {}).items():
+        prev = json.loads(Path(path).read_text())
+        if len(prev.get("curves", {})) != 1 or Path(prev.get("config", "")).name != Path(config).name:
+            raise ValueError(f"--baseline {name}={path}: expected a curves JSON of {Path(config).name} with one "
+                             f"curve, got {Path(prev.get('config', '?')).name} with {len(prev.get('curves', {}))}")
+        out["settings"][name] = {"from": f"{path} ({prev.get('command', '?')})"}
+        out["curves"][name] = next(iter(prev["curves"].values()))
+    out["settings"].update(settings)
+    out["curves"].update({name: curve(config, over, env_steps, sets, device) for name, over in settings.items()})
+    return out
 
 
 def at_marks(rows: list[dict], marks: list[int], key: str = "D_dB", window: int = 5) -> list[float]:
@@ -163,8 +179,16 @@ def curves_markdown(data: dict, n_marks: int = 8, window: int = 5) -> str:
     for i, m in enumerate(marks):
         lines.append(f"| {m} | " + " | ".join(f"{cols[n][0][i]:.2f} | {cols[n][1][i]:.2f}" for n in names) + " |")
     walls = ", ".join(f"{n}: {data['curves'][n][-1]['wall_time_s']:.0f} s" for n in names)
+
+    def late(rows, key):  # mean over the updates in the last quarter of the shortest run's env steps
+        vals = [r[key] for r in rows if 0.75 * last < r["env_steps"] <= last]
+        return sum(vals) / len(vals) if vals else float("nan")
+
+    lates = "; ".join(f"{n}: D {late(data['curves'][n], 'D_dB'):.2f}, M {late(data['curves'][n], 'M_dB'):.2f}, "
+                      f"reward {late(data['curves'][n], 'reward_mean'):.2f}" for n in names)
     lines += ["", f"Each value: mean over the last {window} updates up to the mark (policy sampled during the "
-                  f"rollout). Wall time of the whole run: {walls}."]
+                  f"rollout). Over the last quarter ({round(0.75 * last):,}-{last:,} env steps), mean per update "
+                  f"(dB): {lates}. Wall time of the whole run: {walls}."]
     return "\n".join(lines) + "\n"
 
 
@@ -202,6 +226,9 @@ def main(argv=None) -> None:
     c.add_argument("--config", required=True)
     c.add_argument("--env-steps", type=int, default=128_000)
     c.add_argument("--setting", action="append", required=True, help="NAME:key=value,... (train overrides)")
+    c.add_argument("--baseline", action="append", default=None,
+                   help="NAME=FILE: also show the one curve of an earlier `curves --json` FILE (e.g. made by an "
+                        "older version of the code, same config and seed) first, as NAME (repeatable)")
     c.add_argument("--png", default=None)
     for q in (s, c):
         q.add_argument("--set", action="append", default=None, help="dotted override of the config, e.g. train.num_envs=16")
@@ -218,7 +245,13 @@ def main(argv=None) -> None:
             for r in out["rows"]:
                 print(json.dumps({k: round(v, 3) if isinstance(v, float) else v for k, v in r.items()}), flush=True)
         else:
-            out = curves(a.config, dict(parse_setting(t) for t in a.setting), a.env_steps, a.set, a.device)
+            base = {}
+            for item in a.baseline or []:
+                name, eq, path = item.partition("=")
+                if not (name and eq and path):
+                    raise ValueError(f"--baseline {item!r}: expected NAME=FILE")
+                base[name] = path
+            out = curves(a.config, dict(parse_setting(t) for t in a.setting), a.env_steps, a.set, a.device, base)
             out["command"] = "python -m marl_vaa.bench.trainer " + " ".join(sys.argv[1:] if argv is None else argv)
             print(curves_markdown(out))
     except (ValueError, FileNotFoundError) as e:
