@@ -13,6 +13,8 @@ from ..evaluate import mean_ci
 # the metrics aggregated for every table, in table order (units: dB, unitless, per episode, ms)
 METRICS = ("D_dB", "M_dB", "M_refined_dB", "M_heldout_dB", "reward", "recovery_fraction", "separation_violations",
            "latency_ms_per_decision")
+#: recovery relative to the realistic setting's ceiling (the clairvoyant reference), where it is evaluated
+CEILING_KEY = "recovery_vs_ceiling"
 
 
 @dataclass
@@ -69,8 +71,11 @@ def aggregate(cells_by_seed: dict, key: str) -> MetricEstimate:
 
 
 def summarise(cells_by_seed: dict) -> dict:
-    """{metric: MetricEstimate} for every metric of METRICS."""
-    return {k: aggregate(cells_by_seed, k) for k in METRICS}
+    """{metric: MetricEstimate} for every metric of METRICS (and CEILING_KEY where the cells carry it)."""
+    out = {k: aggregate(cells_by_seed, k) for k in METRICS}
+    if any(CEILING_KEY in c["summary"] for cells in cells_by_seed.values() for c in cells):
+        out[CEILING_KEY] = aggregate(cells_by_seed, CEILING_KEY)
+    return out
 
 
 def estimate_of(values) -> MetricEstimate:

@@ -8,12 +8,38 @@ from typing import Optional
 from .cells import CellCache
 from .plan import cross_size_pairs, cross_wind_sources, policies, sources
 from .spec import Experiment, Scenario
-from .stats import summarise
+from ..physics.beam import recovery_fraction
+from .stats import CEILING_KEY, summarise
 
 
-def estimates(cells: CellCache, srcs: dict, scenarios: list[Scenario]) -> dict:
-    """{metric: MetricEstimate} of the sources {seed: source} over ``scenarios``, from cached cells only."""
-    return summarise({seed: [cells.get(src, sc) for sc in scenarios] for seed, src in srcs.items()})
+#: the fixed policy whose D is the ceiling of the realistic setting (every true future position over the hold)
+CEILING = "clairvoyant"
+
+
+def with_ceiling(cell: dict, ceiling: dict) -> dict:
+    """``cell`` with ``recovery_vs_ceiling`` = (D - D_static) / (D_ceiling - D_static) (dB values) added to its
+    summary and episodes, from the ``ceiling`` policy's cell on the same scenario (the same held-out episodes);
+    nan where the ceiling gains less than MIN_GAP_DB over static."""
+    s = dict(cell["summary"])
+    s[CEILING_KEY] = recovery_fraction(s["D_dB"], s["static_D_dB"], ceiling["summary"]["D_dB"])
+    eps = [dict(e, **{CEILING_KEY: recovery_fraction(e["D_dB"], e["static_D_dB"], c["D_dB"])})
+           for e, c in zip(cell["episodes"], ceiling["episodes"])]
+    return {**cell, "summary": s, "episodes": eps}
+
+
+def estimates(cells: CellCache, srcs: dict, scenarios: list[Scenario], ceiling: Optional[str] = None) -> dict:
+    """{metric: MetricEstimate} of the sources {seed: source} over ``scenarios``, from cached cells only; with
+    ``ceiling`` (a fixed policy evaluated on the same scenarios) also the recovery relative to its D."""
+    by_seed = {seed: [cells.get(src, sc) for sc in scenarios] for seed, src in srcs.items()}
+    if ceiling is not None:
+        tops = [cells.get(ceiling, sc) for sc in scenarios]
+        by_seed = {seed: [with_ceiling(c, t) for c, t in zip(cs, tops)] for seed, cs in by_seed.items()}
+    return summarise(by_seed)
+
+
+def ceiling_of(exp: Experiment, preset: str) -> Optional[str]:
+    """:data:`CEILING` where the experiment evaluates it on ``preset``, else None."""
+    return CEILING if CEILING in exp.fixed_policies and exp.on_preset(CEILING, preset) else None
 
 
 def preset_tables(exp: Experiment, cells: CellCache, preset: str, motion: Optional[str] = None) -> dict:
@@ -21,13 +47,14 @@ def preset_tables(exp: Experiment, cells: CellCache, preset: str, motion: Option
     "overall": {policy: ... over the grid}} for ``preset`` under ``motion`` (a Scenario motion field:
     None is the base motion), every policy compared on ``preset``."""
     by_wind, by_ws, overall = {}, {}, {}
+    top = ceiling_of(exp, preset)
     for p in policies(exp, preset):
         src = sources(exp, p, preset)
         for w in exp.winds:
             for v in exp.speeds:
-                by_ws[(p, w, v)] = estimates(cells, src, [Scenario(preset, w, v, motion=motion)])
-            by_wind[(p, w)] = estimates(cells, src, [Scenario(preset, w, v, motion=motion) for v in exp.speeds])
-        overall[p] = estimates(cells, src, exp.grid(preset, motion))
+                by_ws[(p, w, v)] = estimates(cells, src, [Scenario(preset, w, v, motion=motion)], top)
+            by_wind[(p, w)] = estimates(cells, src, [Scenario(preset, w, v, motion=motion) for v in exp.speeds], top)
+        overall[p] = estimates(cells, src, exp.grid(preset, motion), top)
     return {"by_wind": by_wind, "by_ws": by_ws, "overall": overall}
 
 

@@ -18,7 +18,7 @@ from ..experiments.plan import policies, sources
 from ..experiments.runner import RunTimes, progress_bar
 from ..experiments.runs import plain_yaml, run_meta, stop_reason, stored_train_seconds
 from ..experiments.spec import EXACT, PHASOR_POLICIES, Experiment, Scenario, n_uavs_of
-from ..experiments.stats import METRICS, MetricEstimate, estimate_of
+from ..experiments.stats import CEILING_KEY, METRICS, MetricEstimate, estimate_of
 from ..experiments.tables import best_learned, generalisation_tables, preset_tables
 from ..experiments.traces import episode_trace
 from ..runio import atomic_write_text, read_progress
@@ -31,6 +31,7 @@ from .text import format_mean_ci, metric_notes, provenance
 METRIC_LABELS = {"D_dB": "D (dB, higher better)", "M_dB": "M train sampler (dB, lower better)",
                  "M_refined_dB": "M refined (dB, lower better)", "M_heldout_dB": "M held-out (dB, lower better)",
                  "reward": "reward (higher better)", "recovery_fraction": "recovery fraction (0-1, higher better)",
+                 "recovery_vs_ceiling": "recovery vs clairvoyant (0-1, higher better)",
                  "separation_violations": "separation violations / episode (lower better)",
                  "latency_ms_per_decision": "latency (ms / decision, lower better)"}
 MODEL_SECTION_9 = "docs/model.md, section 9 (The paper's reported numbers vs ours)"
@@ -47,7 +48,7 @@ def format_estimate(est: MetricEstimate, digits: int = 2) -> str:
 
 
 def _digits(metric: str) -> int:
-    return 3 if metric in ("latency_ms_per_decision", "recovery_fraction") else 2
+    return 3 if metric in ("latency_ms_per_decision", "recovery_fraction", "recovery_vs_ceiling") else 2
 
 
 class ComparisonReport:
@@ -167,14 +168,15 @@ class ComparisonReport:
                 L.append(f"| {label(p)} | " + " | ".join(format_estimate(r["by_wind"][(p, w)][mk]) for w in exp.winds)
                          + f" | {format_estimate(r['overall'][p][mk])} |")
             L += ["", metric_notes([mk]), ""]
+        keys = METRICS + ((CEILING_KEY,) if any(CEILING_KEY in r["overall"][p] for p in pols) else ())
         L += [f"### Overall ({len(exp.winds)} wind types x {len(exp.speeds)} speeds)", "",
-              "| policy | seeds | " + " | ".join(METRIC_LABELS[k] for k in METRICS) + " |", "|---" * (len(METRICS) + 2) + "|"]
+              "| policy | seeds | " + " | ".join(METRIC_LABELS[k] for k in keys) + " |", "|---" * (len(keys) + 2) + "|"]
         for p in pols:
             o = r["overall"][p]
             ns = o["D_dB"].n_seeds
             L.append(f"| {label(p)} | {ns if p in exp.learned() else '- (fixed)'} | "
-                     + " | ".join(format_estimate(o[k], _digits(k)) for k in METRICS) + " |")
-        L += ["", metric_notes(METRICS), "",
+                     + " | ".join(format_estimate(o[k], _digits(k)) for k in keys) + " |")
+        L += ["", metric_notes(keys), "",
               f"Episodes per cell: {exp.episodes} ({exp.refined_episodes} with refined / held-out M).", ""]
         figs = r["figs"]
         if "training" in figs:

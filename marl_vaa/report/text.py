@@ -17,6 +17,8 @@ METRIC_NOTES = {
     "reward": "reward: the training reward per step (unitless), higher is better",
     "recovery_fraction": "recovery fraction: (D - D_static) / (D_oracle - D_static), unitless, 0 = no recovery, "
                          "1 = the oracle's D, higher is better",
+    "recovery_vs_ceiling": "recovery vs clairvoyant: (D - D_static) / (D_clairvoyant - D_static), unitless, 1 = the "
+                           "clairvoyant ceiling (every true future position over the hold), higher is better",
     "separation_violations": "separation violations: UAV pairs closer than d_min per episode, lower is better",
     "latency_ms_per_decision": "latency: ms per decision of the whole swarm, lower is better",
 }
