@@ -18,6 +18,7 @@ import torch
 import yaml
 
 from ..train import RECURRENT_ALGOS, TrainConfig
+from ..yaml_input import load_yaml
 from .spec import Experiment, RunSpec
 
 # trainer(train_config, resume_dir=None, progress=False) -> policy path; marl_vaa.train.train is one
@@ -51,7 +52,7 @@ def config_diff(run_dir: Path, tc: TrainConfig) -> list[str]:
     p = Path(run_dir) / "config.yaml"
     if not p.is_file():
         return []
-    saved = yaml.safe_load(p.read_text()) or {}
+    saved = load_yaml(p.read_text()) or {}
     want = tc.to_dict()
     diffs = []
     for k in ("algo", "seed", "env", "train"):
@@ -85,7 +86,8 @@ def ensure_trained(exp: Experiment, spec: RunSpec, out: Path, trainer: Trainer, 
         log(f"[train] {spec.label}: resuming from {ckpt}")
         trainer(tc, resume_dir=run_dir, progress=progress)
     else:
-        log(f"[train] {spec.label}: training ({', '.join(f'{k}={v}' for k, v in exp.train_budget.get(spec.algo, {}).items())})")
+        budget = exp.variants[spec.variant].train_for(spec.preset) if spec.variant else exp.train_budget.get(spec.algo, {})
+        log(f"[train] {spec.label}: training ({', '.join(f'{k}={v}' for k, v in budget.items())})")
         trainer(tc, progress=progress, overwrite=True)  # an unfinished or stale run of this cell: start again
     log(f"[train] {spec.label}: done in {time.perf_counter() - t0:.0f} s")
     return run_dir

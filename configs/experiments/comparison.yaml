@@ -1,0 +1,137 @@
+# The comparison on both problem settings: the paper's (paper-8, paper-16: the beam scored at the decision
+# instant, exact estimates) and the realistic one (realistic-8, realistic-16: the beam scored over the
+# 0.5 s hold, RTK-like noisy estimates; docs/model.md, section 7). Every policy is evaluated under position
+# hold and under drift (the paper's motion assumption), on the same 20 held-out episodes per cell.
+# Learned policies are variants (algorithm + base config + env / train overrides), so that each has its
+# own seeds: 5 for the realistic setting's headline learners (MAPPO with the shared centroid and with the
+# shared phasor, PPO-LA with the flat and with the shared-parameter actor), 3 everywhere else. The SB3
+# baselines reuse the paper presets' hyperparameter files on the realistic presets (their env block is
+# replaced by the preset + train_env anyway). Ablations (no LSTM, no wind estimate) at realistic-8 only.
+#
+# Run it as two workers of about equal load at the same time (one torch thread each), then one pass that
+# reuses everything, adds the cross-size cells and figures and writes the report:
+#   marl-vaa compare --config configs/experiments/comparison.yaml --out out/comparison --presets realistic-8,paper-8 &
+#   marl-vaa compare --config configs/experiments/comparison.yaml --out out/comparison --presets realistic-16,paper-16
+#   wait; marl-vaa compare --config configs/experiments/comparison.yaml --out out/comparison
+# Resumable: rerun after an interruption (across several sittings); finished runs and cells are reused,
+# unfinished recurrent runs resume from their checkpoint; a changed config for a finished run is refused.
+# `marl-vaa compare --config configs/experiments/comparison.yaml --plan` lists the 122 runs and the cells.
+#
+# Cost, measured with configs/experiments/eval_cost.yaml (its header has the command) on this 2-core machine
+# on 2026-12-14, one torch thread, under a load average of ~5 from other jobs (timings vary ~2x with it):
+# - seconds per evaluation cell (20 episodes + 1 refined episode; dryden 6 m/s; hold / drift):
+#     paper-8      learned policies and rules 1.1-4.1 / 3.1-8.1, oracle 6.1 / 9.7
+#     paper-16     learned policies and rules 0.8-1.6 / 1.9-3.6, oracle 2.0 / 3.4
+#     realistic-8  learned policies and rules 1.7-2.8 / 2.4-3.6, oracle 2.3 / 2.6, clairvoyant 37 / 42
+#     realistic-16 learned policies and rules 3.3-4.9 / 3.0-5.0, oracle 5.8 / 5.7, clairvoyant 130 / 125
+#   (clairvoyant on the paper presets: 19-36 s; it is evaluated on the realistic presets only).
+# - training env-steps/s (16k-step runs of this config's training env): MAPPO paper-8 1515, paper-16 496,
+#   realistic-8 422, realistic-16 486; PPO-LA flat / shared paper-8 1344 / 914, paper-16 494 / 464,
+#   realistic-8 562 / 415, realistic-16 381 / 512 (a run alone on a quiet core measured 820-1220 on the
+#   realistic presets and paper-16).
+# Estimate (runs x env steps / those rates, SB3 ~80-100 s per run as in paper.yaml; cells x seconds):
+#   worker realistic-8,paper-8: training 2-4.5 h (realistic-8 20 headline runs x 192k steps, 6 ablation
+#     and 4 cross-wind runs, paper-8 12 runs x 96k, 24 SB3 runs); evaluation ~2 h (1080 + 720 main cells,
+#     252 sweep cells). About 4-6.5 h.
+#   worker realistic-16,paper-16: training 2-4.2 h (realistic-16 20 x 192k, paper-16 12 x 96k, 24 SB3
+#     runs); evaluation ~2.6 h (936 + 720 main cells, of which the clairvoyant's 24 at realistic-16 ~50 min;
+#     236 sweep cells). About 4.5-7 h.
+#   final pass: 128 cross-size cells, episode traces, figures, report: ~20 min.
+# Whole experiment: about 6 h wall on 2 cores (4.5-7 h with the load; two workers, ~12 core-hours).
+# With a cluster (marl-vaa compare --executor ray --address auto), raise the realistic headline budgets
+# (train.total_env_steps, toward the 2M of configs/mappo-realistic-8.yaml), the SB3 budgets (undertrained
+# here), the ablations' budgets and seeds, and the paper learners' budgets; that is a changed config: use
+# another --out.
+name: comparison
+algos: []
+fixed_policies: [static, phase_rule, consensus_rule, kalman_rule, kalman_consensus_rule, oracle, clairvoyant]
+fixed_presets: {clairvoyant: [realistic-8, realistic-16]}   # the ceiling of the realistic setting (interval scoring)
+presets: [paper-8, paper-16, realistic-8, realistic-16]
+seeds: [0, 1, 2]                 # the SB3 baselines and the ablations
+torch_threads: 1
+train_env:                       # randomised wind (type and speed drawn per episode), position hold
+  motion: hold
+  reward: db
+  info_oracle: false             # the recurrent trainer samples the oracle every train.oracle_every steps
+  wind: random
+  wind_params:
+    types: [constant, shear, paper_turbulence, dryden, gust]
+    speed_range: [2.0, 10.0]
+    type_params: {dryden: {intensity: moderate}}
+variants:
+  # headline learners: 5 seeds in the realistic setting, 3 in the paper's
+  mappo_centroid:                # the preset's sharing: the shared phase centre (centroid) + wind estimate
+    algo: mappo
+    seeds: &headline_seeds {paper-8: [0, 1, 2], paper-16: [0, 1, 2], realistic-8: [0, 1, 2, 3, 4], realistic-16: [0, 1, 2, 3, 4]}
+    train: &mappo_budget {total_env_steps: 192000, max_wall_time_s: 3600}   # 120 updates of 32 envs x 50 steps
+    preset_train: &paper_budget {paper-8: {total_env_steps: 96000}, paper-16: {total_env_steps: 96000}}   # 60 updates
+  mappo_phasor:                  # plus the swarm's mean phasor (exact mean in training)
+    algo: mappo
+    env: {shared: phasor}
+    seeds: *headline_seeds
+    train: *mappo_budget
+    preset_train: *paper_budget
+  ppo_la_flat:                   # the paper's centralised PPO-LA (configs/ppo_la-<preset>.yaml)
+    algo: ppo_la
+    seeds: *headline_seeds
+    train: &ppo_la_budget {total_env_steps: 192000, max_wall_time_s: 3600}   # the same env steps as MAPPO
+    preset_train: *paper_budget
+  ppo_la_shared:                 # one per-UAV head + a mean-pooled swarm summary
+    config: ppo_la_shared        # configs/ppo_la_shared-<preset>.yaml
+    seeds: *headline_seeds
+    train: *ppo_la_budget
+    preset_train: *paper_budget
+  # SB3 baselines: short, stated budgets (undertrained; see the report's training table)
+  sb3_ppo:
+    algo: ppo
+    config: &sb3_ppo {paper-8: ppo-paper-8, paper-16: ppo-paper-16, realistic-8: ppo-paper-8, realistic-16: ppo-paper-16}
+    train: {total_env_steps: 50000, max_wall_time_s: 900}
+  sb3_ddpg:
+    algo: ddpg
+    config: {paper-8: ddpg-paper-8, paper-16: ddpg-paper-16, realistic-8: ddpg-paper-8, realistic-16: ddpg-paper-16}
+    train: {total_env_steps: 30000, max_wall_time_s: 900}
+  sb3_sac:
+    algo: sac
+    config: {paper-8: sac-paper-8, paper-16: sac-paper-16, realistic-8: sac-paper-8, realistic-16: sac-paper-16}
+    train: {total_env_steps: 30000, max_wall_time_s: 900}
+  sb3_dqn:
+    algo: dqn
+    config: {paper-8: dqn-paper-8, paper-16: dqn-paper-16, realistic-8: dqn-paper-8, realistic-16: dqn-paper-16}
+    train: {total_env_steps: 12000, max_wall_time_s: 900}
+  # ablations at realistic-8 only: what memory buys, whether the wind estimate is used
+  mappo_mlp:
+    algo: mappo
+    presets: [realistic-8]
+    train: {recurrent: false, total_env_steps: 96000, max_wall_time_s: 1800}
+  mappo_no_wind:
+    algo: mappo
+    presets: [realistic-8]
+    train: {wind_input: zeros, total_env_steps: 96000, max_wall_time_s: 1800}
+eval:
+  episodes: 20
+  winds: [constant, shear, dryden, schedule]
+  speeds: [3.0, 6.0, 9.0]
+  motions: [hold, drift]         # hold: the realistic assumption; drift: the paper's (steady winds degrade the beam)
+  refined_episodes: 1            # refined / held-out M on the first episode of each cell
+  wind_params:
+    dryden: {intensity: moderate}
+    schedule: {segments: [[0.0, constant], [33.0, shear], [66.0, dryden, {intensity: moderate}]]}
+generalisation:
+  wind: dryden                   # reference scenario of the sweeps; cross-size / cross-wind use every wind
+  speed: 6.0
+  motion: hold
+  cross_size: [[paper-8, paper-16], [realistic-8, realistic-16]]   # 8 -> 16 and back within each setting
+  cross_size_policies: [mappo_centroid, mappo_phasor]
+  cross_wind: {policy: mappo_centroid, winds: [dryden, shear], presets: [realistic-8], seeds: [0, 1]}
+  noise:                         # swept one at a time from the preset's own value (realistic: 1 cm, 1 cm, 0)
+    position_noise: [0.0, 0.01, 0.02]        # white position-estimate noise (m)
+    position_bias_sigma: [0.0, 0.01, 0.02]   # Gauss-Markov position-estimate bias (m)
+    obs_delay_steps: [0, 1, 2]               # observation age (decision steps of 0.5 s)
+  noise_policies: [mappo_centroid, mappo_phasor, ppo_la_shared, phase_rule, kalman_rule, consensus_rule]
+  consensus:                     # the decentralisation trade-off
+    rounds: [0, 1, 2, 5, exact]
+    comm_range: [25.0, 40.0]     # m: at 25 m the graph of realistic-8 is connected in ~60% of swarms, at 40 m in ~99%
+    policies: [mappo_phasor, consensus_rule, kalman_consensus_rule]
+    references: [ppo_la_flat, ppo_la_shared, oracle, clairvoyant]
+    presets: [realistic-8, realistic-16]
+paper_values: {swarms: 20, seed: 2025}
