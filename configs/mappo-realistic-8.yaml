@@ -17,7 +17,7 @@ train:
   gae_lambda: 0.95
   lr: 0.003
   lr_schedule: constant
-  epochs: 3
+  epochs: 6             # 3 learnt slower: at 400k env steps D 0.53 vs 0.40 dB, reward -3.66 vs -3.99, every seed better (docs/training.md)
   minibatches: 4
   clip_coef: 0.2
   value_clip: 0.2
