@@ -17,7 +17,7 @@ train:
   gae_lambda: 0.95
   lr: 0.003
   lr_schedule: constant
-  epochs: 3
+  epochs: 3             # 6 learnt slower on one seed at 400k env steps (docs/training.md), unlike at 8 UAVs
   minibatches: 4
   clip_coef: 0.2
   value_clip: 0.2
