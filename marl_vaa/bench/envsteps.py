@@ -283,14 +283,23 @@ def to_markdown(data: dict, command: str, curves_md: str | None = None) -> str:
     """The docs/performance.md page from a bench JSON (``curves_md``: the learning-curve section)."""
     m, ma = data["machine"], data.get("machine_after", data["machine"])
     dev = m["device"] + (f" ({m['gpu']})" if "gpu" in m else "")
-    lines = [
-        "# Simulator and trainer performance", "",
-        f"Produced by `{command}` on {data['date']}: {m['cpu_cores']} CPU cores ({m['processor']}), torch {m['torch']}, "
-        f"**{m['torch_threads']} torch thread(s)**, device {dev}. **Load average** (1, 5, 15 min) "
-        f"{', '.join(map(str, m['load_average']))} at the start and {', '.join(map(str, ma['load_average']))} at the "
-        f"end: the machine was shared with other jobs, so absolute rates move with the load; each ratio below "
-        f"comes from its two sides timed in alternation in one process (best of {data['repeats']} repeats of at "
-        f"least {data['min_time_s']} s each), which is what makes it comparable across runs.", "",
+    present = [k for k in SECTIONS if data.get(k)]
+    remeasured = present and all(k in data.get("sections_meta", {}) for k in present)
+    if remeasured:  # every section was measured apart: each names its own command, date and load
+        head = (f"{m['cpu_cores']} CPU cores ({m['processor']}), torch {m['torch']}, device {dev}. Each section was "
+                "measured on its own and names its command, date, torch threads and load average; the machine was "
+                "shared with other jobs, so absolute rates move with the load, and each ratio comes from its two sides "
+                "timed in alternation in one process (best of several repeats), which is what makes it comparable "
+                "across runs. The page is rendered from the bench JSON: `python -m marl_vaa.bench --from-json JSON "
+                "--markdown PAGE`, with the `--curves-json` files of the learning-curve sections.")
+    else:
+        head = (f"Produced by `{command}` on {data['date']}: {m['cpu_cores']} CPU cores ({m['processor']}), torch "
+                f"{m['torch']}, **{m['torch_threads']} torch thread(s)**, device {dev}. **Load average** (1, 5, 15 min) "
+                f"{', '.join(map(str, m['load_average']))} at the start and {', '.join(map(str, ma['load_average']))} "
+                f"at the end: the machine was shared with other jobs, so absolute rates move with the load; each ratio "
+                f"below comes from its two sides timed in alternation in one process (best of {data['repeats']} "
+                f"repeats of at least {data['min_time_s']} s each), which is what makes it comparable across runs.")
+    lines = ["# Simulator and trainer performance", "", head, "",
         "Scenario: paper-N preset, moderate Dryden turbulence, position hold, M on the 4096-direction antipodal "
         "Fibonacci training sampler, oracle off (as in training). Env-steps/s = environment transitions per second "
         "(one transition moves all N UAVs).", ""]
@@ -320,7 +329,8 @@ def to_markdown(data: dict, command: str, curves_md: str | None = None) -> str:
         lines.append("")
     if data.get("split"):
         sp = data["split"]
-        lines += [*_section_note(data, "split"),
+        same = data.get("sections_meta", {}).get("split") == data.get("sections_meta", {}).get("core")
+        lines += [*([] if same else _section_note(data, "split")),
                   f"Where one core step goes at N = {sp['N']}, B = {sp['B']} (section `split`: "
                   f"self CPU time per torch operator over {sp['steps']} steps under torch.profiler, which inflates "
                   "the many small kernels somewhat):", "",
@@ -352,7 +362,9 @@ def to_markdown(data: dict, command: str, curves_md: str | None = None) -> str:
                           "A B = 1 step is a few hundred small kernels that a second thread cannot split usefully; "
                           "on a busy machine it mostly waits for a core: single-env users (SuperSuit, RLlib "
                           "workers) are better served by `torch.set_num_threads(1)` per process."
-                          if max(pz, gy) < 1.0 else "Here a second thread helped.")]
+                          if max(pz, gy) < 0.95 else "Here a second thread helped." if min(pz, gy) > 1.05 else
+                          "Here a second thread made no real difference (within 5%); one thread per process leaves "
+                          "the other core to other work.")]
         lines.append("")
     if data.get("trainer"):
         lines += ["## Recurrent trainer against the core", "", *_section_note(data, "trainer"),
