@@ -53,3 +53,13 @@ def cli_error(main, argv, capsys) -> str:
 def refuse(capsys):
     """``refuse(main, argv)`` -> the one-line error of a command given bad input (see :func:`cli_error`)."""
     return lambda main, argv: cli_error(main, argv, capsys)
+
+
+def no_train(*a, **k):
+    """A trainer for a comparison that must reuse its finished runs."""
+    raise AssertionError("train must not be called for a finished run")
+
+
+def no_eval(*a, **k):
+    """An evaluator for a comparison that must reuse its cached cells."""
+    raise AssertionError("cached cells must not be re-evaluated")

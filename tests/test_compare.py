@@ -12,6 +12,7 @@ from marl_vaa import compare
 from marl_vaa.evaluate import evaluate_policy
 from marl_vaa.experiments import Runner, RunSpec, Scenario, load_experiment, run_finished
 from marl_vaa.report.comparison import write_report
+from conftest import no_eval, no_train
 
 torch.set_num_threads(1)
 
@@ -96,14 +97,6 @@ def test_training_config_is_base_config_plus_train_env_and_budget():
     assert cfg.wind == "schedule" and cfg.wind_speed == 4.0 and cfg.max_cycles == 10
     assert [s[1] for s in cfg.wind_params["segments"]] == ["constant", "shear", "dryden"]
     assert exp.eval_env_config(Scenario("paper-8", "dryden", 4.0)).wind_params == {"intensity": "moderate"}
-
-
-def no_train(*a, **k):
-    raise AssertionError("train must not be called for a finished run")
-
-
-def no_eval(*a, **k):
-    raise AssertionError("cached cells must not be re-evaluated")
 
 
 def test_micro_experiment_end_to_end_then_reuses_runs_and_cells(tmp_path):

@@ -16,6 +16,7 @@ from marl_vaa.experiments import CellCache, Runner, RunSpec, Scenario, load_expe
 from marl_vaa.experiments.cells import digest, env_key
 from marl_vaa.experiments.plan import consensus_cells, cross_size_cells, preset_cells
 from marl_vaa.experiments.spec import PHASOR_POLICIES
+from conftest import no_eval, no_train
 
 torch.set_num_threads(1)
 ROOT = Path(__file__).resolve().parent.parent
@@ -183,14 +184,6 @@ def test_phasor_policies_are_the_fixed_policies_that_read_the_shared_phasor():
         if any("shared mean phasor" in str(x.message) for x in w):
             readers.add(name)
     assert readers == set(PHASOR_POLICIES)
-
-
-def no_train(*a, **k):
-    raise AssertionError("train must not be called for a finished run")
-
-
-def no_eval(*a, **k):
-    raise AssertionError("cached cells must not be re-evaluated")
 
 
 def test_tiny_comparison_with_motions_a_variant_and_the_sweeps_end_to_end_then_resumes(tmp_path):
