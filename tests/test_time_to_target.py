@@ -38,6 +38,16 @@ def test_page_states_the_ratio_or_its_lower_bound():
     assert "at least **1.3x**" in md and "not within 12,000" in md
 
 
+def test_common_level_is_the_weaker_learners_best():
+    d = _fake(False)
+    d["mappo"]["curve"], d["sb3_ppo"]["curve"] = _rows([0.0, 1.0, 5.0]), _rows([0.0, 2.0, 1.0], step=3000)
+    c = ttt.common_level(d)
+    assert c["common_D_dB"] == 2.0 and c["common_mappo"]["env_steps"] == 3000 and c["common_sb3_ppo"]["env_steps"] == 6000
+    assert c["common_speedup"] == 4.0 / 6.0
+    d.update(c)
+    assert "highest D both learners reach (2.00 dB" in ttt.to_markdown(d, "cmd")
+
+
 def test_sb3_ppo_over_supersuit_logs_a_curve():
     cfg = load_env_config("paper-8", max_cycles=10)
     rows = ttt.sb3_ppo_curve(cfg, num_envs=1, env_steps=64, seed=0, gamma=0.0, n_steps=16, eval_every=32,

@@ -165,8 +165,21 @@ def run(config: str, mappo_env_steps: int, sb3_env_steps: int, eval_every: int =
     out["speedup"] = (b["wall_time_s"] / a["wall_time_s"]) if a["reached"] and b["reached"] else None
     # SB3 still short of the target after all its training time: MAPPO was at least that much sooner
     out["speedup_at_least"] = (b["final_wall_time_s"] / a["wall_time_s"]) if a["reached"] and not b["reached"] else None
+    out.update(common_level(out))
     out["machine_after"] = machine()
     return out
+
+
+def common_level(d: dict) -> dict:
+    """The highest evaluated D both learners reach (the weaker one's best) and when each first reaches it:
+    a level every run decides, reported beside (never instead of) the phase-rule target."""
+    a, b = d["mappo"]["curve"], d["sb3_ppo"]["curve"]
+    if not a or not b:
+        return {"common_D_dB": None}
+    level = min(max(r["D_dB"] for r in a), max(r["D_dB"] for r in b))
+    ra, rb = reach(a, level), reach(b, level)
+    return {"common_D_dB": level, "common_mappo": ra, "common_sb3_ppo": rb,
+            "common_speedup": rb["wall_time_s"] / ra["wall_time_s"] if ra["wall_time_s"] else None}
 
 
 def to_markdown(d: dict, command: str) -> str:
@@ -205,7 +218,19 @@ def to_markdown(d: dict, command: str) -> str:
         f"{d['sb3_ppo']['num_envs']} env copies, n_steps {d['sb3_ppo']['n_steps']}, gamma {d['sb3_ppo']['gamma']} "
         "(the MAPPO config's), SB3's other defaults. Higher D is better.", "",
         "| learner | env-step budget | env-steps/s | env steps to the target | seconds to the target | "
-        "best evaluated D (dB) |", "|---|---|---|---|---|---|", *rows, "", verdict, ""])
+        "best evaluated D (dB) |", "|---|---|---|---|---|---|", *rows, "", verdict, "", *_common_lines(d)])
+
+
+def _common_lines(d: dict) -> list[str]:
+    """The paragraph on the highest level both learners reach (empty for results without it)."""
+    if d.get("common_D_dB") is None:
+        return []
+    a, b = d["common_mappo"], d["common_sb3_ppo"]
+    return [f"Beside the target, the highest D both learners reach ({d['common_D_dB']:.2f} dB, the weaker one's best "
+            f"evaluation): MAPPO first at {a['env_steps']:,} env steps after {a['wall_time_s']:.0f} s of training, "
+            f"SB3 PPO at {b['env_steps']:,} env steps after {b['wall_time_s']:.0f} s: MAPPO on the batched core "
+            f"**{d['common_speedup']:.1f}x** sooner in wall time"
+            + (f", with {a['env_steps'] / b['env_steps']:.2f}x SB3's env steps." if b["env_steps"] else "."), ""]
 
 
 def main(argv=None) -> None:
@@ -230,6 +255,8 @@ def main(argv=None) -> None:
 
     if a.from_json:
         d = json.loads(Path(a.from_json).read_text())
+        if "common_D_dB" not in d:
+            d.update(common_level(d))
     else:
         if not Path(a.config).is_file():
             p.error(f"--config {a.config}: no such file")
