@@ -63,3 +63,20 @@ def no_train(*a, **k):
 def no_eval(*a, **k):
     """An evaluator for a comparison that must reuse its cached cells."""
     raise AssertionError("cached cells must not be re-evaluated")
+
+
+def with_overrides(base: dict, **over) -> dict:
+    """A deep copy of ``base`` with dotted keys set (``eval.episodes=3``); a value of None removes the key."""
+    import copy
+
+    d = copy.deepcopy(base)
+    for k, v in over.items():
+        cur = d
+        keys = k.split(".")
+        for kk in keys[:-1]:
+            cur = cur.setdefault(kk, {})
+        if v is None:
+            cur.pop(keys[-1], None)
+        else:
+            cur[keys[-1]] = v
+    return d

@@ -12,7 +12,7 @@ from marl_vaa import compare
 from marl_vaa.evaluate import evaluate_policy
 from marl_vaa.experiments import Runner, RunSpec, Scenario, load_experiment, run_finished
 from marl_vaa.report.comparison import write_report
-from conftest import no_eval, no_train
+from conftest import no_eval, no_train, with_overrides
 
 torch.set_num_threads(1)
 
@@ -36,14 +36,7 @@ MICRO = {
 
 
 def _exp(**over):
-    d = copy.deepcopy(MICRO)
-    for k, v in over.items():
-        cur = d
-        keys = k.split(".")
-        for kk in keys[:-1]:
-            cur = cur.setdefault(kk, {})
-        cur[keys[-1]] = v
-    return load_experiment(data=d)
+    return load_experiment(data=with_overrides(MICRO, **over))
 
 
 @pytest.mark.parametrize("key,value,match", [

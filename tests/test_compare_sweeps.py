@@ -1,7 +1,6 @@
 """``marl-vaa compare`` beyond the first release: evaluation motions, policy variants, the consensus
 sweep (the decentralisation trade-off), noise and delay sweeps; old configs keep their cache keys."""
 
-import copy
 import hashlib
 import json
 import warnings
@@ -16,7 +15,7 @@ from marl_vaa.experiments import CellCache, Runner, RunSpec, Scenario, load_expe
 from marl_vaa.experiments.cells import digest, env_key
 from marl_vaa.experiments.plan import consensus_cells, cross_size_cells, preset_cells
 from marl_vaa.experiments.spec import PHASOR_POLICIES
-from conftest import no_eval, no_train
+from conftest import no_eval, no_train, with_overrides
 
 torch.set_num_threads(1)
 ROOT = Path(__file__).resolve().parent.parent
@@ -44,17 +43,7 @@ SWEEPS = {
 
 
 def _data(**over):
-    d = copy.deepcopy(SWEEPS)
-    for k, v in over.items():
-        cur = d
-        keys = k.split(".")
-        for kk in keys[:-1]:
-            cur = cur.setdefault(kk, {})
-        if v is None:
-            cur.pop(keys[-1], None)
-        else:
-            cur[keys[-1]] = v
-    return d
+    return with_overrides(SWEEPS, **over)
 
 
 def _exp(**over):
