@@ -40,11 +40,6 @@ def check_packable(n_uavs: int, x_range=(0.0, 50.0), y_range=(0.0, 50.0), z_rang
             f"{need:.4g} m^3 but at most {avail:.4g} m^3 (packing density {PACKING_DENSITY:.4f}) is available")
 
 
-def _pair_dist(positions: torch.Tensor) -> torch.Tensor:
-    diff = positions[:, :, None, :] - positions[:, None, :, :]
-    return diff.norm(dim=-1)
-
-
 def separation_violations(positions: torch.Tensor, d_min: float) -> torch.Tensor:
     """Number of UAV pairs (i < j) closer than ``d_min`` (m), per env: LongTensor [B]."""
     d = pair_distances(positions)
@@ -76,11 +71,11 @@ def deploy_swarm(n_envs: int, n_uavs: int, *, x_range=(0.0, 50.0), y_range=(0.0,
     pos = draw()
     lower = torch.tril(torch.ones(n_uavs, n_uavs, dtype=torch.bool, device=dev), diagonal=-1)
     for _ in range(int(max_tries)):
-        bad = ((_pair_dist(pos) < d_min) & lower).any(dim=2)          # [B,N]: conflicts with an earlier UAV
+        bad = ((pair_distances(pos) < d_min) & lower).any(dim=2)          # [B,N]: conflicts with an earlier UAV
         if not bool(bad.any()):
             return pos
         pos = torch.where(bad[..., None], draw(), pos)
-    n_bad = int(((_pair_dist(pos) < d_min) & lower).any(dim=2).sum())
+    n_bad = int(((pair_distances(pos) < d_min) & lower).any(dim=2).sum())
     raise RuntimeError(
         f"deploy_swarm: could not place {n_uavs} UAVs with d_min={d_min} m in x{tuple(x_range)} "
         f"y{tuple(y_range)} z{tuple(z_range)} after max_tries={max_tries} rounds ({n_bad} UAVs still "
