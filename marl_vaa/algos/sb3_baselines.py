@@ -465,16 +465,18 @@ class SB3Policy(Policy):
 
     Centralised algorithms (ppo, sac, ddpg) map the global state [B, S] to all weights [B, N];
     ``dqn`` maps each UAV's local observation [D] to a level k, weight k / (n_levels - 1)
-    (decentralised: shared parameters, own observation only). Weights are always in [0, 1], so
-    evaluate in the continuous action mode.
+    (decentralised: shared parameters, own observation only). ``shared=True`` makes any model a
+    parameter-shared per-UAV policy over local observations (a model trained through SuperSuit's
+    agent slots, :func:`supersuit_vec_env`); the default is True for dqn only. Weights are always in
+    [0, 1], so evaluate in the continuous action mode.
     """
 
     def __init__(self, model, algo: str, *, n_agents: int, n_levels: int = 11, discrete: bool = False,
-                 zip_bytes: Optional[bytes] = None):
+                 zip_bytes: Optional[bytes] = None, shared: Optional[bool] = None):
         _check_algo(algo)
         self.model, self.algo = model, algo
         self.name = f"sb3_{algo}"
-        self.decentralised = algo == "dqn"
+        self.decentralised = algo == "dqn" if shared is None else bool(shared)
         self.n_agents, self.n_levels, self.discrete = int(n_agents), int(n_levels), bool(discrete or algo == "dqn")
         self._zip = zip_bytes
         self.meta: dict = {}
@@ -498,7 +500,7 @@ class SB3Policy(Policy):
         return self._zip
 
     def act(self, obs, state, core, starts):
-        if self.algo == "dqn":
+        if self.decentralised:
             B, N, D = obs.shape
             x = obs.detach().cpu().numpy().astype(np.float32).reshape(B * N, D)
             out_shape, dev = (B, N), obs.device

@@ -35,7 +35,6 @@ from typing import Optional
 
 import torch
 
-from ..algos.policies import Policy
 from .timing import machine, set_threads
 
 
@@ -81,21 +80,6 @@ def mappo_curve(tc, env_steps: int, eval_every: int, eval_episodes: int) -> list
     return rows
 
 
-class SharedSB3Policy(Policy):
-    """An SB3 model trained over SuperSuit's agent slots, acting for every UAV from its own local observation
-    (deterministic ``predict``; weights clipped to [0, 1])."""
-
-    name, decentralised = "sb3_ppo_shared", True
-
-    def __init__(self, model, n_agents: int):
-        self.model, self.n_agents = model, int(n_agents)
-
-    def act(self, obs, state, core, starts):
-        B, N, D = obs.shape
-        a, _ = self.model.predict(obs.reshape(B * N, D).cpu().numpy(), deterministic=True)
-        return torch.as_tensor(a, dtype=torch.float32).reshape(B, N).clamp(0.0, 1.0).to(obs.device)
-
-
 def sb3_ppo_curve(env_cfg, num_envs: int, env_steps: int, seed: int, gamma: float, n_steps: int,
                   eval_every: int, eval_episodes: int) -> list[dict]:
     """SB3 PPO over SuperSuit for ``env_steps`` swarm transitions; a row (env steps, evaluated D, training
@@ -103,7 +87,7 @@ def sb3_ppo_curve(env_cfg, num_envs: int, env_steps: int, seed: int, gamma: floa
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback
 
-    from ..algos.sb3_baselines import supersuit_vec_env
+    from ..algos.sb3_baselines import SB3Policy, supersuit_vec_env
 
     n = env_cfg.n_uavs
     env = supersuit_vec_env(env_cfg, num_envs, seed)
@@ -130,7 +114,7 @@ def sb3_ppo_curve(env_cfg, num_envs: int, env_steps: int, seed: int, gamma: floa
 
     cb = Curve()
     model = PPO("MlpPolicy", env, n_steps=n_steps, gamma=gamma, seed=seed, device="cpu", verbose=0)
-    policy = SharedSB3Policy(model, n)
+    policy = SB3Policy(model, "ppo", n_agents=n, shared=True)
     model.learn(total_timesteps=env_steps * n, callback=cb)
     if not cb.rows or cb.rows[-1]["env_steps"] < model.num_timesteps // n:
         cb._evaluate(model.num_timesteps // n)
