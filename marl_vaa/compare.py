@@ -21,6 +21,7 @@ from pathlib import Path
 
 from .experiments import Experiment, RunSpec, Runner, Scenario, load_experiment, plan_text, run_finished, run_meta
 from .experiments.ray_runner import make_runner
+from .experiments.store import resumable_files
 
 __all__ = ["main", "Experiment", "RunSpec", "Scenario", "load_experiment", "plan_text", "run_finished", "run_meta"]
 
@@ -51,6 +52,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="with --executor ray: the Ray cluster to join ('auto' or HOST:PORT of `ray start --head`; "
                         "--out must then be on a file system every node shares) (default: start Ray on this "
                         "machine)")
+    p.add_argument("--resumable-files", action="store_true",
+                   help="print the files of --out that a later sitting or another machine needs to resume this "
+                        "experiment (runs' configs, progress and policies, unfinished runs' checkpoints, cells, "
+                        "logs), one path per line, and do nothing else; for example pipe them to "
+                        "`git add -f --pathspec-from-file=-` or `tar -T -` (default: off)")
     p.add_argument("--no-progress", action="store_true",
                    help="no progress bars for training runs, evaluation cells and the report; log lines only "
                         "(default: bars on)")
@@ -67,13 +73,16 @@ def main(argv=None) -> None:
     if a.plan:
         print(plan_text(exp))
         return
+    out = Path(a.out) if a.out else Path("out") / exp.name
+    if a.resumable_files:
+        print("\n".join(str(f) for f in resumable_files(out)))
+        return
     from tqdm.auto import tqdm
 
     from .report.comparison import write_report
 
     progress = not a.no_progress
     log = (lambda s: tqdm.write(s)) if progress else (lambda s: print(s, flush=True))
-    out = Path(a.out) if a.out else Path("out") / exp.name
     only = [x.strip() for x in a.presets.split(",") if x.strip()] if a.presets else None
     try:
         runner = make_runner(a.executor, exp, out, address=a.address, log=log, progress=progress)

@@ -3,6 +3,7 @@ sweep (the decentralisation trade-off), noise and delay sweeps; old configs keep
 
 import hashlib
 import json
+import shutil
 import warnings
 from pathlib import Path
 
@@ -15,6 +16,7 @@ from marl_vaa.experiments import CellCache, Runner, RunSpec, Scenario, load_expe
 from marl_vaa.experiments.cells import digest, env_key
 from marl_vaa.experiments.plan import consensus_cells, cross_size_cells, preset_cells
 from marl_vaa.experiments.spec import PHASOR_POLICIES
+from marl_vaa.experiments.store import resumable_files
 from conftest import no_eval, no_train, with_overrides
 
 torch.set_num_threads(1)
@@ -175,7 +177,13 @@ def test_phasor_policies_are_the_fixed_policies_that_read_the_shared_phasor():
     assert readers == set(PHASOR_POLICIES)
 
 
-def test_tiny_comparison_with_motions_a_variant_and_the_sweeps_end_to_end_then_resumes(tmp_path):
+def capsys_lines(capsys, argv) -> list[str]:
+    capsys.readouterr()
+    compare.main(argv)
+    return capsys.readouterr().out.split()
+
+
+def test_tiny_comparison_with_motions_a_variant_and_the_sweeps_end_to_end_then_resumes(tmp_path, capsys):
     cfg_path = tmp_path / "sweeps.yaml"
     cfg_path.write_text(yaml.safe_dump(SWEEPS))
     out = tmp_path / "out"
@@ -203,6 +211,17 @@ def test_tiny_comparison_with_motions_a_variant_and_the_sweeps_end_to_end_then_r
     runner = Runner(exp, out, trainer=no_train, evaluate=no_eval, reference=no_eval, log=lambda s: None)
     runner.run()
     assert runner.cells.evaluated == 0 and {c: c.stat().st_mtime_ns for c in (out / "cells").rglob("*.json")} == mtimes
+    # a copy of only the resumable files (what a later sitting carries) resumes with nothing to train or evaluate
+    listed = capsys_lines(capsys, ["--config", str(cfg_path), "--out", str(out), "--resumable-files"])
+    assert [Path(x) for x in listed] == resumable_files(out) and (out / "experiment.yaml") in resumable_files(out)
+    copy = tmp_path / "copy"
+    for f in resumable_files(out):
+        (copy / f.relative_to(out)).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(f, copy / f.relative_to(out))
+    assert not list(copy.rglob("events.out.tfevents*")) and not (copy / "report.md").exists()
+    again = Runner(exp, copy, trainer=no_train, evaluate=no_eval, reference=no_eval, log=lambda s: None)
+    again.run()
+    assert again.cells.evaluated == 0 and again.cells.reused > 0
     # a changed variant for a finished run is an error, not a silent reuse
     with pytest.raises(SystemExit, match="different config .*train.total_env_steps"):
         compare.main(["--config", str(cfg_path), "--out", str(out), "--no-progress",

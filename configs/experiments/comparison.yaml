@@ -15,6 +15,9 @@
 #   wait; marl-vaa compare --config configs/experiments/comparison.yaml --out out/comparison
 # Resumable: rerun after an interruption (across several sittings); finished runs and cells are reused,
 # unfinished recurrent runs resume from their checkpoint; a changed config for a finished run is refused.
+# To carry the progress to a later sitting or another machine, only the files listed by
+#   marl-vaa compare --config configs/experiments/comparison.yaml --out out/comparison --resumable-files
+# are needed (pipe them to `tar -T -`, or to `git add -f --pathspec-from-file=-` to keep them in a repository).
 # `marl-vaa compare --config configs/experiments/comparison.yaml --plan` lists the 122 runs and the cells.
 #
 # Cost, measured with configs/experiments/eval_cost.yaml (its header has the command) on this 2-core machine

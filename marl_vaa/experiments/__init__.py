@@ -9,8 +9,8 @@ Modules, one job each: :mod:`.spec` (the YAML schema and its validation), :mod:`
 each table needs), :mod:`.runs` (training-run reuse), :mod:`.cells` (the cell cache), :mod:`.runner`
 (train and evaluate with a trainer and an evaluation function passed in), :mod:`.stats` (mean and
 CI over seeds), :mod:`.tables` (tables read from the cache), :mod:`.traces` (episode traces for the
-figures), :mod:`.paper_values` (the paper's initial values on our swarms) and :mod:`.training_study`
-(the one-seed study of docs/training.md).
+figures), :mod:`.paper_values` (the paper's initial values on our swarms), :mod:`.store` (the files a later
+sitting needs to resume) and :mod:`.training_study` (the one-seed study of docs/training.md).
 """
 
 from .cells import CellCache, MissingCell
