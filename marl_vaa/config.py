@@ -63,7 +63,8 @@ class EnvConfig:
     position_noise: float = 0.0  #: std of each UAV's own position estimate (m)
     wind_speed_noise: float = 0.0  #: std of the shared wind speed estimate (m/s)
     wind_direction_noise: float = 0.0  #: std of the shared wind direction estimate (rad)
-    reward: str = "ratio"  #: "ratio" = D_lin / M_lin - p0, "db" = D_dB - M_dB - p0
+    reward: str = "ratio"  #: "ratio" = D_lin / M_lin**w - p0, "db" = D_dB - w M_dB - p0 (w = sidelobe_weight)
+    sidelobe_weight: float = 1.0  #: w, the weight of M in the reward (0: D alone; 1: the paper's D / M)
     action_penalty: float = 1.0  #: p0 = action_penalty * mean distance of raw actions outside [0, 1]
     action_mode: str = "continuous"  #: "continuous" Box(0, 1) or "discrete" Discrete(n_levels)
     n_levels: int = 11  #: weight levels of the discrete action mode, w = k / (n_levels - 1)
@@ -131,7 +132,8 @@ class EnvConfig:
         bs = tuple(self.bs_position)
         if len(bs) != 3 or not all(math.isfinite(float(v)) for v in bs):
             raise ValueError(f"bs_position must be three finite coordinates in metres, got {self.bs_position!r}")
-        for name in ("wind_speed", "position_noise", "wind_speed_noise", "wind_direction_noise", "action_penalty"):
+        for name in ("wind_speed", "position_noise", "wind_speed_noise", "wind_direction_noise", "action_penalty",
+                     "sidelobe_weight"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v >= 0):
                 raise ValueError(f"{name} must be a finite number >= 0, got {v!r}")

@@ -38,7 +38,7 @@ VELOCITY_FEATURES = ("vx", "vy", "vz")  #: with observe_velocity: the UAV's own 
 PHASOR_FEATURES = ("cos_psi", "sin_psi", "phasor_magnitude")  #: with shared="phasor"
 WIND_FEATURES = ("wind_speed", "cos_wind_dir", "sin_wind_dir")
 PAPER_FEATURES = ("x", "y", "z", "weight")
-__all__ = ["SwarmCore", "BeamMetrics", "D_FLOOR", "LOCAL_FEATURES", "VELOCITY_FEATURES", "PHASOR_FEATURES",
+__all__ = ["SwarmCore", "BeamMetrics", "beam_reward", "D_FLOOR", "LOCAL_FEATURES", "VELOCITY_FEATURES", "PHASOR_FEATURES",
            "WIND_FEATURES", "PAPER_FEATURES"]
 
 
@@ -61,6 +61,16 @@ class BeamMetrics:
     penalty: torch.Tensor
     D_decision_dB: torch.Tensor
     M_decision_dB: torch.Tensor
+
+
+def beam_reward(cfg: EnvConfig, D_lin: torch.Tensor, M_lin: torch.Tensor, D_dB: torch.Tensor,
+                M_dB: torch.Tensor) -> torch.Tensor:
+    """The configured reward before the action penalty, [B]: ``ratio`` D_lin / M_lin**w (linear) or ``db``
+    D_dB - w M_dB (dB), w = ``cfg.sidelobe_weight`` (1: the paper's D / M; 0: D alone)."""
+    w = cfg.sidelobe_weight
+    if cfg.reward == "ratio":
+        return D_lin / (M_lin if w == 1.0 else M_lin ** w)
+    return D_dB - (M_dB if w == 1.0 else w * M_dB)
 
 
 class SwarmCore:
@@ -283,10 +293,7 @@ class SwarmCore:
         self.steps = self.steps + 1
         self._update_velocities()
         self._push_estimates(self._draw_estimates(advance=True), None)
-        if self.config.reward == "ratio":
-            reward = m.D_lin / m.M_lin - penalty
-        else:
-            reward = m.D_dB - m.M_dB - penalty
+        reward = beam_reward(self.config, m.D_lin, m.M_lin, m.D_dB, m.M_dB) - penalty
         truncated = self.steps >= self.config.max_cycles
         return reward, truncated
 

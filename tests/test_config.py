@@ -139,6 +139,7 @@ def test_config_object_plus_overrides():
         ({"max_cycles": 0}, r"max_cycles must be an integer >= 1"),
         ({"wind_speed": -1.0}, r"wind_speed must be a finite number >= 0"),
         ({"position_noise": math.nan}, r"position_noise must be a finite number >= 0"),
+        ({"sidelobe_weight": -0.5}, r"sidelobe_weight must be a finite number >= 0, got -0.5"),
         ({"n_levels": 1}, r"n_levels must be an integer >= 2"),
         ({"mainlobe": 4.0}, r"mainlobe must be null .* \[0, pi\)"),
         ({"bs_position": (1.0, 2.0)}, r"bs_position must be three finite coordinates"),

@@ -312,9 +312,10 @@ def test_position_noise_is_per_uav_estimate():
 
 
 # ============================================================================ reward and actions
-@pytest.mark.parametrize("reward", ["ratio", "db"])
-def test_reward_definition_from_step_info(reward):
-    env = marl_vaa.parallel_env(preset="paper-8", reward=reward, max_cycles=12, wind="dryden", **FAST)
+@pytest.mark.parametrize("reward,w", [("ratio", 1.0), ("db", 1.0), ("ratio", 0.5), ("db", 0.0), ("db", 0.25)])
+def test_reward_definition_from_step_info(reward, w):
+    env = marl_vaa.parallel_env(preset="paper-8", reward=reward, max_cycles=12, wind="dryden", sidelobe_weight=w,
+                                **FAST)
     env.reset(seed=5)
     rng = np.random.default_rng(1)
     while env.agents:
@@ -325,9 +326,9 @@ def test_reward_definition_from_step_info(reward):
         p0 = np.abs(raw - raw.clip(0, 1)).mean()  # action_penalty = 1
         assert info["penalty"] == pytest.approx(p0, rel=1e-5, abs=1e-7)
         if reward == "ratio":
-            expect = 10 ** (info["D_dB"] / 10) / 10 ** (info["M_dB"] / 10) - info["penalty"]
+            expect = 10 ** (info["D_dB"] / 10) / 10 ** (w * info["M_dB"] / 10) - info["penalty"]
         else:
-            expect = info["D_dB"] - info["M_dB"] - info["penalty"]
+            expect = info["D_dB"] - w * info["M_dB"] - info["penalty"]
         assert len(set(rew.values())) == 1  # shared reward
         assert rew["uav_0"] == pytest.approx(expect, rel=1e-4, abs=1e-4)
 

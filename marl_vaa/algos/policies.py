@@ -39,6 +39,7 @@ from typing import Any, Callable, Optional, Union
 import numpy as np
 import torch
 
+from ..core import beam_reward
 from ..runio import atomic_write_bytes
 from .ppo import ActorCritic, RecurrentPolicy
 
@@ -190,9 +191,7 @@ def true_reward(core, weights: torch.Tensor) -> torch.Tensor:
     measured by the core's beam meter as the decision-timing step measures it."""
     with torch.no_grad():
         beam = core.instant_beam(weights.detach())
-    if core.config.reward == "ratio":
-        return beam.D_lin / beam.M_lin
-    return 10 * torch.log10(beam.D_lin) - 10 * torch.log10(beam.M_lin)
+    return beam_reward(core.config, beam.D_lin, beam.M_lin, 10 * torch.log10(beam.D_lin), 10 * torch.log10(beam.M_lin))
 
 
 # ---------------------------------------------------------------------- factory
