@@ -202,9 +202,10 @@ class EnvConfig:
 
     def for_evaluation(self, info_oracle: bool = True) -> "EnvConfig":
         """This scenario as every evaluation runs it: the continuous action mode (all evaluation
-        policies output weights in [0, 1]; a policy trained on discrete levels maps them itself) and
-        ``info_oracle`` as given."""
-        return self.replace(action_mode=EVALUATION_ACTION_MODE, info_oracle=info_oracle)
+        policies output weights in [0, 1]; a policy trained on discrete levels maps them itself),
+        ``sidelobe_weight`` 1 (a weight of M is a training choice: every policy is scored on the same
+        reward, D / M) and ``info_oracle`` as given."""
+        return self.replace(action_mode=EVALUATION_ACTION_MODE, sidelobe_weight=1.0, info_oracle=info_oracle)
 
     def to_dict(self) -> dict:
         """Plain-data form (lists for tuples) suitable for YAML/JSON."""

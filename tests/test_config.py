@@ -204,8 +204,8 @@ def test_replace_is_a_validated_copy():
     with pytest.raises(ValueError, match="n_uavs must be an integer >= 2"):
         base.replace(n_uavs=1)
     assert EnvConfig.from_dict(c.to_dict()) == c
-    ev = load_env_config("paper-8", action_mode="discrete").for_evaluation(info_oracle=False)
-    assert ev.action_mode == "continuous" and ev.info_oracle is False
+    ev = load_env_config("paper-8", action_mode="discrete", sidelobe_weight=0.0).for_evaluation(info_oracle=False)
+    assert ev.action_mode == "continuous" and ev.info_oracle is False and ev.sidelobe_weight == 1.0
 
 
 def test_invalid_values_rejected_by_every_face():
