@@ -548,3 +548,23 @@ def test_steering_reference_is_a_common_phase():
     w = np.linspace(0.2, 1, 8)
     af0 = array_factor(r, w * np.exp(1j * steering_phases(r, u0, LAM, reference=c)), u0[None], LAM)
     assert abs(af0[0]) == pytest.approx(w.sum(), rel=1e-12)
+
+
+@pytest.mark.parametrize("preset", ["paper-8", "paper-16"])
+def test_sync_free_mainlobe_mask_equals_the_cpu_one(preset):
+    """The accelerator's fixed-shape main-lobe mask is the CPU's near-direction one, also when the BS
+    direction falls among the sampler's directions (where the near test finds candidates)."""
+    from marl_vaa import SwarmCore, load_env_config
+
+    for mainlobe in (None, 0.2):
+        core = SwarmCore(load_env_config(preset, mainlobe=mainlobe), n_envs=16, seed=3)
+        core.reset()
+        meter = core.meter
+        _, u0, _ = meter.geometry(core.positions)
+        u0 = u0.clone()
+        u0[:8] = meter.directions[torch.arange(8) * 97]  # these envs' BS direction on a sampler direction
+        assert not meter.sync_free  # a CPU meter takes the synchronising path by default
+        cpu = meter.mainlobe_mask(u0, core.mainlobe)
+        meter.sync_free = True
+        free = meter.mainlobe_mask(u0, core.mainlobe)
+        assert cpu[:8].any(-1).all() and torch.equal(cpu, free)

@@ -418,6 +418,10 @@ def to_markdown(data: dict, command: str, curves_md: str | None = None) -> str:
                   "`scripts/gpu_check.sh` runs the CUDA tests and this bench with `--device cuda` sweeping B up to "
                   "16,384 at N = 16 on one GPU, writing JSON and markdown (`scripts/gpu_check.sh --device cpu` is "
                   "its small dry run)."]
+    lines += ["", "On an accelerator the main-lobe mask is built without a host synchronisation: every direction "
+                  "is tested with fixed-shape tensor operations (`BeamMeter.sync_free`, true off the CPU), where the "
+                  "CPU tests only the directions near the BS direction after one data-dependent check; both give "
+                  "the same mask (tests/test_physics.py)."]
     return "\n".join(lines) + "\n"
 
 

@@ -98,6 +98,11 @@ class BeamMeter:
         wavelength: carrier wavelength (m).
         bs: base-station position [3] (m).
         domain: "sphere" (exact closed form) or "upper_hemisphere" (the paper's convention).
+
+    ``sync_free`` (default: true on an accelerator, false on the CPU) chooses how the main-lobe mask is
+    built: false tests only the directions near the BS direction (a data-dependent index, one host
+    synchronisation per measurement; cheapest on a CPU), true tests every direction with a fixed-shape
+    computation (no synchronisation; what a GPU wants). Both give the same mask.
     """
 
     def __init__(self, directions: torch.Tensor, antipodal: bool, wavelength: float, bs: torch.Tensor,
@@ -108,6 +113,7 @@ class BeamMeter:
         half = directions[: directions.shape[0] // 2] if self.antipodal else directions
         self._kU = (self.k * half).T.contiguous()  # [3, P] (or [3, P/2] for an antipodal sampler)
         self._dirT = directions.T.contiguous()  # [3, P]
+        self.sync_free = directions.device.type != "cpu"
 
     # ---------------------------------------------------------------- pieces
     def geometry(self, positions: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
@@ -181,6 +187,8 @@ class BeamMeter:
         """[B, P] bool: sampler directions inside the main lobe around ``u0`` (radii ``mainlobe`` [B, C] rad)."""
         # only directions within the largest first-null angle need the azimuthal test
         near = (u0 @ self._dirT) > torch.cos(mainlobe.amax(-1, keepdim=True))  # [B, P]
+        if self.sync_free:
+            return near & inside_mainlobe(self.directions.expand(u0.shape[0], -1, -1), u0, mainlobe)
         if not bool(near.any()):  # the usual case: no sampler direction is that close to u0
             return near
         pairs = near.nonzero()
