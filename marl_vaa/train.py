@@ -3,7 +3,7 @@
     marl-vaa train --config configs/mappo-paper-8.yaml [--set train.lr=0.001 ...] [--overwrite]
     marl-vaa train --resume RUN_DIR [--set train.total_env_steps=...]
 
-A training config is YAML with keys ``algo`` (mappo, ppo_la, ppo, ddpg, sac, dqn), ``seed``,
+A training config is YAML with keys ``algo`` (mappo, ppo_la, beamgrad, ppo, ddpg, sac, dqn), ``seed``,
 ``run_dir``, ``env`` (EnvConfig fields plus ``preset``), ``train`` (the algorithm's
 hyperparameters), ``checkpoint_every`` (updates) and ``torch_threads`` (default 1). The run
 directory (``run_dir``, relative to the current directory) holds the resolved config, the code
@@ -33,7 +33,7 @@ import torch
 import yaml
 
 from .algos.ppo import PPOConfig
-from .algos.registry import ALGOS, RECURRENT_ALGOS, SB3_ALGOS
+from .algos.registry import ALGOS, MODEL_BASED_ALGOS, RECURRENT_ALGOS, SB3_ALGOS
 from .artifacts import (RUN_ARTEFACTS, atomic_write_text, code_version, read_checkpoint, write_checkpoint,
                         write_csv, write_yaml)
 from .config import EnvConfig, load_env_config
@@ -94,12 +94,17 @@ class TrainConfig:
         self._hyper = self._parse_ppo() if self.algo in RECURRENT_ALGOS else self._parse_sb3()
         return self
 
-    def _parse_ppo(self) -> PPOConfig:
-        names = {f.name for f in dataclasses.fields(PPOConfig)} - {"wiring"}
+    def _parse_ppo(self):
+        if self.algo in MODEL_BASED_ALGOS:
+            from .algos.beam_gradient import BeamGradConfig
+
+            cls, names = BeamGradConfig, set(BeamGradConfig.keys())
+        else:
+            cls, names = PPOConfig, {f.name for f in dataclasses.fields(PPOConfig)} - {"wiring"}
         unknown = sorted(set(self.train) - names)
         if unknown:
             raise ValueError(f"unknown {self.algo} hyperparameter(s) {unknown}; allowed: {', '.join(sorted(names))}")
-        return PPOConfig(wiring=self.algo, **self.train).validate()
+        return (cls(**self.train) if cls is not PPOConfig else PPOConfig(wiring=self.algo, **self.train)).validate()
 
     def _parse_sb3(self) -> SB3Settings:
         try:
@@ -122,8 +127,9 @@ class TrainConfig:
         """The run's environment (parsed once by :meth:`validate`)."""
         return self._parsed()[0]
 
-    def ppo_config(self) -> PPOConfig:
-        """The recurrent-PPO hyperparameters (``PPOConfig``) of a mappo / ppo_la run."""
+    def ppo_config(self):
+        """The hyperparameters of a run of this project's own trainer: ``PPOConfig`` (mappo / ppo_la) or
+        ``beam_gradient.BeamGradConfig`` (beamgrad)."""
         if self.algo not in RECURRENT_ALGOS:
             raise ValueError(f"{self.algo} is not a recurrent PPO algorithm ({', '.join(RECURRENT_ALGOS)})")
         return self._parsed()[1]
@@ -274,13 +280,14 @@ class RecurrentSetup:
 def prepare_recurrent(tc: TrainConfig, run_dir: Path, resume: bool = False, log=print) -> RecurrentSetup:
     """Build the env and trainer; on resume load the newest readable checkpoint (falling back to
     ``previous.pt`` when ``latest.pt`` is damaged) and check it fits ``tc``. Writes nothing."""
+    from .algos.beam_gradient import BeamGradient
     from .algos.ppo import RecurrentPPO
     from .envs.vector import SwarmVectorEnv
 
     cfg = tc.ppo_config()
     env_cfg = tc.env_config()
     env = SwarmVectorEnv(env_cfg, num_envs=cfg.num_envs, seed=tc.seed)
-    trainer = RecurrentPPO(env, cfg, seed=tc.seed)
+    trainer = (BeamGradient if tc.algo in MODEL_BASED_ALGOS else RecurrentPPO)(env, cfg, seed=tc.seed)
     setup = RecurrentSetup(cfg, env_cfg, env, trainer)
     if resume:
         try:
@@ -349,7 +356,8 @@ def train_recurrent(tc: TrainConfig, run_dir: Path, resume: bool = False, progre
             row.update({k: st[k] for k in ("episodic_return", "reward_mean", "D_dB", "M_dB", "static_D_dB",
                                             "oracle_D_dB", "recovery_fraction") if k in st})
             row.update({k[5:]: st[k] for k in ("loss/entropy", "loss/approx_kl", "loss/explained_variance",
-                                               "loss/action_std") if k in st})
+                                               "loss/action_std", "loss/model_reward", "loss/grad_norm",
+                                               "loss/weight_std") if k in st})
             snap = _snapshot(trainer, tc, rows + [row], elapsed)  # the commit point of this update
             rows = list(snap.rows)
             if "episodic_return" in st:
@@ -465,7 +473,7 @@ so --resume continues exactly as if the run had not stopped (mappo and ppo_la)."
 
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(prog="marl-vaa train", formatter_class=argparse.RawDescriptionHelpFormatter,
-                                description="Train one algorithm (mappo, ppo_la, ppo, ddpg, sac, dqn) from a YAML "
+                                description="Train one algorithm (mappo, ppo_la, beamgrad, ppo, ddpg, sac, dqn) from a YAML "
                                             "config into a run directory.", epilog=HELP_EPILOG)
     p.add_argument("--config", metavar="FILE", help="training YAML, e.g. configs/mappo-paper-8.yaml "
                                                     "(required unless --resume is given; default: none)")

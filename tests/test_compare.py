@@ -40,7 +40,7 @@ def _exp(**over):
 
 
 @pytest.mark.parametrize("key,value,match", [
-    ("algos", ["mappo", "a2c"], r"unknown algos \['a2c'\]; allowed: mappo, ppo_la, ppo, ddpg, sac, dqn"),
+    ("algos", ["mappo", "a2c"], r"unknown algos \['a2c'\]; allowed: mappo, ppo_la, beamgrad, ppo, ddpg, sac, dqn"),
     ("fixed_policies", ["static", "greedy"], r"unknown fixed_policies \['greedy'\]; allowed: static, phase_rule"),
     ("presets", ["paper-32"], r"unknown presets \['paper-32'\]; allowed: paper-16, paper-8"),
     ("seeds", [0, 0], r"seeds has duplicates"),
@@ -220,7 +220,8 @@ def test_cli_help_is_plain_text_with_every_default(capsys):
     text = capsys.readouterr().out
     assert "``" not in text and ":func:" not in text
     options = [line.split()[0] for line in text.splitlines() if line.startswith("  --")]
-    assert options == ["--config", "--out", "--set", "--plan", "--presets", "--executor", "--address", "--no-progress"]
+    assert options == ["--config", "--out", "--set", "--plan", "--presets", "--executor", "--address",
+                       "--resumable-files", "--no-progress"]
     for opt in options:
         block = text.split("  " + opt, 1)[1].split("\n  --", 1)[0]
         assert "(default" in block or "(required)" in block, opt

@@ -7,19 +7,19 @@ import torch
 
 from marl_vaa.algos import policies
 from marl_vaa.algos.ppo import WIRINGS
-from marl_vaa.algos.registry import ALGOS, RECURRENT_ALGOS, SB3_ACTION_MODES, SB3_ALGOS, algo_family
+from marl_vaa.algos.registry import ALGOS, MODEL_BASED_ALGOS, RECURRENT_ALGOS, SB3_ACTION_MODES, SB3_ALGOS, algo_family
 from marl_vaa.wind import BASIC_WIND_MODELS, COMPOSITE_WIND_MODELS, DEFAULT_RANDOM_TYPES, WIND_MODELS
 
 
 def test_algorithm_names_have_one_home():
     import marl_vaa.train as train
 
-    assert RECURRENT_ALGOS == WIRINGS
+    assert RECURRENT_ALGOS == WIRINGS + MODEL_BASED_ALGOS == ("mappo", "ppo_la", "beamgrad")
     assert ALGOS == RECURRENT_ALGOS + SB3_ALGOS and len(set(ALGOS)) == len(ALGOS)
     assert (train.ALGOS, train.RECURRENT_ALGOS, train.SB3_ALGOS) == (ALGOS, RECURRENT_ALGOS, SB3_ALGOS)
     assert set(SB3_ACTION_MODES) == set(SB3_ALGOS)
-    assert [algo_family(a) for a in ALGOS] == ["recurrent"] * 2 + ["sb3"] * 4
-    with pytest.raises(ValueError, match="unknown algorithm 'a2c'; allowed: mappo, ppo_la, ppo, ddpg, sac, dqn"):
+    assert [algo_family(a) for a in ALGOS] == ["recurrent"] * 3 + ["sb3"] * 4
+    with pytest.raises(ValueError, match="unknown algorithm 'a2c'; allowed: mappo, ppo_la, beamgrad, ppo, ddpg, sac, dqn"):
         algo_family("a2c")
 
 

@@ -63,7 +63,7 @@ def test_broken_files_give_one_line(tmp_path, text, match):
     (["env.info_oracle=0"], r"info_oracle must be true or false, got 0"),
     (["env.n_uavs=10000"], r"n_uavs must be <= \d+, got 10000: .*time and memory per step"),
     (["env.wind=gust", "env.wind_params={gust_amplitude: -2}"], r"wind_params for wind 'gust': gust_amplitude"),
-    (["algo=[mappo]"], r"unknown algorithm \['mappo'\]; allowed: mappo, ppo_la, ppo, ddpg, sac, dqn"),
+    (["algo=[mappo]"], r"unknown algorithm \['mappo'\]; allowed: mappo, ppo_la, beamgrad, ppo, ddpg, sac, dqn"),
 ])
 def test_bad_values_fail_at_load_naming_the_field(tiny_train, sets, match):
     with pytest.raises(ValueError, match=match) as e:

@@ -3,6 +3,8 @@ files accept. Importable without Stable-Baselines3 (an optional extra), so valid
 never need it.
 
 - recurrent PPO wirings (:mod:`.ppo`, ``ppo.WIRINGS``): ``mappo``, ``ppo_la``;
+- model-based (:mod:`.beam_gradient`): ``beamgrad``, MAPPO's decentralised actor trained by the gradient
+  of the beam model (told the beam model and, in training, the true positions);
 - Stable-Baselines3 baselines (:mod:`.sb3_baselines`): ``ppo``, ``ddpg``, ``sac`` (one centralised
   agent) and ``dqn`` (parameter sharing over the UAVs on discrete weight levels).
 
@@ -13,9 +15,11 @@ from __future__ import annotations
 
 from .ppo import WIRINGS
 
-__all__ = ["RECURRENT_ALGOS", "SB3_ALGOS", "SB3_CENTRALISED_ALGOS", "SB3_ACTION_MODES", "ALGOS", "algo_family"]
+__all__ = ["MODEL_BASED_ALGOS", "RECURRENT_ALGOS", "SB3_ALGOS", "SB3_CENTRALISED_ALGOS", "SB3_ACTION_MODES", "ALGOS", "algo_family"]
 
-RECURRENT_ALGOS: tuple[str, ...] = WIRINGS
+MODEL_BASED_ALGOS: tuple[str, ...] = ("beamgrad",)
+#: the algorithms of this project's own trainer loop (recurrent actors, checkpointed, resumable exactly)
+RECURRENT_ALGOS: tuple[str, ...] = WIRINGS + MODEL_BASED_ALGOS
 SB3_CENTRALISED_ALGOS: tuple[str, ...] = ("ppo", "ddpg", "sac")
 SB3_ALGOS: tuple[str, ...] = SB3_CENTRALISED_ALGOS + ("dqn",)
 #: the action mode each SB3 baseline trains in (None: the config's own, continuous or discrete)
