@@ -41,6 +41,7 @@ from .resources import CONFIGS, bundled_path, find_config
 from .yaml_input import apply_sets, read_yaml_mapping
 
 TOP_KEYS = ("algo", "seed", "run_dir", "env", "train", "checkpoint_every", "torch_threads")
+RESOLVED_KEYS = ("env_resolved", "train_resolved")  #: what a run's saved config.yaml adds (derived from env / train)
 
 
 @dataclass
@@ -159,7 +160,8 @@ def load_train_config(path: Optional[Union[str, Path]] = None, sets: Optional[li
                       data: Optional[dict] = None) -> TrainConfig:
     """Read a training YAML (or ``data``), apply ``--set key=value`` overrides, validate.
 
-    ``path`` may also name a bundled config (``configs/mappo-paper-8.yaml`` from any directory).
+    ``path`` may also name a bundled config (``configs/mappo-paper-8.yaml`` from any directory) or a run's
+    saved ``config.yaml`` (to train that run again elsewhere: its ``*_resolved`` copies are ignored).
     Raises ValueError (one line naming the field or file) or FileNotFoundError."""
     if data is None:
         if path is None:
@@ -167,7 +169,8 @@ def load_train_config(path: Optional[Union[str, Path]] = None, sets: Optional[li
         data = read_yaml_mapping(find_config(path), what="training config")
     elif not isinstance(data, dict):
         raise ValueError(f"a training config must be a mapping, got {type(data).__name__}")
-    data = apply_sets(data, sets)
+    # a run's saved config.yaml also holds the resolved env / train it was derived into: derived, so ignored
+    data = {k: v for k, v in apply_sets(data, sets).items() if k not in RESOLVED_KEYS}
     unknown = sorted(set(data) - set(TOP_KEYS))
     if unknown:
         raise ValueError(f"unknown training-config key(s) {unknown}; allowed: {', '.join(TOP_KEYS)}")

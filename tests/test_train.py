@@ -53,6 +53,9 @@ def test_run_directory_artefacts(tmp_path):
     assert pol.meta["env_steps"] == 80 and pol.meta["finished"]
     # no temporary files left behind by the atomic writes
     assert not list(run.rglob("*.tmp"))
+    # the saved config trains the same run again elsewhere (its resolved copies are ignored)
+    again = load_train_config(run / "config.yaml", sets=[f"run_dir={tmp_path / 'again'}"])
+    assert (again.algo, again.seed, again.env, again.train) == (tc.algo, tc.seed, tc.env, tc.train)
 
 
 def test_resume_after_checkpoint_matches_uninterrupted_run(tmp_path):
