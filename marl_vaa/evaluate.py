@@ -45,6 +45,17 @@ def mean_ci(x: Sequence[float]) -> tuple[float, float]:
     return float(a.mean()), float(t * a.std(ddof=1) / math.sqrt(a.size))
 
 
+def t975(dof: float) -> float:
+    """The 97.5% quantile of Student's t with ``dof`` degrees of freedom (a non-integer dof, such as
+    Welch's, rounds down: the wider interval); the normal quantile from 31 on."""
+    from statistics import NormalDist
+
+    d = int(math.floor(dof))
+    if d < 1:
+        raise ValueError(f"t975 needs dof >= 1, got {dof!r}")
+    return _t975(d) if d < 31 else NormalDist().inv_cdf(0.975)
+
+
 def _t975(dof: int) -> float:
     table = [12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160, 2.145,
              2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048,

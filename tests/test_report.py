@@ -98,3 +98,103 @@ def test_render_uses_the_physics_beam_window():
     assert pat.max() <= 1e-6 and pat[15, 15] == pytest.approx(pat.max(), abs=1e-6)  # calibrated: peak on the BS
     img = render_rgb(core)
     assert img.dtype == np.uint8 and img.ndim == 3 and img.shape[2] == 3
+
+
+def test_t975_rounds_welch_dof_down_and_is_normal_from_31():
+    from marl_vaa.evaluate import t975
+
+    assert t975(1) == 12.706 and t975(2.7) == 4.303 and t975(30) == 2.042
+    assert t975(31) == pytest.approx(1.95996, abs=1e-4)
+    with pytest.raises(ValueError, match="dof >= 1"):
+        t975(0.5)
+
+
+class _Cells:
+    """A cell cache stand-in: get(source, scenario) from {(source, scenario): [per-episode D_dB]}."""
+
+    def __init__(self, data):
+        self.data = data
+
+    def get(self, src, sc):
+        eps = [{"D_dB": v} for v in self.data[(src, sc)]]
+        return {"summary": {"D_dB": float(np.mean(self.data[(src, sc)]))}, "episodes": eps}
+
+
+def test_difference_is_welch_over_seeds_and_paired_over_episodes_with_one_seed():
+    from marl_vaa.evaluate import t975
+    from marl_vaa.experiments.tables import difference, seed_means
+
+    scs = ["a", "b"]
+    data = {(f"A{s}", sc): [1.0 + s, 1.0 + s] for s in range(3) for sc in scs}
+    data.update({(f"B{s}", sc): [3.0 + 2 * s, 3.0 + 2 * s] for s in range(2) for sc in scs})
+    cells = _Cells(data)
+    A, B = {s: f"A{s}" for s in range(3)}, {s: f"B{s}" for s in range(2)}
+    assert seed_means(cells, A, scs, "D_dB") == {0: 1.0, 1: 2.0, 2: 3.0}
+    d = difference(cells, A, B, scs)
+    va, vb = np.var([1, 2, 3], ddof=1) / 3, np.var([3, 5], ddof=1) / 2
+    dof = (va + vb) ** 2 / (va ** 2 / 2 + vb ** 2 / 1)
+    assert d.mean == pytest.approx(2.0) and d.basis == "seeds" and d.n_seeds == 2
+    assert d.ci == pytest.approx(t975(dof) * math.sqrt(va + vb))
+    # one seed each: the per-episode differences on the shared held-out episodes
+    one = _Cells({("x", "a"): [1.0, 2.0, 4.0], ("y", "a"): [2.0, 2.5, 4.0]})
+    e = difference(one, {0: "x"}, {0: "y"}, ["a"])
+    assert e.basis == "episodes" and e.mean == pytest.approx(0.5) and e.ci > 0
+    # one seed against two: the mean difference without a CI
+    f = difference(cells, {0: "A0"}, B, scs)
+    assert f.mean == pytest.approx(3.0) and math.isnan(f.ci)
+
+
+def test_variants_are_set_beside_the_plain_policy_with_what_differs():
+    from pathlib import Path
+
+    from marl_vaa.experiments import load_experiment
+    from marl_vaa.experiments.tables import base_of, setting_changes, variant_pairs
+    from marl_vaa.report.comparison import by_kind, policy_kind, setting_of
+
+    exp = load_experiment(Path(__file__).resolve().parent.parent / "configs" / "experiments" / "comparison.yaml")
+    assert base_of(exp, "mappo") == "mappo_centroid" and base_of(exp, "ppo_la") == "ppo_la_flat"
+    pairs = {(b, v): ps for b, v, ps in variant_pairs(exp)}
+    assert set(pairs) == {("mappo_centroid", "mappo_phasor"), ("mappo_centroid", "mappo_mlp"),
+                          ("mappo_centroid", "mappo_no_wind"), ("ppo_la_flat", "ppo_la_shared")}
+    assert pairs[("mappo_centroid", "mappo_mlp")] == ["realistic-8"]
+    assert setting_changes(exp, "mappo_centroid", "mappo_phasor", "realistic-16") == [("env.shared", "centroid", "phasor")]
+    mlp = dict((k, (a, b)) for k, a, b in setting_changes(exp, "mappo_centroid", "mappo_mlp", "realistic-8"))
+    assert mlp == {"train.recurrent": (True, False), "train.total_env_steps": (192000, 96000)}
+    assert ("train.wind_input", "observed", "zeros") in setting_changes(exp, "mappo_centroid", "mappo_no_wind", "realistic-8")
+    assert [setting_of(p) for p in exp.presets] == ["paper", "paper", "realistic", "realistic"]
+    kinds = {n: policy_kind(exp, n) for n in exp.learned() + exp.fixed_policies}
+    assert kinds["mappo_phasor"] == "decentralised, learned" and kinds["sb3_sac"] == "centralised, learned"
+    assert kinds["kalman_rule"] == "decentralised rule" and kinds["static"] == "no recovery"
+    assert kinds["oracle"] == kinds["clairvoyant"] == "reference (knows the true state)"
+    order = by_kind(exp, ["oracle", "phase_rule", "ppo_la_flat", "static", "mappo_phasor"])
+    assert order == ["mappo_phasor", "ppo_la_flat", "phase_rule", "static", "oracle"]
+
+
+def test_series_styles_never_repeat_and_the_headline_has_the_references():
+    names = [f"p{i}" for i in range(17)]
+    sty = plots.series_styles(names)
+    assert len({(c, ls, hollow) for c, ls, hollow in sty.values()}) == 17
+    assert sty["p0"][1] == "-" and sty["p10"][1] == "--" and sty["p10"][0] == sty["p0"][0] and sty["p10"][2]
+    assert {"kalman_rule", "consensus_rule", "phase_rule"} <= set(figures.HAND_MADE) and "oracle" not in figures.HAND_MADE
+    overall = {"mappo": _est(5.0), "kalman_rule": _est(4.5), "phase_rule": _est(4.0), "oracle": _est(7.0),
+               "clairvoyant": _est(8.0)}
+    head = figures.headline_policies(overall, ["mappo"], ["phase_rule", "kalman_rule", "oracle", "clairvoyant"])
+    assert head == ["mappo", "kalman_rule", "oracle", "clairvoyant"]
+    assert figures.headline_names(head)["clairvoyant"] == "clairvoyant (ceiling, not causal)"
+
+
+def test_training_curves_seed_mean_draws_one_bold_line_per_policy():
+    rows = lambda off: [{"env_steps": 10.0 * i, "D_dB": float(i % 3) + off} for i in range(40)]  # noqa: E731
+    plt = plots.offscreen_pyplot()
+    fig, axes = plt.subplots(1, 1, squeeze=False)
+    plots.draw_training_curves(axes[0], {"MAPPO": [rows(0.0), rows(2.0), rows(4.0)[:20]], "PPO-LA": [rows(1.0)]},
+                               keys=("D_dB",), window=5, seed_mean=True)
+    lines = axes[0, 0].get_lines()
+    labelled = [ln for ln in lines if not ln.get_label().startswith("_")]
+    assert [ln.get_label() for ln in labelled] == ["MAPPO (mean of 3 seeds)", "PPO-LA"]
+    assert len(lines) == 4 + 2  # a thin rolling mean per run, a bold mean per policy
+    bold = labelled[0].get_ydata()
+    thin = [ln.get_ydata() for ln in lines[:3]]
+    assert bold[5] == pytest.approx((thin[0][5] + thin[1][5] + thin[2][5]) / 3)
+    assert bold[30] == pytest.approx((thin[0][30] + thin[1][30]) / 2)  # the short run ends at step 190
+    plt.close(fig)

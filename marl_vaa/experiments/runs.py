@@ -94,16 +94,19 @@ def ensure_trained(exp: Experiment, spec: RunSpec, out: Path, trainer: Trainer, 
 
 
 def stop_reason(meta: dict, budget: dict) -> str:
-    """Why a run stopped, from its policy meta and its train block: the saved ``stopped_by``, else the
-    env-step budget or the wall-time cap it reached, else ``-``."""
+    """Why a run stopped, from its policy meta and its train block: the saved ``stopped_by`` (its names
+    read as the budget or the cap), else the env-step budget or the wall-time cap it reached, else ``-``."""
     steps, wall = meta.get("env_steps"), meta.get("wall_time_s")
     total, cap = budget.get("total_env_steps"), budget.get("max_wall_time_s")
-    if "stopped_by" in meta:
-        return str(meta["stopped_by"])
+    budget_text = f"env-step budget ({total})" if total is not None else "env-step budget"
+    cap_text = f"wall-time cap ({cap:g} s): not reproducible" if cap is not None else "wall-time cap: not reproducible"
+    saved = meta.get("stopped_by")
+    if saved is not None:  # the SB3 runs' names: env_steps / total_timesteps (the budget) or wall_time (the cap)
+        return {"env_steps": budget_text, "total_timesteps": budget_text, "wall_time": cap_text}.get(str(saved), str(saved))
     if steps is not None and total is not None and steps >= total:
-        return f"env-step budget ({total})"
+        return budget_text
     if wall is not None and cap is not None and wall >= cap:
-        return f"wall-time cap ({cap:g} s): not reproducible"
+        return cap_text
     return "-"
 
 

@@ -2,14 +2,19 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Optional
 
+import numpy as np
+
 from .cells import CellCache
 from .plan import cross_size_pairs, cross_wind_sources, policies, sources
-from .spec import Experiment, Scenario
+from .spec import CENTRALISED_ALGOS, Experiment, Scenario
+from ..evaluate import mean_ci, t975
 from ..physics.beam import recovery_fraction
-from .stats import CEILING_KEY, summarise
+from ..train import RECURRENT_ALGOS
+from .stats import CEILING_KEY, MetricEstimate, cell_value, summarise
 
 
 #: the fixed policy whose D is the ceiling of the realistic setting (every true future position over the hold)
@@ -114,3 +119,101 @@ def generalisation_tables(exp: Experiment, cells: CellCache) -> dict:
                     refs[(p, name)] = estimates(cells, sources(exp, name, p), [exp.ref_scenario(p)])
         gen["consensus"], gen["consensus_refs"] = rows, refs
     return gen
+
+
+# ---------------------------------------------------------------------- paired comparisons of two policies
+#: training settings that cap a run rather than define it (left out of what two variants differ in)
+CAP_KEYS = ("max_wall_time_s",)
+
+
+def seed_means(cells: CellCache, srcs: dict, scenarios: list[Scenario], key: str) -> dict:
+    """{seed: mean over ``scenarios`` of the cells' ``key``} (seeds without a finite value left out), from
+    cached cells only: the per-seed values whose mean and CI the tables show."""
+    out = {}
+    for seed, src in srcs.items():
+        vals = [v for v in (cell_value(cells.get(src, sc), key) for sc in scenarios) if math.isfinite(v)]
+        if vals:
+            out[seed] = float(np.mean(vals))
+    return out
+
+
+def difference(cells: CellCache, base: dict, other: dict, scenarios: list[Scenario], key: str = "D_dB") -> MetricEstimate:
+    """``other`` minus ``base`` (two {seed: source} mappings) of metric ``key`` over ``scenarios``: the mean
+    difference and its 95% CI. With >= 2 seeds each: Welch's t over the per-seed means (``basis`` seeds,
+    ``n_seeds`` the smaller count); with one seed each: paired over the shared held-out episodes (``basis``
+    episodes); otherwise the mean difference without a CI."""
+    a, b = seed_means(cells, base, scenarios, key), seed_means(cells, other, scenarios, key)
+    if not a or not b:
+        return MetricEstimate(float("nan"), float("nan"), 0, "none")
+    xa, xb = np.array(list(a.values())), np.array(list(b.values()))
+    diff = float(xb.mean() - xa.mean())
+    if len(xa) >= 2 and len(xb) >= 2:
+        va, vb = xa.var(ddof=1) / len(xa), xb.var(ddof=1) / len(xb)
+        se = math.sqrt(va + vb)
+        if se == 0.0:
+            return MetricEstimate(diff, 0.0, min(len(xa), len(xb)), "seeds")
+        dof = (va + vb) ** 2 / (va ** 2 / (len(xa) - 1) + vb ** 2 / (len(xb) - 1))
+        return MetricEstimate(diff, t975(dof) * se, min(len(xa), len(xb)), "seeds")
+    if len(xa) == 1 and len(xb) == 1:
+        (src_a,), (src_b,) = base.values(), other.values()
+        pairs = []
+        for sc in scenarios:
+            ea, eb = cells.get(src_a, sc)["episodes"], cells.get(src_b, sc)["episodes"]
+            pairs += [float(y[key]) - float(x[key]) for x, y in zip(ea, eb)
+                      if all(isinstance(e.get(key), (int, float)) and math.isfinite(e[key]) for e in (x, y))]
+        m, ci = mean_ci(pairs)
+        return MetricEstimate(m, ci, 1, "episodes")
+    return MetricEstimate(diff, float("nan"), min(len(xa), len(xb)), "seeds")
+
+
+def _settings(exp: Experiment, name: str, preset: str) -> dict:
+    """{field: value} of a learned policy's first run on ``preset``: its env (``env.<field>``, the resolved
+    EnvConfig) and its training settings (``train.<field>``: the parsed hyperparameters), caps left out."""
+    from pathlib import Path
+
+    tc = exp.train_config(exp.run_spec(name, preset, exp.seeds_of(name, preset)[0]), Path("out") / exp.name)
+    env = {f"env.{k}": v for k, v in tc.env_config().to_dict().items() if k != "seed"}
+    if tc.algo in RECURRENT_ALGOS:
+        hp = {k: v for k, v in dataclasses.asdict(tc.ppo_config()).items() if k != "wiring"}
+    else:
+        st = tc.sb3_settings()
+        hp = {**{k: getattr(st, k) for k in ("num_envs", "total_env_steps")}, **st.hyperparams}
+    return {**env, **{f"train.{k}": v for k, v in hp.items() if k not in CAP_KEYS}}
+
+
+def setting_changes(exp: Experiment, base: str, other: str, preset: str) -> list[tuple]:
+    """[(field, base value, other value)] where two learned policies' runs on ``preset`` differ (env fields
+    as ``env.<field>``, training settings as ``train.<field>``; wall-time caps left out)."""
+    a, b = _settings(exp, base, preset), _settings(exp, other, preset)
+    return [(k, a.get(k), b.get(k)) for k in sorted(set(a) | set(b)) if a.get(k) != b.get(k)]
+
+
+def base_of(exp: Experiment, algo: str) -> Optional[str]:
+    """The plain learned policy of ``algo``: the algorithm itself when in ``algos``, else the first variant
+    of it with no env overrides and the algorithm's own base configs (None when there is none)."""
+    if algo in exp.algos:
+        return algo
+    for name, v in exp.variants.items():
+        if v.algo == algo and not v.env and all(stem == f"{algo}-{p}" for p, stem in v.config.items()):
+            return name
+    return None
+
+
+def variant_pairs(exp: Experiment) -> list[tuple[str, str, list]]:
+    """[(base, variant, presets)]: each learned policy set beside the plain policy of its algorithm
+    (:func:`base_of`) on the presets where both have runs, in the experiment's order."""
+    out = []
+    for name in exp.learned():
+        algo = exp.algo_of(name)
+        base = base_of(exp, algo)
+        if base is None or base == name:
+            continue
+        common = [p for p in exp.presets if exp.on_preset(base, p) and exp.on_preset(name, p)]
+        if common:
+            out.append((base, name, common))
+    return out
+
+
+def is_centralised(exp: Experiment, name: str) -> bool:
+    """Whether a learned policy's actor reads the global state (its algorithm is in CENTRALISED_ALGOS)."""
+    return exp.algo_of(name) in CENTRALISED_ALGOS

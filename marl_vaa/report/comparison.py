@@ -11,6 +11,7 @@ import os
 from pathlib import Path
 from typing import Callable
 
+from ..algos.policies import POLICY_NAMES
 from ..evaluate import MIN_GAP_DB
 from ..experiments.cells import CellCache
 from ..experiments.paper_values import PAPER_REPORTED, cached_paper_values
@@ -19,9 +20,11 @@ from ..experiments.runner import RunTimes, progress_bar
 from ..experiments.runs import plain_yaml, run_meta, stop_reason, stored_train_seconds
 from ..experiments.spec import EXACT, PHASOR_POLICIES, Experiment, Scenario, n_uavs_of
 from ..experiments.stats import CEILING_KEY, METRICS, MetricEstimate, estimate_of
-from ..experiments.tables import best_learned, generalisation_tables, preset_tables
+from ..experiments.tables import (best_learned, difference, generalisation_tables, is_centralised, preset_tables,
+                                  setting_changes, variant_pairs)
 from ..experiments.traces import episode_trace
 from ..runio import atomic_write_text, read_progress
+from ..train import SB3_ALGOS
 from . import figures, sweeps
 from .figures import label
 from .plots import training_curves_figure
@@ -49,6 +52,64 @@ def format_estimate(est: MetricEstimate, digits: int = 2) -> str:
 
 def _digits(metric: str) -> int:
     return 3 if metric in ("latency_ms_per_decision", "recovery_fraction", "recovery_vs_ceiling") else 2
+
+
+#: the every-policy speed figures: file stem -> what they show
+SPEED_FIGURES = {"speed_all": "the learned policies and the references", "speed_fixed": "the fixed policies"}
+#: what a changed setting is about, for the variant comparisons (EnvConfig / PPOConfig field names)
+SETTING_MEANINGS = {"env.shared": "what the one shared number carries",
+                    "train.recurrent": "what memory (the LSTM) buys",
+                    "train.wind_input": "whether the actor uses the shared wind estimate",
+                    "train.actor": "the form of the centralised actor",
+                    "train.total_env_steps": "the training budget (env steps)"}
+#: the roles of the policies, in the order the comparison tables list them
+KINDS = ("decentralised, learned", "centralised, learned", "decentralised rule", "no recovery",
+         "reference (knows the true state)")
+
+
+def policy_kind(exp: Experiment, name: str) -> str:
+    """The role of a policy in the comparison: one of :data:`KINDS`."""
+    if exp.algo_of(name) is not None:
+        return KINDS[1] if is_centralised(exp, name) else KINDS[0]
+    if name == "static":
+        return KINDS[3]
+    cls = POLICY_NAMES.get(name)
+    return KINDS[2] if cls is not None and cls.decentralised else KINDS[4]
+
+
+def by_kind(exp: Experiment, names: list) -> list:
+    """``names`` ordered by :func:`policy_kind` (stable within a kind)."""
+    return sorted(names, key=lambda n: KINDS.index(policy_kind(exp, n)))
+
+
+def setting_of(preset: str) -> str:
+    """The problem setting of a preset: its name without the trailing ``-<N>`` swarm size (paper-8 -> paper)."""
+    head, _, tail = preset.rpartition("-")
+    return head if head and tail.isdigit() and int(tail) == n_uavs_of(preset) else preset
+
+
+def config_stems(config: dict) -> str:
+    """A variant's base configs {preset: file stem} in short: ``<stem>-<preset>`` when each preset has its own
+    file of one stem, else each file with the presets that use it."""
+    heads = {stem[: -len(p) - 1] if stem.endswith(f"-{p}") else None for p, stem in config.items()}
+    if len(heads) == 1 and None not in heads:
+        return f"{heads.pop()}-<preset>"
+    by_stem: dict = {}
+    for p, stem in config.items():
+        by_stem.setdefault(stem, []).append(p)
+    return " / ".join(f"{stem} ({', '.join(ps)})" for stem, ps in by_stem.items())
+
+
+def anchor(*parts) -> str:
+    """An HTML anchor id from ``parts`` (letters, digits and '-')."""
+    return "-".join(str(p) for p in parts if p).lower().replace(" ", "-").replace(".", "-").replace("_", "-")
+
+
+def _value(v) -> str:
+    """A setting's value as it reads in a YAML file (true / false, numbers with %g)."""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    return f"{v:g}" if isinstance(v, float) else str(v)
 
 
 class ComparisonReport:
@@ -82,24 +143,38 @@ class ComparisonReport:
         if learned and motion is None:  # training does not depend on the evaluation motion
             curves = {label(a): [read_progress(self.out / "runs" / src.label) for src in sources(exp, a, preset).values()]
                       for a in learned}
+            figs["no_curves"] = [a for a in learned if not any(curves[label(a)])]
+            curves = {a: rows for a, rows in curves.items() if any(rows)}
             f = self.fig_dir / f"training_curves_{preset}.png"
-            if training_curves_figure(curves, f, f"Training curves, {preset} (seeds per policy as in the tables; "
-                                      "thin: raw progress rows, bold: rolling mean); training-time (stochastic) "
-                                      "actions on the training wind (randomised per episode)"):
+            if curves and training_curves_figure(
+                    curves, f, f"Training curves, {preset}: bold, the mean over seeds of each run's rolling mean; thin, "
+                    "each seed's rolling mean; training-time (stochastic) actions on the training wind (randomised "
+                    "per episode)", seed_mean=True):
                 figs["training"] = f
         where = preset if motion is None and not exp.motions else f"{preset}, motion {self.motion_name(preset, motion)}"
         f = self.fig_dir / f"d_vs_m_{tag}.png"
-        figures.d_vs_m(tables["by_wind"], pols, exp.winds, where, f)
+        figures.d_vs_m(tables["by_wind"], by_kind(exp, pols), exp.winds, where, f,
+                       groups=[by_kind(exp, learned), by_kind(exp, [q for q in pols if q not in learned])])
         figs["d_vs_m"] = f
         head = figures.headline_policies(tables["overall"], learned, exp.fixed_policies)
         f = self.fig_dir / f"speed_{tag}.png"
         figures.d_m_vs_speed(tables["by_ws"], head, exp.winds, exp.speeds, where, f,
                              title=f"D and M against wind speed, {where}: the best learned policy, the best hand-made "
-                                   "policy and the oracle (error bars: 95% CI)", names=figures.headline_names(head))
+                                   "policy and the references (error bars: 95% CI)", names=figures.headline_names(head))
         figs["speed"] = f
-        f = self.fig_dir / f"speed_all_{tag}.png"
-        figures.d_m_vs_speed(tables["by_ws"], pols, exp.winds, exp.speeds, where, f)
-        figs["speed_all"] = f
+        # every policy, in two figures of at most about ten series: the learned ones (with the references), the
+        # fixed ones
+        refs = [r for r in figures.REFERENCES if r in pols]
+        groups = [("speed_all", by_kind(exp, learned) + refs, SPEED_FIGURES["speed_all"]),
+                  ("speed_fixed", by_kind(exp, [q for q in pols if q not in learned]), SPEED_FIGURES["speed_fixed"])]
+        for stem, names, what in groups:
+            if not names or (stem == "speed_all" and not learned):
+                continue
+            f = self.fig_dir / f"{stem}_{tag}.png"
+            figures.d_m_vs_speed(tables["by_ws"], names, exp.winds, exp.speeds, where, f,
+                                 title=f"D and M against wind speed, {where}: {what} (error bars: 95% CI, over seeds "
+                                       "where there are several)")
+            figs.setdefault(stem, []).append(f)
         figs.update(self.episode_figures(preset, tables["overall"], motion))
         return figs
 
@@ -138,7 +213,8 @@ class ComparisonReport:
         runs = self.exp.runs()
         if not runs:
             return []
-        L = ["## Training runs", "", "| run | env steps | wall time (s) | env steps / s | finished | stopped by |",
+        L = ['<a id="training-runs"></a>', "", "## Every training run", "",
+             "| run | env steps | wall time (s) | env steps / s | finished | stopped by |",
              "|---|---|---|---|---|---|"]
         for spec in runs:
             meta = run_meta(self.out / "runs" / spec.label)
@@ -156,74 +232,242 @@ class ComparisonReport:
         return (f"Compute stored in this folder over all invocations: {n_runs} training runs, {train_s:.0f} s; "
                 f"{n_cells} evaluated cells, {eval_s:.0f} s (oracle references and paper values not counted).")
 
+    def section_title(self, preset: str, motion=None) -> str:
+        return preset + (f", motion {self.motion_name(preset, motion)}" if self.exp.motions else "")
+
+    def section_anchor(self, preset: str, motion=None) -> str:
+        return anchor(preset, self.motion_name(preset, motion) if self.exp.motions else None)
+
     def preset_section(self, preset: str, r: dict, motion=None) -> list[str]:
+        """The tables and figures of one preset under one motion: the overall table first (every metric with
+        its 95% CI, seed and episode counts), then D and M by wind type."""
         exp = self.exp
-        pols = policies(exp, preset)
+        pols = by_kind(exp, policies(exp, preset))
         n = r["figs"]["ref"]
-        L = [f"## {preset}" + (f", motion {self.motion_name(preset, motion)}" if exp.motions else ""), ""]
-        for mk in ("D_dB", "M_dB", "M_refined_dB"):
+        n_cells = len(exp.grid(preset, motion))
+        L = [f'<a id="{self.section_anchor(preset, motion)}"></a>', "", f"## {self.section_title(preset, motion)}", ""]
+        keys = list(METRICS)
+        if any(CEILING_KEY in r["overall"][p] for p in pols):
+            keys.insert(keys.index("recovery_fraction") + 1, CEILING_KEY)
+        L += [f"### Overall ({len(exp.winds)} wind types x {len(exp.speeds)} speeds)", "",
+              "| policy | seeds | episodes per seed (refined) | " + " | ".join(METRIC_LABELS[k] for k in keys) + " |",
+              "|---" * (len(keys) + 3) + "|"]
+        for p in pols:
+            o = r["overall"][p]
+            ns = o["D_dB"].n_seeds
+            L.append(f"| {label(p)} | {ns if p in exp.learned() else '- (fixed)'} | "
+                     f"{exp.episodes * n_cells} ({exp.refined_episodes * n_cells}) | "
+                     + " | ".join(format_estimate(o[k], _digits(k)) for k in keys) + " |")
+        L += ["", metric_notes(keys), "",
+              f"Episodes per cell (one wind type at one speed): {exp.episodes} ({exp.refined_episodes} with refined / "
+              f"held-out M); {n_cells} cells per seed.", ""]
+        for mk in ("D_dB", "M_dB"):
             L += [f"### {METRIC_LABELS[mk]} by policy and wind type (mean over speeds {', '.join(f'{v:g}' for v in exp.speeds)} m/s)", "",
                   "| policy | " + " | ".join(exp.winds) + " | all |", "|---" * (len(exp.winds) + 2) + "|"]
             for p in pols:
                 L.append(f"| {label(p)} | " + " | ".join(format_estimate(r["by_wind"][(p, w)][mk]) for w in exp.winds)
                          + f" | {format_estimate(r['overall'][p][mk])} |")
-            L += ["", metric_notes([mk]), ""]
-        keys = METRICS + ((CEILING_KEY,) if any(CEILING_KEY in r["overall"][p] for p in pols) else ())
-        L += [f"### Overall ({len(exp.winds)} wind types x {len(exp.speeds)} speeds)", "",
-              "| policy | seeds | " + " | ".join(METRIC_LABELS[k] for k in keys) + " |", "|---" * (len(keys) + 2) + "|"]
-        for p in pols:
-            o = r["overall"][p]
-            ns = o["D_dB"].n_seeds
-            L.append(f"| {label(p)} | {ns if p in exp.learned() else '- (fixed)'} | "
-                     + " | ".join(format_estimate(o[k], _digits(k)) for k in keys) + " |")
-        L += ["", metric_notes(keys), "",
-              f"Episodes per cell: {exp.episodes} ({exp.refined_episodes} with refined / held-out M).", ""]
+            L += [""]
         figs = r["figs"]
         if "training" in figs:
             L += [f"![training curves {preset}]({self.rel(figs['training'])})", ""]
+        if figs.get("no_curves"):
+            sb3 = [a for a in figs["no_curves"] if exp.algo_of(a) in SB3_ALGOS]
+            L += [f"No training curve for {', '.join(label(a) for a in figs['no_curves'])}: their runs have no "
+                  "progress rows yet" + (" (Stable-Baselines3 runs write none; their TensorBoard logs are in "
+                                         "`runs/<run>/tb`)" if sb3 else "") + ".", ""]
         L += [f"![D against M {preset}]({self.rel(figs['d_vs_m'])})", "",
               f"![D and M against speed {preset}]({self.rel(figs['speed'])})", "",
-              f"Every policy against wind speed: [{self.rel(figs['speed_all'])}]({self.rel(figs['speed_all'])}).", "",
+              "Every policy against wind speed: " + ", ".join(
+                  f"{SPEED_FIGURES[k]} [{self.rel(f)}]({self.rel(f)})" for k in SPEED_FIGURES for f in figs.get(k, []))
+              + ".", "",
               f"Beam around the BS in one evaluation episode ({n.wind} at {n.speed:g} m/s, seed {exp.eval_seed}, env 0), before "
               "the wind, degraded with the static weights at the last step, and after recovery by the learned policy with "
               f"the highest overall D ({label(figs['best']) if figs['best'] else 'none'}) and by the oracle:", "",
-              f"![beam {preset}]({self.rel(figs['beam'])})", "", f"![displacement {preset}]({self.rel(figs['displacement'])})", ""]
+              f"![beam {preset}]({self.rel(figs['beam'])})", "", f"![displacement {preset}]({self.rel(figs['displacement'])})", "",
+              "[Back to the contents](#contents)", ""]
         return L
 
-    def mappo_vs_ppo_la(self, res: dict) -> list[str]:
+    def contents(self, res: dict, gen: dict) -> list[str]:
+        """The table of contents: every section, and a setting x size x motion grid of links to the per-preset
+        sections."""
         exp = self.exp
-        learned = [n for n in exp.learned() if exp.algo_of(n) in ("mappo", "ppo_la")]
-        if not learned:
-            return []
-        cols = learned + [p for p in ("phase_rule", "consensus_rule", "oracle", "clairvoyant", "static")
-                          if p in exp.fixed_policies]
-        L = ["## Decentralised MAPPO vs centralised PPO-LA vs the oracle", "",
-             "MAPPO: each UAV's weight from its own local observation (shared actor); PPO-LA: one centralised LSTM actor "
-             "on the global state; oracle: per-step amplitude optimum with full knowledge (the ceiling of amplitude-only "
-             "control); phase_rule: the local rule w_i = max(0, cos delta_i); static: no recovery. D in dB (higher is "
-             "better) and recovery fraction (0 = static, 1 = oracle; higher is better), mean over speeds"
-             + (f", motion {exp.ref_motion}" if exp.motions else "") + "; n/a: not compared at that size.", "",
-             "| N | wind | " + " | ".join(f"D {label(c)} (dB)" for c in cols) + " | "
-             + " | ".join(f"recovery {label(c)}" for c in learned) + " |",
-             "|---" * (2 + len(cols) + len(learned)) + "|"]
+        L = ['<a id="contents"></a>', "", "## Contents", "",
+             "- [Policies compared](#policies)", "- [Training budgets (which learners are undertrained)](#training-budgets)",
+             "- Results per setting, swarm size and motion (overall table, D and M by wind type, figures):", ""]
+        motions = list(dict.fromkeys(self.motion_name(p, m) for (p, m) in res))
+        L += ["  | setting | N | " + " | ".join(motions) + " |", "  " + "|---" * (len(motions) + 2) + "|"]
         for p in exp.presets:
-            n = n_uavs_of(p) if len({n_uavs_of(q) for q in exp.presets}) == len(exp.presets) else p
-            for w in exp.winds + ["all"]:
-                get = (lambda c: res[p]["overall"].get(c)) if w == "all" else (lambda c: res[p]["by_wind"].get((c, w)))
-                fmt = lambda c, k, d=2: format_estimate(get(c)[k], d) if get(c) else "n/a"  # noqa: E731
-                L.append(f"| {n} | {w} | " + " | ".join(fmt(c, "D_dB") for c in cols) + " | "
-                         + " | ".join(fmt(c, "recovery_fraction", 3) for c in learned) + " |")
+            links = {self.motion_name(p, m): f"[{self.section_title(p, m)}](#{self.section_anchor(p, m)})"
+                     for (q, m) in res if q == p}
+            L.append(f"  | {setting_of(p)} | {n_uavs_of(p)} | " + " | ".join(links.get(m, "-") for m in motions) + " |")
+        L += ["", "- [Decentralised vs centralised, per setting](#decentralised-vs-centralised)"]
+        if variant_pairs(exp):
+            L.append("- [What each variant changes (shared number, memory, wind estimate, ...)](#variants)")
+        if gen:
+            parts = [t for k, t in (("cross_size", "cross-size"), ("cross_wind", "cross-wind"), ("noise", "noise"),
+                                    ("consensus", "consensus rounds")) if k in gen]
+            L.append(f"- [Generalisation](#generalisation): " + ", ".join(
+                f"[{t}](#{anchor(t)})" for t in parts))
+        L += ["- [The paper's values beside ours](#paper-values)", "- [Every training run](#training-runs)",
+              "- [Figures](#figures)", ""]
+        return L
+
+    def policies_section(self) -> list[str]:
+        """What each compared policy is: its role, algorithm and settings, and where it runs."""
+        exp = self.exp
+        L = ['<a id="policies"></a>', "", "## Policies compared", "",
+             "Decentralised: each UAV's weight from its own local observation (and what the swarm shares); centralised: "
+             "one actor on the global state; references know the true state (the ceilings of amplitude-only control, "
+             "not deployable).", "", "| policy | kind | what it is | presets (seeds) |", "|---|---|---|---|"]
+        for n in by_kind(exp, policies(exp)):
+            where = ", ".join(f"{p} ({len(exp.seeds_of(n, p))})" if n in exp.learned() else p
+                              for p in exp.presets if exp.on_preset(n, p))
+            if n in exp.variants:
+                v = exp.variants[n]
+                what = f"{label(v.algo)}; base config {config_stems(v.config)}" + (
+                    f"; env {json.dumps(plain_yaml(v.env))}" if v.env else "")
+                extra = {k: x for k, x in v.train.items() if k not in ("total_env_steps", "max_wall_time_s")}
+                if extra:
+                    what += f"; train {json.dumps(plain_yaml(extra))}"
+            elif n in exp.algos:
+                what = f"{label(n)}; base config {n}-<preset>"
+            else:
+                what = " ".join((POLICY_NAMES[n].__doc__ or n).split()).split(". ")[0].rstrip(".")
+                what = what.replace("|", "/")
+            L.append(f"| {label(n)} | {policy_kind(exp, n)} | {what} | {where} |")
+        return L + ["", "Budgets: [Training budgets](#training-budgets).", ""]
+
+    def budget_section(self) -> list[str]:
+        """Each learned policy's training budget per preset beside its shipped config's, and how its runs stopped."""
+        exp = self.exp
+        if not exp.learned():
+            return []
+        L = ['<a id="training-budgets"></a>', "", "## Training budgets (which learners are undertrained)", "",
+             "Per policy and preset: env steps per run as configured by this experiment, of the budget of the shipped "
+             "training config the run starts from (`configs/<stem>.yaml`, train.total_env_steps; the stems are in "
+             "[Policies compared](#policies)), their ratio (below 1: trained for less than that config intends), the "
+             "seeds, and the mean wall time per run. Stopped by: how many runs reached the env-step budget or the "
+             "wall-time cap (a run stopped by the cap is not reproducible). Per-run rows: "
+             "[Every training run](#training-runs).", "",
+             "| policy | " + " | ".join(exp.presets) + " | stopped by |", "|---" * (len(exp.presets) + 2) + "|"]
+        for n in exp.learned():
+            algo = exp.algo_of(n)
+            entries, stops = [], {}
+            for p in exp.presets:
+                seeds = exp.seeds_of(n, p)
+                if not seeds:
+                    entries.append("-")
+                    continue
+                specs = [exp.run_spec(n, p, s) for s in seeds]
+                budget = exp.train_config(specs[0], self.out).train
+                stem = exp.variants[n].config[p] if n in exp.variants else f"{algo}-{p}"
+                shipped = (exp.base_config(algo, p, stem).get("train") or {}).get("total_env_steps")
+                total = budget.get("total_env_steps")
+                metas = [run_meta(self.out / "runs" / sp.label) for sp in specs]
+                for m in metas:
+                    if m:
+                        r = stop_reason(m, budget)
+                        r = ("env-step budget" if r.startswith("env-step budget") else
+                             "wall-time cap (not reproducible)" if r.startswith("wall-time cap") else r)
+                        stops[r] = stops.get(r, 0) + 1
+                walls = [m["wall_time_s"] for m in metas if m.get("wall_time_s")]
+                done = sum(bool(m.get("finished")) for m in metas)
+                e = f"{total if total is not None else '-'}"
+                if shipped:
+                    e += f" of {shipped}" + (f" ({total / shipped:.2g})" if total else "")
+                e += f"; {len(seeds)} seed{'s' if len(seeds) > 1 else ''}"
+                if done < len(seeds):
+                    e += f", {done} finished"
+                if walls:
+                    e += f"; {sum(walls) / len(walls):.0f} s"
+                entries.append(e)
+            stopped = "; ".join(f"{k}: {v}" for k, v in stops.items()) or "-"
+            L.append(f"| {label(n)} | " + " | ".join(entries) + f" | {stopped} |")
         return L + [""]
+
+    def settings_section(self, res: dict) -> list[str]:
+        """Per setting (the presets that differ only in N): every policy's overall D and recovery fractions per
+        swarm size and motion, grouped by kind (decentralised / centralised learners, rules, references)."""
+        exp = self.exp
+        groups: dict = {}
+        for p in exp.presets:
+            groups.setdefault(setting_of(p), []).append(p)
+        L = ['<a id="decentralised-vs-centralised"></a>', "", "## Decentralised vs centralised, per setting", "",
+             "Overall values (mean over the wind types and speeds) of each policy, grouped by kind; the same numbers "
+             "as the per-preset overall tables, side by side across swarm sizes and motions. Recovery fraction: "
+             "0 = static, 1 = the oracle; recovery vs clairvoyant: 1 = the clairvoyant ceiling (where it is "
+             "evaluated). n/a: not compared there.", ""]
+        for setting, presets in groups.items():
+            cols = [(p, m) for p in presets for m in exp.eval_motions(p) if (p, m) in res]
+            names = by_kind(exp, [n for n in policies(exp) if any(exp.on_preset(n, p) for p in presets)])
+            metrics = ["D_dB", "recovery_fraction"] + (
+                [CEILING_KEY] if any(CEILING_KEY in o for c in cols for o in res[c]["overall"].values()) else [])
+            for mk in metrics:
+                L += [f"### {setting}: {METRIC_LABELS[mk]}", "",
+                      "| policy | kind | " + " | ".join(self.section_title(p, m) for p, m in cols) + " |",
+                      "|---" * (len(cols) + 2) + "|"]
+                for n in names:
+                    vals = []
+                    for c in cols:
+                        o = res[c]["overall"].get(n)
+                        vals.append(format_estimate(o[mk], _digits(mk)) if o and mk in o else "n/a")
+                    L.append(f"| {label(n)} | {policy_kind(exp, n)} | " + " | ".join(vals) + " |")
+                L.append("")
+        return L + [metric_notes(["D_dB", "recovery_fraction", CEILING_KEY]), ""]
+
+    def variants_section(self, res: dict) -> list[str]:
+        """Each variant beside the plain policy of its algorithm: what differs, and the difference in D, M,
+        reward and recovery per preset and motion with its 95% CI."""
+        exp = self.exp
+        pairs = variant_pairs(exp)
+        if not pairs:
+            return []
+        L = ['<a id="variants"></a>', "", "## What each variant changes", "",
+             "Each learned variant beside the plain policy of its algorithm (no env overrides, the algorithm's own "
+             "base configs) on the same held-out episodes. Differs in: every resolved env field and training setting "
+             "whose value differs (wall-time caps left out). Δ = variant - plain, mean over the wind types and speeds, "
+             "± the 95% CI of the difference: Welch's t over the two policies' per-seed means (independent training "
+             "runs); † with one seed each, paired over the evaluation episodes. D, reward, recovery: higher is "
+             "better; M: lower is better.", ""]
+        for base, other, presets in pairs:
+            changes = {p: setting_changes(exp, base, other, p) for p in presets}
+            text = {p: "; ".join(f"{k} {_value(a)} → {_value(b)}" for k, a, b in ch) or "nothing (same settings)"
+                    for p, ch in changes.items()}
+            about = [SETTING_MEANINGS[k] for k in dict.fromkeys(k for ch in changes.values() for k, _, _ in ch)
+                     if k in SETTING_MEANINGS]
+            L += [f"### {label(other)} vs {label(base)}" + (f": {', '.join(about)}" if about else ""), ""]
+            if len(set(text.values())) == 1:
+                L += [f"Differs in: {text[presets[0]]}.", ""]
+            else:
+                L += ["Differs in:", ""] + [f"- {p}: {t}" for p, t in text.items()] + [""]
+            if any(k == "train.total_env_steps" for ch in changes.values() for k, _, _ in ch):
+                L += ["The training budgets differ: the difference mixes the change with the budget.", ""]
+            L += [f"| preset | motion | seeds ({label(base)} / {label(other)}) | D {label(base)} (dB) | D {label(other)} (dB) "
+                  "| ΔD (dB) | ΔM train sampler (dB) | Δ reward | Δ recovery fraction |", "|---" * 9 + "|"]
+            for p in presets:
+                sa, sb = sources(exp, base, p), sources(exp, other, p)
+                for m in exp.eval_motions(p):
+                    grid = exp.grid(p, m)
+                    ov = res[(p, m)]["overall"]
+                    da, db = ov.get(base, {}).get("D_dB"), ov.get(other, {}).get("D_dB")
+                    L.append(f"| {p} | {self.motion_name(p, m)} | {len(sa)} / {len(sb)} | "
+                             f"{format_estimate(da) if da else 'n/a'} | {format_estimate(db) if db else 'n/a'} | "
+                             + " | ".join(format_estimate(difference(self.cells, sa, sb, grid, k), _digits(k))
+                                          for k in ("D_dB", "M_dB", "reward", "recovery_fraction")) + " |")
+            L.append("")
+        return L
 
     def generalisation_section(self, gen: dict) -> list[str]:
         exp = self.exp
         if not gen:
             return []
-        L = ["## Generalisation", "",
+        L = ['<a id="generalisation"></a>', "", "## Generalisation", "",
              f"Reference scenario: every evaluated wind type at {exp.ref_speed:g} m/s (cross-size, cross-wind); "
-             f"{exp.ref_wind} at {exp.ref_speed:g} m/s (noise). D in dB, higher is better.", ""]
+             f"{exp.ref_wind} at {exp.ref_speed:g} m/s (noise, consensus rounds)"
+             + (f"; motion {exp.ref_motion}" if exp.ref_motion else "") + ". D in dB, higher is better.", ""]
         if "cross_size" in gen:
-            L += ["### Cross-size: MAPPO trained on one swarm size, run on another", "",
+            L += ['<a id="cross-size"></a>', "", "### Cross-size: MAPPO trained on one swarm size, run on another", "",
                   "MAPPO's actor maps one UAV's local observation (no agent id: the same length for any N) to its weight, "
                   "so the same parameters can fly any swarm size. Native rows (trained = evaluated) are the main grid's cells.", "",
                   "| policy | trained on | evaluated on | " + " | ".join(f"D {w} (dB)" for w in exp.winds) + " | D all (dB) |",
@@ -234,7 +478,7 @@ class ComparisonReport:
             L.append("")
         if "cross_wind" in gen:
             cw = exp.cross_wind
-            L += ["### Cross-wind: MAPPO trained on a single wind type, run on every wind type", "",
+            L += ['<a id="cross-wind"></a>', "", "### Cross-wind: MAPPO trained on a single wind type, run on every wind type", "",
                   f"Same budget and hyperparameters as the main MAPPO runs; seeds {', '.join(map(str, cw['seeds']))}. "
                   "'train_env wind' is the main run (trained on the experiment's training wind).", "",
                   "| N | trained on | " + " | ".join(f"D {w} (dB)" for w in exp.winds) + " | D all (dB) |",
@@ -256,7 +500,7 @@ class ComparisonReport:
     def noise_section(self, rows: dict) -> list[str]:
         """One table per preset and swept key (D / reward per value) and a D-against-noise figure per preset."""
         exp = self.exp
-        L = [f"### Noise robustness ({exp.ref_wind} at {exp.ref_speed:g} m/s)", "",
+        L = ['<a id="noise"></a>', "", f"### Noise robustness ({exp.ref_wind} at {exp.ref_speed:g} m/s)", "",
              "Each key is swept alone from the scenario's own value (the others stay at it): position_noise, std (m) of "
              "each UAV's own position estimate (white; at 0.1 m wavelength 1 cm is 0.63 rad of phase); "
              "position_bias_sigma, std (m) of its slowly varying (Gauss-Markov) bias; velocity_noise (m/s); "
@@ -272,7 +516,9 @@ class ComparisonReport:
             for k, vals in exp.noise.items():
                 by_value = {v: exp.noise_scenario(p, k, v) for v in vals}
                 sweeps_[k] = list(by_value)
-                L += [f"| policy | " + " | ".join(f"{k} {v:g} {NOISE_UNITS[k]}" for v in by_value) + " |",
+                own = exp.base_noise(k, p)
+                L += [f"| policy | " + " | ".join(f"{k} {v:g} {NOISE_UNITS[k]}" + (" (the preset's own)" if v == own else "")
+                                                  for v in by_value) + " |",
                       "|---" * (len(by_value) + 1) + "|"]
                 for name in names:
                     cells = [rows[(p, name, sc)] for sc in by_value.values()]
@@ -282,7 +528,8 @@ class ComparisonReport:
                 L.append("")
             self.fig_dir.mkdir(parents=True, exist_ok=True)
             f = self.fig_dir / f"noise_{p}.png"
-            if sweeps.noise_figure(fig_rows, sweeps_, names, p, self.ref_text(p), f, NOISE_UNITS):
+            own = {k: exp.base_noise(k, p) for k in exp.noise}
+            if sweeps.noise_figure(fig_rows, sweeps_, names, p, self.ref_text(p), f, NOISE_UNITS, own=own):
                 L += [f"![D against noise {p}]({self.rel(f)})", ""]
                 self.sweep_figs.append((p, "D against noise and delay", f))
         return L
@@ -291,7 +538,7 @@ class ComparisonReport:
         """The decentralisation trade-off: D against consensus rounds per policy and range, tables and figures."""
         exp = self.exp
         c = exp.consensus
-        L = ["### The decentralisation trade-off: D against consensus rounds", "",
+        L = ['<a id="consensus-rounds"></a>', "", "### The decentralisation trade-off: D against consensus rounds", "",
              "Each UAV's estimate of the swarm's mean phasor after R rounds of average consensus (Metropolis weights) "
              "over the graph of UAVs within the communication range (docs/model.md); 0 rounds: each UAV's own phasor; "
              f"{EXACT}: the exact mean (no communication limit). The learned policies were trained with their own "
@@ -324,7 +571,7 @@ class ComparisonReport:
 
     def paper_section(self, paper: dict) -> list[str]:
         exp = self.exp
-        L = ["## The paper's values beside ours", ""]
+        L = ['<a id="paper-values"></a>', "", "## The paper's values beside ours", ""]
         if not any(paper.values()):
             return L + ["Not measured (paper_values.swarms is 0).", ""]
         L += [f"Measured on {exp.paper_swarms} random paper-geometry swarms (seed {exp.paper_seed}) in their initial "
@@ -332,8 +579,8 @@ class ComparisonReport:
               "directivity normalised by the upper hemisphere and M on a 1-degree theta-phi grid; 'exact': the "
               f"closed-form sphere directivity and M with `{exp.refined().describe()}`. Mean ± 95% CI over swarms; "
               "D higher is better, M lower is better (M > 0 dB: a sidelobe stronger than the beam toward the BS).", "",
-              "| N | quantity | paper | ours, paper's way | ours, exact | ours, the preset's training sampler |",
-              "|---|---|---|---|---|---|"]
+              "| preset | N | quantity | paper | ours, paper's way | ours, exact | ours, the preset's training sampler |",
+              "|---|---|---|---|---|---|---|"]
         for p in exp.presets:
             d = paper.get(p)
             if not d:
@@ -341,8 +588,8 @@ class ComparisonReport:
             n, v = d["n_uavs"], d["values"]
             mc = lambda k: format_estimate(estimate_of(v[k]))
             rep = PAPER_REPORTED.get(n, {})
-            L.append(f"| {n} | D (dB) | {rep.get('D_dB', 'n/a')} | {mc('D_hemisphere_dB')} | {mc('D_sphere_dB')} | - |")
-            L.append(f"| {n} | M (dB) | {rep.get('M_dB', 'n/a')} | {mc('M_grid1_dB')} | {mc('M_refined_dB')} | "
+            L.append(f"| {p} | {n} | D (dB) | {rep.get('D_dB', 'n/a')} | {mc('D_hemisphere_dB')} | {mc('D_sphere_dB')} | - |")
+            L.append(f"| {p} | {n} | M (dB) | {rep.get('M_dB', 'n/a')} | {mc('M_grid1_dB')} | {mc('M_refined_dB')} | "
                      f"{mc('M_train_sampler_dB')} ({d.get('train_sampler', '')}) |")
         L += ["", f"Why the numbers differ (the hemisphere normalisation adds 3.01 dB to D; a coarse angular search misses "
                   f"the highest sidelobes and reads M low): {MODEL_SECTION_9}.", ""]
@@ -391,21 +638,25 @@ def write_report(exp: Experiment, out: Path, cells: CellCache, times: RunTimes, 
         gen = generalisation_tables(exp, cells)
         paper = {p: cached_paper_values(exp, p, out) for p in exp.presets}
         L = rep.header(command, times)
-        L += rep.training_table()
+        L += rep.contents(res, gen)
+        L += rep.policies_section()
+        L += rep.budget_section()
         for (p, m), r in res.items():
             L += rep.preset_section(p, r, m)
-        L += rep.mappo_vs_ppo_la({p: res[(p, exp.ref_motion_of(p))] for p in exp.presets})
+        L += rep.settings_section(res)
+        L += rep.variants_section(res)
         L += rep.generalisation_section(gen)
         L += rep.paper_section(paper)
-        L += ["## Figures", ""]
+        L += rep.training_table()
+        L += ['<a id="figures"></a>', "", "## Figures", ""]
         for (p, m), r in res.items():
             where = p + (f", motion {rep.motion_name(p, m)}" if exp.motions else "")
             for k, title in (("training", "training curves"), ("d_vs_m", "D against M"),
                              ("speed", "D and M against wind speed (headline policies)"),
-                             ("speed_all", "D and M against wind speed (every policy)"),
+                             ("speed_all", f"D and M against wind speed ({SPEED_FIGURES['speed_all']})"),
+                             ("speed_fixed", f"D and M against wind speed ({SPEED_FIGURES['speed_fixed']})"),
                              ("beam", "beam before / degraded / recovered"), ("displacement", "swarm displacement")):
-                f = r["figs"].get(k)
-                if f:
+                for f in (lambda v: v if isinstance(v, list) else [v] if v else [])(r["figs"].get(k)):
                     L.append(f"- {where}, {title}: [{rep.rel(f)}]({rep.rel(f)})")
         for p, title, f in rep.sweep_figs:
             L.append(f"- {p}, {title}: [{rep.rel(f)}]({rep.rel(f)})")

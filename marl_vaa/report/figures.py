@@ -11,12 +11,25 @@ from typing import Optional
 
 import numpy as np
 
-from .plots import BEAM_OFFSET_LABEL, beam_image, colours, offscreen_pyplot
+from ..algos.policies import POLICY_NAMES
+from .plots import BEAM_OFFSET_LABEL, beam_image, offscreen_pyplot, series_styles
 
 # display names of the algorithms and fixed policies
 LABELS = {"mappo": "MAPPO", "ppo_la": "PPO-LA", "ppo": "PPO", "ddpg": "DDPG", "sac": "SAC", "dqn": "DQN",
           "static": "static", "phase_rule": "phase_rule", "oracle": "oracle", "gradient_oracle": "gradient_oracle"}
-HAND_MADE = ("static", "phase_rule")  # the non-learning policies a deployment could use (the oracle knows too much)
+#: the non-learning policies a deployment could use: the decentralised ones (the oracle and the clairvoyant
+#: references know too much)
+HAND_MADE = tuple(n for n, cls in POLICY_NAMES.items() if cls.decentralised)
+#: the references of the headline figure: the per-step optimum and the realistic setting's ceiling
+REFERENCES = ("oracle", "clairvoyant")
+#: the references' colours in every comparison figure (dashed lines)
+REFERENCE_COLOURS = {"oracle": "black", "clairvoyant": "dimgrey"}
+
+
+def policy_styles(policies: list, groups: Optional[list] = None) -> dict:
+    """{policy: (colour, line style, hollow)} of a comparison figure: each of ``groups`` (such as the learned
+    and the fixed policies) its own colour cycle and style, the references black and grey, dashed."""
+    return series_styles(policies, groups, {r: c for r, c in REFERENCE_COLOURS.items() if r in policies})
 
 
 def label(name: str) -> str:
@@ -27,26 +40,29 @@ def label(name: str) -> str:
 def headline_names(policies: list) -> dict:
     """Legend names of the headline series: the policy and its role."""
     def role(p):
-        return "upper bound" if p == "oracle" else "best hand-made" if p in HAND_MADE else "best learned"
+        return ("upper bound" if p == "oracle" else "ceiling, not causal" if p == "clairvoyant" else
+                "best hand-made" if p in HAND_MADE else "best learned")
 
     return {p: f"{label(p)} ({role(p)})" for p in policies}
 
 
 def headline_policies(overall: dict, learned: list, fixed: list) -> list:
     """The few series of the headline figure: the best learned policy, the best hand-made one (by overall D)
-    and the oracle, those that exist."""
+    and the references (oracle, clairvoyant) among ``fixed``, those that exist in ``overall``."""
     def best(names):
         ok = [n for n in names if n in overall and math.isfinite(overall[n]["D_dB"].mean)]
         return max(ok, key=lambda n: overall[n]["D_dB"].mean) if ok else None
 
-    out = [best(learned), best([f for f in fixed if f in HAND_MADE]), "oracle" if "oracle" in fixed else None]
+    out = [best(learned), best([f for f in fixed if f in HAND_MADE])] + [r for r in REFERENCES if r in fixed and r in overall]
     return [p for p in out if p is not None]
 
 
-def d_vs_m(rows: dict, policies: list, winds: list, preset: str, path: Path) -> None:
-    """D against M per policy (colour) and wind type (marker); ``rows[(policy, wind)] = {metric: estimate}``."""
+def d_vs_m(rows: dict, policies: list, winds: list, preset: str, path: Path, groups: Optional[list] = None) -> None:
+    """D against M per policy (colour) and wind type (marker); ``rows[(policy, wind)] = {metric: estimate}``;
+    ``groups``: see :func:`policy_styles` (the second group's markers hollow)."""
     plt = offscreen_pyplot()
-    col = colours(policies)
+    sty = policy_styles(policies, groups)
+    col = {p: v[0] for p, v in sty.items()}
     markers = "osD^v<>ph*"
     fig, axes = plt.subplots(1, 2, figsize=(13, 5.4), dpi=90, sharey=True)
     for ax, mk in zip(axes, ("M_dB", "M_refined_dB")):
@@ -55,7 +71,8 @@ def d_vs_m(rows: dict, policies: list, winds: list, preset: str, path: Path) -> 
                 a = rows.get((p, w))
                 if not a or not math.isfinite(a["D_dB"].mean) or not math.isfinite(a[mk].mean):
                     continue
-                ax.scatter(a[mk].mean, a["D_dB"].mean, color=col[p], marker=markers[j % len(markers)], s=45)
+                ax.scatter(a[mk].mean, a["D_dB"].mean, marker=markers[j % len(markers)], s=45,
+                           **({"facecolors": "none", "edgecolors": col[p], "linewidths": 1.4} if sty[p][2] else {"color": col[p]}))
         ax.set_xlabel({"M_dB": "M, training sampler (dB, lower is better)",
                        "M_refined_dB": "M, refined sampler (dB, lower is better)"}[mk])
         ax.axvline(0.0, color="grey", lw=0.8, ls=":")
@@ -63,7 +80,8 @@ def d_vs_m(rows: dict, policies: list, winds: list, preset: str, path: Path) -> 
     axes[0].set_ylabel("D toward the BS (dB, higher is better)")
     from matplotlib.lines import Line2D
 
-    h = [Line2D([], [], color=col[p], marker="o", ls="", label=label(p)) for p in policies]
+    h = [Line2D([], [], color=col[p], marker="o", ls="", label=label(p), markerfacecolor="none" if sty[p][2] else col[p])
+         for p in policies]
     h += [Line2D([], [], color="grey", marker=markers[j % len(markers)], ls="", label=w) for j, w in enumerate(winds)]
     fig.legend(handles=h, fontsize=8, loc="center left", bbox_to_anchor=(0.86, 0.5), frameon=False)
     fig.suptitle(textwrap.fill(f"D against M per policy (colour) and wind type (marker), {preset}; mean over speeds and "
@@ -75,22 +93,27 @@ def d_vs_m(rows: dict, policies: list, winds: list, preset: str, path: Path) -> 
 
 
 def d_m_vs_speed(rows: dict, policies: list, winds: list, speeds: list, preset: str, path: Path,
-                 title: str = "", names: Optional[dict] = None) -> None:
+                 title: str = "", names: Optional[dict] = None, groups: Optional[list] = None) -> None:
     """Write :func:`speed_figure` to ``path`` (PNG)."""
     plt = offscreen_pyplot()
-    fig = speed_figure(rows, policies, winds, speeds, preset, title, names)
+    fig = speed_figure(rows, policies, winds, speeds, preset, title, names, groups)
     fig.savefig(path, bbox_inches="tight")  # the legend sits outside the panels
     plt.close(fig)
 
 
 def speed_figure(rows: dict, policies: list, winds: list, speeds: list, preset: str, title: str = "",
-                 names: Optional[dict] = None):
+                 names: Optional[dict] = None, groups: Optional[list] = None):
     """D (top row) and M (bottom row) against mean wind speed, one column per wind type, shared y scales per
     row, the legend outside the panels; ``rows[(policy, wind, speed)] = {metric: estimate}``; ``names``:
-    legend names by policy (default: the display names). Returns the figure."""
+    legend names by policy (default: the display names); ``groups``: see :func:`policy_styles`. The series
+    are spread a little along the speed axis (at most 4% of its span in all) so that their error bars do
+    not hide each other. Returns the figure."""
     names = names or {}
     plt = offscreen_pyplot()
-    col = colours(policies)
+    sty = policy_styles(policies, groups)
+    span = (max(speeds) - min(speeds)) if len(speeds) > 1 else 1.0
+    step = 0.04 * span / max(1, len(policies) - 1)
+    dodge = {p: (i - (len(policies) - 1) / 2) * step for i, p in enumerate(policies)}
     fig, axes = plt.subplots(2, len(winds), figsize=(3.4 * len(winds) + 1.6, 6.8), dpi=90, squeeze=False,
                              sharey="row", sharex=True)
     for j, w in enumerate(winds):
@@ -100,7 +123,9 @@ def speed_figure(rows: dict, policies: list, winds: list, speeds: list, preset: 
                 m = [rows[(p, w, v)][mk].mean if (p, w, v) in rows else float("nan") for v in speeds]
                 e = [rows[(p, w, v)][mk].ci if (p, w, v) in rows else float("nan") for v in speeds]
                 e = [x if math.isfinite(x) else 0.0 for x in e]
-                ax.errorbar(speeds, m, yerr=e, color=col[p], marker="o", ms=3, capsize=2, lw=1.4, label=names.get(p, label(p)))
+                ax.errorbar([v + dodge[p] for v in speeds], m, yerr=e, color=sty[p][0], ls=sty[p][1], marker="o", ms=3,
+                            capsize=2, lw=1.4,
+                            mfc="none" if sty[p][2] else sty[p][0], label=names.get(p, label(p)))
             if i == 0:
                 ax.set_title(w)
             else:

@@ -45,6 +45,29 @@ def colours(names: Sequence[str]) -> dict:
     return {n: cmap(i % 10) for i, n in enumerate(names)}
 
 
+LINE_STYLES = ("-", "--", ":", "-.")
+
+
+def series_styles(names: Sequence[str], groups: Optional[Sequence[Sequence[str]]] = None,
+                  fixed: Optional[dict] = None) -> dict:
+    """{name: (colour, line style, hollow)} so that no two series of one plot look the same: a tab10 colour
+    per name in order; past ten names the colours repeat with the next line style (and hollow markers).
+    ``groups``: lists of names that each restart the colours with their own line style (names in no group
+    follow, as one more group); ``fixed``: {name: colour} drawn dashed with that colour (such as references)."""
+    fixed = dict(fixed or {})
+    rest = [n for n in names if n not in fixed and not any(n in g for g in (groups or []))]
+    out, block = {}, 0
+    for g in [list(g) for g in (groups or [])] + [rest]:
+        g = [n for n in g if n in names and n not in fixed and n not in out]
+        col = colours(g)
+        for i, n in enumerate(g):
+            b = block + i // 10
+            out[n] = (col[n], LINE_STYLES[b % len(LINE_STYLES)], bool(b % 2))
+        block += max(1, -(-len(g) // 10)) if g else 0
+    out.update({n: (c, "--", False) for n, c in fixed.items() if n in names})
+    return {n: out[n] for n in names}
+
+
 def rolling_mean(values: Sequence[float], window: int) -> np.ndarray:
     """Trailing mean over the last ``window`` finite values at each point (nan where there are none yet)."""
     v = np.asarray(values, dtype=float)
@@ -64,17 +87,21 @@ def default_window(n_points: int) -> int:
 
 def draw_training_curves(axes, curves: dict, keys: Sequence[str] = ("reward_mean", "D_dB", "M_dB"),
                          x: str = "env_steps", window: Optional[int] = None,
-                         references: Optional[dict] = None) -> bool:
+                         references: Optional[dict] = None, seed_mean: bool = False) -> bool:
     """Draw training curves on ``axes`` (one per key): the raw progress rows thin and faint, their
     rolling mean bold (the training wind is drawn anew each episode, so the raw curve is noisy).
 
     ``curves``: {label: [rows, ...]} with one list of progress rows (dicts, ``runio.read_progress``) per
     run (one per seed). ``x``: ``env_steps`` or ``wall_time_s``. ``references``: {label: D_dB} drawn as
-    dashed horizontal lines on the ``D_dB`` axis. Returns True when at least one curve was drawn.
+    dashed horizontal lines on the ``D_dB`` axis. ``seed_mean``: one bold line per label, the mean over
+    its runs of their rolling means (on the longest run's x values), each run's rolling mean thin and
+    faint (no raw rows): readable with many seeds. Returns True when at least one curve was drawn.
     """
-    col = colours(list(curves) + list(references or {}))
+    sty = series_styles(list(curves) + list(references or {}))
+    col = {k: v[0] for k, v in sty.items()}
     drawn = False
     for label, runs in curves.items():
+        smooth = []  # (x values, {key: rolling mean}) per run
         for i, rows in enumerate(runs):
             if not rows:
                 continue
@@ -82,11 +109,27 @@ def draw_training_curves(axes, curves: dict, keys: Sequence[str] = ("reward_mean
             if x == "wall_time_s":
                 xs = xs / 60.0
             w = window or default_window(len(rows))
+            sm = {}
             for ax, k in zip(axes, keys):
                 y = [r.get(k, float("nan")) for r in rows]
-                ax.plot(xs, y, color=col[label], alpha=0.25, lw=0.7)
-                ax.plot(xs, rolling_mean(y, w), color=col[label], lw=1.8, label=label if i == 0 else None)
+                sm[k] = rolling_mean(y, w)
+                if seed_mean:
+                    ax.plot(xs, sm[k], color=col[label], ls=sty[label][1], alpha=0.3, lw=0.8)
+                else:
+                    ax.plot(xs, y, color=col[label], alpha=0.25, lw=0.7)
+                    ax.plot(xs, sm[k], color=col[label], ls=sty[label][1], lw=1.8, label=label if i == 0 else None)
+            smooth.append((xs, sm))
             drawn = True
+        if seed_mean and smooth:
+            grid = max((xs for xs, _ in smooth), key=len)
+            for ax, k in zip(axes, keys):
+                ys = np.stack([np.interp(grid, xs, sm[k], left=np.nan, right=np.nan) if len(xs) > 1 else
+                               np.where(grid == xs[0], sm[k][0], np.nan) for xs, sm in smooth])
+                with np.errstate(all="ignore"):
+                    finite = np.isfinite(ys)
+                    mean = np.where(finite.any(0), np.nansum(ys, 0) / np.maximum(finite.sum(0), 1), np.nan)
+                ax.plot(grid, mean, color=col[label], ls=sty[label][1], lw=2.0,
+                        label=f"{label} (mean of {len(smooth)} seeds)" if len(smooth) > 1 else label)
     for ax, k in zip(axes, keys):
         if k == "D_dB":
             for ref, d in (references or {}).items():
@@ -100,16 +143,17 @@ def draw_training_curves(axes, curves: dict, keys: Sequence[str] = ("reward_mean
 
 def training_curves_figure(curves: dict, path, title: str, keys: Sequence[str] = ("reward_mean", "D_dB", "M_dB"),
                            x_keys: Sequence[str] = ("env_steps",), window: Optional[int] = None,
-                           references: Optional[dict] = None) -> bool:
+                           references: Optional[dict] = None, seed_mean: bool = False) -> bool:
     """The project's training-curve figure: one row per x axis (``x_keys``), one column per quantity, the
-    legend below the panels. Writes ``path`` (PNG) and returns True when a curve was drawn (the file
-    is written either way)."""
+    legend below the panels (``seed_mean``: see :func:`draw_training_curves`). Writes ``path`` (PNG) and
+    returns True when a curve was drawn (the file is written either way)."""
     plt = offscreen_pyplot()
     fig, axes = plt.subplots(len(x_keys), len(keys), figsize=(5 * len(keys), 3.6 * len(x_keys) + 0.8), dpi=90,
                              squeeze=False)
     drawn = False
     for row, xk in zip(axes, x_keys):
-        drawn = draw_training_curves(row, curves, keys, x=xk, window=window, references=references) or drawn
+        drawn = draw_training_curves(row, curves, keys, x=xk, window=window, references=references,
+                                     seed_mean=seed_mean) or drawn
     fig.suptitle(title, fontsize=10)
     if drawn:
         handles, labels = axes[0, list(keys).index("D_dB") if "D_dB" in keys else 0].get_legend_handles_labels()

@@ -7,6 +7,7 @@ from __future__ import annotations
 import math
 import textwrap
 from pathlib import Path
+from typing import Optional
 
 from .figures import label
 from .plots import colours, offscreen_pyplot
@@ -58,11 +59,12 @@ def consensus_figure(rows: dict, refs: dict, rounds: list, ranges: list, policie
 
 
 def noise_figure(rows: dict, sweeps: dict, policies: list, preset: str, scenario: str, path: Path,
-                 units: dict) -> bool:
+                 units: dict, own: Optional[dict] = None) -> bool:
     """D (dB) against each swept value, one panel per swept key, one line per policy.
 
     ``rows[(policy, key, value)]`` is {metric: MetricEstimate}; ``sweeps`` {key: [values]}; ``units``
-    {key: unit}. Writes ``path``; returns True when a point was drawn."""
+    {key: unit}; ``own``: {key: the scenario's own value}, marked by a dotted vertical line. Writes ``path``;
+    returns True when a point was drawn."""
     plt = offscreen_pyplot()
     col = colours(policies)
     keys = list(sweeps)
@@ -77,6 +79,8 @@ def noise_figure(rows: dict, sweeps: dict, policies: list, preset: str, scenario
             if any(_finite(v) for v in m):
                 ax.errorbar(vals, m, yerr=ci, color=col[p], marker="o", ms=4, capsize=2, label=label(p))
                 drawn = True
+        if own and k in own:
+            ax.axvline(own[k], color="grey", ls=":", lw=1.0, label="the preset's own value")
         ax.set_xlabel(f"{k} ({units.get(k, '')})")
         ax.grid(alpha=0.3)
     axes[0, 0].set_ylabel("D toward the BS (dB, higher is better)")
