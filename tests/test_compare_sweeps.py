@@ -3,6 +3,7 @@ sweep (the decentralisation trade-off), noise and delay sweeps; old configs keep
 
 import hashlib
 import json
+import re
 import shutil
 import warnings
 from pathlib import Path
@@ -190,15 +191,28 @@ def test_tiny_comparison_with_motions_a_variant_and_the_sweeps_end_to_end_then_r
     compare.main(["--config", str(cfg_path), "--out", str(out), "--no-progress"])
     text = (out / "report.md").read_text()
     for heading in ("## paper-8, motion hold", "## paper-8, motion drift", "### Noise robustness",
-                    "| policy | obs_delay_steps 0 steps | obs_delay_steps 1 steps |",
-                    "| policy | position_bias_sigma 0 m | position_bias_sigma 0.01 m |",
+                    "| policy | obs_delay_steps 0 steps (the preset's own) | obs_delay_steps 1 steps |",
+                    "| policy | position_bias_sigma 0 m (the preset's own) | position_bias_sigma 0.01 m |",
                     "### The decentralisation trade-off: D against consensus rounds",
                     "| policy | range (m) | D, 1 rounds | D, exact |", "| oracle (reference) | - |",
-                    "| mappo_phasor-paper-8-s0 | 40 |", "consensus_rule evaluated with shared: phasor"):
+                    "| mappo_phasor-paper-8-s0 | 40 |", "consensus_rule evaluated with shared: phasor",
+                    # navigation: the contents link every preset x motion section, whose anchors exist
+                    "## Contents", "| paper | 8 | [paper-8, motion hold](#paper-8-hold) | [paper-8, motion drift](#paper-8-drift) |",
+                    '<a id="paper-8-drift"></a>', '<a id="consensus-rounds"></a>', "## Policies compared",
+                    "| mappo_phasor | decentralised, learned | MAPPO; base config mappo-<preset>; env {\"shared\": \"phasor\"}",
+                    "| consensus_rule | decentralised rule |", "| oracle | reference (knows the true state) |",
+                    "## Training budgets (which learners are undertrained)",
+                    "| mappo_phasor | 40 of 2000000 (2e-05); 1 seed; ", "## Decentralised vs centralised, per setting",
+                    "### paper: D (dB, higher better)", "| policy | kind | paper-8, motion hold | paper-8, motion drift |",
+                    "| policy | seeds | episodes per seed (refined) | D (dB, higher better) |"):
         assert heading in text, heading
+    for a in re.findall(r"\]\(#([a-z0-9-]+)\)", text):  # every in-page link has its anchor
+        assert f'<a id="{a}"></a>' in text, a
+    # the variants section needs a plain policy of the algorithm: none here
+    assert "## What each variant changes" not in text and "(#variants)" not in text
     figs = {p.name for p in (out / "figures").glob("*.png")}
     assert {"consensus_paper-8.png", "noise_paper-8.png", "speed_paper-8.png", "speed_paper-8_drift.png",
-            "beam_paper-8_drift.png"} <= figs
+            "beam_paper-8_drift.png", "speed_all_paper-8.png", "speed_fixed_paper-8_drift.png"} <= figs
     assert (out / "figures" / "consensus_paper-8.png").stat().st_size > 5000
     # the consensus scenarios share the plain scenario's oracle reference (sharing changes observations only)
     refs = sorted(p.name.rsplit("-", 1)[0] for p in (out / "cells" / "_reference").glob("*.json"))
@@ -298,3 +312,44 @@ def test_comparison_experiment_validates_and_plans_both_settings():
 def test_shipped_experiment_configs_validate(name):
     exp = load_experiment(ROOT / "configs" / "experiments" / f"{name}.yaml")
     assert exp.name == name and exp.runs() is not None
+
+
+class _FakeCells:
+    """Cells of a policy: D_dB per episode = the policy's base value + the episode index / 10 (two episodes)."""
+
+    def __init__(self, base: dict):
+        self.base = base
+
+    def get(self, src, sc):
+        name = src if isinstance(src, str) else src.label.rsplit("-", 1)[0].rsplit("-", 2)[0]
+        d = self.base[name] + (getattr(src, "seed", 0) or 0) * 0.5
+        eps = [{"D_dB": d + i / 10, "static_D_dB": 0.0, "oracle_D_dB": 4.0} for i in range(2)]
+        return {"summary": {"D_dB": d + 0.05, "static_D_dB": 0.0, "oracle_D_dB": 4.0}, "episodes": eps}
+
+
+def test_variants_section_sets_each_variant_beside_the_plain_policy(tmp_path):
+    from marl_vaa.experiments.tables import preset_tables
+    from marl_vaa.report.comparison import ComparisonReport
+
+    exp = _exp(**{"variants.mappo_plain": {"algo": "mappo", "train": TINY_TRAIN, "seeds": [0, 1]},
+                  "variants.mappo_phasor.seeds": [0, 1, 2],
+                  "variants.mappo_mlp": {"algo": "mappo", "train": {**TINY_TRAIN, "recurrent": False,
+                                                                    "total_env_steps": 20}}})
+    cells = _FakeCells({"mappo_plain": 1.0, "mappo_phasor": 2.0, "mappo_mlp": 1.5, "static": 0.0,
+                        "phase_rule": 1.2, "consensus_rule": 1.4, "oracle": 4.0})
+    rep = ComparisonReport(exp, tmp_path, cells)
+    res = {("paper-8", m): preset_tables(exp, cells, "paper-8", m) for m in exp.eval_motions("paper-8")}
+    text = "\n".join(rep.variants_section(res))
+    assert "### mappo_phasor vs mappo_plain: what the one shared number carries" in text
+    assert "Differs in: env.shared centroid → phasor." in text
+    assert "### mappo_mlp vs mappo_plain: what memory (the LSTM) buys, the training budget (env steps)" in text
+    assert "train.recurrent true → false; train.total_env_steps 40 → 20" in text
+    assert "The training budgets differ: the difference mixes the change with the budget." in text
+    # seeds 0, 1 of the plain policy (D 1.05, 1.55) vs 0, 1, 2 of the phasor one (2.05, 2.55, 3.05): +1.25 dB
+    row = next(line for line in text.splitlines() if line.startswith("| paper-8 | hold | 2 / 3 |"))
+    assert "| 1.25 ± " in row
+    # two seeds against one: the mean difference without a CI (0.75 = 1.5 + 0.05 - 0.8 = 1.55 - 0.8)
+    row = next(line for line in text.splitlines() if line.startswith("| paper-8 | drift | 2 / 1 |"))
+    assert row.split(" | ")[5] == "0.25"
+    setting = "\n".join(rep.settings_section(res))
+    assert "| mappo_plain | decentralised, learned |" in setting and "| oracle | reference (knows the true state) |" in setting

@@ -7,6 +7,7 @@ evaluates) and the measured paper values. :func:`write_report` draws the figures
 from __future__ import annotations
 
 import json
+import math
 import os
 from pathlib import Path
 from typing import Callable
@@ -401,6 +402,7 @@ class ComparisonReport:
         for setting, presets in groups.items():
             cols = [(p, m) for p in presets for m in exp.eval_motions(p) if (p, m) in res]
             names = by_kind(exp, [n for n in policies(exp) if any(exp.on_preset(n, p) for p in presets)])
+            L += self.best_of_kinds(setting, cols, res)
             metrics = ["D_dB", "recovery_fraction"] + (
                 [CEILING_KEY] if any(CEILING_KEY in o for c in cols for o in res[c]["overall"].values()) else [])
             for mk in metrics:
@@ -415,6 +417,33 @@ class ComparisonReport:
                     L.append(f"| {label(n)} | {policy_kind(exp, n)} | " + " | ".join(vals) + " |")
                 L.append("")
         return L + [metric_notes(["D_dB", "recovery_fraction", CEILING_KEY]), ""]
+
+    def best_of_kinds(self, setting: str, cols: list, res: dict) -> list[str]:
+        """Per preset and motion of a setting: the decentralised and the centralised learner with the highest
+        overall D, and their difference with its 95% CI (:func:`experiments.tables.difference`)."""
+        exp = self.exp
+        rows = []
+        for p, m in cols:
+            ov = res[(p, m)]["overall"]
+            best = {}
+            for kind in KINDS[:2]:
+                names = [n for n in exp.learned() if n in ov and policy_kind(exp, n) == kind
+                         and math.isfinite(ov[n]["D_dB"].mean)]
+                best[kind] = max(names, key=lambda n: ov[n]["D_dB"].mean) if names else None
+            dec, cen = best[KINDS[0]], best[KINDS[1]]
+            if dec is None or cen is None:
+                continue
+            d = difference(self.cells, sources(exp, cen, p), sources(exp, dec, p), exp.grid(p, m))
+            rows.append(f"| {self.section_title(p, m)} | {label(dec)}: {format_estimate(ov[dec]['D_dB'])} | "
+                        f"{label(cen)}: {format_estimate(ov[cen]['D_dB'])} | {format_estimate(d)} |")
+        if not rows:
+            return []
+        return [f"### {setting}: the best decentralised learner vs the best centralised one", "",
+                "The learner of each kind with the highest overall D (chosen on these same episodes, which "
+                "favours each best value a little); Δ = decentralised - centralised, ± the 95% CI of the difference "
+                "(Welch's t over the per-seed means; † one seed each, paired over the episodes).", "",
+                "| preset, motion | best decentralised, D (dB) | best centralised, D (dB) | ΔD (dB) |",
+                "|---|---|---|---|"] + rows + [""]
 
     def variants_section(self, res: dict) -> list[str]:
         """Each variant beside the plain policy of its algorithm: what differs, and the difference in D, M,
