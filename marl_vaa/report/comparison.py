@@ -250,7 +250,7 @@ class ComparisonReport:
         keys = list(METRICS)
         if any(CEILING_KEY in r["overall"][p] for p in pols):
             keys.insert(keys.index("recovery_fraction") + 1, CEILING_KEY)
-        L += [f"### Overall ({len(exp.winds)} wind types x {len(exp.speeds)} speeds)", "",
+        L += [f"### Overall, {self.section_title(preset, motion)} ({len(exp.winds)} wind types x {len(exp.speeds)} speeds)", "",
               "| policy | seeds | episodes per seed (refined) | " + " | ".join(METRIC_LABELS[k] for k in keys) + " |",
               "|---" * (len(keys) + 3) + "|"]
         for p in pols:

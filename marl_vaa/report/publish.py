@@ -46,12 +46,13 @@ def publish(out: Path, doc: Path, assets: Path) -> str:
 
 
 def headline(body: str) -> str:
-    """The 'Overall' tables of the report, one per preset."""
+    """The 'Overall' tables of the report, one per preset and motion (each heading names them), without
+    their notes."""
     out, keep = [], False
     for line in body.splitlines():
         if line.startswith("### Overall"):
             keep = True
-        elif keep and (line.startswith(("#", "!", "Episodes per cell"))):
+        elif keep and (line.startswith(("#", "!", "Episodes per cell", "Units and direction", "<a id="))):
             keep = False
         if keep:
             out.append(line)
