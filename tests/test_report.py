@@ -198,3 +198,16 @@ def test_training_curves_seed_mean_draws_one_bold_line_per_policy():
     assert bold[5] == pytest.approx((thin[0][5] + thin[1][5] + thin[2][5]) / 3)
     assert bold[30] == pytest.approx((thin[0][30] + thin[1][30]) / 2)  # the short run ends at step 190
     plt.close(fig)
+
+
+def test_headline_keeps_each_overall_table_with_its_heading_and_without_its_notes():
+    from marl_vaa.report.publish import headline
+
+    body = ("## paper-8, motion hold\n\n### Overall, paper-8, motion hold (x)\n\n| a |\n|---|\n| 1 |\n\n"
+            "Units and direction: D ...\n\nEpisodes per cell ...\n\n### D by wind\n\n| b |\n\n"
+            '<a id="realistic-16-drift"></a>\n\n## realistic-16, motion drift\n\n'
+            "### Overall, realistic-16, motion drift (x)\n\n| c |\n\n<a id=\"next\"></a>\n\n| d |\n")
+    text = headline(body)
+    assert "### Overall, paper-8, motion hold (x)" in text and "### Overall, realistic-16, motion drift (x)" in text
+    assert "| 1 |" in text and "| c |" in text
+    assert "Units and direction" not in text and "| b |" not in text and "| d |" not in text and "<a id" not in text
