@@ -126,6 +126,7 @@ def speed_figure(rows: dict, policies: list, winds: list, speeds: list, preset: 
                 ax.errorbar([v + dodge[p] for v in speeds], m, yerr=e, color=sty[p][0], ls=sty[p][1], marker="o", ms=3,
                             capsize=2, lw=1.4,
                             mfc="none" if sty[p][2] else sty[p][0], label=names.get(p, label(p)))
+            ax.set_xticks(list(speeds))  # the evaluated speeds (the series sit a little beside them)
             if i == 0:
                 ax.set_title(w)
             else:
