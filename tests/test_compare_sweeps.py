@@ -337,6 +337,13 @@ def test_variants_section_sets_each_variant_beside_the_plain_policy(tmp_path):
                                                                     "total_env_steps": 20}}})
     cells = _FakeCells({"mappo_plain": 1.0, "mappo_phasor": 2.0, "mappo_mlp": 1.5, "static": 0.0,
                         "phase_rule": 1.2, "consensus_rule": 1.4, "oracle": 4.0})
+    # progress rows (env steps 10, 20, 30, 40; reward = steps / 10 + seed, D = 2 x reward) of the runs
+    for name, seeds, n_rows in (("mappo_plain", (0, 1), 4), ("mappo_mlp", (0,), 2)):
+        for seed in seeds:
+            run = tmp_path / "runs" / f"{name}-paper-8-s{seed}"
+            run.mkdir(parents=True)
+            run.joinpath("progress.csv").write_text("env_steps,reward_mean,D_dB\n" + "".join(
+                f"{10 * i},{i + seed},{2 * (i + seed)}\n" for i in range(1, n_rows + 1)))
     rep = ComparisonReport(exp, tmp_path, cells)
     res = {("paper-8", m): preset_tables(exp, cells, "paper-8", m) for m in exp.eval_motions("paper-8")}
     text = "\n".join(rep.variants_section(res))
@@ -345,6 +352,9 @@ def test_variants_section_sets_each_variant_beside_the_plain_policy(tmp_path):
     assert "### mappo_mlp vs mappo_plain: what memory (the LSTM) buys, the training budget (env steps)" in text
     assert "train.recurrent true → false; train.total_env_steps 40 → 20" in text
     assert "The training budgets differ: the difference mixes the change with the budget." in text
+    # at the shorter budget (20 env steps): the plain runs' last rows up to 20 steps, mean over their seeds
+    assert "At the same env steps (20, the shorter budget) on paper-8" in text
+    assert "reward mappo_plain 2.00 ± 6.35, mappo_mlp 1.50;" in text and "D mappo_plain 4.00 ± 12.71 dB" in text
     # seeds 0, 1 of the plain policy (D 1.05, 1.55) vs 0, 1, 2 of the phasor one (2.05, 2.55, 3.05): +1.25 dB
     row = next(line for line in text.splitlines() if line.startswith("| paper-8 | hold | 2 / 3 |"))
     assert "| 1.25 ± " in row

@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Callable
 
 from ..algos.policies import POLICY_NAMES
-from ..evaluate import MIN_GAP_DB
+from ..evaluate import MIN_GAP_DB, mean_ci
 from ..experiments.cells import CellCache
 from ..experiments.paper_values import PAPER_REPORTED, cached_paper_values
 from ..experiments.plan import policies, sources
@@ -445,6 +445,42 @@ class ComparisonReport:
                 "| preset, motion | best decentralised, D (dB) | best centralised, D (dB) | ΔD (dB) |",
                 "|---|---|---|---|"] + rows + [""]
 
+    def progress_at(self, name: str, preset: str, steps: float, key: str, last: int = 10) -> MetricEstimate:
+        """Mean and 95% CI over a learned policy's seeds on ``preset`` of each run's mean ``key`` over its last
+        ``last`` progress rows at or below ``steps`` env steps (training-time values; basis ``seeds``, or
+        ``none`` where no run has such rows)."""
+        vals = []
+        for src in sources(self.exp, name, preset).values():
+            rows = [r for r in read_progress(self.out / "runs" / src.label) if r.get("env_steps", math.inf) <= steps]
+            ys = [r.get(key, math.nan) for r in rows[-last:]]
+            ys = [y for y in ys if math.isfinite(y)]
+            if ys:
+                vals.append(sum(ys) / len(ys))
+        if not vals:
+            return MetricEstimate(math.nan, math.nan, 0, "none")
+        m, ci = mean_ci(vals)
+        return MetricEstimate(m, ci, len(vals), "seeds")
+
+    def equal_budget_lines(self, base: str, other: str, presets: list) -> list[str]:
+        """At the shorter of two policies' budgets: their training-time reward and D from the progress rows
+        (what the same env steps bought), one sentence per preset where both have progress rows."""
+        exp, L = self.exp, []
+        for p in presets:
+            steps = [exp.train_config(exp.run_spec(n, p, exp.seeds_of(n, p)[0]), self.out).train.get("total_env_steps")
+                     for n in (base, other)]
+            if None in steps or steps[0] == steps[1]:
+                continue
+            at = min(steps)
+            est = {(n, k): self.progress_at(n, p, at, k) for n in (base, other) for k in ("reward_mean", "D_dB")}
+            if any(e.n_seeds == 0 for e in est.values()):
+                continue
+            L.append(f"At the same env steps ({at}, the shorter budget) on {p}, from the training progress rows "
+                     f"(training-time stochastic actions on the training wind; mean of each run's last 10 rows, "
+                     f"± 95% CI over seeds): reward {label(base)} {format_estimate(est[(base, 'reward_mean')])}, "
+                     f"{label(other)} {format_estimate(est[(other, 'reward_mean')])}; D {label(base)} "
+                     f"{format_estimate(est[(base, 'D_dB')])} dB, {label(other)} {format_estimate(est[(other, 'D_dB')])} dB.")
+        return L
+
     def variants_section(self, res: dict) -> list[str]:
         """Each variant beside the plain policy of its algorithm: what differs, and the difference in D, M,
         reward and recovery per preset and motion with its 95% CI."""
@@ -471,7 +507,8 @@ class ComparisonReport:
             else:
                 L += ["Differs in:", ""] + [f"- {p}: {t}" for p, t in text.items()] + [""]
             if any(k == "train.total_env_steps" for ch in changes.values() for k, _, _ in ch):
-                L += ["The training budgets differ: the difference mixes the change with the budget.", ""]
+                L += ["The training budgets differ: the difference mixes the change with the budget."]
+                L += self.equal_budget_lines(base, other, presets) + [""]
             L += [f"| preset | motion | seeds ({label(base)} / {label(other)}) | D {label(base)} (dB) | D {label(other)} (dB) "
                   "| ΔD (dB) | ΔM train sampler (dB) | Δ reward | Δ recovery fraction |", "|---" * 9 + "|"]
             for p in presets:
