@@ -33,9 +33,9 @@
 #   realistic-8 562 / 415, realistic-16 381 / 512 (a run alone on a quiet core measured 820-1220 on the
 #   realistic presets and paper-16).
 # Estimate (runs x env steps / those rates, SB3 ~80-100 s per run as in paper.yaml; cells x seconds):
-#   worker realistic-8,paper-8: training 2-4.5 h (realistic-8 20 headline runs x 192k steps, 6 ablation
-#     and 4 cross-wind runs, paper-8 12 runs x 96k, 24 SB3 runs); evaluation ~2 h (1080 + 720 main cells,
-#     252 sweep cells). About 4-6.5 h.
+#   worker realistic-8,paper-8: training 2.4-4.9 h (realistic-8 20 headline and 6 ablation runs x 192k steps,
+#     4 cross-wind runs, paper-8 12 runs x 96k, 24 SB3 runs); evaluation ~2 h (1080 + 720 main cells,
+#     252 sweep cells). About 4.4-6.9 h.
 #   worker realistic-16,paper-16: training 2-4.2 h (realistic-16 20 x 192k, paper-16 12 x 96k, 24 SB3
 #     runs); evaluation ~2.6 h (936 + 720 main cells, of which the clairvoyant's 24 at realistic-16 ~50 min;
 #     236 sweep cells). About 4.5-7 h.
@@ -101,15 +101,15 @@ variants:
     algo: dqn
     config: {paper-8: dqn-paper-8, paper-16: dqn-paper-16, realistic-8: dqn-paper-8, realistic-16: dqn-paper-16}
     train: {total_env_steps: 12000, max_wall_time_s: 900}
-  # ablations at realistic-8 only: what memory buys, whether the wind estimate is used
+  # ablations at realistic-8 only, at mappo_centroid's budget and seeds 0-2: what memory buys, whether the wind estimate is used
   mappo_mlp:
     algo: mappo
     presets: [realistic-8]
-    train: {recurrent: false, total_env_steps: 96000, max_wall_time_s: 1800}
+    train: {recurrent: false, total_env_steps: 192000, max_wall_time_s: 3600}   # mappo_centroid's budget
   mappo_no_wind:
     algo: mappo
     presets: [realistic-8]
-    train: {wind_input: zeros, total_env_steps: 96000, max_wall_time_s: 1800}
+    train: {wind_input: zeros, total_env_steps: 192000, max_wall_time_s: 3600}
 eval:
   episodes: 20
   winds: [constant, shear, dryden, schedule]
