@@ -17,7 +17,7 @@ import yaml
 
 __all__ = ["atomic_write_bytes", "atomic_write_text", "atomic_torch_save", "torch_load", "DamagedFileError",
            "load_torch_file", "write_checkpoint", "read_checkpoint", "write_yaml", "write_json", "write_csv",
-           "read_progress", "code_version", "RUN_ARTEFACTS"]
+           "read_progress", "code_version", "rng_state", "restore_rng_state", "RUN_ARTEFACTS"]
 
 #: what a training run writes into its run directory (removed by ``--overwrite``, nothing else is)
 RUN_ARTEFACTS = ("config.yaml", "code_version.txt", "progress.csv", "policy.pt", "checkpoints", "tb", "eval",
@@ -133,6 +133,19 @@ def read_checkpoint(folder: str | Path, map_location="cpu", log=print) -> tuple[
     if errors:
         raise DamagedFileError("; ".join(errors))
     raise FileNotFoundError(f"no checkpoint in {folder} (latest.pt / previous.pt)")
+
+
+def rng_state() -> dict:
+    """torch's global random-generator states, for a checkpoint: {"torch_rng", "cuda_rng"} (None without CUDA)."""
+    return {"torch_rng": torch.get_rng_state(),
+            "cuda_rng": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else None}
+
+
+def restore_rng_state(d: dict) -> None:
+    """Restore the states :func:`rng_state` put into the checkpoint dict ``d`` (CUDA's only where it has them)."""
+    torch.set_rng_state(d["torch_rng"])
+    if d.get("cuda_rng") is not None and torch.cuda.is_available():
+        torch.cuda.set_rng_state_all(d["cuda_rng"])
 
 
 def write_yaml(path: str | Path, data: dict) -> None:

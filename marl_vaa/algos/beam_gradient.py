@@ -33,6 +33,7 @@ from dataclasses import dataclass, fields
 import torch
 
 from ..core import beam_reward
+from ..artifacts import restore_rng_state, rng_state
 from ..physics.beam import recovery_fraction
 from .networks import WIND_INPUTS, ActorCritic, beta_params, per_uav_dim
 
@@ -189,9 +190,7 @@ class BeamGradient:
         return {
             "net": self.net.state_dict(), "opt": self.opt.state_dict(), "env": self.env, "obs": self.obs,
             "state": self.state, "starts": self.starts, "actor_hc": self.actor_hc, "global_step": self.global_step,
-            "updates": self.updates, "lr": self.lr, "episode_returns": self.episode_returns,
-            "torch_rng": torch.get_rng_state(),
-            "cuda_rng": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else None,
+            "updates": self.updates, "lr": self.lr, "episode_returns": self.episode_returns, **rng_state(),
         }
 
     def load_state_dict(self, d: dict) -> None:
@@ -200,6 +199,4 @@ class BeamGradient:
         self.env = d["env"]
         for k in ("obs", "state", "starts", "actor_hc", "global_step", "updates", "lr", "episode_returns"):
             setattr(self, k, d[k])
-        torch.set_rng_state(d["torch_rng"])
-        if d.get("cuda_rng") is not None and torch.cuda.is_available():
-            torch.cuda.set_rng_state_all(d["cuda_rng"])
+        restore_rng_state(d)

@@ -38,6 +38,7 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
+from ..artifacts import restore_rng_state, rng_state
 from ..physics.beam import recovery_fraction
 from .networks import (ACTORS, CRITICS, POOLS, WIND_INPUTS, ActorCritic, RecurrentNet, beta_dist, beta_log_prob,
                        beta_log_prob_entropy, beta_params, beta_std, per_uav_dim)
@@ -410,9 +411,7 @@ class RecurrentPPO:
             "net": self.net.state_dict(), "opt": self.opt.state_dict(), "value_norm": self.value_norm.state_dict(),
             "env": self.env, "obs": self.obs, "state": self.state, "starts": self.starts,
             "actor_hc": self.actor_hc, "critic_hc": self.critic_hc, "global_step": self.global_step,
-            "updates": self.updates, "lr": self.lr, "episode_returns": self.episode_returns,
-            "torch_rng": torch.get_rng_state(),
-            "cuda_rng": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else None,
+            "updates": self.updates, "lr": self.lr, "episode_returns": self.episode_returns, **rng_state(),
         }
 
     def load_state_dict(self, d: dict) -> None:
@@ -422,9 +421,7 @@ class RecurrentPPO:
         self.env = d["env"]
         for k in ("obs", "state", "starts", "actor_hc", "critic_hc", "global_step", "updates", "lr", "episode_returns"):
             setattr(self, k, d[k])
-        torch.set_rng_state(d["torch_rng"])
-        if d.get("cuda_rng") is not None and torch.cuda.is_available():
-            torch.cuda.set_rng_state_all(d["cuda_rng"])
+        restore_rng_state(d)
 
 
 # ---------------------------------------------------------------------- policy for evaluation
