@@ -56,6 +56,7 @@ VARIANTS: dict[str, Variant] = {v.name: v for v in (
     Variant("mappo-phasor-d-reward", "mappo", ("env.shared=phasor", "env.sidelobe_weight=0.0"),
             "objective and sharing: the mean phasor, trained on D alone"),
     Variant("beamgrad", "beamgrad", (), "model-based: MAPPO's actor trained by the beam model's gradient"),
+    Variant("beamgrad-phasor", "beamgrad", ("env.shared=phasor",), "model-based, with the swarm's mean phasor shared"),
     Variant("ppo_la", "ppo_la", (), "the paper's PPO-LA: one flat centralised LSTM actor emitting N weights"),
     Variant("ppo_la-shared", "ppo_la_shared", (), "centralised shared-parameter actor, mean pooling"),
     Variant("ppo_la-shared-attention", "ppo_la_shared", ("train.pool=attention",),
