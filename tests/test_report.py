@@ -159,7 +159,7 @@ def test_variants_are_set_beside_the_plain_policy_with_what_differs():
     assert pairs[("mappo_centroid", "mappo_mlp")] == ["realistic-8"]
     assert setting_changes(exp, "mappo_centroid", "mappo_phasor", "realistic-16") == [("env.shared", "centroid", "phasor")]
     mlp = dict((k, (a, b)) for k, a, b in setting_changes(exp, "mappo_centroid", "mappo_mlp", "realistic-8"))
-    assert mlp == {"train.recurrent": (True, False), "train.total_env_steps": (192000, 96000)}
+    assert mlp == {"train.recurrent": (True, False)}  # the same budget: only the memory differs
     assert ("train.wind_input", "observed", "zeros") in setting_changes(exp, "mappo_centroid", "mappo_no_wind", "realistic-8")
     assert [setting_of(p) for p in exp.presets] == ["paper", "paper", "realistic", "realistic"]
     kinds = {n: policy_kind(exp, n) for n in exp.learned() + exp.fixed_policies}

@@ -25,7 +25,6 @@ from ..experiments.tables import (best_learned, difference, generalisation_table
                                   setting_changes, variant_pairs)
 from ..experiments.traces import episode_trace
 from ..runio import atomic_write_text, read_progress
-from ..train import SB3_ALGOS
 from . import figures, sweeps
 from .figures import label
 from .plots import training_curves_figure
@@ -273,10 +272,9 @@ class ComparisonReport:
         if "training" in figs:
             L += [f"![training curves {preset}]({self.rel(figs['training'])})", ""]
         if figs.get("no_curves"):
-            sb3 = [a for a in figs["no_curves"] if exp.algo_of(a) in SB3_ALGOS]
             L += [f"No training curve for {', '.join(label(a) for a in figs['no_curves'])}: their runs have no "
-                  "progress rows yet" + (" (Stable-Baselines3 runs write none; their TensorBoard logs are in "
-                                         "`runs/<run>/tb`)" if sb3 else "") + ".", ""]
+                  "progress rows (runs shorter than their first logged row; TensorBoard logs are in `runs/<run>/tb`).",
+                  ""]
         L += [f"![D against M {preset}]({self.rel(figs['d_vs_m'])})", "",
               f"![D and M against speed {preset}]({self.rel(figs['speed'])})", "",
               "Every policy against wind speed: " + ", ".join(
