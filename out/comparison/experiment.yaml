@@ -137,16 +137,16 @@ variants:
     - realistic-8
     train:
       recurrent: false
-      total_env_steps: 96000
-      max_wall_time_s: 1800
+      total_env_steps: 192000
+      max_wall_time_s: 3600
   mappo_no_wind:
     algo: mappo
     presets:
     - realistic-8
     train:
       wind_input: zeros
-      total_env_steps: 96000
-      max_wall_time_s: 1800
+      total_env_steps: 192000
+      max_wall_time_s: 3600
 eval:
   episodes: 20
   winds:
