@@ -296,14 +296,21 @@ def test_comparison_experiment_validates_and_plans_both_settings():
     assert set(exp.noise) >= {"position_noise", "position_bias_sigma", "obs_delay_steps"}
     assert exp.noise["obs_delay_steps"] == [0, 1, 2] and exp.cross_size_groups == [["paper-8", "paper-16"],
                                                                                   ["realistic-8", "realistic-16"]]
-    # the realistic headline learners get the longest budgets; the SB3 baselines and ablations shorter ones
+    # the realistic headline learners get the longest budgets (the ablations the same, so that only the ablated
+    # part differs); the SB3 baselines and the paper setting's learners shorter ones
     steps = lambda n, p: exp.train_config(exp.run_spec(n, p, 0), Path("o")).train["total_env_steps"]  # noqa: E731
     headline = [steps(n, p) for n in ("mappo_centroid", "mappo_phasor", "ppo_la_flat", "ppo_la_shared")
                 for p in ("realistic-8", "realistic-16")]
     others = [steps(n, p) for n in exp.learned() for p in exp.presets
               if exp.on_preset(n, p) and not (n in ("mappo_centroid", "mappo_phasor", "ppo_la_flat", "ppo_la_shared")
                                               and p.startswith("realistic"))]
-    assert min(headline) > max(others)
+    assert min(headline) >= max(others)
+    ablations = [steps(n, "realistic-8") for n in ("mappo_mlp", "mappo_no_wind")]
+    assert ablations == [steps("mappo_centroid", "realistic-8")] * 2
+    shorter = [steps(n, p) for n in exp.learned() for p in exp.presets
+               if exp.on_preset(n, p) and n not in ("mappo_mlp", "mappo_no_wind") and not (
+                   n in ("mappo_centroid", "mappo_phasor", "ppo_la_flat", "ppo_la_shared") and p.startswith("realistic"))]
+    assert min(headline) > max(shorter)
     assert [p for p in exp.presets if exp.on_preset("mappo_mlp", p)] == ["realistic-8"]
     assert [p for p in exp.presets if exp.on_preset("clairvoyant", p)] == ["realistic-8", "realistic-16"]
 
