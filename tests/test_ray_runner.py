@@ -4,6 +4,7 @@ resumption after an interrupted Ray run, and clear errors. The Ray tests run whe
 import copy
 import importlib.util
 import json
+import re
 import sys
 from pathlib import Path
 
@@ -89,8 +90,9 @@ def test_ray_and_local_give_the_same_runs_cells_and_report(tmp_path, local_ray):
     assert sorted(p.name for p in (local / "runs" / "mappo-paper-8-s0").iterdir()) == \
         sorted(p.name for p in (remote / "runs" / "mappo-paper-8-s0").iterdir())
 
-    def tables(report: Path) -> list[str]:  # result rows without the last column (latency); no run-time table
-        return [ln.rstrip("|").rsplit("|", 1)[0] for ln in report.read_text().splitlines()
+    def tables(report: Path) -> list[str]:  # result rows without the last column (latency); no run-time table,
+        # no mean wall time per run in the budget table
+        return [re.sub(r"; [\d.]+ s\b", "", ln.rstrip("|").rsplit("|", 1)[0]) for ln in report.read_text().splitlines()
                 if ln.startswith("|") and "budget (" not in ln]
 
     assert tables(local / "report.md") == tables(remote / "report.md")
