@@ -63,14 +63,14 @@ class BeamMetrics:
     M_decision_dB: torch.Tensor
 
 
-def beam_reward(cfg: EnvConfig, D_lin: torch.Tensor, M_lin: torch.Tensor, D_dB: torch.Tensor,
-                M_dB: torch.Tensor) -> torch.Tensor:
-    """The configured reward before the action penalty, [B]: ``ratio`` D_lin / M_lin**w (linear) or ``db``
-    D_dB - w M_dB (dB), w = ``cfg.sidelobe_weight`` (1: the paper's D / M; 0: D alone)."""
+def beam_reward(cfg: EnvConfig, D_lin: torch.Tensor, M_lin: torch.Tensor) -> torch.Tensor:
+    """The configured reward before the action penalty, [B], from linear D and M: ``ratio`` D_lin / M_lin**w or
+    ``db`` D_dB - w M_dB, w = ``cfg.sidelobe_weight`` (1: the paper's D / M; 0: D alone)."""
     w = cfg.sidelobe_weight
     if cfg.reward == "ratio":
         return D_lin / (M_lin if w == 1.0 else M_lin ** w)
-    return D_dB - (M_dB if w == 1.0 else w * M_dB)
+    d_db, m_db = 10 * torch.log10(D_lin), 10 * torch.log10(M_lin)
+    return d_db - (m_db if w == 1.0 else w * m_db)
 
 
 class SwarmCore:
@@ -293,7 +293,7 @@ class SwarmCore:
         self.steps = self.steps + 1
         self._update_velocities()
         self._push_estimates(self._draw_estimates(advance=True), None)
-        reward = beam_reward(self.config, m.D_lin, m.M_lin, m.D_dB, m.M_dB) - penalty
+        reward = beam_reward(self.config, m.D_lin, m.M_lin) - penalty
         truncated = self.steps >= self.config.max_cycles
         return reward, truncated
 

@@ -47,7 +47,7 @@ def test_the_loss_is_the_reward_the_step_then_pays(preset):
         w = tr.weights()
         path = None if env.core.config.beam_timing == "decision" else env.core.peek_hold_positions()
         d, m = env.core.score_hold(w, path)
-        r = beam_reward(env.core.config, d, m, 10 * torch.log10(d), 10 * torch.log10(m))
+        r = beam_reward(env.core.config, d, m)
         grad = torch.autograd.grad(r.sum(), list(tr.net.actor.parameters()), allow_unused=True)
         assert any(g is not None and g.abs().sum() > 0 for g in grad)  # the beam model's gradient reaches the actor
         tr.actor_hc = tuple(h.detach() for h in tr.actor_hc)

@@ -140,7 +140,7 @@ class BeamGradient:
                     with torch.no_grad():  # the true hold the step will fly (the core does not advance)
                         path = core.peek_hold_positions()
                 d_lin, m_lin = core.score_hold(w, path)
-                r = beam_reward(core.config, d_lin, m_lin, 10 * torch.log10(d_lin), 10 * torch.log10(m_lin))
+                r = beam_reward(core.config, d_lin, m_lin)
                 loss = loss - r.mean() / cfg.bptt_chunk
                 stats["model_reward"].append(r.detach().mean())
                 stats["weight_std"].append(w.detach().std(-1).mean())

@@ -191,7 +191,7 @@ def true_reward(core, weights: torch.Tensor) -> torch.Tensor:
     measured by the core's beam meter as the decision-timing step measures it."""
     with torch.no_grad():
         beam = core.instant_beam(weights.detach())
-    return beam_reward(core.config, beam.D_lin, beam.M_lin, 10 * torch.log10(beam.D_lin), 10 * torch.log10(beam.M_lin))
+    return beam_reward(core.config, beam.D_lin, beam.M_lin)
 
 
 # ---------------------------------------------------------------------- factory
