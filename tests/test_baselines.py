@@ -294,6 +294,22 @@ def test_retarget_runs_the_shared_mappo_actor_on_another_swarm_size():
         retarget(pol8, 0)
 
 
+def test_sb3_training_without_tensorboard_leaves_nothing_in_the_temp_directory(tmp_path, monkeypatch):
+    import tempfile
+
+    from marl_vaa.algos.sb3_baselines import train_sb3
+
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp))
+    monkeypatch.delenv("SB3_LOGDIR", raising=False)
+    cfg = load_env_config("paper-8", wind="dryden", max_cycles=16, info_oracle=False)
+    train_sb3("sac", cfg, num_envs=2, total_env_steps=64, seed=0, run_dir=tmp_path / "run",
+              hyperparams=SMOKE_HP["sac"], max_wall_time_s=60, tb_log=False)
+    assert (tmp_path / "run" / "policy.pt").is_file()
+    assert list(tmp.iterdir()) == []
+
+
 def test_sb3_training_shows_a_progress_bar_over_its_env_step_budget(tmp_path, capsys):
     from marl_vaa.algos.sb3_baselines import train_sb3
 

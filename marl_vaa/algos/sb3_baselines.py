@@ -18,6 +18,7 @@ from __future__ import annotations
 import inspect
 import io
 import math
+import sys
 import time
 import types
 import typing
@@ -431,6 +432,10 @@ def train_sb3(algo: str, env_config: EnvConfig, *, num_envs: int = 16, total_env
     env, slots = _build_env(algo, cfg, num_envs, seed)
     cls = _algo_class(algo)
     model = cls("MlpPolicy", env, seed=seed, device=device, tensorboard_log=tb_dir, verbose=verbose, **kw)
+    if tb_dir is None:  # SB3's own logger set-up would leave an empty SB3-<date> folder in the temp directory
+        from stable_baselines3.common.logger import HumanOutputFormat, Logger
+
+        model.set_logger(Logger(folder=None, output_formats=[HumanOutputFormat(sys.stdout)] if verbose else []))
     cap = _CapCallback(total_env_steps, max_wall_time_s, slots, progress=progress, label=f"{algo} {cfg.n_uavs} UAVs")
     t0 = time.perf_counter()
     model.learn(total_timesteps=total_env_steps * slots, callback=cap, tb_log_name=algo, progress_bar=False)
