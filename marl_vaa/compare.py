@@ -46,7 +46,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "--presets writes the report (default: every preset of the experiment)")
     p.add_argument("--executor", default="local", choices=("local", "ray"),
                    help="local: train and evaluate in this process; ray: every training run and evaluation cell "
-                        "as a Ray task (pip install 'marl-vaa[ray]'; same run folders, cells and report) "
+                        "as a Ray task (pip install -e '.[ray]' in the checkout; same run folders, cells and report) "
                         "(default: local)")
     p.add_argument("--address", default=None, metavar="ADDRESS",
                    help="with --executor ray: the Ray cluster to join ('auto' or HOST:PORT of `ray start --head`; "

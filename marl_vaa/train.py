@@ -469,9 +469,10 @@ The run directory is run_dir from the config (configs/*.yaml: runs/<algo>-<prese
 relative to the current directory. It holds config.yaml, code_version.txt, progress.csv (the
 learning curve), tb/ (TensorBoard), checkpoints/latest.pt and previous.pt, and policy.pt.
 Training stops at train.total_env_steps (the budget; mappo and ppo_la finish the update that reaches
-it, num_envs x rollout_steps env steps each) or at train.max_wall_time_s (a safety cap, checked
+it, num_envs x rollout_steps env steps each; so does beamgrad) or at train.max_wall_time_s (a safety cap, checked
 between updates) and prints which. Ctrl-C keeps the state after the last finished update,
-so --resume continues exactly as if the run had not stopped (mappo and ppo_la)."""
+so --resume continues exactly as if the run had not stopped (mappo, ppo_la and beamgrad; SB3 runs
+keep no resumable state and restart)."""
 
 
 def main(argv=None) -> None:

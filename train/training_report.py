@@ -46,7 +46,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="wall time of the SB3 + SuperSuit run, in minutes (default: --minutes)")
     p.add_argument("--supersuit-presets", default="paper-8",
                    help="presets for the MAPPO vs SuperSuit timing (default: paper-8)")
-    p.add_argument("--torch-threads", type=int, default=2, help="torch threads for training and evaluation (default: 2)")
+    p.add_argument("--torch-threads", type=int, default=1,
+                   help="torch threads for training and evaluation (default: 1; 2 were several times slower on a busy 2-core machine)")
     p.add_argument("--out", default="runs/training_report", help="where the runs go (default: runs/training_report)")
     p.add_argument("--doc", default="docs/training.md", help="the page to write (default: docs/training.md)")
     p.add_argument("--reuse", action="store_true", help="reuse finished runs in --out (default: off)")
