@@ -29,6 +29,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import re
 import sys
 from datetime import date
 from pathlib import Path
@@ -302,14 +303,15 @@ def to_markdown(data: dict, command: str, curves_md: str | None = None) -> str:
     lines = ["# Simulator and trainer performance", "", head, "",
         "Scenario: paper-N preset, moderate Dryden turbulence, position hold, M on the 4096-direction antipodal "
         "Fibonacci training sampler, oracle off (as in training). Env-steps/s = environment transitions per second "
-        "(one transition moves all N UAVs).", ""]
+        "(one transition moves all N UAVs); higher is better. Ratios are of env-steps/s.", ""]
     if data.get("core"):
         lines += ["## Batched core against the sin/cos floor", "", *_section_note(data, "core"),
                   "`core` = `SwarmVectorEnv.step` (decision timing, auto-reset included), tensors in and out. "
                   "`floor` = N x P sin + cos evaluations per env-step on a [B, N, P] float32 tensor: the cost of a "
                   "naive pattern evaluation (the antipodal sampler gets u and -u from one sin/cos evaluation, so "
                   "the core can in principle exceed it).", "",
-                  "| N | B | core | floor | core / floor | SuperSuit SB3 path | core / SuperSuit |",
+                  "| N | B | core (env-steps/s) | floor (env-steps/s) | core / floor | SuperSuit SB3 path (env-steps/s) | "
+                  "core / SuperSuit |",
                   "|---|---|---|---|---|---|---|"]
         for r in data["core"]:
             if "error" in r:
@@ -324,8 +326,7 @@ def to_markdown(data: dict, command: str, curves_md: str | None = None) -> str:
         head = [r for r in data["core"] if (r["N"], r["B"]) == HEADLINE]
         if head:
             f = head[0]["core_over_floor"]
-            lines += ["", f"Target at N = 16, B = 64: core >= 1.0x the floor: **{f:.2f}x** "
-                          f"({'met' if f >= 1.0 else 'not met'})."]
+            lines += ["", f"At N = {HEADLINE[0]}, B = {HEADLINE[1]} the core runs at **{f:.2f}x** the floor."]
         lines.append("")
     if data.get("split"):
         sp = data["split"]
@@ -338,7 +339,7 @@ def to_markdown(data: dict, command: str, curves_md: str | None = None) -> str:
         lines += [f"| {k} | {v:.0%} |" for k, v in sp["groups"].items()]
         lines += ["", "Top operators: " + ", ".join(f"{o['op'].replace('aten::', '')} {o['share']:.0%}"
                                                    for o in sp["top_ops"][:8]) + ".", "",
-                  "Why the floor target is hard on a CPU: the antipodal sampler needs N x P / 2 sin and as many cos "
+                  "Why the core stays below the floor on a CPU: the antipodal sampler needs N x P / 2 sin and as many cos "
                   "per env-step, half the floor's work, but those alone already take about half of it, the "
                   "products that sum the N elements for every direction (reading the [B, N, P/2] cos and sin "
                   "tensors back from memory) take about another quarter, and the rest of the step (closed-form D, "
@@ -350,7 +351,8 @@ def to_markdown(data: dict, command: str, curves_md: str | None = None) -> str:
         lines += ["## B = 1 faces, one env at a time", "", *_section_note(data, "faces"),
                   "PettingZoo `parallel_env` and Gymnasium `marl_vaa/VAACentralised-v0` stepped one env at a "
                   "time (how SuperSuit and RLlib use them), with 1 and 2 torch threads, the four interleaved.", "",
-                  "| N | PettingZoo, 1 thread | PettingZoo, 2 threads | Gymnasium, 1 thread | Gymnasium, 2 threads |",
+                  "| N | PettingZoo, 1 thread (env-steps/s) | PettingZoo, 2 threads (env-steps/s) | Gymnasium, 1 thread "
+                  "(env-steps/s) | Gymnasium, 2 threads (env-steps/s) |",
                   "|---|---|---|---|---|"]
         for r in data["faces"]:
             lines.append(f"| {r['N']} | {_f(r['pettingzoo_1t_steps_per_s'])} | {_f(r['pettingzoo_2t_steps_per_s'])} | "
@@ -373,7 +375,8 @@ def to_markdown(data: dict, command: str, curves_md: str | None = None) -> str:
                   "(seconds per update, each part timed alone): rollout (of which the core's own share), "
                   "learning (of which the LSTM forward + backward share, from torch.profiler), and the amplitude "
                   "oracle sampled for logging.", "",
-                  "| config | N | B | epochs x minibatches | hidden | trainer | core | trainer / core | rollout s "
+                  "| config | N | B | epochs x minibatches | hidden | trainer (env-steps/s) | core (env-steps/s) | "
+                  "trainer / core | rollout s "
                   "(core s) | learn s (LSTM share) | oracle s |",
                   "|---|---|---|---|---|---|---|---|---|---|---|"]
         for r in data["trainer"]:
@@ -382,10 +385,7 @@ def to_markdown(data: dict, command: str, curves_md: str | None = None) -> str:
                          f"{t['hidden']} | {_f(r['trainer_steps_per_s'])} | {_f(r['core_steps_per_s'])} | "
                          f"{r['ratio']:.2f}x | {r['rollout_s']:.3f} ({r['core_s']:.3f}) | {r['learn_s']:.3f} "
                          f"({r.get('lstm_share_of_learn', float('nan')):.0%}) | {r['oracle_s']:.3f} |")
-        short = [Path(r["config"]).name for r in data["trainer"] if r["ratio"] < 0.5]
-        met = f"met for {len(data['trainer']) - len(short)} of {len(data['trainer'])} configs" + (
-            f" (not met: {', '.join(short)})" if short else "")
-        lines += ["", f"Target: trainer >= 0.5x the core at the same N and B: **{met}**. Where the time goes: the LSTM "
+        lines += ["", _trainer_ratio_sentence(data["trainer"]) + " Where the time goes: the LSTM "
                       "forward + backward over the BPTT chunks, once per epoch, is the largest part of the learning "
                       "phase (the Beta log-probability and entropy come next); the rollout adds the actor and critic "
                       "steps and the logging oracle to the core's own time. Fewer epochs cut the first where the "
@@ -395,7 +395,7 @@ def to_markdown(data: dict, command: str, curves_md: str | None = None) -> str:
         lines += [curves_md.rstrip(), ""]
     if data.get("variants") is not None:
         lines += ["## Core options at N = 16, B = 64", "", *_section_note(data, "variants"),
-                  "| option | env-steps/s | default core | option / default |", "|---|---|---|---|"]
+                  "| option | env-steps/s | default core (env-steps/s) | option / default |", "|---|---|---|---|"]
         for r in data["variants"]:
             label = r.get("option", f"{r['field']}: {r['value']}")
             if r["available"]:
@@ -408,8 +408,8 @@ def to_markdown(data: dict, command: str, curves_md: str | None = None) -> str:
                       "presets, M at the decision instant and the end of the hold only; the end-of-hold sidelobe "
                       "terms serve the next decision instant, so that setting costs one sidelobe evaluation per step "
                       "like decision timing, plus the 5 motion sub-steps and 5 closed-form D. Without "
-                      "`sidelobe_substeps` M is measured at every sub-step (five sidelobe evaluations per step). "
-                      "Target: interval timing >= 0.5x decision timing at the same N and B.", ""]
+                      "`sidelobe_substeps` M is measured at every sub-step (five sidelobe evaluations per step)."
+                      + _interval_sentence(data["variants"]), ""]
     if m["device"].startswith("cuda"):
         lines += ["## GPU", "", f"Measured on {dev} (rows above)."]
     else:
@@ -423,6 +423,41 @@ def to_markdown(data: dict, command: str, curves_md: str | None = None) -> str:
                   "CPU tests only the directions near the BS direction after one data-dependent check; both give "
                   "the same mask (tests/test_physics.py)."]
     return "\n".join(lines) + "\n"
+
+
+def _span(values: list[float]) -> str:
+    """``0.51-0.54x`` (or ``0.51x`` when all are equal at two decimals) for a list of ratios."""
+    lo, hi = f"{min(values):.2f}", f"{max(values):.2f}"
+    return f"{lo}x" if lo == hi else f"{lo}-{hi}x"
+
+
+def _trainer_ratio_sentence(rows: list[dict]) -> str:
+    """Trainer / core of every config of the trainer section, those at or above one half apart from those below."""
+    ratios = [r["ratio"] for r in rows]
+    upper = [r for r in rows if r["ratio"] >= 0.5]
+    lower = [r for r in rows if r["ratio"] < 0.5]
+    n = len(rows)
+    if not lower or not upper:
+        body = f"Trainer / core is {_span(ratios)} for {'all ' if n > 1 else ''}{n} config{'s' if n > 1 else ''}"
+    else:
+        body = (f"Trainer / core is {_span([r['ratio'] for r in upper])} for {len(upper)} of {n} configs and "
+                f"{' / '.join(format(r['ratio'], '.2f') + 'x' for r in lower)} for "
+                f"{' / '.join(Path(r['config']).name for r in lower)}")
+    if all(0.4 <= x <= 0.6 for x in ratios):
+        return body + ": the environment is about half of a training update's time."
+    return body + (f": the environment is {min(ratios):.0%}-{max(ratios):.0%} of a training update's time."
+                   if len(ratios) > 1 else f": the environment is {ratios[0]:.0%} of a training update's time.")
+
+
+def _interval_sentence(rows: list[dict]) -> str:
+    """Interval timing against decision timing, with and without ``sidelobe_substeps: 1`` (empty when either
+    row is missing or was not measured)."""
+    by = {r.get("option", f"{r.get('field')}: {r.get('value')}"): r for r in rows if r.get("available")}
+    one, every = by.get("beam_timing: interval, sidelobe_substeps: 1"), by.get("beam_timing: interval")
+    if not one or not every:
+        return ""
+    return (f" Interval timing runs at {one['variant_over_default']:.2f}x decision timing at the same N and B with "
+            f"`sidelobe_substeps: 1`, {every['variant_over_default']:.2f}x without it.")
 
 
 def main(argv=None) -> None:
@@ -498,7 +533,8 @@ def _curves_section(cj: dict, path: str, table: str, markdown_path=None) -> str:
     import os
 
     s = cj["settings"]
-    desc = "; ".join(f"`{k}`: " + (", ".join(f"{kk}={vv}" for kk, vv in v.items()) or "the config's own values")
+    desc = "; ".join(f"`{k}`: " + (_baseline_desc(k, v["from"], cj["config"]) if set(v) == {"from"} else
+                                   ", ".join(f"{kk}={vv}" for kk, vv in v.items()) or "the config's own values")
                      for k, v in s.items())
     out = [f"### {Path(cj['config']).name}" + (f", seed {cj['seed']}" if cj.get("seed", 0) else ""), "",
            f"`{cj.get('command', 'python -m marl_vaa.bench.trainer curves')}`: seed {cj.get('seed', 0)}, "
@@ -510,6 +546,62 @@ def _curves_section(cj: dict, path: str, table: str, markdown_path=None) -> str:
         rel = os.path.relpath(png, Path(markdown_path).parent if markdown_path else ".")
         out += ["", f"![learning curves]({rel})", ""]
     return "\n".join(out)
+
+
+_HEX = re.compile(r"[0-9a-f]{7,40}")
+_DESCRIBED = ("epochs", "minibatches", "hidden", "lr", "lr_schedule", "target_kl")
+
+
+def _baseline_desc(name: str, source: str, config: str) -> str:
+    """A ``--baseline`` setting's description from its ``from`` entry ("PATH (COMMAND)"): for a baseline named
+    by a commit, that commit's training values of ``config`` (read with git) beside today's."""
+    path, _, cmd = source.partition(" (")
+    cmd = cmd[:-1] if cmd.endswith(")") else cmd
+    if not _HEX.fullmatch(name):
+        return f"from {path}, run by `{cmd}`"
+    then = _git_train_block(name, config)
+    values = ""
+    if then is not None:
+        from ..algos.ppo import PPOConfig
+
+        default = PPOConfig()
+        get = lambda block, k: block.get(k, getattr(default, k))  # noqa: E731
+        kl = get(then, "lr_schedule") == "kl_adaptive"
+        parts = [f"{get(then, 'epochs')} x {get(then, 'minibatches')}", f"hidden {get(then, 'hidden')}",
+                 ("KL-adaptive " if kl else "") + f"lr {get(then, 'lr'):g}"] + (
+                     [f"target KL {get(then, 'target_kl'):g}"] if kl else [])
+        oe = get(then, "oracle_every")
+        oe_text = f"its default {oe}" if "oracle_every" not in then else f"{oe}"
+        try:
+            import yaml
+
+            now = (yaml.safe_load(Path(config).read_text()) or {}).get("train", {})
+        except OSError:
+            now = None
+        if now is not None and all(get(then, k) == get(now, k) for k in _DESCRIBED):
+            same = get(now, "oracle_every") == oe
+            values = (f" ({', '.join(parts)}: today's values"
+                      + ("" if same else f" except `oracle_every`, then {oe_text}") + ")")
+        else:
+            values = f" ({', '.join(parts)}, `oracle_every` {oe})"
+    return (f"this config as it was at commit {name}{values}, with that commit's code, run by `{cmd}` and its "
+            f"JSON kept as {path}")
+
+
+def _git_train_block(commit: str, config: str):
+    """The ``train:`` block of ``config`` at ``commit`` (None when git or the commit is not available)."""
+    import subprocess
+
+    try:
+        text = subprocess.run(["git", "show", f"{commit}:{config}"], capture_output=True, text=True,
+                              timeout=30).stdout
+    except (OSError, subprocess.SubprocessError):
+        return None
+    if not text:
+        return None
+    import yaml
+
+    return (yaml.safe_load(text) or {}).get("train", {})
 
 
 def _atomic_write(path: Path, text: str) -> None:
