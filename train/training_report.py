@@ -70,7 +70,8 @@ def main(argv=None) -> None:
     if a.from_json:
         saved = json.loads((out / "training_report.json").read_text())
         s = argparse.Namespace(**{**vars(build_parser().parse_args([])), **saved["args"]})
-        write_training_doc(saved["results"], command_line(s), s.episodes, s.refined_episodes, s.torch_threads, doc)
+        write_training_doc(saved["results"], command_line(s), s.episodes, s.refined_episodes, s.torch_threads, doc,
+                           s.minutes, s.baseline_minutes)
         return
     torch.set_num_threads(a.torch_threads)
     out.mkdir(parents=True, exist_ok=True)
@@ -85,7 +86,8 @@ def main(argv=None) -> None:
         results[preset] = res
         write_json(out / "training_report.json", {"args": {k: v for k, v in vars(a).items() if k != "from_json"},
                                                   "results": results})
-    write_training_doc(results, command_line(a), a.episodes, a.refined_episodes, a.torch_threads, doc)
+    write_training_doc(results, command_line(a), a.episodes, a.refined_episodes, a.torch_threads, doc, a.minutes,
+                       a.baseline_minutes)
 
 
 if __name__ == "__main__":
