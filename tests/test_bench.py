@@ -1,6 +1,7 @@
 """The benchmark plumbing: interleaved timing, the markdown page, the CLI's errors, the GPU script's dry run."""
 
 import json
+import re
 import os
 import subprocess
 import sys
@@ -66,7 +67,7 @@ def test_markdown_states_load_threads_ratios_and_the_gpu_status():
     md = envsteps.to_markdown(_fake_bench(), "python -m marl_vaa.bench --x")
     assert "3.5, 2.0, 1.0" in md and "4.0, 2.5, 1.1" in md and "1 torch thread" in md
     assert "| 16 | 64 | 5,000 | 10,000 | 0.50x | 250 | 20.0x |" in md
-    assert "**0.50x** (not met)" in md
+    assert "the core runs at **0.50x** the floor" in md and not re.search(r"\bmet\b", md)
     assert "| mappo-paper-16.yaml | 16 | 32 | 10 x 1 | 64 | 1,000 | 4,000 | 0.25x |" in md
     assert "| `beam_timing: interval` | not in this EnvConfig |" in md and "| 0.80x |" in md
     assert "not measured yet" in md

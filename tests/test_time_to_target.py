@@ -1,5 +1,7 @@
 """The time-to-target bench: windowed D, the first point at the target, the page, SB3 PPO over SuperSuit."""
 
+import re
+
 import pytest
 
 from marl_vaa.bench import time_to_target as ttt
@@ -33,7 +35,7 @@ def _fake(reached_sb3: bool) -> dict:
 
 def test_page_states_the_ratio_or_its_lower_bound():
     md = ttt.to_markdown(_fake(True), "cmd")
-    assert "**1.3x** sooner" in md and "not met" in md and "**3.00 dB**" in md
+    assert "**1.3x** sooner" in md and not re.search(r"\bmet\b", md) and "**3.00 dB**" in md
     md = ttt.to_markdown(_fake(False), "cmd")
     assert "at least **1.3x**" in md and "not within 12,000" in md
 
