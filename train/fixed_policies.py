@@ -120,7 +120,10 @@ def write_page(cells: dict, args, wall_s: float, page: Path) -> None:
          "learner must clear in a column is its best causal row; a learner whose UAVs see only their own row and "
          "the shared centre (`shared: centroid`) competes with the rules that do not read the phasor "
          "(phase_rule, velocity_rule, kalman_rule), one with `shared: phasor` with all of them. Higher D is "
-         "better, lower M is better; M > 0 dB means a sidelobe stronger than the beam toward the base station.", ""]
+         "better, lower M is better; M > 0 dB means a sidelobe stronger than the beam toward the base station.", "",
+         f"Compare a learner with these rows only on the same episodes ({args.episodes} here, evaluation seed "
+         f"{args.seed}): the rules' D differs from one set of episodes to another, so pages that evaluate learners "
+         "([training.md](training.md)) evaluate the rules beside them on their own episodes.", ""]
     for preset in args.presets:
         for scenario in args.scenarios:
             col = {p: cells.get((preset, scenario, p)) for p in args.policies}
