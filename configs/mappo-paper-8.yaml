@@ -21,7 +21,7 @@ train:
   gae_lambda: 0.95
   lr: 0.003
   lr_schedule: constant
-  epochs: 3             # 3 epochs x 4 minibatches, hidden 32: the learning curve in env steps of 10 x 1, hidden 64;
+  epochs: 3             # 3 epochs x 4 minibatches, hidden 32, measured on paper-8 against other splits:
   minibatches: 4        # 2 x 4 trailed it early (seeds 0, 1), 2 x 2 and 1 x 8 stalled (docs/performance.md)
   clip_coef: 0.2
   value_clip: 0.2

@@ -22,13 +22,13 @@ train:
   lr: 0.001
   lr_schedule: kl_adaptive   # the joint 8/16-dim Beta moves fast: keep KL near target_kl
   target_kl: 0.02
-  epochs: 5             # 5 x 1, the KL-adaptive step size growing to keep KL near target_kl: by 128k env steps within the
-  minibatches: 1        # ~0.6 dB that float rounding alone moves 10 x 1 by, at half its learning time (docs/performance.md)
+  epochs: 5             # 5 x 1, the KL-adaptive step size growing to keep KL near target_kl: on paper-8 by 128k env steps
+  minibatches: 1        # 0.2 dB below 10 x 1 (D 0.61 vs 0.81 dB) in half its wall time (docs/performance.md)
   clip_coef: 0.2
   value_clip: 0.2
   ent_coef: 0.001
   max_grad_norm: 0.5
-  hidden: 64            # hidden 32 learnt ~2 dB slower by 128k env steps (docs/performance.md)
+  hidden: 64            # hidden 32 learnt ~0.8 dB less on paper-8 by 128k env steps (D 0.04 vs 0.81 dB; docs/performance.md)
   oracle_every: 25      # the amplitude oracle (logged recovery fraction only) twice per 50-step rollout, not 5 times
 checkpoint_every: 10
 torch_threads: 1
