@@ -518,6 +518,7 @@ def write_doc(path: Path, res: dict) -> None:
     import re
 
     text = re.sub(r"/tmp/marl-vaa-reliability-[A-Za-z0-9_]+", "WORK", "\n".join(L))  # the temporary folder
+    text = text.replace(str(Path(__file__).resolve().parents[1]), "marl_vaa")  # the installed package's folder
     atomic_write_text(path, text + "\n")
 
 
