@@ -67,7 +67,8 @@ def test_training_report_rewrites_the_page_from_json(tmp_path):
     assert text.startswith("# Training results\n\nProduced by `python -m train.training_report --minutes 5 ")
     assert "M > 0 dB means some sidelobe is stronger than the beam toward the base station" in text
     assert "| mappo | 5.10 ± 0.50 | 1.00 ± 0.20 | n/a | n/a | 3.500 ± 0.100 | 0.40 ± 0.10 | 1000 | 10 | 100 |" in text
-    assert "MAPPO beats `phase_rule` on mean reward: **met**" in text
+    assert ("MAPPO against `phase_rule`: mean reward 3.500 vs 3.000 (above); D 5.10 vs 5.00 dB (0.10 dB above)"
+            in text)
 
 
 def test_fixed_policies_help_describes_every_option_with_its_default(capsys):
