@@ -13,9 +13,9 @@ from .text import format_mean_ci, provenance
 SETUP_NOTE = (
     "**Which setup this page measures.** One training seed per algorithm, trained and evaluated on one fixed "
     "scenario (moderate Dryden, 5 m/s mean wind, position hold). The algorithm comparison in "
-    "[results.md](results.md) trains on *randomised* wind with 3 seeds and evaluates over 15 scenarios; rankings "
+    "[results_paper.md](results_paper.md) trains on *randomised* wind with 3 seeds and evaluates over 15 scenarios; rankings "
     "differ between the two pages (here PPO-LA and DDPG edge past MAPPO on 8 UAVs) because one fixed wind is an "
-    "easier task for the centralised learners. Read results.md for rankings, this page for learning curves.")
+    "easier task for the centralised learners. Read results_paper.md for rankings, this page for learning curves.")
 COLUMNS_NOTE = (
     "Columns: D and reward, higher is better; M (maximum sidelobe level relative to the beam toward the BS), "
     "lower is better, and M > 0 dB means some sidelobe is stronger than the beam toward the base station; "
@@ -133,7 +133,7 @@ def write_training_doc(results: dict, command: str, episodes: int, refined_episo
          provenance(command, torch_threads) + " One training seed (0) per "
          "algorithm; evaluation on the same held-out episodes for every policy (seed 1000003), deterministic "
          "actions (Beta mean / SB3 deterministic predict). ± is the 95% confidence interval over the "
-         f"{episodes} evaluation episodes (not over training seeds: one seed here; see docs/results.md for seeds).",
+         f"{episodes} evaluation episodes (not over training seeds: one seed here; see docs/results_paper.md for seeds).",
          "",
          "Scenario: configs/<algo>-<preset>.yaml — moderate Dryden turbulence (W20 = 15.4 m/s) on a 5 m/s mean wind, "
          "position-hold motion, reward `db` = D_dB - M_dB - p0, M on the 4096-direction antipodal Fibonacci "
