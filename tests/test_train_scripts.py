@@ -81,3 +81,18 @@ def test_fixed_policies_help_describes_every_option_with_its_default(capsys):
     opts = capsys.readouterr().out.split("options:\n", 1)[1]
     entries = [e for e in re.split(r"\n(?=  -)", opts) if not e.strip().startswith("-h, --help")]
     assert len(entries) >= 9 and all("default" in e for e in entries), entries
+
+
+def test_observation_ranges_prints_each_setting(tmp_path, capsys):
+    from train import observation_ranges
+    recurrent_ppo.main(["--algo", "mappo", "--preset", "paper-8", "--seed", "0", "--run-dir",
+                        str(tmp_path / "run"), "--no-progress"] + TINY)
+    capsys.readouterr()
+    observation_ranges.main([str(tmp_path / "run"), "--episodes", "2", "--motions", "hold,drift"])
+    out = capsys.readouterr().out
+    assert "| training env (dryden, hold) |" in out and "| dryden 6 m/s, drift |" in out
+    drift = next(line for line in out.splitlines() if line.startswith("| dryden 6 m/s, drift"))
+    hold = next(line for line in out.splitlines() if line.startswith("| dryden 6 m/s, hold"))
+    assert float(drift.split("|")[4]) > 10 * float(hold.split("|")[4])   # dx p99: the swarm drifts away
+    with pytest.raises(SystemExit, match="observation_ranges: .*policy.pt"):
+        observation_ranges.main([str(tmp_path)])
