@@ -27,6 +27,7 @@ from .yaml_input import read_yaml_mapping
 PRESET_DIR = bundled_path(PRESETS)
 
 OBSERVATION_NAMES = ("local", "paper")
+DISPLACEMENT_FRAMES = ("start", "swarm")
 REWARD_NAMES = ("ratio", "db")
 ACTION_NAMES = ("continuous", "discrete")
 DOMAIN_NAMES = ("sphere", "upper_hemisphere")
@@ -79,6 +80,7 @@ class EnvConfig:
     sidelobe_substeps: Optional[int] = None  #: M at t and at this many of the K sub-steps (null: all K)
     obs_delay_steps: int = 0  #: the observation a UAV acts on is this many steps old
     observe_velocity: bool = False  #: add the UAV's own velocity estimate (m/s) to its local observation
+    displacement_frame: str = "start"  #: "start" (dx, v as estimated) or "swarm" (relative to the phase centre's)
     velocity_noise: float = 0.0  #: std of each UAV's own velocity estimate, white (m/s)
     position_bias_sigma: float = 0.0  #: std of each UAV's Gauss-Markov position-estimate bias (m)
     position_bias_tau: float = 30.0  #: correlation time of that bias (s)
@@ -96,6 +98,7 @@ class EnvConfig:
         _choice("wind", self.wind, sorted(WIND_MODELS))
         _choice("motion", self.motion, tuple(MOTION_MODELS))
         _choice("observation", self.observation, OBSERVATION_NAMES)
+        _choice("displacement_frame", self.displacement_frame, DISPLACEMENT_FRAMES)
         _choice("reward", self.reward, REWARD_NAMES)
         _choice("action_mode", self.action_mode, ACTION_NAMES)
         _choice("directivity_domain", self.directivity_domain, DOMAIN_NAMES)

@@ -491,7 +491,10 @@ class SwarmCore:
     def observe(self) -> torch.Tensor:
         """Local observations [B, N, obs_dim] (decentralised execution: UAV i's row uses only its own
         estimates, the shared phase centre, the shared wind estimate and, with ``shared="phasor"``, its
-        consensus estimate of the swarm's mean phasor). Feature names: :meth:`feature_names`."""
+        consensus estimate of the swarm's mean phasor). With ``displacement_frame="swarm"`` the displacement
+        (m) and velocity (m/s) columns are taken relative to the swarm means (the shared phase centre's
+        displacement and velocity), so a swarm carried away by the wind reads as one that stays. Feature
+        names: :meth:`feature_names`."""
         cfg = self.config
         ws, wd = self.wind_estimate[:, 0], self.wind_estimate[:, 1]
         wind = torch.stack([ws / 10.0, torch.cos(wd), torch.sin(wd)], -1).unsqueeze(1).expand(-1, self.N, -1)
@@ -499,6 +502,8 @@ class SwarmCore:
             parts = [self.estimates, self.weights.unsqueeze(-1)]
         else:
             disp = self.estimates - self.init_positions
+            if cfg.displacement_frame == "swarm":  # relative to the shared phase centre's own displacement
+                disp = disp - disp.mean(1, keepdim=True)
             zmid = 0.5 * (cfg.z_range[0] + cfg.z_range[1])
             zhalf = 0.5 * (cfg.z_range[1] - cfg.z_range[0])
             alt = ((self.estimates[..., 2] - zmid) / zhalf).unsqueeze(-1)
@@ -506,7 +511,8 @@ class SwarmCore:
             parts = [disp, alt, self.weights.unsqueeze(-1), torch.cos(delta).unsqueeze(-1),
                      torch.sin(delta).unsqueeze(-1)]
         if cfg.observe_velocity:
-            parts.append(self._velocity_estimates)
+            v = self._velocity_estimates
+            parts.append(v - v.mean(1, keepdim=True) if cfg.displacement_frame == "swarm" else v)
         if cfg.shared == "phasor":
             parts.append(self.shared_phasor())
         obs = torch.cat(parts + [wind], -1)

@@ -13,7 +13,7 @@ from .wind.base import WindModel, check_range, check_float
 from .physics.array import pair_distances
 
 __all__ = ["deploy_swarm", "check_packable", "separation_violations", "MotionModel", "DriftMotion",
-           "HoldMotion", "make_motion", "MOTION_MODELS", "PACKING_DENSITY"]
+           "HoldMotion", "MixedMotion", "make_motion", "MOTION_MODELS", "PACKING_DENSITY"]
 
 #: Kepler bound on the density of a sphere packing, pi / sqrt(18) ~ 0.7405.
 PACKING_DENSITY = math.pi / math.sqrt(18.0)
@@ -192,36 +192,81 @@ class HoldMotion(MotionModel):
     def step(self, positions, wind, t, dt, generator):
         """Positions (m) after ``dt`` s of closed-loop flight, ``substeps`` semi-implicit Euler substeps."""
         h = float(dt) / self.substeps
-        lo, hi = self.z_range
         x, v, integ = positions, self.velocity, self.integral
-        i_lim = self.a_max / self.ki if self.ki > 0 else 0.0
         for k in range(self.substeps):
             w = wind(x, t + k * h, h, generator)
-            if k == 0 and self.trim and self.ki > 0:
-                trimmed = (-self.drag(w - v) / (self.mass * self.ki)).clamp(-i_lim, i_lim)
-                integ = torch.where(self.pending_trim[:, None, None], trimmed, integ)
-                self.pending_trim = torch.zeros_like(self.pending_trim)
-            e = self.targets - x
-            integ = (integ + h * e).clamp(-i_lim, i_lim) if self.ki > 0 else integ
-            a_c = self.kp * e - self.kd * v + self.ki * integ
-            n = a_c.norm(dim=-1, keepdim=True)
-            a_c = a_c * torch.clamp(self.a_max / n.clamp(min=1e-12), max=1.0)
-            acc = self.drag(w - v) / self.mass + a_c
-            v = v + h * acc
-            x = x + h * v
-            z = x[..., 2:]
-            at_bound = (z < lo) | (z > hi)
-            x = torch.cat([x[..., :2], z.clamp(lo, hi)], dim=-1)
-            v = torch.cat([v[..., :2], torch.where(at_bound, torch.zeros_like(v[..., 2:]), v[..., 2:])], dim=-1)
+            x, v, integ = self._substep(x, v, integ, w, h, k)
+        self.velocity, self.integral = v, integ
+        return x
+
+    def _substep(self, x, v, integ, w, h: float, k: int):
+        """One semi-implicit Euler substep of ``h`` s in the wind ``w`` [B,N,3] (m/s): new (x, v, integral)."""
+        lo, hi = self.z_range
+        i_lim = self.a_max / self.ki if self.ki > 0 else 0.0
+        if k == 0 and self.trim and self.ki > 0:
+            trimmed = (-self.drag(w - v) / (self.mass * self.ki)).clamp(-i_lim, i_lim)
+            integ = torch.where(self.pending_trim[:, None, None], trimmed, integ)
+            self.pending_trim = torch.zeros_like(self.pending_trim)
+        e = self.targets - x
+        integ = (integ + h * e).clamp(-i_lim, i_lim) if self.ki > 0 else integ
+        a_c = self.kp * e - self.kd * v + self.ki * integ
+        n = a_c.norm(dim=-1, keepdim=True)
+        a_c = a_c * torch.clamp(self.a_max / n.clamp(min=1e-12), max=1.0)
+        acc = self.drag(w - v) / self.mass + a_c
+        v = v + h * acc
+        x = x + h * v
+        z = x[..., 2:]
+        at_bound = (z < lo) | (z > hi)
+        x = torch.cat([x[..., :2], z.clamp(lo, hi)], dim=-1)
+        v = torch.cat([v[..., :2], torch.where(at_bound, torch.zeros_like(v[..., 2:]), v[..., 2:])], dim=-1)
+        return x, v, integ
+
+
+class MixedMotion(HoldMotion):
+    """Half the swarms hold position, half drift: env b's k-th episode (k = 0, 1, ... counted per env
+    since construction) drifts when b + k is odd, so every batch holds both regimes at every instant and
+    each env alternates between them. Holding envs fly :class:`HoldMotion` (same parameters), drifting
+    envs :class:`DriftMotion` (dx/dt = wind); the wind is evaluated once per substep for both. Meant for
+    training a policy that must work under either motion model; ``drifting`` [B] says which env does what.
+    """
+
+    name = "mixed"
+
+    def __init__(self, n_envs, n_uavs, **kw):
+        super().__init__(n_envs, n_uavs, **kw)
+        self.episodes = torch.zeros(self.n_envs, dtype=torch.long, device=self.device)
+        self.drifting = torch.zeros(self.n_envs, dtype=torch.bool, device=self.device)
+
+    def reset(self, env_mask, positions):
+        """As :meth:`HoldMotion.reset`; the masked envs also pick their regime for the new episode."""
+        super().reset(env_mask, positions)
+        m = self._mask(env_mask)
+        index = torch.arange(self.n_envs, device=self.device)
+        self.drifting = torch.where(m, (index + self.episodes) % 2 == 1, self.drifting)
+        self.episodes = self.episodes + m.long()
+
+    def step(self, positions, wind, t, dt, generator):
+        """Positions (m) after ``dt`` s: the hold substep where holding, x += h * wind where drifting; a
+        drifting UAV's velocity is the wind that carries it."""
+        h = float(dt) / self.substeps
+        lo, hi = self.z_range
+        drift = self.drifting[:, None, None]
+        x, v, integ = positions, self.velocity, self.integral
+        for k in range(self.substeps):
+            w = wind(x, t + k * h, h, generator)
+            xh, vh, integ = self._substep(x, v, integ, w, h, k)
+            xd = x + h * w
+            xd = torch.cat([xd[..., :2], xd[..., 2:].clamp(lo, hi)], dim=-1)
+            x, v = torch.where(drift, xd, xh), torch.where(drift, w, vh)
         self.velocity, self.integral = v, integ
         return x
 
 
-MOTION_MODELS = {"drift": DriftMotion, "hold": HoldMotion}
+MOTION_MODELS = {"drift": DriftMotion, "hold": HoldMotion, "mixed": MixedMotion}
 
 
 def make_motion(name: str, n_envs: int, n_uavs: int, *, device="cpu", dtype=torch.float32, **params) -> MotionModel:
-    """Build motion model ``name`` ("drift" or "hold"); unknown names raise ValueError."""
+    """Build motion model ``name`` ("drift", "hold" or "mixed"); unknown names raise ValueError."""
     if name not in MOTION_MODELS:
         raise ValueError(f"unknown motion model {name!r}; allowed: {sorted(MOTION_MODELS)}")
     return MOTION_MODELS[name](n_envs, n_uavs, device=device, dtype=dtype, **params)

@@ -671,3 +671,26 @@ def test_core_directivity_matches_physics_directivity():
     c, u0 = core.bs_direction(core.positions)
     ref = directivity(core.positions - c.unsqueeze(1), _t.polar(w, core.phases), u0, core.config.wavelength)
     assert _t.allclose(m.D_lin, ref, rtol=1e-9)
+
+
+def test_swarm_displacement_frame_removes_the_common_drift():
+    """displacement_frame="swarm": dx, dy, dz and the velocity columns relative to the swarm means, so a
+    rigid translation (drift in a constant wind) reads as zero; "start" reads the translation itself."""
+    kw = dict(n_uavs=8, wind="constant", wind_speed=6.0, motion="drift", observe_velocity=True, info_oracle=False,
+              sampler_params={"n_points": 256, "antipodal": True})
+    rows = {}
+    for frame in ("start", "swarm"):
+        core = SwarmCore(load_env_config(**kw, displacement_frame=frame), 2, seed=0)
+        core.reset()
+        for _ in range(10):
+            core.step(torch.ones(2, 8))
+        rows[frame] = dict(zip(core.feature_names(), core.observe().unbind(-1)))
+    start, swarm = rows["start"], rows["swarm"]
+    assert torch.allclose(start["dx"], torch.full_like(start["dx"], 30.0), atol=1e-3)   # 6 m/s x 5 s along +x
+    assert torch.allclose(start["vx"], torch.full_like(start["vx"], 6.0), atol=1e-4)
+    for col in ("dx", "dy", "dz", "vx", "vy", "vz"):
+        assert float(swarm[col].abs().max()) < 1e-3, col
+    for col in ("altitude", "weight", "cos_delta", "sin_delta", "wind_speed"):
+        assert torch.equal(swarm[col], start[col]), col
+    with pytest.raises(ValueError, match="displacement_frame.*start.*swarm"):
+        load_env_config(displacement_frame="centroid")

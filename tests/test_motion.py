@@ -7,7 +7,7 @@ import torch
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from marl_vaa.motion import (DriftMotion, HoldMotion, check_packable, deploy_swarm, make_motion,
+from marl_vaa.motion import (DriftMotion, HoldMotion, MixedMotion, check_packable, deploy_swarm, make_motion,
                              separation_violations)
 from marl_vaa.wind import WindModel, make_wind
 
@@ -225,7 +225,7 @@ def test_motion_determinism():
     assert torch.equal(outs[0], outs[1])
 
 
-@pytest.mark.parametrize("motion", ["drift", "hold"])
+@pytest.mark.parametrize("motion", ["drift", "hold", "mixed"])
 @pytest.mark.parametrize("wind_name", ["constant", "dryden", "gust", "paper_turbulence", "shear"])
 def test_extreme_wind_no_nan(motion, wind_name):
     B, N = 2, 16
@@ -252,3 +252,32 @@ def test_motion_factory_errors():
                      ({"z_range": (50, 30)}, "z_range"), ({"a_max": float("inf")}, "a_max")):
         with pytest.raises(ValueError, match=word):
             make_motion("hold", 1, 2, **kw)
+
+
+def test_mixed_motion_alternates_and_matches_hold_and_drift():
+    """Env b's k-th episode drifts when b + k is odd; holding envs fly exactly HoldMotion, drifting envs
+    exactly DriftMotion (the wind is evaluated once per substep for both)."""
+    B, N, dt = 4, 8, 0.5
+    p0 = deploy_swarm(B, N, generator=gen(5))
+    runs = {}
+    for name in ("mixed", "hold", "drift"):
+        g = gen(9)
+        wind = make_wind("dryden", B, N, speed=6.0, intensity="moderate")
+        mot = make_motion(name, B, N)
+        wind.reset(ones(B), p0, g)
+        mot.reset(ones(B), p0)
+        if name == "mixed":
+            assert mot.drifting.tolist() == [False, True, False, True]
+        x, t = p0, torch.zeros(B)
+        for _ in range(12):
+            x = mot.step(x, wind, t, dt, g)
+            t = t + dt
+        runs[name] = (x, mot.velocity.clone() if name != "drift" else None)
+    x, v = runs["mixed"]
+    assert torch.equal(x[0::2], runs["hold"][0][0::2]) and torch.equal(v[0::2], runs["hold"][1][0::2])
+    assert torch.equal(x[1::2], runs["drift"][0][1::2])
+    assert float((x[1::2] - p0[1::2]).norm(dim=-1).mean()) > 10 * float((x[0::2] - p0[0::2]).norm(dim=-1).mean())
+    mot = MixedMotion(B, N)
+    mot.reset(ones(B), p0)
+    mot.reset(torch.tensor([True, True, False, False]), p0)   # the first two envs start their second episode
+    assert mot.drifting.tolist() == [True, False, False, True]
