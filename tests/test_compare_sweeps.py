@@ -370,3 +370,19 @@ def test_variants_section_sets_each_variant_beside_the_plain_policy(tmp_path):
     assert row.split(" | ")[5] == "0.25"
     setting = "\n".join(rep.settings_section(res))
     assert "| mappo_plain | decentralised, learned |" in setting and "| oracle | reference (knows the true state) |" in setting
+
+
+def test_a_variants_motion_shapes_its_training_only():
+    """A variant trained under motion: mixed is evaluated on each scenario's own motion, with the rest of
+    its env (here displacement_frame: swarm) kept so that it sees what it was trained on."""
+    exp = _exp(**{"variants.mixed": {"algo": "mappo", "env": {"motion": "mixed", "displacement_frame": "swarm"},
+                                     "train": TINY_TRAIN}})
+    hold, drift = exp.grid("paper-8")
+    assert drift.motion == "drift"
+    for sc, motion in ((hold, "hold"), (drift, "drift")):
+        cfg = exp.eval_env_config(sc, "mixed")
+        assert cfg.motion == motion and cfg.displacement_frame == "swarm"
+        assert exp.eval_env_config(sc, "phase_rule").displacement_frame == "start"
+    run = next(r for r in exp.runs() if r.name == "mixed")
+    tc = exp.train_config(run, Path("out"))
+    assert tc.env["motion"] == "mixed" and tc.env["displacement_frame"] == "swarm"

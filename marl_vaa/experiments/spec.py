@@ -72,7 +72,8 @@ Default wind parameters: dryden ``{intensity: moderate}``; schedule ``{segments:
 
 A variant is trained like an algorithm (per preset and seed, run folder ``runs/<variant>-<preset>-s<seed>``)
 from its own base config, with ``variants.<name>.env`` added to its training env and (without its wind
-keys) to its evaluation env, so the policy sees what it was trained on (such as ``shared: phasor``), and
+and motion keys: those shape training only, such as ``motion: mixed``; evaluation flies the scenario's)
+to its evaluation env, so the policy sees what it was trained on (such as ``shared: phasor``), and
 ``variants.<name>.train`` then ``preset_train[preset]`` merged into the train block (``train_budget`` is
 for ``algos``). A consensus-sweep policy must be evaluated with ``shared: phasor`` (checked). Policies that read the swarm's shared
 mean phasor (``PHASOR_POLICIES``: consensus_rule, kalman_consensus_rule) are evaluated with
@@ -134,6 +135,8 @@ SHARING_FIELDS = ("shared", "consensus_rounds", "comm_range")
 CENTRALISED_ALGOS = ("ppo_la", "ppo", "ddpg", "sac", "dqn")  # one actor on the global state
 PAPER_KEYS = ("swarms", "seed")
 WIND_KEYS = ("wind", "wind_speed", "wind_params")
+#: keys of a variant's env that shape its training only: evaluation flies the scenario's wind and motion
+VARIANT_TRAIN_ONLY_KEYS = WIND_KEYS + ("motion", "motion_params")
 ALGO_ENV_KEYS = ("action_mode", "n_levels", "info_oracle")  # kept from the base config's env
 FIXED_POLICIES = tuple(POLICY_NAMES)  # every non-learning policy of the registry
 CROSS_SIZE_ALGOS = ("mappo",)  # decentralised with an N-independent observation
@@ -339,10 +342,10 @@ class Experiment:
         return RunSpec(name, preset, seed, wind)
 
     def policy_env(self, name: Optional[str]) -> dict:
-        """The EnvConfig overrides a policy is evaluated with: a variant's env (without wind keys),
-        ``shared: phasor`` for the PHASOR_POLICIES, {} otherwise."""
+        """The EnvConfig overrides a policy is evaluated with: a variant's env (without its wind and motion
+        keys), ``shared: phasor`` for the PHASOR_POLICIES, {} otherwise."""
         if name in self.variants:
-            return {k: copy.deepcopy(v) for k, v in self.variants[name].env.items() if k not in WIND_KEYS}
+            return {k: copy.deepcopy(v) for k, v in self.variants[name].env.items() if k not in VARIANT_TRAIN_ONLY_KEYS}
         if name in PHASOR_POLICIES:
             return {"shared": "phasor"}
         return {}

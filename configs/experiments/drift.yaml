@@ -1,0 +1,42 @@
+# Learners under drift: MAPPO trained under position hold (the comparison's mappo_centroid recipe) against
+# MAPPO trained on mixed motion (half the swarms of every batch drift) with the displacement and velocity
+# columns taken relative to the swarm means (displacement_frame: swarm; docs/model.md, sections 6-7), both on
+# realistic-8 with 3 seeds, evaluated with the hand-made rules on the comparison's grid (the same 20 held-out
+# episodes per cell, hold and drift). A policy trained under hold alone meets displacement and velocity inputs
+# under drift two orders of magnitude outside its training range (train/observation_ranges.py).
+#   marl-vaa compare --config configs/experiments/drift.yaml --out out/drift
+# Resumable like every experiment. mappo_hold trains exactly as comparison.yaml's mappo_centroid on
+# realistic-8 (same base config, training env, budget and seeds), so its runs are the same policies.
+name: drift
+algos: []
+fixed_policies: [static, phase_rule, kalman_rule, oracle]
+presets: [realistic-8]
+seeds: [0, 1, 2]
+torch_threads: 1
+train_env:                       # as comparison.yaml: randomised wind, position hold
+  motion: hold
+  reward: db
+  info_oracle: false
+  wind: random
+  wind_params:
+    types: [constant, shear, paper_turbulence, dryden, gust]
+    speed_range: [2.0, 10.0]
+    type_params: {dryden: {intensity: moderate}}
+variants:
+  mappo_hold:                    # comparison.yaml's mappo_centroid
+    algo: mappo
+    train: {total_env_steps: 192000, max_wall_time_s: 3600}
+  mappo_mixed:                   # trained on mixed motion, swarm-relative displacement and velocity
+    algo: mappo
+    env: {motion: mixed, displacement_frame: swarm}
+    train: {total_env_steps: 192000, max_wall_time_s: 3600}
+eval:
+  episodes: 20
+  winds: [constant, shear, dryden, schedule]
+  speeds: [3.0, 6.0, 9.0]
+  motions: [hold, drift]
+  refined_episodes: 1
+  wind_params:
+    dryden: {intensity: moderate}
+    schedule: {segments: [[0.0, constant], [33.0, shear], [66.0, dryden, {intensity: moderate}]]}
+paper_values: {swarms: 0}
