@@ -44,6 +44,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="partial run for one worker: train and evaluate these presets only and write no report; "
                         "workers on disjoint presets may run at once on the same --out, then one run without "
                         "--presets writes the report (default: every preset of the experiment)")
+    p.add_argument("--reverse", action="store_true",
+                   help="walk the training runs and evaluation cells last-first, so that a second local worker on "
+                        "the same --presets meets the first in the middle instead of repeating its work "
+                        "(default: first-first)")
     p.add_argument("--executor", default="local", choices=("local", "ray"),
                    help="local: train and evaluate in this process; ray: every training run and evaluation cell "
                         "as a Ray task (pip install -e '.[ray]' in the checkout; same run folders, cells and report) "
@@ -85,7 +89,7 @@ def main(argv=None) -> None:
     log = (lambda s: tqdm.write(s)) if progress else (lambda s: print(s, flush=True))
     only = [x.strip() for x in a.presets.split(",") if x.strip()] if a.presets else None
     try:
-        runner = make_runner(a.executor, exp, out, address=a.address, log=log, progress=progress)
+        runner = make_runner(a.executor, exp, out, address=a.address, log=log, progress=progress, reverse=a.reverse)
         times = runner.run(only_presets=only)
     except ValueError as e:
         raise SystemExit(f"marl-vaa compare: {e}")

@@ -11,6 +11,7 @@ import yaml
 from marl_vaa import compare
 from marl_vaa.evaluate import evaluate_policy
 from marl_vaa.experiments import Runner, RunSpec, Scenario, load_experiment, run_finished
+from marl_vaa.experiments.ray_runner import make_runner
 from marl_vaa.report.comparison import write_report
 from conftest import no_eval, no_train, with_overrides
 
@@ -225,3 +226,23 @@ def test_cli_help_is_plain_text_with_every_default(capsys):
     for opt in options:
         block = text.split("  " + opt, 1)[1].split("\n  --", 1)[0]
         assert "(default" in block or "(required)" in block, opt
+
+
+def test_reverse_walks_the_same_cells_last_first(tmp_path):
+    d = copy.deepcopy(MICRO)
+    d.update(algos=[], fixed_policies=["static", "phase_rule"], paper_values={"swarms": 0})
+    d["eval"]["refined_episodes"] = 0
+    exp = load_experiment(data=d)
+    orders = []
+    for reverse in (False, True):
+        seen = []
+
+        def spy(policy, cfg, **k):
+            seen.append((getattr(policy, "name", ""), cfg.wind, cfg.wind_speed))
+            return evaluate_policy(policy, cfg, **k)
+
+        Runner(exp, tmp_path / f"out{reverse}", evaluate=spy, log=lambda s: None, reverse=reverse).run(["paper-8"])
+        orders.append(seen)
+    assert len(orders[0]) > 1 and orders[1] == orders[0][::-1]
+    with pytest.raises(ValueError, match="--reverse is for local workers"):
+        make_runner("ray", exp, tmp_path / "out", reverse=True)

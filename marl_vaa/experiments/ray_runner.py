@@ -159,6 +159,8 @@ def make_runner(executor: str, exp, out: Path, address: Optional[str] = None, **
             raise ValueError("--address needs --executor ray")
         return Runner(exp, out, **kwargs)
     if executor == "ray":
+        if kwargs.pop("reverse", False):
+            raise ValueError("--reverse is for local workers (Ray runs every task at once, in no order)")
         return RayRunner(exp, out, address=address, **kwargs)
     raise ValueError(f"unknown executor {executor!r}; allowed: local, ray")
 

@@ -44,8 +44,9 @@ class Runner:
 
     def __init__(self, exp: Experiment, out: Path, trainer: Trainer = train,
                  evaluate: Callable[..., dict] = evaluate_policy, reference: Callable[..., dict] = reference_trace,
-                 log: Callable[[str], None] = print, progress: bool = False):
+                 log: Callable[[str], None] = print, progress: bool = False, reverse: bool = False):
         self.exp, self.out, self.log, self.progress = exp, Path(out), log, progress
+        self.reverse = reverse  # walk runs and cells last-first: a second worker on the same presets meets the first
         self.trainer = trainer
         self.cells = CellCache(exp, self.out, log, evaluate=evaluate, reference=reference)
         self.times = RunTimes()
@@ -63,6 +64,7 @@ class Runner:
         runs = exp.runs()
         if only_presets is not None:
             runs = [r for r in runs if r.preset in only_presets]
+        runs = runs[::-1] if self.reverse else runs
         self.log(f"[compare] {exp.name}: {len(runs)} training runs, presets {exp.presets}, seeds {exp.seeds}")
         t0 = time.perf_counter()
         with progress_bar(len(runs), "training runs", self.progress) as bar:
@@ -80,6 +82,7 @@ class Runner:
         if cross_size:
             todo += cross_size_cells(self.exp)
         todo = list(dict.fromkeys(todo))
+        todo = todo[::-1] if self.reverse else todo
         with progress_bar(len(todo) + len(presets), "evaluation cells", self.progress) as bar:
             for src, sc in todo:
                 self.cells.ensure(src, sc)
