@@ -3,7 +3,7 @@
     python train/observation_ranges.py RUN_DIR [RUN_DIR ...] [--wind dryden] [--speed 6] [--motions hold,drift]
                                        [--episodes 8] [--seed 1000003]
 
-For every run, plays ``--episodes`` episodes of the run's preset in the given wind (Dryden at moderate
+For every run, plays ``--episodes`` episodes of the run's training env in the given wind (Dryden at moderate
 intensity by default) under each motion model, and also in the run's own training env, with the
 policy's deterministic action. Prints, per setting, the mean D (dB) and mean weight over the episode,
 and the 99th percentile of |value| of every observation column (displacements in metres, the rest as
@@ -21,7 +21,6 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from marl_vaa.config import load_env_config  # noqa: E402
 from marl_vaa.envs.vector import SwarmVectorEnv  # noqa: E402
 from marl_vaa.evaluate import resolve_policy  # noqa: E402
 from marl_vaa.train import load_train_config  # noqa: E402
@@ -69,8 +68,8 @@ def main(argv=None) -> None:
         train_env = tc.env_config()
         preset = tc.env.get("preset", "paper-8")
         settings = [(f"training env ({train_env.wind}, {train_env.motion})", train_env)]
-        settings += [(f"{a.wind} {a.speed:g} m/s, {m}",
-                      load_env_config(preset, wind=a.wind, wind_speed=a.speed, motion=m, wind_params=wind_params))
+        settings += [(f"{a.wind} {a.speed:g} m/s, {m}",  # the training env (what the policy reads) in another wind and motion
+                      train_env.replace(wind=a.wind, wind_speed=a.speed, motion=m, wind_params=wind_params))
                      for m in a.motions.split(",")]
         print(f"## {run.name} ({preset}, {a.episodes} episodes, seed {a.seed})")
         results = [(label, play(policy, cfg, a.episodes, a.seed)) for label, cfg in settings]
