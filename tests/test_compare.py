@@ -221,7 +221,7 @@ def test_cli_help_is_plain_text_with_every_default(capsys):
     text = capsys.readouterr().out
     assert "``" not in text and ":func:" not in text
     options = [line.split()[0] for line in text.splitlines() if line.startswith("  --")]
-    assert options == ["--config", "--out", "--set", "--plan", "--presets", "--executor", "--address",
+    assert options == ["--config", "--out", "--set", "--plan", "--presets", "--reverse", "--executor", "--address",
                        "--resumable-files", "--no-progress"]
     for opt in options:
         block = text.split("  " + opt, 1)[1].split("\n  --", 1)[0]
