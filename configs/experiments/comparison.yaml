@@ -8,10 +8,12 @@
 # baselines reuse the paper presets' hyperparameter files on the realistic presets (their env block is
 # replaced by the preset + train_env anyway). Ablations (no LSTM, no wind estimate) at realistic-8 only.
 #
-# Run it as two workers of about equal load at the same time (one torch thread each), then one pass that
-# reuses everything, adds the cross-size cells and figures and writes the report:
+# Run it as workers on disjoint presets at the same time (one torch thread each; --reverse lets a second worker
+# share one preset, walking its runs and cells last-first), then one pass that reuses everything, adds the
+# cross-size cells and figures and writes the report:
 #   marl-vaa compare --config configs/experiments/comparison.yaml --out out/comparison --presets realistic-8,paper-8 &
-#   marl-vaa compare --config configs/experiments/comparison.yaml --out out/comparison --presets realistic-16,paper-16
+#   marl-vaa compare --config configs/experiments/comparison.yaml --out out/comparison --presets realistic-16,paper-16 &
+#   marl-vaa compare --config configs/experiments/comparison.yaml --out out/comparison --presets realistic-16,paper-16 --reverse
 #   wait; marl-vaa compare --config configs/experiments/comparison.yaml --out out/comparison
 # Resumable: rerun after an interruption (across several sittings); finished runs and cells are reused,
 # unfinished recurrent runs resume from their checkpoint; a changed config for a finished run is refused.
@@ -20,27 +22,11 @@
 # are needed (pipe them to `tar -T -`, or to `git add -f --pathspec-from-file=-` to keep them in a repository).
 # `marl-vaa compare --config configs/experiments/comparison.yaml --plan` lists the 122 runs and the cells.
 #
-# Cost, measured with configs/experiments/eval_cost.yaml (its header has the command) on this 2-core machine
-# on 2026-12-14, one torch thread, under a load average of ~5 from other jobs (timings vary ~2x with it):
-# - seconds per evaluation cell (20 episodes + 1 refined episode; dryden 6 m/s; hold / drift):
-#     paper-8      learned policies and rules 1.1-4.1 / 3.1-8.1, oracle 6.1 / 9.7
-#     paper-16     learned policies and rules 0.8-1.6 / 1.9-3.6, oracle 2.0 / 3.4
-#     realistic-8  learned policies and rules 1.7-2.8 / 2.4-3.6, oracle 2.3 / 2.6, clairvoyant 37 / 42
-#     realistic-16 learned policies and rules 3.3-4.9 / 3.0-5.0, oracle 5.8 / 5.7, clairvoyant 130 / 125
-#   (clairvoyant on the paper presets: 19-36 s; it is evaluated on the realistic presets only).
-# - training env-steps/s (16k-step runs of this config's training env): MAPPO paper-8 1515, paper-16 496,
-#   realistic-8 422, realistic-16 486; PPO-LA flat / shared paper-8 1344 / 914, paper-16 494 / 464,
-#   realistic-8 562 / 415, realistic-16 381 / 512 (a run alone on a quiet core measured 820-1220 on the
-#   realistic presets and paper-16).
-# Estimate (runs x env steps / those rates, SB3 ~80-100 s per run as in paper.yaml; cells x seconds):
-#   worker realistic-8,paper-8: training 2.4-4.9 h (realistic-8 20 headline and 6 ablation runs x 192k steps,
-#     4 cross-wind runs, paper-8 12 runs x 96k, 24 SB3 runs); evaluation ~2 h (1080 + 720 main cells,
-#     252 sweep cells). About 4.4-6.9 h.
-#   worker realistic-16,paper-16: training 2-4.2 h (realistic-16 20 x 192k, paper-16 12 x 96k, 24 SB3
-#     runs); evaluation ~2.6 h (936 + 720 main cells, of which the clairvoyant's 24 at realistic-16 ~50 min;
-#     236 sweep cells). About 4.5-7 h.
-#   final pass: 128 cross-size cells, episode traces, figures, report: ~20 min.
-# Whole experiment: about 6 h wall on 2 cores (4.5-7 h with the load; two workers, ~12 core-hours).
+# Cost, measured by the published run (docs/results.md; the report's first paragraph and its training-budgets
+# table) on this 2-core machine with 2-4 processes at once: 122 training runs, 24759 s of process time (MAPPO and
+# PPO-LA 47-457 s per run, SB3 70-185 s); 4072 evaluation cells, 26392 s (most cells 3-6 s, the clairvoyant's at
+# realistic-16 about 2.5 min each, as the worker logs print); the final pass 438 s. About 14 process-hours,
+# spread over several sittings that resumed one another.
 # With a cluster (marl-vaa compare --executor ray --address auto), raise the realistic headline budgets
 # (train.total_env_steps, toward the 2M of configs/mappo-realistic-8.yaml), the SB3 budgets (undertrained
 # here), the ablations' budgets and seeds, and the paper learners' budgets; that is a changed config: use
