@@ -55,6 +55,8 @@ def test_training_curves_figure_draws_raw_and_rolling_mean(tmp_path):
     lines = axes[0, 0].get_lines()
     raw, smooth = lines[0].get_ydata(), lines[1].get_ydata()
     assert len(lines) == 3 and np.nanstd(smooth[6:]) < np.nanstd(raw[6:])
+    fmt = axes[0, 0].xaxis.get_major_formatter()   # env-step ticks in thousands, short enough not to overlap
+    assert [fmt(v, 0) for v in (0.0, 500.0, 175000.0, 1.5e6)] == ["0", "500", "175k", "1.5M"]
     plt.close(fig)
     # nothing to draw: the file is written and the function says so
     assert not plots.training_curves_figure({"MAPPO": [[]]}, tmp_path / "empty.png", "t")

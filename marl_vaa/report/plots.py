@@ -28,6 +28,14 @@ X_LABELS = {"env_steps": "env steps", "wall_time_s": "wall time (s)"}
 BEAM_OFFSET_LABEL = "angular offset from the BS direction (mrad)"
 
 
+def _thousands(value: float, _pos=None) -> str:
+    """An env-step axis tick: 0, 500, 50k, 1.5M."""
+    v = abs(value)
+    if v >= 1e6:
+        return f"{value / 1e6:g}M"
+    return f"{value / 1e3:g}k" if v >= 1e3 else f"{value:g}"
+
+
 def offscreen_pyplot():
     """matplotlib.pyplot on the non-interactive Agg backend (PNG output; no display needed). An
     already chosen backend is kept (``force=False``): saving figures works with any of them."""
@@ -136,6 +144,8 @@ def draw_training_curves(axes, curves: dict, keys: Sequence[str] = ("reward_mean
                 if d is not None and math.isfinite(d):
                     ax.axhline(d, ls="--", lw=1, color=col[ref], label=f"{ref} (evaluation)")
         ax.set_xlabel("wall time (min)" if x == "wall_time_s" else X_LABELS.get(x, x))
+        if x == "env_steps":  # 50k, 100k, ... instead of overlapping six-digit tick labels
+            ax.xaxis.set_major_formatter(_thousands)
         ax.set_ylabel(CURVE_LABELS.get(k, k))
         ax.grid(alpha=0.3)
     return drawn
