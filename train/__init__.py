@@ -7,7 +7,7 @@ Training:
 
 Reports:
     python -m train.training_report ...   # docs/training.md
-    python -m train.publish_report out/paper docs/results.md   # a comparison into docs/results.md
+    python -m train.publish_report out/comparison docs/results.md   # a comparison into docs/results.md
 
 Each script is a thin layer over public names of marl_vaa; ``python -m train.X --help`` lists its options.
 """

@@ -1,9 +1,9 @@
 """Copy a finished comparison (marl-vaa compare) into the docs: figures, config and report.
 
-    python -m train.publish_report out/paper docs/results.md [--assets docs/results/paper]
+    python -m train.publish_report out/comparison docs/results.md [--assets docs/results/comparison]
 
 Everything in docs/results.md above the marker line is kept (the hand-written summary); everything
-below it is replaced by out/paper/report.md with its figure links pointing at the copies under
+below it is replaced by out/comparison/report.md with its figure links pointing at the copies under
 --assets. The headline tables for the README (the overall table of each preset) are printed, so
 the README can be updated from the same numbers. The work is done by marl_vaa.report.publish.
 """

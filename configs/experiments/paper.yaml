@@ -1,4 +1,4 @@
-# The full comparison for docs/results.md: every algorithm on paper-8 and paper-16, 3 training seeds,
+# The earlier paper-setting comparison of docs/results_paper.md: every algorithm on paper-8 and paper-16, 3 training seeds,
 # randomised training wind, evaluation on 5 wind types x 3 speeds, generalisation questions.
 #
 # Run it as two workers, one per swarm size, at the same time (one torch thread each: on 2 cores this
