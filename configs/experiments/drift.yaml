@@ -3,7 +3,7 @@
 # columns taken relative to the swarm means (displacement_frame: swarm; docs/model.md, sections 6-7), both on
 # realistic-8 with 3 seeds, evaluated with the hand-made rules on the comparison's grid (the same 20 held-out
 # episodes per cell, hold and drift). A policy trained under hold alone meets displacement and velocity inputs
-# under drift two orders of magnitude outside its training range (train/observation_ranges.py).
+# under drift 50-500 times outside its training range (train/observation_ranges.py).
 #   marl-vaa compare --config configs/experiments/drift.yaml --out out/drift
 # Resumable like every experiment. mappo_hold trains exactly as comparison.yaml's mappo_centroid on
 # realistic-8 (same base config, training env, budget and seeds), so its runs are the same policies.
