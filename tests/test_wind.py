@@ -253,6 +253,22 @@ def test_random_wind_type_and_speed():
     assert not torch.equal(m.speed[:8], old_s[:8])
 
 
+def test_random_wind_type_weights():
+    """type_weights: each episode's type drawn with probability weight / sum; bad weights: one clear line."""
+    from marl_vaa import load_env_config
+    B, N = 4000, 2
+    p = flat_positions(B, N)
+    m = RandomWind(B, N, types=("constant", "dryden", "shear"), type_weights=[1, 3, 0])
+    m.reset(ones(B), p, gen(7))
+    share = torch.bincount(m.type_index, minlength=3).double() / B
+    assert abs(float(share[1]) - 0.75) < 0.03 and float(share[2]) == 0.0
+    for bad in ([1, 2], [1, -1, 1], [0, 0, 0], [1, float("nan"), 1], "ab"):
+        with pytest.raises(ValueError, match="type_weights must be"):
+            RandomWind(2, N, types=("constant", "dryden", "shear"), type_weights=bad)
+    with pytest.raises(ValueError, match="wind_params for wind 'random'.*type_weights"):
+        load_env_config(wind="random", wind_params={"types": ["constant", "dryden"], "type_weights": [1]})
+
+
 # ----------------------------------------------------------------------------- robustness
 ALL = ["constant", "shear", "paper_turbulence", "dryden", "gust", "random", "random_schedule"]
 

@@ -128,6 +128,17 @@ class RandomWindSchedule(_Composite):
         return self.segment_types.gather(1, seg[:, None]).squeeze(1)
 
 
+def _weights(values, n: int) -> tuple:
+    """``values`` as a tuple of ``n`` finite floats >= 0 that are not all 0 (ValueError naming what is wrong)."""
+    try:
+        w = tuple(float(v) for v in values)
+    except (TypeError, ValueError):
+        raise ValueError(f"type_weights must be a list of {n} numbers >= 0, got {values!r}") from None
+    if len(w) != n or not all(math.isfinite(v) and v >= 0 for v in w) or sum(w) <= 0:
+        raise ValueError(f"type_weights must be {n} finite numbers >= 0 (one per type), not all 0; got {list(values)}")
+    return w
+
+
 class RandomWind(_Composite):
     """Per env and per episode: draw the wind TYPE from ``types`` and the speed ~ U(speed_range).
 
@@ -139,6 +150,8 @@ class RandomWind(_Composite):
         speed_range: (lo, hi) mean wind speed (m/s), default (0, 10).
         direction_range: (lo, hi) direction (rad) drawn uniformly, or None to keep ``direction``.
         type_params: optional {name: {param: value}} passed to each sub-model.
+        type_weights: optional relative weights of ``types`` (same length, >= 0, not all 0): the type of
+            an episode is drawn with probability weight / sum; None (default) draws them uniformly.
         direction: fixed direction (rad) when ``direction_range`` is None.
         speed: ignored except as the speed before the first reset (accepted so that
             ``make_wind(name, ..., speed=...)`` works for every name); the mid-range by default.
@@ -148,10 +161,12 @@ class RandomWind(_Composite):
     DEFAULT_TYPES = DEFAULT_RANDOM_TYPES
 
     def __init__(self, n_envs, n_uavs, *, device="cpu", dtype=torch.float32, types=DEFAULT_TYPES,
-                 speed_range=(0.0, 10.0), direction_range=None, direction=0.0, speed=None, type_params=None):
+                 speed_range=(0.0, 10.0), direction_range=None, direction=0.0, speed=None, type_params=None,
+                 type_weights=None):
         types = tuple(types)
         if not types:
             raise ValueError("types must be non-empty")
+        self.type_weights = None if type_weights is None else _weights(type_weights, len(types))
         bad = [t for t in types if t not in BASIC_WIND_MODELS]
         if bad:
             raise ValueError(f"random wind types must be basic wind models, got {', '.join(map(repr, bad))}; "
@@ -177,8 +192,12 @@ class RandomWind(_Composite):
     def reset(self, env_mask, positions, generator):
         """Draw type, speed (and direction) for the masked envs, then reset every sub-model."""
         m = self._mask(env_mask)
-        idx = torch.randint(len(self.models), (self.n_envs,), generator=generator,
-                            device=generator.device).to(self.device)
+        if self.type_weights is None:
+            idx = torch.randint(len(self.models), (self.n_envs,), generator=generator, device=generator.device)
+        else:
+            probs = torch.tensor(self.type_weights, dtype=torch.float64, device=generator.device)
+            idx = torch.multinomial(probs, self.n_envs, replacement=True, generator=generator)
+        idx = idx.to(self.device)
         lo, hi = self.speed_range
         speed = lo + (hi - lo) * self._rand((self.n_envs,), generator)
         direction = None
