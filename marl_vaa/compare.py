@@ -46,8 +46,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "--presets writes the report (default: every preset of the experiment)")
     p.add_argument("--reverse", action="store_true",
                    help="walk the training runs and evaluation cells last-first, so that a second local worker on "
-                        "the same --presets meets the first in the middle instead of repeating its work "
-                        "(default: first-first)")
+                        "the same --presets meets the first in the middle instead of repeating its work; a run "
+                        "that another worker is training (its runs/<run>.lock) is skipped and its cells are left "
+                        "for the final pass (default: first-first)")
     p.add_argument("--executor", default="local", choices=("local", "ray"),
                    help="local: train and evaluate in this process; ray: every training run and evaluation cell "
                         "as a Ray task (pip install -e '.[ray]' in the checkout; same run folders, cells and report) "

@@ -246,3 +246,41 @@ def test_reverse_walks_the_same_cells_last_first(tmp_path):
     assert len(orders[0]) > 1 and orders[1] == orders[0][::-1]
     with pytest.raises(ValueError, match="--reverse is for local workers"):
         make_runner("ray", exp, tmp_path / "out", reverse=True)
+
+
+def test_a_run_another_worker_trains_is_skipped_and_its_cells_left(tmp_path):
+    """A live process's lock on a run: this worker neither trains it nor evaluates its cells; a full run then
+    says so in one line instead of writing a report; a lock whose process has gone is taken over."""
+    import os
+    import subprocess
+    import sys
+
+    from marl_vaa.experiments.runs import RunBusy, run_lock
+
+    d = copy.deepcopy(MICRO)
+    d["eval"]["refined_episodes"] = 0
+    d.update(fixed_policies=["static"], paper_values={"swarms": 0}, generalisation={})
+    exp = load_experiment(data=d)
+    out = tmp_path / "out"
+    run_dir = out / "runs" / "mappo-paper-8-s0"
+    lock = run_dir.with_name(run_dir.name + ".lock")
+    lock.parent.mkdir(parents=True)
+    import socket
+    lock.write_text(f"{socket.gethostname()} {os.getpid()}")    # held by a live process: this one
+    with pytest.raises(RunBusy, match="being trained by another worker"):
+        with run_lock(run_dir):
+            pass
+    trained, logs = [], []
+    runner = Runner(exp, out, trainer=lambda tc, **k: trained.append(tc), log=logs.append)
+    runner.run(["paper-8"])
+    assert not trained and runner.busy == {"mappo-paper-8-s0"}
+    assert any("skipped, being trained by another worker" in s for s in logs)
+    assert any("left for a later pass" in s for s in logs)
+    assert not (out / "cells" / "mappo-paper-8-s0").exists() and (out / "cells" / "static").is_dir()
+    with pytest.raises(ValueError, match="being trained by another worker; their cells were left"):
+        Runner(exp, out, trainer=lambda tc, **k: None, log=lambda s: None).run()
+    gone = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
+    lock.write_text(f"{socket.gethostname()} {int(gone.stdout)}")   # its process has exited
+    with run_lock(run_dir):
+        assert lock.read_text().endswith(f" {os.getpid()}")
+    assert not lock.exists()

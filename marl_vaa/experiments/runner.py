@@ -20,7 +20,7 @@ from ..train import train
 from .cells import CellCache
 from .paper_values import paper_values
 from .plan import cross_size_cells, preset_cells
-from .runs import Trainer, ensure_trained
+from .runs import RunBusy, Trainer, ensure_trained
 from .spec import Experiment
 
 
@@ -47,6 +47,7 @@ class Runner:
                  log: Callable[[str], None] = print, progress: bool = False, reverse: bool = False):
         self.exp, self.out, self.log, self.progress = exp, Path(out), log, progress
         self.reverse = reverse  # walk runs and cells last-first: a second worker on the same presets meets the first
+        self.busy: set[str] = set()  # runs another worker is training now: their cells are left to a later pass
         self.trainer = trainer
         self.cells = CellCache(exp, self.out, log, evaluate=evaluate, reference=reference)
         self.times = RunTimes()
@@ -70,7 +71,11 @@ class Runner:
         with progress_bar(len(runs), "training runs", self.progress) as bar:
             for spec in runs:
                 bar.set_postfix_str(spec.label)
-                ensure_trained(exp, spec, self.out, self.trainer, self.log)
+                try:
+                    ensure_trained(exp, spec, self.out, self.trainer, self.log)
+                except RunBusy as e:
+                    self.busy.add(spec.label)
+                    self.log(f"[train] {spec.label}: skipped, {e}")
                 torch.set_num_threads(exp.torch_threads)
                 bar.update()
         self.times.train_seconds = time.perf_counter() - t0
@@ -84,9 +89,16 @@ class Runner:
         todo = list(dict.fromkeys(todo))
         todo = todo[::-1] if self.reverse else todo
         with progress_bar(len(todo) + len(presets), "evaluation cells", self.progress) as bar:
+            left = 0
             for src, sc in todo:
-                self.cells.ensure(src, sc)
+                if not isinstance(src, str) and src.label in self.busy:
+                    left += 1  # its policy is not finished yet
+                else:
+                    self.cells.ensure(src, sc)
                 bar.update()
+            if left:
+                self.log(f"[compare] {left} cells of the runs another worker is training ({', '.join(sorted(self.busy))}) "
+                         f"left for a later pass")
             for p in presets:
                 paper_values(self.exp, p, self.out, self.log)
                 bar.update()
@@ -105,4 +117,7 @@ class Runner:
         presets = exp.presets if only_presets is None else list(only_presets)
         self.evaluate_all(presets, cross_size=only_presets is None)
         self.times.wall_seconds = time.perf_counter() - t_start
+        if self.busy and only_presets is None:
+            raise ValueError(f"runs {', '.join(sorted(self.busy))} are being trained by another worker; their cells "
+                             f"were left and no report was written: run this command again when it has finished")
         return self.times

@@ -5,14 +5,20 @@ A run (``<out>/runs/<algo>-<preset>-s<seed>``) is finished when its ``policy.pt`
 ``meta["finished"]`` true; an unfinished recurrent run with a checkpoint is resumed, any other
 unfinished run is trained again. A finished run whose saved config differs from what the
 experiment asks for is an error (delete it or use another ``--out``), never silently reused.
+While a process trains a run it holds ``<out>/runs/<run>.lock`` (host and pid): another worker on the
+same folder gets :class:`RunBusy` for that run instead of training it a second time into the same
+directory; a lock whose process has gone (same host) is taken over.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
+import os
+import socket
 import time
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Iterator
 
 import torch
 import yaml
@@ -66,20 +72,85 @@ def config_diff(run_dir: Path, tc: TrainConfig) -> list[str]:
     return diffs
 
 
+class RunBusy(RuntimeError):
+    """Another live process holds the run's lock: it is training that run now."""
+
+
+def _holder_alive(holder: str) -> bool:
+    """Whether the lock holder ``"host pid"`` may still run (another host's process cannot be checked: yes)."""
+    host, _, pid = holder.rpartition(" ")
+    if host != socket.gethostname():
+        return True
+    try:
+        os.kill(int(pid), 0)
+    except (ValueError, ProcessLookupError):
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+@contextlib.contextmanager
+def run_lock(run_dir: Path) -> Iterator[None]:
+    """Hold ``<run_dir>.lock`` (``"host pid"``) while the block runs; RunBusy if a live process holds it.
+    A lock left by a process that has gone (same host) is replaced; the lock is removed on exit."""
+    lock = Path(run_dir).with_name(Path(run_dir).name + ".lock")
+    lock.parent.mkdir(parents=True, exist_ok=True)
+    for _ in range(3):
+        try:
+            fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+        except FileExistsError:
+            try:
+                holder = lock.read_text().strip()
+            except OSError:
+                holder = ""
+            if holder and _holder_alive(holder):
+                raise RunBusy(f"being trained by another worker ({holder}; its lock is {lock})") from None
+            lock.unlink(missing_ok=True)  # its process has gone (or the file was half-written): take it over
+            continue
+        with os.fdopen(fd, "w") as f:
+            f.write(f"{socket.gethostname()} {os.getpid()}")
+        break
+    else:
+        raise RunBusy(f"could not take the lock {lock}")
+    try:
+        yield
+    finally:
+        lock.unlink(missing_ok=True)
+
+
 def ensure_trained(exp: Experiment, spec: RunSpec, out: Path, trainer: Trainer, log: Callable[[str], None] = print,
                    progress: bool = False) -> Path:
     """Train ``spec`` with ``trainer`` unless its run directory already holds a finished run (resume an
     unfinished recurrent run from its checkpoint); returns the run directory. Raises ValueError when a
-    finished run was trained with a different config."""
+    finished run was trained with a different config, RunBusy when another worker is training it now."""
     tc = exp.train_config(spec, out)
     run_dir = Path(tc.run_dir)
-    diff = config_diff(run_dir, tc)
-    if run_finished(run_dir):
-        if diff:
-            raise ValueError(f"{run_dir} holds a finished run trained with a different config (differs in "
-                             f"{', '.join(diff)}); delete it or use another --out")
-        log(f"[train] {spec.label}: finished run reused")
+    if _reuse(run_dir, tc, spec, log):
         return run_dir
+    with run_lock(run_dir):
+        if _reuse(run_dir, tc, spec, log):  # another worker finished it while this one waited for the lock
+            return run_dir
+        _train(exp, spec, tc, run_dir, trainer, log, progress)
+    return run_dir
+
+
+def _reuse(run_dir: Path, tc: TrainConfig, spec: RunSpec, log: Callable[[str], None]) -> bool:
+    """True for a finished run with the same config (logged); ValueError for one with another config."""
+    if not run_finished(run_dir):
+        return False
+    diff = config_diff(run_dir, tc)
+    if diff:
+        raise ValueError(f"{run_dir} holds a finished run trained with a different config (differs in "
+                         f"{', '.join(diff)}); delete it or use another --out")
+    log(f"[train] {spec.label}: finished run reused")
+    return True
+
+
+def _train(exp: Experiment, spec: RunSpec, tc: TrainConfig, run_dir: Path, trainer: Trainer,
+           log: Callable[[str], None], progress: bool) -> None:
+    """Resume an unfinished recurrent run from its checkpoint, or train the run from the start."""
+    diff = config_diff(run_dir, tc)
     t0 = time.perf_counter()
     ckpt = run_dir / "checkpoints" / "latest.pt"
     if spec.algo in RECURRENT_ALGOS and ckpt.is_file() and not diff:
@@ -90,7 +161,6 @@ def ensure_trained(exp: Experiment, spec: RunSpec, out: Path, trainer: Trainer, 
         log(f"[train] {spec.label}: training ({', '.join(f'{k}={v}' for k, v in budget.items())})")
         trainer(tc, progress=progress, overwrite=True)  # an unfinished or stale run of this cell: start again
     log(f"[train] {spec.label}: done in {time.perf_counter() - t0:.0f} s")
-    return run_dir
 
 
 def stop_reason(meta: dict, budget: dict) -> str:
@@ -120,5 +190,5 @@ def stored_train_seconds(exp: Experiment, out: Path) -> tuple[int, float]:
     return n, total
 
 
-__all__ = ["Trainer", "plain_yaml", "run_meta", "run_finished", "config_diff", "ensure_trained", "stop_reason",
+__all__ = ["Trainer", "RunBusy", "run_lock", "plain_yaml", "run_meta", "run_finished", "config_diff", "ensure_trained", "stop_reason",
            "stored_train_seconds"]
