@@ -1,7 +1,7 @@
 """Experiments: a grid of training runs and evaluation cells, resumable, with statistics over seeds.
 
 Layout of an experiment's output folder ``out``: ``experiment.yaml`` (the validated config),
-``runs/<label>/`` (one training run each, :mod:`.runs`), ``cells/<policy>/<scenario>-<hash>.json``
+``runs/<label>/`` (one training run each, :mod:`.runs`; ``runs/<label>.lock`` while a worker trains it), ``cells/<policy>/<scenario>-<hash>.json``
 (one evaluated cell each, :mod:`.cells`), ``figures/`` and ``report.md`` (written by
 :mod:`marl_vaa.report.comparison`).
 
