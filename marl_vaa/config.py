@@ -57,7 +57,7 @@ class EnvConfig:
     wind_speed: float = 5.0  #: mean wind speed (m/s)
     wind_direction: float = 0.0  #: direction the wind blows toward, from +x toward +y (rad)
     wind_params: dict = field(default_factory=dict)  #: extra model parameters (e.g. intensity)
-    motion: str = "hold"  #: "drift" (the paper) or "hold" (position hold under drag)
+    motion: str = "hold"  #: "drift" (the paper), "hold" (position hold under drag) or "mixed" (half drift; training)
     motion_params: dict = field(default_factory=dict)  #: extra motion parameters
     observation: str = "local"  #: "local" (phase-error features) or "paper" (raw state)
     agent_id: bool = False  #: append a one-hot agent id to local observations
@@ -80,7 +80,7 @@ class EnvConfig:
     sidelobe_substeps: Optional[int] = None  #: M at t and at this many of the K sub-steps (null: all K)
     obs_delay_steps: int = 0  #: the observation a UAV acts on is this many steps old
     observe_velocity: bool = False  #: add the UAV's own velocity estimate (m/s) to its local observation
-    displacement_frame: str = "start"  #: "start" (dx, v as estimated) or "swarm" (relative to the phase centre's)
+    displacement_frame: str = "start"  #: "start": dx (m) from the start, v (m/s) as estimated; "swarm": both minus the swarm mean
     velocity_noise: float = 0.0  #: std of each UAV's own velocity estimate, white (m/s)
     position_bias_sigma: float = 0.0  #: std of each UAV's Gauss-Markov position-estimate bias (m)
     position_bias_tau: float = 30.0  #: correlation time of that bias (s)
@@ -169,6 +169,9 @@ class EnvConfig:
             _integer("consensus_rounds", self.consensus_rounds, 0, "null (the exact mean) or ")
         if not isinstance(self.observe_velocity, bool):
             raise ValueError(f"observe_velocity must be true or false, got {self.observe_velocity!r}")
+        if self.displacement_frame == "swarm" and self.observation == "paper" and not self.observe_velocity:
+            raise ValueError("displacement_frame: swarm changes the displacement and velocity columns; observation: "
+                             "paper has neither (its x, y, z stay absolute): use observation: local or observe_velocity: true")
         for name in ("velocity_noise", "position_bias_sigma", "wind_speed_bias_sigma", "wind_direction_bias_sigma"):
             v = getattr(self, name)
             if isinstance(v, bool) or not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):

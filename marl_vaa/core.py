@@ -212,6 +212,7 @@ class SwarmCore:
         """Start new episodes for the envs in ``env_mask`` (all if None); ``seed`` reseeds the core."""
         if seed is not None:
             self.generator.manual_seed(int(seed))
+            self.motion.reseed()
         cfg = self.config
         mask = torch.ones(self.B, dtype=torch.bool, device=self.device) if env_mask is None else env_mask.to(self.device)
         n = int(mask.sum().item())
@@ -382,8 +383,7 @@ class SwarmCore:
     # ------------------------------------------------------------------ estimates
     def _update_velocities(self) -> None:
         """True velocities (m/s) [B, N, 3]: the motion's state (hold) or the wind that carries the UAVs (drift)."""
-        v = getattr(self.motion, "velocity", None)
-        self.velocities = v.clone() if isinstance(v, torch.Tensor) else self.last_wind.clone()
+        self.velocities = self.motion.true_velocity(self.last_wind).clone()
 
     def _reset_biases(self, mask: torch.Tensor) -> None:
         """Draw the estimate biases of the masked envs from their stationary distribution (only where enabled)."""

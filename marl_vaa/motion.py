@@ -112,6 +112,14 @@ class MotionModel:
         """Start a new episode for the masked envs at ``positions`` [B,N,3] (m)."""
         return None
 
+    def reseed(self) -> None:
+        """Forget the episode history (a seeded reset of the core: the same seed replays the same episodes)."""
+        return None
+
+    def true_velocity(self, wind: torch.Tensor) -> torch.Tensor:
+        """True UAV velocities (m/s) [B,N,3], given ``wind`` [B,N,3] (m/s), the wind the UAVs felt last."""
+        raise NotImplementedError
+
     def step(self, positions: torch.Tensor, wind: WindModel, t: torch.Tensor, dt: float,
              generator: torch.Generator) -> torch.Tensor:
         """New positions (m) [B,N,3] after ``dt`` seconds starting at time ``t`` [B] (s)."""
@@ -122,6 +130,10 @@ class DriftMotion(MotionModel):
     """The paper's model: UAVs are carried by the wind, dx/dt = wind(x, t) (explicit Euler substeps)."""
 
     name = "drift"
+
+    def true_velocity(self, wind):
+        """A drifting UAV moves with the wind that carries it (m/s)."""
+        return wind
 
     def step(self, positions, wind, t, dt, generator):
         """Positions (m) after ``dt`` s: x += h * wind(x, t_k) for each of the ``substeps`` substeps h."""
@@ -177,6 +189,10 @@ class HoldMotion(MotionModel):
         self.integral = torch.zeros(shape, device=self.device, dtype=dtype)
         self.pending_trim = torch.zeros(self.n_envs, dtype=torch.bool, device=self.device)
 
+    def true_velocity(self, wind):
+        """The controller's velocity state (m/s)."""
+        return self.velocity
+
     def drag(self, v_rel: torch.Tensor) -> torch.Tensor:
         """Drag force (N) [B,N,3] for air velocity relative to the craft ``v_rel`` (m/s)."""
         return 0.5 * self.rho * self.cda * v_rel.norm(dim=-1, keepdim=True) * v_rel
@@ -228,14 +244,26 @@ class MixedMotion(HoldMotion):
     each env alternates between them. Holding envs fly :class:`HoldMotion` (same parameters), drifting
     envs :class:`DriftMotion` (dx/dt = wind); the wind is evaluated once per substep for both. Meant for
     training a policy that must work under either motion model; ``drifting`` [B] says which env does what.
+    With one env (or envs reset one at a time) the split is per episode, not per batch. The hold update is
+    computed for the drifting envs too and discarded (their integral state is meaningless until their
+    next hold episode, whose reset zeroes it); a drifting UAV at the altitude bound keeps the wind's
+    vertical velocity, as under ``drift``.
     """
 
     name = "mixed"
 
     def __init__(self, n_envs, n_uavs, **kw):
         super().__init__(n_envs, n_uavs, **kw)
-        self.episodes = torch.zeros(self.n_envs, dtype=torch.long, device=self.device)
-        self.drifting = torch.zeros(self.n_envs, dtype=torch.bool, device=self.device)
+        self.episodes = torch.zeros(self.n_envs, dtype=torch.long, device=self.device)  #: [B] episodes started per env
+        self.drifting = torch.zeros(self.n_envs, dtype=torch.bool, device=self.device)  #: [B] this episode drifts
+
+    def reseed(self):
+        """Count episodes from 0 again (the regimes of a seeded reset do not depend on earlier episodes)."""
+        self.episodes = torch.zeros_like(self.episodes)
+
+    def true_velocity(self, wind):
+        """The wind where drifting, the controller's velocity state where holding (m/s)."""
+        return torch.where(self.drifting[:, None, None], wind, self.velocity)
 
     def reset(self, env_mask, positions):
         """As :meth:`HoldMotion.reset`; the masked envs also pick their regime for the new episode."""

@@ -284,3 +284,12 @@ def test_a_run_another_worker_trains_is_skipped_and_its_cells_left(tmp_path):
     with run_lock(run_dir):
         assert lock.read_text().endswith(f" {os.getpid()}")
     assert not lock.exists()
+
+
+def test_the_input_frame_shares_the_oracle_reference():
+    from marl_vaa.config import load_env_config
+    from marl_vaa.experiments.cells import env_key, reference_config
+    plain = load_env_config("realistic-8", motion="drift")
+    swarm = plain.replace(displacement_frame="swarm", shared="phasor")
+    assert env_key(reference_config(swarm)) == env_key(reference_config(plain))
+    assert "displacement_frame" not in env_key(plain) and env_key(swarm)["displacement_frame"] == "swarm"

@@ -56,6 +56,8 @@ def _exp(**over):
 @pytest.mark.parametrize("key,value,match", [
     ("eval.motions", ["hover"], r"unknown eval.motions \['hover'\]; allowed: drift, hold"),
     ("eval.motions", [], r"eval.motions must not be empty"),
+    ("eval.motions", ["hold", "mixed"], r"unknown eval.motions \['mixed'\]; allowed: drift, hold$"),
+    ("train_env.motion", "mixed", r"the evaluation motion of paper-8 .* is 'mixed', a training motion; set eval.env.motion"),
     ("eval.motion_params", {"drift": 3}, r"eval.motion_params.drift must be a mapping"),
     ("eval.motion_params", {"drift": {"speed": 1.0}}, r"evaluation scenario paper-8_dryden_v5_drift of .*motion_params"),
     ("generalisation.motion", "drift", None),

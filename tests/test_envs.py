@@ -694,3 +694,28 @@ def test_swarm_displacement_frame_removes_the_common_drift():
         assert torch.equal(swarm[col], start[col]), col
     with pytest.raises(ValueError, match="displacement_frame.*start.*swarm"):
         load_env_config(displacement_frame="centroid")
+
+
+def test_mixed_motion_velocity_and_seeded_reset():
+    """Under motion: mixed a drifting env's velocity columns read the wind from the first observation on (as
+    under drift), and a seeded reset replays the same regimes whatever came before."""
+    kw = dict(n_uavs=4, wind="constant", wind_speed=6.0, observe_velocity=True, info_oracle=False,
+              sampler_params={"n_points": 256, "antipodal": True})
+    cores = {m: SwarmCore(load_env_config(**kw, motion=m), 2, seed=0) for m in ("mixed", "drift", "hold")}
+    for c in cores.values():
+        c.reset(seed=0)
+    mixed = cores["mixed"]
+    assert mixed.motion.drifting.tolist() == [False, True]
+    for _ in range(2):
+        v = mixed.velocity_estimates()
+        assert torch.allclose(v[1], cores["drift"].velocity_estimates()[1], atol=0.3)   # noise 0.05 m/s x a few
+        assert torch.allclose(v[0], cores["hold"].velocity_estimates()[0], atol=0.3)
+        assert float(v[1, :, 0].mean()) > 5.0 and float(v[0].abs().max()) < 1.0
+        for c in cores.values():
+            c.step(torch.ones(2, 4))
+    mixed.reset()
+    assert mixed.motion.drifting.tolist() == [True, False]
+    mixed.reset(seed=0)
+    assert mixed.motion.drifting.tolist() == [False, True]
+    with pytest.raises(ValueError, match="displacement_frame: swarm .*observation: paper"):
+        load_env_config(observation="paper", displacement_frame="swarm")

@@ -96,3 +96,8 @@ def test_observation_ranges_prints_each_setting(tmp_path, capsys):
     assert float(drift.split("|")[4]) > 10 * float(hold.split("|")[4])   # dx p99: the swarm drifts away
     with pytest.raises(SystemExit, match="observation_ranges: .*policy.pt"):
         observation_ranges.main([str(tmp_path)])
+    with pytest.raises(SystemExit, match="observation_ranges: .*motion"):
+        observation_ranges.main([str(tmp_path / "run"), "--motions", "teleport"])
+    with pytest.raises(SystemExit):
+        observation_ranges.main([str(tmp_path / "run"), "--episodes", "0"])
+    assert "must be an integer >= 1" in capsys.readouterr().err

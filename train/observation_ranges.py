@@ -17,6 +17,7 @@ import argparse
 import sys
 from pathlib import Path
 
+import numpy as np
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
@@ -41,9 +42,20 @@ def play(policy, cfg, episodes: int, seed: int) -> dict:
         obs, state, _, term, trunc, info = venv.step(w.to(venv.core.dtype))
         d.append(float(info["D_dB"].mean()))
         starts = (term | trunc).float()
-    q = torch.quantile(torch.cat(rows)[::7], 0.99, dim=0)  # every 7th row: quantile's input size limit
+    q = np.percentile(torch.cat(rows).double().numpy(), 99, axis=0)  # numpy: no input-size limit
     return {"D_dB": sum(d) / len(d), "w": sum(w_mean) / len(w_mean),
             "p99": dict(zip(venv.core.feature_names(), q.tolist()))}
+
+
+def _positive(text: str) -> int:
+    """An integer >= 1 (argparse type)."""
+    try:
+        n = int(text)
+    except ValueError:
+        n = 0
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}")
+    return n
 
 
 def main(argv=None) -> None:
@@ -54,7 +66,7 @@ def main(argv=None) -> None:
     p.add_argument("--wind", default="dryden", help="evaluation wind type (default: dryden, moderate intensity)")
     p.add_argument("--speed", type=float, default=6.0, help="evaluation mean wind speed, m/s (default: 6)")
     p.add_argument("--motions", default="hold,drift", help="comma-separated motion models (default: hold,drift)")
-    p.add_argument("--episodes", type=int, default=8, help="episodes per setting (default: 8)")
+    p.add_argument("--episodes", type=_positive, default=8, help="episodes per setting, >= 1 (default: 8)")
     p.add_argument("--seed", type=int, default=1000003, help="episode seed (default: the held-out seed 1000003)")
     a = p.parse_args(argv)
     torch.set_num_threads(1)
@@ -68,11 +80,17 @@ def main(argv=None) -> None:
         train_env = tc.env_config()
         preset = tc.env.get("preset", "paper-8")
         settings = [(f"training env ({train_env.wind}, {train_env.motion})", train_env)]
-        settings += [(f"{a.wind} {a.speed:g} m/s, {m}",  # the training env (what the policy reads) in another wind and motion
-                      train_env.replace(wind=a.wind, wind_speed=a.speed, motion=m, wind_params=wind_params))
-                     for m in a.motions.split(",")]
+        try:
+            settings += [(f"{a.wind} {a.speed:g} m/s, {m}",  # the training env (what the policy reads) in another wind and motion
+                          train_env.replace(wind=a.wind, wind_speed=a.speed, motion=m, wind_params=wind_params))
+                         for m in a.motions.split(",")]
+        except ValueError as e:
+            raise SystemExit(f"observation_ranges: {e}") from None
         print(f"## {run.name} ({preset}, {a.episodes} episodes, seed {a.seed})")
-        results = [(label, play(policy, cfg, a.episodes, a.seed)) for label, cfg in settings]
+        try:
+            results = [(label, play(policy, cfg, a.episodes, a.seed)) for label, cfg in settings]
+        except ValueError as e:  # an unknown wind or motion, a bad speed: one line
+            raise SystemExit(f"observation_ranges: {e}") from None
         cols = list(results[0][1]["p99"])
         print("| setting | D (dB) | mean weight | " + " | ".join(f"{c} p99" for c in cols) + " |")
         print("|---|---|---|" + "---|" * len(cols))

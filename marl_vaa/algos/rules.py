@@ -32,7 +32,7 @@ __all__ = ["consensus_weights", "expected_cos_weights", "predicted_phase_errors"
            "VelocityRulePolicy", "KalmanRulePolicy", "KalmanConsensusRulePolicy", "DEFAULT_ACCEL_PSD"]
 
 #: acceleration noise spectral density q (m^2/s^3) of the constant-velocity model, per motion model
-DEFAULT_ACCEL_PSD = {"hold": 1.5e-3, "drift": 1e-4}
+DEFAULT_ACCEL_PSD = {"hold": 1.5e-3, "drift": 1e-4, "mixed": 1.5e-3}  # mixed: the larger (hold's)
 
 
 # ---------------------------------------------------------------------- pure functions

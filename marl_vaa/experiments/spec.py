@@ -137,6 +137,9 @@ PAPER_KEYS = ("swarms", "seed")
 WIND_KEYS = ("wind", "wind_speed", "wind_params")
 #: keys of a variant's env that shape its training only: evaluation flies the scenario's wind and motion
 VARIANT_TRAIN_ONLY_KEYS = WIND_KEYS + ("motion", "motion_params")
+#: motion models for training only (``mixed``: half the envs drift); an evaluation scenario flies one of the others
+TRAINING_MOTIONS = ("mixed",)
+EVAL_MOTIONS = tuple(sorted(m for m in MOTION_MODELS if m not in TRAINING_MOTIONS))
 ALGO_ENV_KEYS = ("action_mode", "n_levels", "info_oracle")  # kept from the base config's env
 FIXED_POLICIES = tuple(POLICY_NAMES)  # every non-learning policy of the registry
 CROSS_SIZE_ALGOS = ("mappo",)  # decentralised with an N-independent observation
@@ -596,7 +599,7 @@ def _validate(data: dict) -> Experiment:
     except (TypeError, ValueError) as e:
         raise ValueError(f"eval.refined_sampler: {e}") from None
     eval_env = _mapping("eval.env", ev.get("env"), [f for f in FIELD_NAMES if f not in WIND_KEYS])
-    motions = _list("eval.motions", ev["motions"], sorted(MOTION_MODELS)) if "motions" in ev else []
+    motions = _list("eval.motions", ev["motions"], EVAL_MOTIONS) if "motions" in ev else []
     motion_params = _mapping("eval.motion_params", ev.get("motion_params"), sorted(MOTION_MODELS))
     for m, v in motion_params.items():
         motion_params[m] = _mapping(f"eval.motion_params.{m}", v)
@@ -613,8 +616,8 @@ def _validate(data: dict) -> Experiment:
     ref_motion = gen.get("motion", motions[0] if motions else None)
     if ref_motion is not None and ref_motion not in (motions or [ref_motion]):
         raise ValueError(f"generalisation.motion {ref_motion!r} must be one of eval.motions; allowed: {', '.join(motions)}")
-    if ref_motion is not None and ref_motion not in MOTION_MODELS:
-        raise ValueError(f"unknown generalisation.motion {ref_motion!r}; allowed: {', '.join(sorted(MOTION_MODELS))}")
+    if ref_motion is not None and ref_motion not in EVAL_MOTIONS:
+        raise ValueError(f"unknown generalisation.motion {ref_motion!r}; allowed: {', '.join(EVAL_MOTIONS)}")
 
     cross_size = gen.get("cross_size", False)
     groups = _cross_size_groups(cross_size, presets)
@@ -654,6 +657,11 @@ def _validate(data: dict) -> Experiment:
                      variants=variants, motions=motions, motion_params=motion_params, ref_motion=ref_motion,
                      cross_size_groups=groups, cross_size_policies=cs_policies, fixed_presets=fixed_presets)
     exp.consensus = _consensus(gen.get("consensus"), exp)
+    for p in presets:
+        if exp.base_motion(p) in TRAINING_MOTIONS:
+            raise ValueError(f"the evaluation motion of {p} (train_env / eval.env) is {exp.base_motion(p)!r}, a training "
+                             f"motion; set eval.env.motion to one of {', '.join(EVAL_MOTIONS)} (or put motion: "
+                             f"{exp.base_motion(p)} in a variant's env, which shapes its training only)")
     # build every env and training config now: a bad value fails before hours of training
     for p in presets:
         names = [n for n in learned + fixed if exp.on_preset(n, p)]

@@ -19,7 +19,7 @@ from ..experiments.paper_values import PAPER_REPORTED, cached_paper_values
 from ..experiments.plan import policies, sources
 from ..experiments.runner import RunTimes, progress_bar
 from ..experiments.runs import plain_yaml, run_meta, stop_reason, stored_train_seconds
-from ..experiments.spec import EXACT, PHASOR_POLICIES, Experiment, Scenario, n_uavs_of
+from ..experiments.spec import EXACT, PHASOR_POLICIES, VARIANT_TRAIN_ONLY_KEYS, Experiment, Scenario, n_uavs_of
 from ..experiments.stats import CEILING_KEY, METRICS, MetricEstimate, estimate_of
 from ..experiments.tables import (best_learned, difference, generalisation_tables, is_centralised, preset_tables,
                                   setting_changes, variant_pairs)
@@ -61,7 +61,9 @@ SETTING_MEANINGS = {"env.shared": "what the one shared number carries",
                     "train.recurrent": "what memory (the LSTM) buys",
                     "train.wind_input": "whether the actor uses the shared wind estimate",
                     "train.actor": "the form of the centralised actor",
-                    "train.total_env_steps": "the training budget (env steps)"}
+                    "train.total_env_steps": "the training budget (env steps)",
+                    "env.motion": "the motion model the policy is trained under",
+                    "env.displacement_frame": "the frame of the displacement and velocity inputs"}
 #: the roles of the policies, in the order the comparison tables list them
 KINDS = ("decentralised, learned", "centralised, learned", "decentralised rule", "no recovery",
          "reference (knows the true state)")
@@ -324,8 +326,11 @@ class ComparisonReport:
                               for p in exp.presets if exp.on_preset(n, p))
             if n in exp.variants:
                 v = exp.variants[n]
+                shared_env = {k: x for k, x in v.env.items() if k not in VARIANT_TRAIN_ONLY_KEYS}
+                train_env = {k: x for k, x in v.env.items() if k in VARIANT_TRAIN_ONLY_KEYS}
                 what = f"{label(v.algo)}; base config {config_stems(v.config)}" + (
-                    f"; env {json.dumps(plain_yaml(v.env))}" if v.env else "")
+                    f"; env {json.dumps(plain_yaml(shared_env))}" if shared_env else "") + (
+                    f"; training env only {json.dumps(plain_yaml(train_env))}" if train_env else "")
                 extra = {k: x for k, x in v.train.items() if k not in ("total_env_steps", "max_wall_time_s")}
                 if extra:
                     what += f"; train {json.dumps(plain_yaml(extra))}"
