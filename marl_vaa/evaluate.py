@@ -93,12 +93,20 @@ def policy_dims(policy) -> Optional[dict]:
     return None
 
 
-def check_policy_fits(policy, n_uavs: int, obs_dim: int, state_dim: int) -> None:
+def check_policy_fits(policy, n_uavs: int, obs_dim: int, state_dim: int,
+                      displacement_frame: Optional[str] = None) -> None:
     """Raise ValueError ("trained for 8 UAVs / obs_dim 10, scenario has 16 UAVs / obs_dim 10") when a
-    learned policy cannot act in a scenario of ``n_uavs`` UAVs with these observation sizes."""
+    learned policy cannot act in a scenario of ``n_uavs`` UAVs with these observation sizes, or (given
+    ``displacement_frame``) when its displacement inputs were measured in another frame (same sizes,
+    other meaning: a silent misreading otherwise)."""
     dims = policy_dims(policy)
     if dims is None:
         return
+    trained_env = (getattr(policy, "meta", None) or {}).get("env") or {}
+    frame = trained_env.get("displacement_frame", "start")
+    if displacement_frame is not None and frame != displacement_frame:
+        raise ValueError(f"policy {getattr(policy, 'name', policy)!s} reads displacement_frame {frame}, the scenario "
+                         f"has {displacement_frame}: evaluate it with --set displacement_frame={frame}")
     key = "obs_dim" if "obs_dim" in dims else "state_dim"
     have = {"n_uavs": int(n_uavs), "obs_dim": int(obs_dim), "state_dim": int(state_dim)}
     if dims["n_uavs"] != have["n_uavs"] or dims[key] != have[key]:
@@ -134,7 +142,7 @@ def evaluate_policy(policy, env_config: EnvConfig, episodes: int = 20, seed: int
     refined_steps = sorted(set([T - 1] if refined_steps is None else refined_steps))
     refined_sampler = refined_sampler or RefinedSampler()
     venv = SwarmVectorEnv(cfg, num_envs=episodes, seed=seed)
-    check_policy_fits(policy, cfg.n_uavs, venv.obs_dim, venv.state_dim)
+    check_policy_fits(policy, cfg.n_uavs, venv.obs_dim, venv.state_dim, cfg.displacement_frame)
     obs, state, info = venv.reset(seed=seed)
     core = venv.core
     policy.reset(episodes, device=core.device)

@@ -1,6 +1,7 @@
 """The scripts of the top-level train/ folder, imported as modules: training entry points and reports."""
 
 import json
+import math
 
 import pytest
 import torch
@@ -101,3 +102,16 @@ def test_observation_ranges_prints_each_setting(tmp_path, capsys):
     with pytest.raises(SystemExit):
         observation_ranges.main([str(tmp_path / "run"), "--episodes", "0"])
     assert "must be an integer >= 1" in capsys.readouterr().err
+
+
+def test_a_policy_is_not_evaluated_in_another_input_frame(tmp_path, capsys):
+    from marl_vaa.config import load_env_config
+    from marl_vaa.evaluate import evaluate_policy, resolve_policy
+    recurrent_ppo.main(["--algo", "mappo", "--preset", "paper-8", "--run-dir", str(tmp_path / "run"), "--no-progress",
+                        "--set", "env.displacement_frame=swarm"] + TINY)
+    policy = resolve_policy(str(tmp_path / "run"))
+    cfg = load_env_config("paper-8", max_cycles=2, sampler_params={"n_points": 256, "antipodal": True})
+    with pytest.raises(ValueError, match="reads displacement_frame swarm, the scenario has start"):
+        evaluate_policy(policy, cfg, episodes=1, refined_episodes=0)
+    s = evaluate_policy(policy, cfg.replace(displacement_frame="swarm"), episodes=1, refined_episodes=0)["summary"]
+    assert math.isfinite(s["D_dB"])
