@@ -43,6 +43,11 @@ def test_parallel_api_test():
     parallel_api_test(marl_vaa.parallel_env(max_cycles=10, **FAST), num_cycles=30)
 
 
+def test_parallel_api_test_mixed_motion_swarm_frame():
+    parallel_api_test(marl_vaa.parallel_env(max_cycles=10, motion="mixed", displacement_frame="swarm",
+                                            observe_velocity=True, **FAST), num_cycles=30)
+
+
 def test_parallel_api_test_discrete_paper_obs():
     env = marl_vaa.parallel_env(max_cycles=8, action_mode="discrete", observation="paper", agent_id=True, **FAST)
     parallel_api_test(env, num_cycles=20)
@@ -507,7 +512,7 @@ WIND_NAMES = ["constant", "shear", "paper_turbulence", "dryden", "gust", "random
 
 
 @pytest.mark.parametrize("wind", WIND_NAMES)
-@pytest.mark.parametrize("motion", ["drift", "hold"])
+@pytest.mark.parametrize("motion", ["drift", "hold", "mixed"])
 def test_extreme_wind_stays_finite(wind, motion):
     env = marl_vaa.parallel_env(wind=wind, wind_speed=50.0, motion=motion, max_cycles=8)
     obs, infos = env.reset(seed=0)
