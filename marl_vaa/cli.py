@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 import warnings
 
@@ -36,10 +37,14 @@ def main(argv=None) -> None:
                          "(marl-vaa --help lists them)")
     import importlib
 
-    with warnings.catch_warnings():  # a warning reads as one line on the terminal, not a source excerpt
-        warnings.showwarning = lambda message, category, *_a, **_k: print(
-            f"marl-vaa {cmd}: warning: {message}", file=sys.stderr)
-        importlib.import_module(COMMANDS[cmd][0]).main(argv)
+    try:
+        with warnings.catch_warnings():  # a warning reads as one line on the terminal, not a source excerpt
+            warnings.showwarning = lambda message, category, *_a, **_k: print(
+                f"marl-vaa {cmd}: warning: {message}", file=sys.stderr)
+            importlib.import_module(COMMANDS[cmd][0]).main(argv)
+    except BrokenPipeError:  # the reader went away (`marl-vaa compare --plan | head`): stop quietly
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second error at interpreter exit
+        raise SystemExit(1) from None
 
 
 if __name__ == "__main__":

@@ -174,3 +174,14 @@ def test_the_cycle_check_finds_a_cycle(tmp_path, monkeypatch):
             test_no_import_cycles()
     finally:
         MODULES = saved
+
+
+def test_a_closed_pipe_stops_the_command_quietly():
+    """`marl-vaa compare --plan | head -1`: the reader goes away; no traceback, exit status 1."""
+    import subprocess
+    import sys
+    p = subprocess.Popen([sys.executable, "-m", "marl_vaa.cli", "compare", "--config", "configs/experiments/comparison.yaml",
+                          "--plan"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=Path(__file__).resolve().parents[1])
+    p.stdout.close()  # before the command prints anything
+    err = p.stderr.read().decode()
+    assert p.wait(timeout=120) == 1 and "Traceback" not in err, err
