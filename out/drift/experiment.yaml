@@ -1,0 +1,75 @@
+name: drift
+algos: []
+fixed_policies:
+- static
+- phase_rule
+- kalman_rule
+- oracle
+presets:
+- realistic-8
+seeds:
+- 0
+- 1
+- 2
+torch_threads: 1
+train_env:
+  motion: hold
+  reward: db
+  info_oracle: false
+  wind: random
+  wind_params:
+    types:
+    - constant
+    - shear
+    - paper_turbulence
+    - dryden
+    - gust
+    speed_range:
+    - 2.0
+    - 10.0
+    type_params:
+      dryden:
+        intensity: moderate
+variants:
+  mappo_hold:
+    algo: mappo
+    train:
+      total_env_steps: 192000
+      max_wall_time_s: 3600
+  mappo_mixed:
+    algo: mappo
+    env:
+      motion: mixed
+      displacement_frame: swarm
+    train:
+      total_env_steps: 192000
+      max_wall_time_s: 3600
+eval:
+  episodes: 20
+  winds:
+  - constant
+  - shear
+  - dryden
+  - schedule
+  speeds:
+  - 3.0
+  - 6.0
+  - 9.0
+  motions:
+  - hold
+  - drift
+  refined_episodes: 1
+  wind_params:
+    dryden:
+      intensity: moderate
+    schedule:
+      segments:
+      - - 0.0
+        - constant
+      - - 33.0
+        - shear
+      - - 66.0
+        - dryden
+        - intensity: moderate
+paper_values:
+  swarms: 0
