@@ -82,6 +82,14 @@ def deploy_swarm(n_envs: int, n_uavs: int, *, x_range=(0.0, 50.0), y_range=(0.0,
         f"violate); use a larger box, a smaller d_min or more max_tries")
 
 
+def carried(x: torch.Tensor, w: torch.Tensor, h: float, z_range) -> torch.Tensor:
+    """Positions (m) [B,N,3] after one explicit Euler substep of ``h`` s carried by the wind ``w`` (m/s),
+    the altitude clamped to ``z_range`` (m)."""
+    lo, hi = z_range
+    x = x + h * w
+    return torch.cat([x[..., :2], x[..., 2:].clamp(lo, hi)], dim=-1)
+
+
 class MotionModel:
     """Advances UAV positions (m) under a :class:`~marl_vaa.wind.WindModel`.
 
@@ -139,11 +147,8 @@ class DriftMotion(MotionModel):
         """Positions (m) after ``dt`` s: x += h * wind(x, t_k) for each of the ``substeps`` substeps h."""
         h = float(dt) / self.substeps
         x = positions
-        lo, hi = self.z_range
         for k in range(self.substeps):
-            w = wind(x, t + k * h, h, generator)
-            x = x + h * w
-            x = torch.cat([x[..., :2], x[..., 2:].clamp(lo, hi)], dim=-1)
+            x = carried(x, wind(x, t + k * h, h, generator), h, self.z_range)
         return x
 
 
@@ -240,11 +245,12 @@ class HoldMotion(MotionModel):
 
 class MixedMotion(HoldMotion):
     """Half the swarms hold position, half drift: env b's k-th episode (k = 0, 1, ... counted per env
-    since construction) drifts when b + k is odd, so every batch holds both regimes at every instant and
-    each env alternates between them. Holding envs fly :class:`HoldMotion` (same parameters), drifting
-    envs :class:`DriftMotion` (dx/dt = wind); the wind is evaluated once per substep for both. Meant for
-    training a policy that must work under either motion model; ``drifting`` [B] says which env does what.
-    With one env (or envs reset one at a time) the split is per episode, not per batch. The hold update is
+    since construction or the last seeded reset) drifts when b + k is odd, so a batch of envs reset
+    together holds both regimes at every instant and each env alternates between them (one env, or envs
+    reset one at a time, alternate per episode). Holding envs fly :class:`HoldMotion` (same parameters),
+    drifting envs :class:`DriftMotion` (dx/dt = wind); the wind is evaluated once per substep for both.
+    Meant for training a policy that must work under either motion model; ``drifting`` [B] says which env
+    does what. The hold update is
     computed for the drifting envs too and discarded (their integral state is meaningless until their
     next hold episode, whose reset zeroes it); a drifting UAV at the altitude bound keeps the wind's
     vertical velocity, as under ``drift``.
@@ -277,15 +283,12 @@ class MixedMotion(HoldMotion):
         """Positions (m) after ``dt`` s: the hold substep where holding, x += h * wind where drifting; a
         drifting UAV's velocity is the wind that carries it."""
         h = float(dt) / self.substeps
-        lo, hi = self.z_range
         drift = self.drifting[:, None, None]
         x, v, integ = positions, self.velocity, self.integral
         for k in range(self.substeps):
             w = wind(x, t + k * h, h, generator)
             xh, vh, integ = self._substep(x, v, integ, w, h, k)
-            xd = x + h * w
-            xd = torch.cat([xd[..., :2], xd[..., 2:].clamp(lo, hi)], dim=-1)
-            x, v = torch.where(drift, xd, xh), torch.where(drift, w, vh)
+            x, v = torch.where(drift, carried(x, w, h, self.z_range), xh), torch.where(drift, w, vh)
         self.velocity, self.integral = v, integ
         return x
 

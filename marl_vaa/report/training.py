@@ -15,7 +15,7 @@ SETUP_NOTE = (
     "scenario (moderate Dryden, 5 m/s mean wind, position hold). The algorithm comparison in "
     "[results_paper.md](results_paper.md) trains on *randomised* wind with 3 seeds and evaluates over 15 scenarios; rankings "
     "differ between the two pages (here PPO-LA and DDPG edge past MAPPO on 8 UAVs) because one fixed wind is an "
-    "easier task for the centralised learners. Read results_paper.md for rankings, this page for learning curves.")
+    "easier task for the centralised learners. Read results.md (both settings) for rankings, this page for learning curves.")
 COLUMNS_NOTE = (
     "Columns: D and reward, higher is better; M (maximum sidelobe level relative to the beam toward the BS), "
     "lower is better, and M > 0 dB means some sidelobe is stronger than the beam toward the base station; "
