@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any, Optional
 
 from .motion import MOTION_MODELS, PACKING_DENSITY, check_packable, make_motion
+from .physics.fused import KERNEL_NAMES
 from .physics.sidelobes import FIXED_SAMPLER_NAMES, make_sampler
 from .resources import PRESETS, bundled_path, preset_path
 from .wind import WIND_MODELS, check_wind
@@ -92,6 +93,7 @@ class EnvConfig:
     comm_range: float = 100.0  #: UAVs closer than this are neighbours of the consensus graph (m)
     device: str = "cpu"  #: torch device of the simulator core
     dtype: str = "float32"  #: simulator precision
+    sidelobe_kernel: str = "eager"  #: M's sidelobe search: "eager" (torch ops) or "compiled" (one fused torch.compile kernel; same M to float rounding)
 
     def validate(self) -> "EnvConfig":
         """Raise ValueError naming the first bad field and the allowed range; return self."""
@@ -103,6 +105,7 @@ class EnvConfig:
         _choice("action_mode", self.action_mode, ACTION_NAMES)
         _choice("directivity_domain", self.directivity_domain, DOMAIN_NAMES)
         _choice("dtype", self.dtype, DTYPE_NAMES)
+        _choice("sidelobe_kernel", self.sidelobe_kernel, KERNEL_NAMES)
         _choice("sampler", self.sampler, FIXED_SAMPLER_NAMES)
         if not isinstance(self.n_uavs, int) or isinstance(self.n_uavs, bool) or self.n_uavs < 2:
             raise ValueError(f"n_uavs must be an integer >= 2, got {self.n_uavs!r}")

@@ -105,7 +105,7 @@ class SwarmCore:
         self.sampler = make_sampler(cfg.sampler, **cfg.sampler_params)
         self.directions = self.sampler.directions(self.device, self.dtype)  # [P, 3]
         self.meter = BeamMeter(self.directions, bool(getattr(self.sampler, "antipodal", False)), cfg.wavelength,
-                               self.bs, cfg.directivity_domain)
+                               self.bs, cfg.directivity_domain, cfg.sidelobe_kernel)
         z = lambda *s: torch.zeros(*s, **kw)
         self.positions = z(self.B, self.N, 3)
         self.velocities = z(self.B, self.N, 3)  # true velocity (m/s) at the current instant

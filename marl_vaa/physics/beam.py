@@ -18,6 +18,7 @@ from typing import Optional
 import torch
 
 from .array import coupling_matrix, directivity, pair_distances, sinc_kd
+from .fused import KERNEL_NAMES, sidelobe_max
 from .oracle import amplitude_oracle
 from .sidelobes import inside_mainlobe
 
@@ -81,10 +82,11 @@ class Beam:
 @dataclass
 class SidelobeTerms:
     """Weight-independent sidelobe terms at one instant: cos / sin [B, N, P'] of the element phases toward the
-    sampler's directions (P' = P/2 for an antipodal sampler) and the main-lobe mask [B, P] bool."""
+    sampler's directions (P' = P/2 for an antipodal sampler; None with the compiled kernel, which forms them
+    itself) and the main-lobe mask [B, P] bool."""
 
-    cos: torch.Tensor
-    sin: torch.Tensor
+    cos: Optional[torch.Tensor]
+    sin: Optional[torch.Tensor]
     inside: torch.Tensor
 
 
@@ -98,6 +100,8 @@ class BeamMeter:
         wavelength: carrier wavelength (m).
         bs: base-station position [3] (m).
         domain: "sphere" (exact closed form) or "upper_hemisphere" (the paper's convention).
+        kernel: "eager" (torch operations; the default) or "compiled" (the sidelobe maximum of M as one
+            torch.compile'd kernel, :mod:`marl_vaa.physics.fused`: the same M up to float rounding, faster).
 
     ``sync_free`` (default: true on an accelerator, false on the CPU) chooses how the main-lobe mask is
     built: false tests only the directions near the BS direction (a data-dependent index, one host
@@ -106,8 +110,10 @@ class BeamMeter:
     """
 
     def __init__(self, directions: torch.Tensor, antipodal: bool, wavelength: float, bs: torch.Tensor,
-                 domain: str = "sphere"):
-        self.directions, self.antipodal = directions, bool(antipodal)
+                 domain: str = "sphere", kernel: str = "eager"):
+        if kernel not in KERNEL_NAMES:
+            raise ValueError(f"kernel must be one of {', '.join(KERNEL_NAMES)}, got {kernel!r}")
+        self.directions, self.antipodal, self.kernel = directions, bool(antipodal), kernel
         self.wavelength, self.bs, self.domain = float(wavelength), bs, domain
         self.k = 2.0 * math.pi / self.wavelength
         half = directions[: directions.shape[0] // 2] if self.antipodal else directions
@@ -148,6 +154,8 @@ class BeamMeter:
         phases toward the sampler's directions and the main-lobe mask (reusable for several weight vectors at
         the same positions)."""
         B = rel.shape[0]
+        if self.kernel == "compiled":  # the compiled kernel forms cos and sin itself: only the mask is kept
+            return SidelobeTerms(None, None, self.mainlobe_mask(u0, mainlobe))
         if self.antipodal:
             arg = self._theta(rel)
         else:
@@ -159,6 +167,8 @@ class BeamMeter:
         """|AF|^2 [B, P] on the sampler's directions, positions ``rel`` [B, N, 3] relative to the centroid
         (``terms``: the precomputed :meth:`sidelobe_terms` of these positions, else computed here)."""
         B = rel.shape[0]
+        if terms is not None and terms.cos is None:  # terms of the compiled kernel: only the mask
+            terms = None
         if not self.antipodal:
             if terms is None:
                 phase = torch.baddbmm(phases.unsqueeze(-1), rel, self._kU.expand(B, 3, -1))  # [B, N, P]
@@ -201,9 +211,13 @@ class BeamMeter:
                        terms: Optional["SidelobeTerms"] = None) -> torch.Tensor:
         """Linear M [B]: max sidelobe power outside the main lobe over |AF(u0)|^2, clamped to [1e-6, 1e6];
         an (all but) zero excitation counts as M = 1 (0 dB). ``terms``: :meth:`sidelobe_terms` of these positions."""
-        power = self.sample_power(rel, phases, weights, terms)  # [B, P]
-        inside = self.mainlobe_mask(u0, mainlobe) if terms is None else terms.inside
-        side = torch.where(inside, torch.zeros_like(power), power).amax(-1)
+        if self.kernel == "compiled":
+            inside = self.mainlobe_mask(u0, mainlobe) if terms is None else terms.inside
+            side = sidelobe_max(rel, self._kU, phases, weights, inside, self.antipodal)
+        else:
+            power = self.sample_power(rel, phases, weights, terms)  # [B, P]
+            inside = self.mainlobe_mask(u0, mainlobe) if terms is None else terms.inside
+            side = torch.where(inside, torch.zeros_like(power), power).amax(-1)
         m_lin = (side / p0.clamp_min(1e-30)).clamp(1e-6, 1e6)
         # an (all but) zero excitation has no beam: count its sidelobe level as 0 dB rather than letting
         # 0 / 0 read as -60 dB, which would make "switch everything off" the best db / ratio reward
