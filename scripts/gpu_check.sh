@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # GPU check: the CUDA tests, then the bench on the GPU (core vs floor sweeping B up to 16,384 at N = 16,
-# the core options, the recurrent trainer), written as JSON and markdown. About 3-4 minutes on one GPU.
+# the core options, the recurrent trainer; each with the eager and the compiled sidelobe kernel), written as
+# JSON and markdown. Sized to finish in under 5 minutes on one GPU (not yet run on one).
 #
 #   scripts/gpu_check.sh                    # on a CUDA machine: results in out/gpu_check/
 #   scripts/gpu_check.sh --device cpu       # dry run here: the same steps at small B, no CUDA tests

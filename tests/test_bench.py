@@ -49,7 +49,8 @@ def _fake_bench() -> dict:
     m = {"cpu_cores": 2, "processor": "x86_64", "load_average": [3.5, 2.0, 1.0], "torch_threads": 1,
          "torch": "2.x", "python": "3.11", "device": "cpu"}
     core = {"N": 16, "B": 64, "P": 4096, "core_steps_per_s": 5000.0, "floor_steps_per_s": 10000.0,
-            "supersuit_steps_per_s": 250.0, "core_over_floor": 0.5}
+            "supersuit_steps_per_s": 250.0, "core_over_floor": 0.5, "compiled_steps_per_s": 12000.0,
+            "compiled_over_floor": 1.2, "compile_s": 9.87}
     faces = {"N": 16, "B": 1, "pettingzoo_1t_steps_per_s": 200.0, "pettingzoo_2t_steps_per_s": 150.0,
              "gymnasium_1t_steps_per_s": 210.0, "gymnasium_2t_steps_per_s": 160.0}
     trainer = {"config": "configs/mappo-paper-16.yaml", "N": 16, "B": 32, "ratio": 0.25, "trainer_steps_per_s": 1000.0,
@@ -66,9 +67,10 @@ def _fake_bench() -> dict:
 def test_markdown_states_load_threads_ratios_and_the_gpu_status():
     md = envsteps.to_markdown(_fake_bench(), "python -m marl_vaa.bench --x")
     assert "3.5, 2.0, 1.0" in md and "4.0, 2.5, 1.1" in md and "1 torch thread" in md
-    assert "| 16 | 64 | 5,000 | 10,000 | 0.50x | 250 | 20.0x |" in md
-    assert "the core runs at **0.50x** the floor" in md and not re.search(r"\bmet\b", md)
-    assert "| mappo-paper-16.yaml | 16 | 32 | 10 x 1 | 64 | 1,000 | 4,000 | 0.25x |" in md
+    assert "| 16 | 64 | 5,000 | 12,000 | 10,000 | 0.50x | 1.20x | 9.9 | 250 | 20.0x |" in md
+    assert ("the eager core runs at **0.50x** the floor and the compiled one at **1.20x** (2.40x the eager core)"
+            in md and not re.search(r"\bmet\b", md))
+    assert "| mappo-paper-16.yaml | eager | 16 | 32 | 10 x 1 | 64 | 1,000 | 4,000 | 0.25x |" in md
     assert "| `beam_timing: interval` | not in this EnvConfig |" in md and "| 0.80x |" in md
     assert "not measured yet" in md
     assert "2 threads / 1 thread: PettingZoo 0.75x, Gymnasium 0.76x" in md
@@ -145,7 +147,36 @@ def test_merge_replaces_only_the_measured_sections_and_keeps_their_provenance():
 
 
 def test_core_split_groups_the_step_time():
-    sp = envsteps.bench_split(8, 2, steps=3)
-    assert abs(sum(sp["groups"].values()) - 1.0) < 1e-6 and "sin + cos" in sp["groups"]
-    md = envsteps.to_markdown({**_fake_bench(), "split": sp}, "python -m marl_vaa.bench")
-    assert "| sin + cos |" in md and "Top operators:" in md
+    eager, compiled = envsteps.bench_split(8, 2, steps=3)
+    assert (eager["kernel"], compiled["kernel"]) == ("eager", "compiled")
+    for sp in (eager, compiled):
+        assert abs(sum(sp["groups"].values()) - 1.0) < 1e-6
+    assert "sin + cos" in eager["groups"] and "compiled kernel" not in eager["groups"]
+    assert compiled["groups"]["compiled kernel"] > 0.05
+    md = envsteps.to_markdown({**_fake_bench(), "split": [eager, compiled]}, "python -m marl_vaa.bench")
+    assert "| group | share of the step, eager | share of the step, compiled |" in md
+    assert "| sin + cos |" in md and "Top operators, eager:" in md and "Top operators, compiled:" in md
+    # a page measured before the compiled kernel (one split, no kernel) still renders
+    old = {k: v for k, v in eager.items() if k != "kernel"}
+    assert "Top operators, eager:" in envsteps.to_markdown({**_fake_bench(), "split": old}, "python -m marl_vaa.bench")
+
+
+def test_core_row_without_compiled_kernel_and_the_compiled_error():
+    data = _fake_bench()
+    row = {k: v for k, v in data["core"][0].items() if not k.startswith("compile")}
+    row["compiled_error"] = "sidelobe_kernel: compiled could not compile its kernel on cpu"
+    md = envsteps.to_markdown({**data, "core": [row]}, "python -m marl_vaa.bench")
+    assert "| 16 | 64 | 5,000 | - | 10,000 | 0.50x | - | - | 250 | 20.0x |" in md
+    assert "The compiled kernel did not run here: sidelobe_kernel: compiled could not compile" in md
+    assert "the eager core runs at **0.50x** the floor." in md
+
+
+def test_trainer_section_compares_the_kernels():
+    data = _fake_bench()
+    row = data["trainer"][0]
+    fast = {**row, "sidelobe_kernel": "compiled", "trainer_steps_per_s": 1300.0, "core_steps_per_s": 6500.0,
+            "ratio": 0.2}
+    md = envsteps.to_markdown({**data, "trainer": [row, fast]}, "python -m marl_vaa.bench")
+    assert "| mappo-paper-16.yaml | compiled | 16 | 32 |" in md
+    assert "the trainer runs 1.30x as fast as with the eager kernel (1 config)" in md
+    assert "Trainer / core is 0.20-0.25x in all 2 rows" in md

@@ -70,3 +70,18 @@ def test_env_with_compiled_kernel_tracks_eager(preset):
 def test_unknown_kernel_is_one_clear_error():
     with pytest.raises(ValueError, match=r"unknown sidelobe_kernel 'fast'; allowed: eager, compiled"):
         EnvConfig(sidelobe_kernel="fast").validate()
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="no CUDA device")
+def test_compiled_kernel_on_cuda_matches_eager():
+    runs = {}
+    for kernel in ("eager", "compiled"):
+        env = SwarmVectorEnv(num_envs=64, seed=3, preset="paper-16", sidelobe_kernel=kernel, device="cuda")
+        env.reset(seed=3)
+        g = torch.Generator(device="cuda").manual_seed(0)
+        m = []
+        for _ in range(5):
+            env.step(torch.rand(64, 16, generator=g, device="cuda"))
+            m.append(env.core.metrics.M_dB.clone())
+        runs[kernel] = torch.stack(m)
+    assert (runs["eager"] - runs["compiled"]).abs().max() < 1e-3

@@ -22,8 +22,8 @@ def test_trainer_section_names_the_configs_below_half_the_core():
     data = {"date": "2026-01-01", "machine": _machine([1.0, 1.0, 1.0]), "repeats": 5, "min_time_s": 0.2,
             "trainer": [_row("configs/mappo-paper-8.yaml", 0.6), _row("configs/ppo_la-paper-8.yaml", 0.45)]}
     md = envsteps.to_markdown(data, "python -m marl_vaa.bench --x")
-    assert "| mappo-paper-8.yaml | 8 | 32 | 3 x 4 | 32 | 2,400 | 4,000 | 0.60x |" in md
-    assert "Trainer / core is 0.60x for 1 of 2 configs and 0.45x for ppo_la-paper-8.yaml" in md
+    assert "| mappo-paper-8.yaml | eager | 8 | 32 | 3 x 4 | 32 | 2,400 | 4,000 | 0.60x |" in md
+    assert "Trainer / core is 0.60x in 1 of 2 rows and 0.45x for ppo_la-paper-8.yaml" in md
     assert "Target" not in md and "not met" not in md
 
 

@@ -6,10 +6,12 @@
 
 Sections (``--sections``, default all that run on the device):
 - ``core``: SwarmVectorEnv.step (decision timing) against the floor, N x P sin + cos evaluations
-  per env-step on a [B, N, P] tensor, for every N in ``--ns`` and B in ``--bs``; at N = 16,
-  B = 64 also SuperSuit's SB3 vector path when SuperSuit is installed.
-- ``split``: where one core step's time goes at N = 16, B = 64 (self CPU time per torch operator under
-  torch.profiler, grouped: sin + cos, matrix products, the rest; CPU only).
+  per env-step on a [B, N, P] tensor, for every N in ``--ns`` and B in ``--bs``, with each sidelobe
+  kernel of ``--kernels`` (``sidelobe_kernel``: eager torch operations, or one compiled kernel); at
+  N = 16, B = 64 also SuperSuit's SB3 vector path when SuperSuit is installed.
+- ``split``: where one core step's time goes at N = 16, B = 64, per kernel (self CPU time per torch
+  operator under torch.profiler, grouped: sin + cos, matrix products, the compiled kernel, the rest;
+  CPU only).
 - ``faces``: PettingZoo ParallelEnv and Gymnasium ``marl_vaa/VAACentralised-v0`` stepped one env at
   a time (as SuperSuit and RLlib use them) with 1 and 2 torch threads (CPU only).
 - ``trainer``: ``RecurrentPPO.update()`` against the core alone at the same N, B and scenario, for
@@ -37,7 +39,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from .timing import interleaved, machine, set_threads
+from .timing import interleaved, machine, set_threads, timed
 
 SCENARIO = dict(wind="dryden", wind_params={"intensity": "moderate"}, motion="hold", info_oracle=False)
 SECTIONS = ("core", "split", "faces", "trainer", "variants")
@@ -47,7 +49,10 @@ TRAINER_CONFIGS = ("configs/mappo-paper-8.yaml", "configs/mappo-paper-16.yaml", 
 #: (field, value) overrides. The second is the interval scoring the realistic presets use (M at the decision
 #: instant and the end of the hold only); the first measures M at every sub-step as well.
 VARIANTS = ((("beam_timing", "interval"),), (("beam_timing", "interval"), ("sidelobe_substeps", 1)),
-            (("shared", "phasor"),))
+            (("shared", "phasor"),), (("sidelobe_kernel", "compiled"),),
+            (("beam_timing", "interval"), ("sidelobe_substeps", 1), ("sidelobe_kernel", "compiled")))
+#: the sidelobe kernels of the core section (EnvConfig.sidelobe_kernel); "core" in the JSON rows is the eager one
+KERNELS = ("eager", "compiled")
 HEADLINE = (16, 64)
 
 
@@ -130,13 +135,26 @@ def gymnasium_side(n: int):
 
 
 # ---------------------------------------------------------------------- sections
-def bench_core(ns, bs, n_points: int, repeats: int, min_time: float, device=None, supersuit: bool = True) -> list[dict]:
-    """Core vs floor (and SuperSuit at the headline size) for every (N, B), interleaved per row."""
+def bench_core(ns, bs, n_points: int, repeats: int, min_time: float, device=None, supersuit: bool = True,
+               kernels=KERNELS) -> list[dict]:
+    """Core vs floor (and SuperSuit at the headline size) for every (N, B), interleaved per row; each kernel of
+    ``kernels`` is a side (``core``: eager; ``compiled``: its first step, the compilation, is timed apart)."""
     rows = []
     for n in ns:
         for b in bs:
+            extra = {}
             try:
-                sides = {"core": core_side(n, b, device), "floor": floor_side(n, b, n_points, device)}
+                sides = {}
+                if "eager" in kernels:
+                    sides["core"] = core_side(n, b, device)
+                if "compiled" in kernels:
+                    try:  # construction, reset and one step: the compilation (the reset measures M already)
+                        (fn, steps), t_make = timed(lambda: core_side(n, b, device, sidelobe_kernel="compiled"), device)
+                        extra["compile_s"] = t_make + timed(fn, device)[1]
+                        sides["compiled"] = (fn, steps)
+                    except RuntimeError as e:  # no toolchain for torch.compile on this device: said in the row
+                        extra["compiled_error"] = str(e)
+                sides["floor"] = floor_side(n, b, n_points, device)
                 if supersuit and (n, b) == HEADLINE and torch.device(device or "cpu").type == "cpu":
                     try:
                         sides["supersuit"] = supersuit_side(n, b)
@@ -150,8 +168,10 @@ def bench_core(ns, bs, n_points: int, repeats: int, min_time: float, device=None
                 _echo(rows[-1])
                 continue
             row = {"N": n, "B": b, "P": n_points, **{f"{k}_steps_per_s": v["steps_per_s"] for k, v in r.items()},
-                   **{f"{k}_median_steps_per_s": v["median_steps_per_s"] for k, v in r.items()}}
-            row["core_over_floor"] = row["core_steps_per_s"] / row["floor_steps_per_s"]
+                   **{f"{k}_median_steps_per_s": v["median_steps_per_s"] for k, v in r.items()}, **extra}
+            for k in ("core", "compiled"):
+                if k in r:
+                    row[f"{k}_over_floor"] = row[f"{k}_steps_per_s"] / row["floor_steps_per_s"]
             rows.append(row)
             _echo(row)
             del sides
@@ -160,11 +180,14 @@ def bench_core(ns, bs, n_points: int, repeats: int, min_time: float, device=None
     return rows
 
 
-def bench_split(n: int, b: int, steps: int = 200) -> dict:
-    """Shares of one core step's self CPU time at N, B over ``steps`` steps (one episode by default)."""
+def bench_split(n: int, b: int, steps: int = 200, kernels=KERNELS) -> list[dict]:
+    """Shares of one core step's self CPU time at N, B over ``steps`` steps (one episode by default), one
+    row per sidelobe kernel."""
     from .opsplit import split
 
-    return {"N": n, "B": b, "steps": steps, **split(core_side(n, b, "cpu")[0], steps)}
+    return [{"N": n, "B": b, "steps": steps, "kernel": k,
+             **split(core_side(n, b, "cpu", **({} if k == "eager" else {"sidelobe_kernel": k}))[0], steps)}
+            for k in kernels]
 
 
 def bench_faces(ns, repeats: int, min_time: float) -> list[dict]:
@@ -181,16 +204,18 @@ def bench_faces(ns, repeats: int, min_time: float) -> list[dict]:
     return rows
 
 
-def bench_trainer(configs, repeats: int, device=None, sets=None) -> list[dict]:
-    """Trainer vs core for each training config (see :func:`marl_vaa.bench.trainer.speed`); ``sets``:
-    dotted overrides applied to every config (``train.num_envs=4``)."""
+def bench_trainer(configs, repeats: int, device=None, sets=None, kernels=("eager",)) -> list[dict]:
+    """Trainer vs core for each training config and sidelobe kernel (see :func:`marl_vaa.bench.trainer.speed`;
+    trainer and core share the kernel); ``sets``: dotted overrides applied to every config (``train.num_envs=4``)."""
     from .trainer import speed
 
     rows = []
     for cfg in configs:
-        row = speed(cfg, repeats=repeats, device=device, sets=sets)
-        rows.append(row)
-        _echo(row)
+        for k in kernels:
+            extra = [] if k == "eager" else [f"env.sidelobe_kernel={k}"]
+            row = speed(cfg, repeats=repeats, device=device, sets=list(sets or []) + extra or None)
+            rows.append(row)
+            _echo(row)
     return rows
 
 
@@ -233,19 +258,21 @@ def _echo(row: dict) -> None:
 
 
 def run(sections=SECTIONS, ns=(8, 16), bs=(1, 16, 64, 256), n_points: int = 4096, repeats: int = 5,
-        min_time: float = 0.2, device=None, trainer_configs=TRAINER_CONFIGS, face_ns=(16,), trainer_sets=None) -> dict:
+        min_time: float = 0.2, device=None, trainer_configs=TRAINER_CONFIGS, face_ns=(16,), trainer_sets=None,
+        kernels=KERNELS) -> dict:
     """Every requested section; the machine's state is recorded before and after."""
     dev = torch.device(device or "cpu")
     out = {"date": date.today().isoformat(), "machine": machine(dev), "repeats": repeats, "min_time_s": min_time}
     if "core" in sections:
-        out["core"] = bench_core(ns, bs, n_points, repeats, min_time, device)
+        out["core"] = bench_core(ns, bs, n_points, repeats, min_time, device, kernels=kernels)
     if "split" in sections and dev.type == "cpu":
-        out["split"] = bench_split(*HEADLINE)
-        print(json.dumps({"split": {k: round(v, 3) for k, v in out["split"]["groups"].items()}}), flush=True)
+        out["split"] = bench_split(*HEADLINE, kernels=kernels)
+        for sp in out["split"]:
+            print(json.dumps({"split": sp["kernel"], **{k: round(v, 3) for k, v in sp["groups"].items()}}), flush=True)
     if "faces" in sections and dev.type == "cpu":
         out["faces"] = bench_faces(face_ns, repeats, min_time)
     if "trainer" in sections:
-        out["trainer"] = bench_trainer(trainer_configs, repeats, device, trainer_sets)
+        out["trainer"] = bench_trainer(trainer_configs, repeats, device, trainer_sets, kernels)
     if "variants" in sections:
         out["variants"] = bench_variants(n_points, repeats, min_time, device)
     out["machine_after"] = machine(dev)
@@ -305,48 +332,9 @@ def to_markdown(data: dict, command: str, curves_md: str | None = None) -> str:
         "Fibonacci training sampler, oracle off (as in training). Env-steps/s = environment transitions per second "
         "(one transition moves all N UAVs); higher is better. Ratios are of env-steps/s.", ""]
     if data.get("core"):
-        lines += ["## Batched core against the sin/cos floor", "", *_section_note(data, "core"),
-                  "`core` = `SwarmVectorEnv.step` (decision timing, auto-reset included), tensors in and out. "
-                  "`floor` = N x P sin + cos evaluations per env-step on a [B, N, P] float32 tensor: the cost of a "
-                  "naive pattern evaluation (the antipodal sampler gets u and -u from one sin/cos evaluation, so "
-                  "the core can in principle exceed it).", "",
-                  "| N | B | core (env-steps/s) | floor (env-steps/s) | core / floor | SuperSuit SB3 path (env-steps/s) | "
-                  "core / SuperSuit |",
-                  "|---|---|---|---|---|---|---|"]
-        for r in data["core"]:
-            if "error" in r:
-                lines.append(f"| {r['N']} | {r['B']} | {r['error']} | - | - | - | - |")
-                continue
-            ss = r.get("supersuit_steps_per_s")
-            lines.append(f"| {r['N']} | {r['B']} | {_f(r['core_steps_per_s'])} | {_f(r['floor_steps_per_s'])} | "
-                         f"{r['core_over_floor']:.2f}x | {_f(ss) if ss else '-'} | "
-                         f"{r['core_steps_per_s'] / ss:.1f}x |" if ss else
-                         f"| {r['N']} | {r['B']} | {_f(r['core_steps_per_s'])} | {_f(r['floor_steps_per_s'])} | "
-                         f"{r['core_over_floor']:.2f}x | - | - |")
-        head = [r for r in data["core"] if (r["N"], r["B"]) == HEADLINE]
-        if head:
-            f = head[0]["core_over_floor"]
-            lines += ["", f"At N = {HEADLINE[0]}, B = {HEADLINE[1]} the core runs at **{f:.2f}x** the floor."]
-        lines.append("")
+        lines += _core_lines(data)
     if data.get("split"):
-        sp = data["split"]
-        same = data.get("sections_meta", {}).get("split") == data.get("sections_meta", {}).get("core")
-        lines += [*([] if same else _section_note(data, "split")),
-                  f"Where one core step goes at N = {sp['N']}, B = {sp['B']} (section `split`: "
-                  f"self CPU time per torch operator over {sp['steps']} steps under torch.profiler, which inflates "
-                  "the many small kernels somewhat):", "",
-                  "| group | share of the step |", "|---|---|"]
-        lines += [f"| {k} | {v:.0%} |" for k, v in sp["groups"].items()]
-        lines += ["", "Top operators: " + ", ".join(f"{o['op'].replace('aten::', '')} {o['share']:.0%}"
-                                                   for o in sp["top_ops"][:8]) + ".", "",
-                  "Why the core stays below the floor on a CPU: the antipodal sampler needs N x P / 2 sin and as many cos "
-                  "per env-step, half the floor's work, but those alone already take about half of it, the "
-                  "products that sum the N elements for every direction (reading the [B, N, P/2] cos and sin "
-                  "tensors back from memory) take about another quarter, and the rest of the step (closed-form D, "
-                  "main-lobe mask, motion and wind, noisy estimates, observations) is a long tail of small "
-                  "element-wise kernels. Reaching 1.0x needs the sidelobe search fused into one kernel that never "
-                  "writes the [B, N, P/2] tensors (a compiled or hand-written kernel), not more eager-mode "
-                  "rearrangement.", ""]
+        lines += _split_lines(data)
     if data.get("faces"):
         lines += ["## B = 1 faces, one env at a time", "", *_section_note(data, "faces"),
                   "PettingZoo `parallel_env` and Gymnasium `marl_vaa/VAACentralised-v0` stepped one env at a "
@@ -375,17 +363,19 @@ def to_markdown(data: dict, command: str, curves_md: str | None = None) -> str:
                   "(seconds per update, each part timed alone): rollout (of which the core's own share), "
                   "learning (of which the LSTM forward + backward share, from torch.profiler), and the amplitude "
                   "oracle sampled for logging.", "",
-                  "| config | N | B | epochs x minibatches | hidden | trainer (env-steps/s) | core (env-steps/s) | "
+                  "| config | kernel | N | B | epochs x minibatches | hidden | trainer (env-steps/s) | core (env-steps/s) | "
                   "trainer / core | rollout s "
                   "(core s) | learn s (LSTM share) | oracle s |",
-                  "|---|---|---|---|---|---|---|---|---|---|---|"]
+                  "|---|---|---|---|---|---|---|---|---|---|---|---|"]
         for r in data["trainer"]:
             t = r["train"]
-            lines.append(f"| {Path(r['config']).name} | {r['N']} | {r['B']} | {t['epochs']} x {t['minibatches']} | "
+            lines.append(f"| {Path(r['config']).name} | {r.get('sidelobe_kernel', 'eager')} | {r['N']} | {r['B']} | "
+                         f"{t['epochs']} x {t['minibatches']} | "
                          f"{t['hidden']} | {_f(r['trainer_steps_per_s'])} | {_f(r['core_steps_per_s'])} | "
                          f"{r['ratio']:.2f}x | {r['rollout_s']:.3f} ({r['core_s']:.3f}) | {r['learn_s']:.3f} "
                          f"({r.get('lstm_share_of_learn', float('nan')):.0%}) | {r['oracle_s']:.3f} |")
-        lines += ["", _trainer_ratio_sentence(data["trainer"]) + " Where the time goes: the LSTM "
+        lines += ["", _trainer_ratio_sentence(data["trainer"]) + _kernel_gain_sentence(data["trainer"])
+                  + " Where the time goes: the LSTM "
                       "forward + backward over the BPTT chunks, once per epoch, is the largest part of the learning "
                       "phase (the Beta log-probability and entropy come next); the rollout adds the actor and critic "
                       "steps and the logging oracle to the core's own time. Fewer epochs cut the first where the "
@@ -425,10 +415,99 @@ def to_markdown(data: dict, command: str, curves_md: str | None = None) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _core_lines(data: dict) -> list[str]:
+    """The core section: eager and compiled core against the floor (a JSON without compiled rows shows '-')."""
+    rows = data["core"]
+    lines = ["## Batched core against the sin/cos floor", "", *_section_note(data, "core"),
+             "`eager` / `compiled` = `SwarmVectorEnv.step` (decision timing, auto-reset included, tensors in and out) "
+             "with `sidelobe_kernel: eager` (torch operations, the default) and `compiled` (M's sidelobe search as "
+             "one torch.compile'd kernel; the same M up to float rounding, tests/test_fused.py). `floor` = N x P sin "
+             "+ cos evaluations per env-step on a [B, N, P] float32 tensor: the cost of a naive pattern evaluation "
+             "(the antipodal sampler gets u and -u from one sin/cos evaluation, so the core can exceed it). The "
+             "sides of a row are timed in alternation; `compile s` = the compiled side's construction, reset and first "
+             "step, timed apart (the compilation, where this process had not compiled the kernel for these shapes "
+             "yet: later rows of the same N mostly reuse it).", "",
+             "| N | B | eager (env-steps/s) | compiled (env-steps/s) | floor (env-steps/s) | eager / floor | "
+             "compiled / floor | compile s | SuperSuit SB3 path (env-steps/s) | eager / SuperSuit |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    dash = "-"
+    for r in rows:
+        if "error" in r:
+            lines.append(f"| {r['N']} | {r['B']} | {r['error']} | - | - | - | - | - | - | - |")
+            continue
+        comp, ss = r.get("compiled_steps_per_s"), r.get("supersuit_steps_per_s")
+        lines.append(
+            f"| {r['N']} | {r['B']} | {_f(r['core_steps_per_s'])} | {_f(comp) if comp else dash} | "
+            f"{_f(r['floor_steps_per_s'])} | {r['core_over_floor']:.2f}x | "
+            f"{format(r['compiled_over_floor'], '.2f') + 'x' if comp else dash} | "
+            f"{format(r['compile_s'], '.1f') if comp else dash} | {_f(ss) if ss else dash} | "
+            f"{format(r['core_steps_per_s'] / ss, '.1f') + 'x' if ss else dash} |")
+    errors = sorted({r["compiled_error"] for r in rows if r.get("compiled_error")})
+    if errors:
+        lines += ["", "The compiled kernel did not run here: " + "; ".join(errors) + "."]
+    head = [r for r in rows if (r["N"], r["B"]) == HEADLINE and "error" not in r]
+    if head:
+        h = head[0]
+        text = f"At N = {HEADLINE[0]}, B = {HEADLINE[1]} the eager core runs at **{h['core_over_floor']:.2f}x** the floor"
+        if h.get("compiled_steps_per_s"):
+            text += (f" and the compiled one at **{h['compiled_over_floor']:.2f}x** "
+                     f"({h['compiled_steps_per_s'] / h['core_steps_per_s']:.2f}x the eager core)")
+        lines += ["", text + "."]
+    return lines + [""]
+
+
+def _split_lines(data: dict) -> list[str]:
+    """The split section: shares of one core step per operator group, one table column per kernel."""
+    splits = data["split"] if isinstance(data["split"], list) else [{**data["split"], "kernel": "eager"}]
+    meta = data.get("sections_meta", {})
+    same = meta.get("split") == meta.get("core")
+    sp0 = splits[0]
+    groups = list(dict.fromkeys(g for sp in splits for g in sp["groups"]))
+    lines = [*([] if same else _section_note(data, "split")),
+             f"Where one core step goes at N = {sp0['N']}, B = {sp0['B']} (section `split`: self CPU time per torch "
+             f"operator over {sp0['steps']} steps under torch.profiler, which inflates the many small kernels "
+             "somewhat; `compiled kernel` is the torch.compile'd sidelobe search):", "",
+             "| group | " + " | ".join(f"share of the step, {sp['kernel']}" for sp in splits) + " |",
+             "|---|" + "---|" * len(splits)]
+    lines += [f"| {g} | " + " | ".join(f"{sp['groups'][g]:.0%}" if g in sp["groups"] else "-" for sp in splits) + " |"
+              for g in groups]
+    lines.append("")
+    for sp in splits:
+        lines.append(f"Top operators, {sp['kernel']}: " + ", ".join(
+            f"{o['op'].replace('aten::', '')} {o['share']:.0%}" for o in sp["top_ops"][:8]) + ".")
+    lines += ["", "Where the eager step goes: the antipodal sampler needs N x P / 2 sin and as many cos per "
+                  "env-step, half the floor's work, but the eager search also writes the [B, N, P/2] cos and sin "
+                  "tensors and reads them back for the products that sum the N elements for every direction, then "
+                  "writes the pattern [B, P] before its maximum. The compiled kernel does the same arithmetic in one "
+                  "pass over the directions with nothing stored per element; what is left beside it (closed-form D, "
+                  "main-lobe mask, motion and wind, noisy estimates, observations) is a long tail of small "
+                  "element-wise kernels.", ""]
+    return lines
+
+
 def _span(values: list[float]) -> str:
     """``0.51-0.54x`` (or ``0.51x`` when all are equal at two decimals) for a list of ratios."""
     lo, hi = f"{min(values):.2f}", f"{max(values):.2f}"
     return f"{lo}x" if lo == hi else f"{lo}-{hi}x"
+
+
+def _trainer_label(row: dict) -> str:
+    """``mappo-paper-8.yaml`` (eager kernel) or ``mappo-paper-8.yaml (compiled)``."""
+    k = row.get("sidelobe_kernel", "eager")
+    return Path(row["config"]).name + ("" if k == "eager" else f" ({k})")
+
+
+def _kernel_gain_sentence(rows: list[dict]) -> str:
+    """How much faster the trainer runs with the compiled kernel than with the eager one, config by config
+    (empty when no config was measured with both)."""
+    by = {(r["config"], r.get("sidelobe_kernel", "eager")): r for r in rows}
+    gains = [by[(c, "compiled")]["trainer_steps_per_s"] / by[(c, "eager")]["trainer_steps_per_s"]
+             for c, k in by if k == "eager" and (c, "compiled") in by]
+    if not gains:
+        return ""
+    return (f" With `sidelobe_kernel: compiled` (trainer and core alike) the trainer runs {_span(gains)} as fast as "
+            f"with the eager kernel ({len(gains)} config{'s' if len(gains) > 1 else ''}); its ratio to the core "
+            "falls, because the core it is compared with got faster while the learning phase did not.")
 
 
 def _trainer_ratio_sentence(rows: list[dict]) -> str:
@@ -438,11 +517,11 @@ def _trainer_ratio_sentence(rows: list[dict]) -> str:
     lower = [r for r in rows if r["ratio"] < 0.5]
     n = len(rows)
     if not lower or not upper:
-        body = f"Trainer / core is {_span(ratios)} for {'all ' if n > 1 else ''}{n} config{'s' if n > 1 else ''}"
+        body = f"Trainer / core is {_span(ratios)} in {'all ' if n > 1 else ''}{n} row{'s' if n > 1 else ''}"
     else:
-        body = (f"Trainer / core is {_span([r['ratio'] for r in upper])} for {len(upper)} of {n} configs and "
+        body = (f"Trainer / core is {_span([r['ratio'] for r in upper])} in {len(upper)} of {n} rows and "
                 f"{' / '.join(format(r['ratio'], '.2f') + 'x' for r in lower)} for "
-                f"{' / '.join(Path(r['config']).name for r in lower)}")
+                f"{' / '.join(_trainer_label(r) for r in lower)}")
     if all(0.4 <= x <= 0.6 for x in ratios):
         return body + ": the environment is about half of a training update's time."
     return body + (f": the environment is {min(ratios):.0%}-{max(ratios):.0%} of a training update's time."
@@ -471,6 +550,8 @@ def main(argv=None) -> None:
     p.add_argument("--sections", default=",".join(SECTIONS), help=f"comma list of {', '.join(SECTIONS)} (default: %(default)s)")
     p.add_argument("--ns", default="8,16", help="swarm sizes N of the core section (default: %(default)s)")
     p.add_argument("--bs", default="1,16,64,256", help="batch sizes B of the core section (default: %(default)s)")
+    p.add_argument("--kernels", default=",".join(KERNELS),
+                   help=f"sidelobe kernels of the core and split sections, comma list of {', '.join(KERNELS)} (default: %(default)s)")
     p.add_argument("--repeats", type=int, default=5, help="interleaved repeats per side, best is kept (default: %(default)s)")
     p.add_argument("--min-time", type=float, default=0.2, help="seconds per repeat and side (default: %(default)s)")
     p.add_argument("--device", default="cpu", help="torch device of the core and the trainer: cpu, cuda, cuda:1 (default: %(default)s)")
@@ -489,6 +570,9 @@ def main(argv=None) -> None:
         if bad:
             raise ValueError(f"unknown section(s) {bad}; allowed: {', '.join(SECTIONS)}")
         ns, bs = (tuple(int(x) for x in s.split(",")) for s in (a.ns, a.bs))
+        kernels = tuple(k for k in a.kernels.split(",") if k)
+        if not kernels or set(kernels) - set(KERNELS):
+            raise ValueError(f"--kernels {a.kernels!r}: allowed a comma list of {', '.join(KERNELS)}")
         if a.repeats < 1 or a.min_time < 0 or min(ns) < 2 or min(bs) < 1:
             raise ValueError("need --repeats >= 1, --min-time >= 0, N >= 2 and B >= 1")
         dev = torch.device(a.device)
@@ -510,7 +594,8 @@ def main(argv=None) -> None:
     else:
         set_threads(a.threads)
         data = run(sections, ns, bs, repeats=a.repeats, min_time=a.min_time, device=a.device,
-                   trainer_configs=tuple(c for c in a.trainer_configs.split(",") if c), trainer_sets=a.trainer_set)
+                   trainer_configs=tuple(c for c in a.trainer_configs.split(",") if c), trainer_sets=a.trainer_set,
+                   kernels=kernels)
         data["command"] = "python -m marl_vaa.bench " + " ".join(sys.argv[1:] if argv is None else argv)
     if a.merge_into and not a.from_json:
         target = Path(a.merge_into)

@@ -93,6 +93,7 @@ def speed(config: str, overrides: Optional[dict] = None, repeats: int = 5, devic
     n_oracle = math.ceil(T / cfg.oracle_every)
     out = {
         "config": config, "algo": tc.algo, "N": N, "B": B, "rollout_steps": T,
+        "sidelobe_kernel": env_cfg.sidelobe_kernel,
         "train": {k: getattr(cfg, k) for k in ("epochs", "minibatches", "bptt_chunk", "hidden", "oracle_every",
                                                "lr_schedule")},
         "trainer_steps_per_s": rates["trainer"]["steps_per_s"], "core_steps_per_s": rates["core"]["steps_per_s"],
