@@ -188,3 +188,30 @@ def test_docs_cluster_recipe_joins_a_started_head(tmp_path):
             proc.wait(timeout=60)
         except subprocess.TimeoutExpired:
             os.killpg(proc.pid, signal.SIGKILL)
+
+
+@needs_ray
+def test_ray_runner_skips_a_run_another_worker_trains(tmp_path, local_ray):
+    """A run whose lock a live process holds: the Ray task neither trains it nor fails; its cells wait, and a
+    full run says so in one line instead of writing a report (as with the local executor)."""
+    import os
+    import socket
+
+    from marl_vaa.experiments.ray_runner import RayRunner
+
+    exp = load_experiment(_config(tmp_path))
+    out = tmp_path / "out"
+    busy = out / "runs" / "mappo-paper-8-s1"
+    lock = busy.with_name(busy.name + ".lock")
+    lock.parent.mkdir(parents=True)
+    lock.write_text(f"{socket.gethostname()} {os.getpid()}")  # held by a live process: this test
+    logs = []
+    runner = RayRunner(exp, out, trainer=train, log=logs.append)
+    with pytest.raises(ValueError, match="being trained by another worker; their cells were left"):
+        runner.run()
+    assert runner.busy == {"mappo-paper-8-s1"} and not run_finished(busy)
+    assert run_finished(out / "runs" / "mappo-paper-8-s0")
+    assert any("mappo-paper-8-s1: skipped, being trained by another worker" in s for s in logs)
+    assert any("left for a later pass" in s for s in logs)
+    assert not (out / "cells" / "mappo-paper-8-s1").exists() and (out / "cells" / "mappo-paper-8-s0").is_dir()
+    assert not (out / "report.md").exists()

@@ -25,7 +25,7 @@ from .cells import CellCache, MissingCell, reference_scenario
 from .paper_values import paper_values
 from .plan import cross_size_cells, preset_cells
 from .runner import Runner, progress_bar
-from .runs import ensure_trained, run_finished
+from .runs import RunBusy, ensure_trained, run_finished
 
 
 def import_ray():
@@ -41,10 +41,14 @@ def _gpus(device: str) -> int:
     return 1 if str(device).startswith("cuda") else 0
 
 
-def _train_task(exp, spec, out: str, trainer) -> str:
+def _train_task(exp, spec, out: str, trainer) -> tuple[str, str]:
+    """(run label, "" or why it was skipped: another worker holds its lock and is training it now)."""
     torch.set_num_threads(exp.torch_threads)
-    ensure_trained(exp, spec, Path(out), trainer, log=lambda s: print(s, flush=True))
-    return spec.label
+    try:
+        ensure_trained(exp, spec, Path(out), trainer, log=lambda s: print(s, flush=True))
+    except RunBusy as e:
+        return spec.label, str(e)
+    return spec.label, ""
 
 
 def _reference_task(exp, sc, out: str, evaluate, reference) -> str:
@@ -118,7 +122,10 @@ class RayRunner(Runner):
             task = self.ray.remote(_train_task)
             refs = [task.options(num_cpus=exp.torch_threads, num_gpus=_gpus(exp.train_config(r, out).env.get("device", "cpu")),
                                  name=f"train {r.label}").remote(exp, r, str(out), self.trainer) for r in todo]
-            self._wait(refs, "training runs")
+            for label, busy in self._wait(refs, "training runs"):
+                if busy:  # as with the local executor: its cells wait for a later pass
+                    self.busy.add(label)
+                    self.log(f"[train] {label}: skipped, {busy}")
         self.times.train_seconds = time.perf_counter() - t0
 
     def evaluate_all(self, presets: list[str], cross_size: bool) -> None:
@@ -128,12 +135,18 @@ class RayRunner(Runner):
         if cross_size:
             todo += cross_size_cells(exp)
         todo = list(dict.fromkeys(todo))
-        missing = []
+        missing, left = [], 0
         for src, sc in todo:
+            if not isinstance(src, str) and src.label in self.busy:
+                left += 1  # its policy is not finished yet
+                continue
             try:
                 self.cells.get(src, sc)
             except MissingCell:
                 missing.append((src, sc))
+        if left:
+            self.log(f"[compare] {left} cells of the runs another worker is training ({', '.join(sorted(self.busy))}) "
+                     f"left for a later pass")
         if missing:
             self._start()
             scenarios = list(dict.fromkeys(reference_scenario(sc) for _, sc in missing))  # one task per reference
