@@ -180,3 +180,13 @@ def test_trainer_section_compares_the_kernels():
     assert "| mappo-paper-16.yaml | compiled | 16 | 32 |" in md
     assert "the trainer runs 1.30x as fast as with the eager kernel (1 config)" in md
     assert "Trainer / core is 0.20-0.25x in all 2 rows" in md
+
+
+def test_curve_settings_reach_env_fields():
+    from marl_vaa.bench.trainer import _load
+
+    name, over = parse_setting("compiled:env.sidelobe_kernel=compiled,epochs=2")
+    tc = _load("configs/mappo-paper-8.yaml", over)
+    assert name == "compiled" and tc.train["epochs"] == 2 and tc.env_config().sidelobe_kernel == "compiled"
+    with pytest.raises(ValueError, match="sidelobe_kernel"):
+        _load("configs/mappo-paper-8.yaml", {"env.sidelobe_kernel": "fast"}).env_config()

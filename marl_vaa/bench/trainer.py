@@ -32,8 +32,10 @@ def _load(config: str, overrides: Optional[dict] = None, sets: Optional[list[str
     from ..train import load_train_config
 
     tc = load_train_config(config, sets=sets)
-    if overrides:
-        tc.train = {**tc.train, **overrides}
+    if overrides:  # train keys, and env keys as ``env.KEY``
+        env = {k[len("env."):]: v for k, v in overrides.items() if k.startswith("env.")}
+        tc.train = {**tc.train, **{k: v for k, v in overrides.items() if not k.startswith("env.")}}
+        tc.env = {**tc.env, **env}
         tc.validate()
     return tc
 
@@ -226,7 +228,7 @@ def main(argv=None) -> None:
     c = sub.add_parser("curves", help="learning curves of several PPO settings, same seed")
     c.add_argument("--config", required=True)
     c.add_argument("--env-steps", type=int, default=128_000)
-    c.add_argument("--setting", action="append", required=True, help="NAME:key=value,... (train overrides)")
+    c.add_argument("--setting", action="append", required=True, help="NAME:key=value,... (train overrides; env.KEY=value for an env field)")
     c.add_argument("--baseline", action="append", default=None,
                    help="NAME=FILE: also show the one curve of an earlier `curves --json` FILE (e.g. made by an "
                         "older version of the code, same config and seed) first, as NAME (repeatable)")
