@@ -6,10 +6,12 @@
 # under drift 50-500 times outside its training range (train/observation_ranges.py).
 #   marl-vaa compare --config configs/experiments/drift.yaml --out out/drift
 # Resumable like every experiment. mappo_hold trains exactly as comparison.yaml's mappo_centroid on
-# realistic-8 (same base config, training env, budget and seeds), so its runs are the same policies.
+# realistic-8 (same base config, training env, budget and seeds), so its runs are the same policies;
+# mappo_phasor_hold likewise is comparison.yaml's mappo_phasor (seeds 0-2 of its 5), and mappo_phasor_mixed
+# is the mixed-motion recipe with the swarm's mean phasor shared, beside the rules that read that phasor.
 name: drift
 algos: []
-fixed_policies: [static, phase_rule, kalman_rule, oracle]
+fixed_policies: [static, phase_rule, kalman_rule, consensus_rule, kalman_consensus_rule, oracle]
 presets: [realistic-8]
 seeds: [0, 1, 2]
 torch_threads: 1
@@ -29,6 +31,14 @@ variants:
   mappo_mixed:                   # trained on mixed motion, swarm-relative displacement and velocity
     algo: mappo
     env: {motion: mixed, displacement_frame: swarm}
+    train: {total_env_steps: 192000, max_wall_time_s: 3600}
+  mappo_phasor_hold:             # comparison.yaml's mappo_phasor
+    algo: mappo
+    env: {shared: phasor}
+    train: {total_env_steps: 192000, max_wall_time_s: 3600}
+  mappo_phasor_mixed:            # the mixed-motion recipe with the mean phasor shared
+    algo: mappo
+    env: {shared: phasor, motion: mixed, displacement_frame: swarm}
     train: {total_env_steps: 192000, max_wall_time_s: 3600}
 eval:
   episodes: 20
