@@ -4,6 +4,8 @@ fixed_policies:
 - static
 - phase_rule
 - kalman_rule
+- consensus_rule
+- kalman_consensus_rule
 - oracle
 presets:
 - realistic-8
@@ -39,6 +41,22 @@ variants:
   mappo_mixed:
     algo: mappo
     env:
+      motion: mixed
+      displacement_frame: swarm
+    train:
+      total_env_steps: 192000
+      max_wall_time_s: 3600
+  mappo_phasor_hold:
+    algo: mappo
+    env:
+      shared: phasor
+    train:
+      total_env_steps: 192000
+      max_wall_time_s: 3600
+  mappo_phasor_mixed:
+    algo: mappo
+    env:
+      shared: phasor
       motion: mixed
       displacement_frame: swarm
     train:
