@@ -582,7 +582,9 @@ def main(argv=None) -> None:
         if a.curves_json:
             from .trainer import curves_markdown
 
-            parts = ["## Learning curves: old and new PPO settings", ""]
+            parts = ["## Learning curves: PPO settings and sidelobe kernels", "",
+                     "Each section trains one config with several settings from the same seed and compares the "
+                     "learning curves in env steps (and the wall time of each run).", ""]
             for path in a.curves_json:
                 cj = json.loads(Path(path).read_text())
                 parts.append(_curves_section(cj, path, curves_markdown(cj), a.markdown))
@@ -621,7 +623,8 @@ def _curves_section(cj: dict, path: str, table: str, markdown_path=None) -> str:
     desc = "; ".join(f"`{k}`: " + (_baseline_desc(k, v["from"], cj["config"]) if set(v) == {"from"} else
                                    ", ".join(f"{kk}={vv}" for kk, vv in v.items()) or "the config's own values")
                      for k, v in s.items())
-    out = [f"### {Path(cj['config']).name}" + (f", seed {cj['seed']}" if cj.get("seed", 0) else ""), "",
+    out = [f"### {Path(cj['config']).name}" + (f", seed {cj['seed']}" if cj.get("seed", 0) else "")
+           + f": {' / '.join(s)}", "",
            f"`{cj.get('command', 'python -m marl_vaa.bench.trainer curves')}`: seed {cj.get('seed', 0)}, "
            f"{cj['env_steps']:,} env steps "
            f"per setting, {cj['machine']['torch_threads']} torch thread(s), load average "
