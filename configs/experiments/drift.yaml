@@ -8,7 +8,9 @@
 # Resumable like every experiment. mappo_hold trains exactly as comparison.yaml's mappo_centroid on
 # realistic-8 (same base config, training env, budget and seeds), so its runs are the same policies;
 # mappo_phasor_hold likewise is comparison.yaml's mappo_phasor (seeds 0-2 of its 5), and mappo_phasor_mixed
-# is the mixed-motion recipe with the swarm's mean phasor shared, beside the rules that read that phasor.
+# is the mixed-motion recipe with the swarm's mean phasor shared, beside the rules that read that phasor;
+# ppo_la_shared_hold is comparison.yaml's ppo_la_shared (the centralised shared-parameter actor, seeds 0-2)
+# and ppo_la_shared_mixed the mixed-motion recipe for it.
 name: drift
 algos: []
 fixed_policies: [static, phase_rule, kalman_rule, consensus_rule, kalman_consensus_rule, oracle]
@@ -39,6 +41,13 @@ variants:
   mappo_phasor_mixed:            # the mixed-motion recipe with the mean phasor shared
     algo: mappo
     env: {shared: phasor, motion: mixed, displacement_frame: swarm}
+    train: {total_env_steps: 192000, max_wall_time_s: 3600}
+  ppo_la_shared_hold:            # comparison.yaml's ppo_la_shared
+    config: ppo_la_shared
+    train: {total_env_steps: 192000, max_wall_time_s: 3600}
+  ppo_la_shared_mixed:           # the mixed-motion recipe for the centralised shared-parameter actor
+    config: ppo_la_shared
+    env: {motion: mixed, displacement_frame: swarm}
     train: {total_env_steps: 192000, max_wall_time_s: 3600}
 eval:
   episodes: 20

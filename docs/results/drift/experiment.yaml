@@ -62,6 +62,19 @@ variants:
     train:
       total_env_steps: 192000
       max_wall_time_s: 3600
+  ppo_la_shared_hold:
+    config: ppo_la_shared
+    train:
+      total_env_steps: 192000
+      max_wall_time_s: 3600
+  ppo_la_shared_mixed:
+    config: ppo_la_shared
+    env:
+      motion: mixed
+      displacement_frame: swarm
+    train:
+      total_env_steps: 192000
+      max_wall_time_s: 3600
 eval:
   episodes: 20
   winds:
