@@ -178,8 +178,11 @@ def test_trainer_section_compares_the_kernels():
             "ratio": 0.2}
     md = envsteps.to_markdown({**data, "trainer": [row, fast]}, "python -m marl_vaa.bench")
     assert "| mappo-paper-16.yaml | compiled | 16 | 32 |" in md
-    assert "the trainer runs 1.30x as fast as with the eager kernel (1 config)" in md
+    assert "the trainer runs 1.30x as fast as with the eager kernel (1 config). Its ratio to the core falls in every" in md
     assert "Trainer / core is 0.20-0.25x in all 2 rows" in md
+    slower = {**fast, "core_steps_per_s": 3000.0, "ratio": 0.3}  # a compiled core that did not get faster
+    md = envsteps.to_markdown({**data, "trainer": [row, slower]}, "python -m marl_vaa.bench")
+    assert "the trainer runs 1.30x as fast as with the eager kernel (1 config). Where" in md
 
 
 def test_curve_settings_reach_env_fields():
@@ -190,3 +193,18 @@ def test_curve_settings_reach_env_fields():
     assert name == "compiled" and tc.train["epochs"] == 2 and tc.env_config().sidelobe_kernel == "compiled"
     with pytest.raises(ValueError, match="sidelobe_kernel"):
         _load("configs/mappo-paper-8.yaml", {"env.sidelobe_kernel": "fast"}).env_config()
+
+
+def test_core_rows_of_the_compiled_kernel_alone_and_a_probe_that_fails(monkeypatch):
+    data = _fake_bench()
+    row = {k: v for k, v in data["core"][0].items() if not k.startswith("core") and k != "supersuit_steps_per_s"}
+    md = envsteps.to_markdown({**data, "core": [row]}, "python -m marl_vaa.bench")
+    assert "| 16 | 64 | - | 12,000 | 10,000 | - | 1.20x | 9.9 | - | - |" in md
+    assert "At N = 16, B = 64 the compiled one at **1.20x** the floor." in md
+    # no toolchain: the run measures the eager kernel only and says why; the compiled option rows are left out
+    monkeypatch.setattr(envsteps, "compiled_probe", lambda device=None: "sidelobe_kernel: compiled could not compile")
+    monkeypatch.setattr(envsteps, "bench_core", lambda *a, kernels=(), **k: [{"kernels": list(kernels)}])
+    monkeypatch.setattr(envsteps, "VARIANTS", ((("sidelobe_kernel", "compiled"),),))
+    out = envsteps.run(sections=("core", "variants"), kernels=("eager", "compiled"))
+    assert out["compiled_error"].startswith("sidelobe_kernel: compiled") and out["core"] == [{"kernels": ["eager"]}]
+    assert out["variants"][0]["available"] is False and "does not run here" in out["variants"][0]["reason"]

@@ -152,6 +152,8 @@ def bench_core(ns, bs, n_points: int, repeats: int, min_time: float, device=None
                         (fn, steps), t_make = timed(lambda: core_side(n, b, device, sidelobe_kernel="compiled"), device)
                         extra["compile_s"] = t_make + timed(fn, device)[1]
                         sides["compiled"] = (fn, steps)
+                    except torch.cuda.OutOfMemoryError:  # the row's own out-of-memory error, below
+                        raise
                     except RuntimeError as e:  # no toolchain for torch.compile on this device: said in the row
                         extra["compiled_error"] = str(e)
                 sides["floor"] = floor_side(n, b, n_points, device)
@@ -232,8 +234,20 @@ def option_label(overrides) -> str:
     return ", ".join(f"{k}: {v}" for k, v in overrides)
 
 
-def bench_variants(n_points: int, repeats: int, min_time: float, device=None) -> list[dict]:
-    """Each available variant against the default core at the headline size, interleaved."""
+def compiled_probe(device=None) -> str | None:
+    """None when the compiled sidelobe kernel runs on ``device`` (one step of an 8-UAV core), else why not."""
+    try:
+        core_side(8, 1, device, sidelobe_kernel="compiled")[0]()
+    except torch.cuda.OutOfMemoryError:
+        raise
+    except RuntimeError as e:
+        return str(e)
+    return None
+
+
+def bench_variants(n_points: int, repeats: int, min_time: float, device=None, compiled_error: str | None = None) -> list[dict]:
+    """Each available variant against the default core at the headline size, interleaved (a compiled-kernel
+    variant is left out, with the reason, when ``compiled_error`` says the kernel does not run here)."""
     n, b = HEADLINE
     rows = []
     present = available_variants()
@@ -241,6 +255,10 @@ def bench_variants(n_points: int, repeats: int, min_time: float, device=None) ->
         (field, value), label = overrides[0], option_label(overrides)
         if overrides not in present:
             rows.append({"N": n, "B": b, "field": field, "value": value, "option": label, "available": False})
+            continue
+        if compiled_error and ("sidelobe_kernel", "compiled") in overrides:
+            rows.append({"N": n, "B": b, "field": field, "value": value, "option": label, "available": False,
+                         "reason": "the compiled kernel does not run here"})
             continue
         sides = {"default": core_side(n, b, device), "variant": core_side(n, b, device, **dict(overrides))}
         r = interleaved(sides, repeats=repeats, min_time=min_time, device=device)
@@ -263,6 +281,11 @@ def run(sections=SECTIONS, ns=(8, 16), bs=(1, 16, 64, 256), n_points: int = 4096
     """Every requested section; the machine's state is recorded before and after."""
     dev = torch.device(device or "cpu")
     out = {"date": date.today().isoformat(), "machine": machine(dev), "repeats": repeats, "min_time_s": min_time}
+    compiled_error = compiled_probe(device) if "compiled" in kernels or "variants" in sections else None
+    if compiled_error:  # measured with the eager kernel only; the page says why
+        out["compiled_error"] = compiled_error
+        print(json.dumps({"compiled_error": compiled_error}), flush=True)
+        kernels = tuple(k for k in kernels if k != "compiled") or ("eager",)
     if "core" in sections:
         out["core"] = bench_core(ns, bs, n_points, repeats, min_time, device, kernels=kernels)
     if "split" in sections and dev.type == "cpu":
@@ -274,7 +297,7 @@ def run(sections=SECTIONS, ns=(8, 16), bs=(1, 16, 64, 256), n_points: int = 4096
     if "trainer" in sections:
         out["trainer"] = bench_trainer(trainer_configs, repeats, device, trainer_sets, kernels)
     if "variants" in sections:
-        out["variants"] = bench_variants(n_points, repeats, min_time, device)
+        out["variants"] = bench_variants(n_points, repeats, min_time, device, compiled_error)
     out["machine_after"] = machine(dev)
     return out
 
@@ -392,7 +415,7 @@ def to_markdown(data: dict, command: str, curves_md: str | None = None) -> str:
                 lines.append(f"| `{label}` | {_f(r['variant_steps_per_s'])} | "
                              f"{_f(r['default_steps_per_s'])} | {r['variant_over_default']:.2f}x |")
             else:
-                lines.append(f"| `{label}` | not in this EnvConfig | - | - |")
+                lines.append(f"| `{label}` | {r.get('reason', 'not in this EnvConfig')} | - | - |")
         lines += ["", "`beam_timing: interval` scores the held weights at the decision instant and "
                       "`beam_substeps` = 5 points of the hold (D) and, with `sidelobe_substeps: 1` as in the realistic "
                       "presets, M at the decision instant and the end of the hold only; the end-of-hold sidelobe "
@@ -435,24 +458,28 @@ def _core_lines(data: dict) -> list[str]:
         if "error" in r:
             lines.append(f"| {r['N']} | {r['B']} | {r['error']} | - | - | - | - | - | - | - |")
             continue
-        comp, ss = r.get("compiled_steps_per_s"), r.get("supersuit_steps_per_s")
+        eager, comp, ss = (r.get(f"{k}_steps_per_s") for k in ("core", "compiled", "supersuit"))
+        ratio = lambda key: format(r[key], ".2f") + "x" if key in r else dash  # noqa: E731
         lines.append(
-            f"| {r['N']} | {r['B']} | {_f(r['core_steps_per_s'])} | {_f(comp) if comp else dash} | "
-            f"{_f(r['floor_steps_per_s'])} | {r['core_over_floor']:.2f}x | "
-            f"{format(r['compiled_over_floor'], '.2f') + 'x' if comp else dash} | "
+            f"| {r['N']} | {r['B']} | {_f(eager) if eager else dash} | {_f(comp) if comp else dash} | "
+            f"{_f(r['floor_steps_per_s'])} | {ratio('core_over_floor')} | {ratio('compiled_over_floor')} | "
             f"{format(r['compile_s'], '.1f') if comp else dash} | {_f(ss) if ss else dash} | "
-            f"{format(r['core_steps_per_s'] / ss, '.1f') + 'x' if ss else dash} |")
-    errors = sorted({r["compiled_error"] for r in rows if r.get("compiled_error")})
+            f"{format(eager / ss, '.1f') + 'x' if ss and eager else dash} |")
+    errors = sorted({r["compiled_error"] for r in rows if r.get("compiled_error")}
+                    | ({data["compiled_error"]} if data.get("compiled_error") else set()))
     if errors:
         lines += ["", "The compiled kernel did not run here: " + "; ".join(errors) + "."]
     head = [r for r in rows if (r["N"], r["B"]) == HEADLINE and "error" not in r]
     if head:
-        h = head[0]
-        text = f"At N = {HEADLINE[0]}, B = {HEADLINE[1]} the eager core runs at **{h['core_over_floor']:.2f}x** the floor"
-        if h.get("compiled_steps_per_s"):
-            text += (f" and the compiled one at **{h['compiled_over_floor']:.2f}x** "
-                     f"({h['compiled_steps_per_s'] / h['core_steps_per_s']:.2f}x the eager core)")
-        lines += ["", text + "."]
+        h, parts = head[0], []
+        if "core_over_floor" in h:
+            parts.append(f"the eager core runs at **{h['core_over_floor']:.2f}x** the floor")
+        if "compiled_over_floor" in h:
+            parts.append(f"the compiled one at **{h['compiled_over_floor']:.2f}x**" + (
+                f" ({h['compiled_steps_per_s'] / h['core_steps_per_s']:.2f}x the eager core)" if "core_steps_per_s" in h
+                else " the floor"))
+        if parts:
+            lines += ["", f"At N = {HEADLINE[0]}, B = {HEADLINE[1]} " + " and ".join(parts) + "."]
     return lines + [""]
 
 
@@ -501,13 +528,17 @@ def _kernel_gain_sentence(rows: list[dict]) -> str:
     """How much faster the trainer runs with the compiled kernel than with the eager one, config by config
     (empty when no config was measured with both)."""
     by = {(r["config"], r.get("sidelobe_kernel", "eager")): r for r in rows}
-    gains = [by[(c, "compiled")]["trainer_steps_per_s"] / by[(c, "eager")]["trainer_steps_per_s"]
-             for c, k in by if k == "eager" and (c, "compiled") in by]
-    if not gains:
+    pairs = [(by[(c, "eager")], by[(c, "compiled")]) for c, k in by if k == "eager" and (c, "compiled") in by]
+    if not pairs:
         return ""
+    gains = [c["trainer_steps_per_s"] / e["trainer_steps_per_s"] for e, c in pairs]
+    falls = [e["ratio"] > c["ratio"] and c["core_steps_per_s"] > e["core_steps_per_s"] for e, c in pairs]
+    why = (" Its ratio to the core falls in every config, because the core it is compared with got faster while "
+           "the learning phase did not." if all(falls) else
+           f" Its ratio to the core falls in {sum(falls)} of {len(falls)} configs, where the compiled core is the "
+           "faster one while the learning phase is unchanged." if any(falls) else "")
     return (f" With `sidelobe_kernel: compiled` (trainer and core alike) the trainer runs {_span(gains)} as fast as "
-            f"with the eager kernel ({len(gains)} config{'s' if len(gains) > 1 else ''}); its ratio to the core "
-            "falls, because the core it is compared with got faster while the learning phase did not.")
+            f"with the eager kernel ({len(gains)} config{'s' if len(gains) > 1 else ''})." + why)
 
 
 def _trainer_ratio_sentence(rows: list[dict]) -> str:

@@ -109,6 +109,8 @@ class BeamMeter:
     computation (no synchronisation; what a GPU wants). Both give the same mask.
     """
 
+    kernel = "eager"  #: the class default: a meter pickled before the field existed (a checkpoint) reads eager
+
     def __init__(self, directions: torch.Tensor, antipodal: bool, wavelength: float, bs: torch.Tensor,
                  domain: str = "sphere", kernel: str = "eager"):
         if kernel not in KERNEL_NAMES:

@@ -72,11 +72,15 @@ def _plain_max(rel: torch.Tensor, kU: torch.Tensor, phases: torch.Tensor, weight
 
 
 _COMPILED: dict[str, Callable] = {}
+#: torch.compile keeps one graph per swarm size (the sum over N <= UNROLL_MAX_N elements is written out), batch
+#: shape, dtype, device and gradient mode; torch's default of 8 per function is reached by a sweep over N. Past
+#: this many the call runs the same Python function without compiling (same M, slower) instead of failing.
+RECOMPILE_LIMIT = 64
 
 
 def _compiled(name: str, fn: Callable) -> Callable:
     if name not in _COMPILED:
-        _COMPILED[name] = torch.compile(fn, fullgraph=True)
+        _COMPILED[name] = torch.compile(fn)
     return _COMPILED[name]
 
 
@@ -93,21 +97,32 @@ def sidelobe_max(rel: torch.Tensor, kU: torch.Tensor, phases: torch.Tensor, weig
         inside: [B, P] bool, directions inside the main lobe (excluded).
         antipodal: the sampler's layout.
     """
+    P = kU.shape[1] * (2 if antipodal else 1)
+    if inside.shape != (rel.shape[0], P):
+        raise ValueError(f"inside must have shape {(rel.shape[0], P)} (envs, sampler directions), got "
+                         f"{tuple(inside.shape)}")
     try:
-        if antipodal:
-            return _compiled("antipodal", _antipodal_max)(rel, kU, weights * torch.cos(phases),
-                                                          weights * torch.sin(phases), inside)
-        return _compiled("plain", _plain_max)(rel, kU, phases, weights, inside)
-    except Exception as e:  # torch.compile's backend errors are long; the cause is usually the toolchain
-        if not _is_compile_error(e):
-            raise
+        with torch._dynamo.config.patch(recompile_limit=RECOMPILE_LIMIT):
+            if antipodal:
+                return _compiled("antipodal", _antipodal_max)(rel, kU, weights * torch.cos(phases),
+                                                              weights * torch.sin(phases), inside)
+            return _compiled("plain", _plain_max)(rel, kU, phases, weights, inside)
+    except (ImportError, OSError, *_toolchain_errors()) as e:  # the compiler or Triton is missing or failed
         raise RuntimeError(f"sidelobe_kernel: compiled could not compile its kernel on {rel.device} "
                            f"({type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}); it needs "
                            "torch.compile's toolchain (a C++ compiler on the CPU, Triton on a GPU); "
-                           "use sidelobe_kernel: eager") from None
+                           "use sidelobe_kernel: eager") from e
 
 
-def _is_compile_error(e: BaseException) -> bool:
-    mod = type(e).__module__ or ""
-    return mod.startswith(("torch._dynamo", "torch._inductor")) or isinstance(e, (OSError, ImportError))
+def _toolchain_errors() -> tuple:
+    """torch.compile's errors for a backend that could not build the kernel (names as in torch 2.x)."""
+    from torch._dynamo.exc import BackendCompilerFailed
 
+    errors = [BackendCompilerFailed]
+    try:
+        from torch._inductor.exc import InductorError
+
+        errors.append(InductorError)
+    except ImportError:  # older torch
+        pass
+    return tuple(errors)
