@@ -124,8 +124,7 @@ class RayRunner(Runner):
                                  name=f"train {r.label}").remote(exp, r, str(out), self.trainer) for r in todo]
             for label, busy in self._wait(refs, "training runs"):
                 if busy:  # as with the local executor: its cells wait for a later pass
-                    self.busy.add(label)
-                    self.log(f"[train] {label}: skipped, {busy}")
+                    self.mark_busy(label, busy)
         self.times.train_seconds = time.perf_counter() - t0
 
     def evaluate_all(self, presets: list[str], cross_size: bool) -> None:
@@ -135,18 +134,12 @@ class RayRunner(Runner):
         if cross_size:
             todo += cross_size_cells(exp)
         todo = list(dict.fromkeys(todo))
-        missing, left = [], 0
-        for src, sc in todo:
-            if not isinstance(src, str) and src.label in self.busy:
-                left += 1  # its policy is not finished yet
-                continue
+        missing = []
+        for src, sc in self.ready_cells(todo):
             try:
                 self.cells.get(src, sc)
             except MissingCell:
                 missing.append((src, sc))
-        if left:
-            self.log(f"[compare] {left} cells of the runs another worker is training ({', '.join(sorted(self.busy))}) "
-                     f"left for a later pass")
         if missing:
             self._start()
             scenarios = list(dict.fromkeys(reference_scenario(sc) for _, sc in missing))  # one task per reference

@@ -74,8 +74,7 @@ class Runner:
                 try:
                     ensure_trained(exp, spec, self.out, self.trainer, self.log)
                 except RunBusy as e:
-                    self.busy.add(spec.label)
-                    self.log(f"[train] {spec.label}: skipped, {e}")
+                    self.mark_busy(spec.label, str(e))
                 torch.set_num_threads(exp.torch_threads)
                 bar.update()
         self.times.train_seconds = time.perf_counter() - t0
@@ -88,20 +87,28 @@ class Runner:
             todo += cross_size_cells(self.exp)
         todo = list(dict.fromkeys(todo))
         todo = todo[::-1] if self.reverse else todo
+        todo = self.ready_cells(todo)
         with progress_bar(len(todo) + len(presets), "evaluation cells", self.progress) as bar:
-            left = 0
             for src, sc in todo:
-                if not isinstance(src, str) and src.label in self.busy:
-                    left += 1  # its policy is not finished yet
-                else:
-                    self.cells.ensure(src, sc)
+                self.cells.ensure(src, sc)
                 bar.update()
-            if left:
-                self.log(f"[compare] {left} cells of the runs another worker is training ({', '.join(sorted(self.busy))}) "
-                         f"left for a later pass")
             for p in presets:
                 paper_values(self.exp, p, self.out, self.log)
                 bar.update()
+
+    def mark_busy(self, label: str, why: str) -> None:
+        """Record a run another worker is training now (its cells wait for a later pass)."""
+        self.busy.add(label)
+        self.log(f"[train] {label}: skipped, {why}")
+
+    def ready_cells(self, todo: list) -> list:
+        """The cells of ``todo`` whose policy can be evaluated now: those of runs another worker is training
+        (``busy``) are left for a later pass, and counted in the log."""
+        ready = [c for c in todo if isinstance(c[0], str) or c[0].label not in self.busy]
+        if len(ready) < len(todo):
+            self.log(f"[compare] {len(todo) - len(ready)} cells of the runs another worker is training "
+                     f"({', '.join(sorted(self.busy))}) left for a later pass")
+        return ready
 
     def run(self, only_presets: Optional[list[str]] = None) -> RunTimes:
         """Train and evaluate everything (or, with ``only_presets``, a partial run for one worker: those

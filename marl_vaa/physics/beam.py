@@ -213,12 +213,11 @@ class BeamMeter:
                        terms: Optional["SidelobeTerms"] = None) -> torch.Tensor:
         """Linear M [B]: max sidelobe power outside the main lobe over |AF(u0)|^2, clamped to [1e-6, 1e6];
         an (all but) zero excitation counts as M = 1 (0 dB). ``terms``: :meth:`sidelobe_terms` of these positions."""
+        inside = self.mainlobe_mask(u0, mainlobe) if terms is None else terms.inside
         if self.kernel == "compiled":
-            inside = self.mainlobe_mask(u0, mainlobe) if terms is None else terms.inside
             side = sidelobe_max(rel, self._kU, phases, weights, inside, self.antipodal)
         else:
             power = self.sample_power(rel, phases, weights, terms)  # [B, P]
-            inside = self.mainlobe_mask(u0, mainlobe) if terms is None else terms.inside
             side = torch.where(inside, torch.zeros_like(power), power).amax(-1)
         m_lin = (side / p0.clamp_min(1e-30)).clamp(1e-6, 1e6)
         # an (all but) zero excitation has no beam: count its sidelobe level as 0 dB rather than letting
