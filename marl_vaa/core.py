@@ -142,6 +142,12 @@ class SwarmCore:
         self.generator.set_state(gen_state)
 
     # ------------------------------------------------------------------ geometry helpers
+    def set_sidelobe_weight(self, w: float) -> None:
+        """Set M's weight w in :func:`beam_reward` (``EnvConfig.sidelobe_weight``, >= 0) from the next step on;
+        ValueError for a bad value."""
+        if float(w) != self.config.sidelobe_weight:
+            self.config = self.config.replace(sidelobe_weight=float(w))
+
     def bs_direction(self, positions: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Centroid [B, 3] (m) and unit direction [B, 3] from it to the base station."""
         return bs_direction(positions, self.bs)

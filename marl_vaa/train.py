@@ -357,7 +357,7 @@ def train_recurrent(tc: TrainConfig, run_dir: Path, resume: bool = False, progre
             step = trainer.global_step
             row = {"update": trainer.updates, "env_steps": step, "wall_time_s": round(elapsed, 3), "SPS": sps}
             row.update({k: st[k] for k in ("episodic_return", "reward_mean", "D_dB", "M_dB", "static_D_dB",
-                                            "oracle_D_dB", "recovery_fraction") if k in st})
+                                            "oracle_D_dB", "recovery_fraction", "sidelobe_weight") if k in st})
             row.update({k[5:]: st[k] for k in ("loss/entropy", "loss/approx_kl", "loss/explained_variance",
                                                "loss/action_std", "loss/model_reward", "loss/grad_norm",
                                                "loss/weight_std") if k in st})
@@ -368,6 +368,8 @@ def train_recurrent(tc: TrainConfig, run_dir: Path, resume: bool = False, progre
             writer.add_scalar("charts/SPS", sps, step)
             writer.add_scalar("charts/learning_rate", st["learning_rate"], step)
             writer.add_scalar("charts/reward_mean", st["reward_mean"], step)
+            if "sidelobe_weight" in st:
+                writer.add_scalar("charts/sidelobe_weight", st["sidelobe_weight"], step)
             for k, v in st.items():
                 if k.startswith("loss/"):
                     writer.add_scalar("losses/" + k[5:], v, step)

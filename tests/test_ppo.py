@@ -6,7 +6,7 @@ import pytest
 import torch
 
 import marl_vaa
-from marl_vaa.algos.ppo import ActorCritic, PPOConfig, RecurrentPPO, RecurrentNet, compute_gae
+from marl_vaa.algos.ppo import ActorCritic, PPOConfig, RecurrentPPO, RecurrentNet, compute_gae, schedule_value
 
 torch.set_num_threads(1)
 
@@ -145,3 +145,41 @@ def test_lr_schedules_move_the_step_size(schedule):
     ppo.update()
     assert ppo.lr < ppo.cfg.lr
     assert ppo.opt.param_groups[0]["lr"] == pytest.approx(ppo.lr)
+
+
+def test_sidelobe_weight_schedule_values_and_errors():
+    pts = [[100, 1.0], [300, 0.0]]
+    assert [schedule_value(pts, x) for x in (0, 100, 200, 300, 10**6)] == [1.0, 1.0, 0.5, 0.0, 0.0]
+    assert schedule_value([[0, 0.25]], 5) == 0.25
+    PPOConfig(sidelobe_weight_schedule=pts).validate()
+    for bad in ([], [[100, 1.0], [100, 0.0]], [[10, -1.0]], [[1.5, 1.0]], [[10]], "0:1", [[True, 1.0]],
+                [[0, float("nan")]]):
+        with pytest.raises(ValueError, match="sidelobe_weight_schedule must be a non-empty list"):
+            PPOConfig(sidelobe_weight_schedule=bad).validate()
+
+
+def test_sidelobe_weight_schedule_sets_the_training_reward():
+    # db reward with w = 0 from the start: the env's reward is D_dB alone (minus p0), whatever M is
+    ppo = _ppo("mappo", sidelobe_weight_schedule=[[0, 0.0]])
+    env = ppo.env
+    env.set_sidelobe_weight(1.0)
+    assert env.core.config.sidelobe_weight == 1.0
+    seen = []
+    orig = env.step
+
+    def recording_step(a):
+        out = orig(a)
+        seen.append((out[2].clone(), out[5]["D_dB"].clone(), out[5]["M_dB"].clone()))
+        return out
+
+    env.step = recording_step
+    st = ppo.update()
+    assert st["sidelobe_weight"] == 0.0 and env.config.sidelobe_weight == 0.0
+    r, d, m = seen[0]
+    assert torch.allclose(r.float(), d.float(), atol=1e-4)  # D alone (Beta actions lie in (0, 1): no penalty)
+    assert (m.abs() > 0.1).all()  # though M is not 0 dB
+    # the weight follows the schedule in env steps, one value per update
+    ppo2 = _ppo("mappo", sidelobe_weight_schedule=[[0, 1.0], [40, 0.0]])
+    ws = [ppo2.update()["sidelobe_weight"] for _ in range(3)]  # 20 env steps per update
+    assert ws == [1.0, 0.5, 0.0]
+    assert "sidelobe_weight" not in _ppo("mappo").update()

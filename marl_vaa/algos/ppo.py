@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Optional
 
 import torch
 import torch.nn as nn
@@ -43,7 +44,7 @@ from ..physics.beam import recovery_fraction
 from .networks import (ACTORS, CRITICS, POOLS, WIND_INPUTS, ActorCritic, RecurrentNet, beta_dist, beta_log_prob,
                        beta_log_prob_entropy, beta_params, beta_std, per_uav_dim)
 
-__all__ = ["WIRINGS", "LR_SCHEDULES", "PPOConfig", "RunningNorm", "compute_gae", "RecurrentPPO", "RecurrentPolicy",
+__all__ = ["WIRINGS", "LR_SCHEDULES", "PPOConfig", "check_schedule", "schedule_value", "RunningNorm", "compute_gae", "RecurrentPPO", "RecurrentPolicy",
            "ActorCritic", "RecurrentNet", "beta_dist"]  # the networks live in .networks, re-exported here
 
 WIRINGS = ("mappo", "ppo_la")  #: the recurrent algorithms (``train.RECURRENT_ALGOS`` reads this registry)
@@ -83,6 +84,10 @@ class PPOConfig:
     pool: str = "mean"  #: swarm summary of the shared actor: "mean" or "attention"
     wind_input: str = "observed"  #: the shared wind estimate in the actor's input: "observed" or "zeros"
     obs_norm: bool = False  #: standardise actor and critic inputs by running per-feature statistics
+    #: M's weight w in the training reward as [[env_steps, w], ...]: piecewise linear in env steps, constant before
+    #: the first and after the last point (e.g. [[100000, 1.0], [200000, 0.0]]: shaped by M, then D alone);
+    #: null: the env's ``sidelobe_weight`` throughout. Evaluation always scores w = 1.
+    sidelobe_weight_schedule: Optional[list] = None
 
     def validate(self) -> "PPOConfig":
         """Raise ValueError naming the bad hyperparameter and its allowed range."""
@@ -129,7 +134,37 @@ class PPOConfig:
             v = getattr(self, k)
             if not (isinstance(v, (int, float)) and v >= 0 and math.isfinite(v)):
                 raise ValueError(f"{k} must be a finite number >= 0, got {v!r}")
+        if self.sidelobe_weight_schedule is not None:
+            check_schedule(self.sidelobe_weight_schedule, "sidelobe_weight_schedule")
         return self
+
+
+def check_schedule(points, name: str) -> None:
+    """Raise ValueError unless ``points`` is a non-empty list of [env_steps, value] pairs, env steps integers
+    >= 0 strictly increasing, values finite numbers >= 0."""
+    allowed = (f"{name} must be a non-empty list of [env_steps, value] pairs (env steps integers >= 0, strictly "
+               "increasing; values finite numbers >= 0)")
+    if not isinstance(points, (list, tuple)) or not points:
+        raise ValueError(f"{allowed}, got {points!r}")
+    last = -1
+    for p in points:
+        ok = isinstance(p, (list, tuple)) and len(p) == 2
+        x, v = (p[0], p[1]) if ok else (None, None)
+        ok = ok and isinstance(x, int) and not isinstance(x, bool) and x > last
+        ok = ok and isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v >= 0
+        if not ok:
+            raise ValueError(f"{allowed}, got {points!r}")
+        last = x
+
+
+def schedule_value(points, env_steps: int) -> float:
+    """The piecewise-linear value of ``points`` [[env_steps, value], ...] at ``env_steps`` (constant outside)."""
+    if env_steps <= points[0][0]:
+        return float(points[0][1])
+    for (x0, v0), (x1, v1) in zip(points[:-1], points[1:]):
+        if env_steps <= x1:
+            return float(v0 + (v1 - v0) * (env_steps - x0) / (x1 - x0))
+    return float(points[-1][1])
 
 
 # ---------------------------------------------------------------------- value normalisation
@@ -390,6 +425,8 @@ class RecurrentPPO:
             frac = 1.0 - self.global_step / cfg.total_env_steps
             self.lr = cfg.lr * max(frac, 0.0)
             self._set_lr(self.lr)
+        if cfg.sidelobe_weight_schedule is not None:
+            self.env.set_sidelobe_weight(schedule_value(cfg.sidelobe_weight_schedule, self.global_step))
         storage, stats = self.rollout()
         losses = self.learn(storage)
         self.updates += 1
@@ -402,6 +439,8 @@ class RecurrentPPO:
                                                          out["oracle_D_dB"])
         out.update({f"loss/{k}": v for k, v in losses.items()})
         out["learning_rate"] = self.lr
+        if cfg.sidelobe_weight_schedule is not None:  # M's weight in this update's reward
+            out["sidelobe_weight"] = float(self.env.core.config.sidelobe_weight)
         return out
 
     # -------------------------------------------------------------- checkpoints

@@ -39,6 +39,12 @@ class SwarmVectorEnv:
         self.device = self.core.device
         self._reset_done = False
 
+    def set_sidelobe_weight(self, w: float) -> None:
+        """Set M's weight w in the reward (``EnvConfig.sidelobe_weight``, linear factor on M_dB or the exponent
+        of M_lin) from the next step on: a training schedule's hook; nothing else about the scenario changes."""
+        self.core.set_sidelobe_weight(w)
+        self.config = self.core.config
+
     def reset(self, seed: Optional[int] = None) -> tuple[torch.Tensor, torch.Tensor, dict]:
         """Reset every env. Returns (obs [B, N, D], state [B, S], info)."""
         self.core.reset(seed=seed)
