@@ -1,0 +1,185 @@
+"""Can MAPPO's actor represent a hand-made rule from its own inputs? Behaviour cloning as a probe.
+
+    python train/imitation_probe.py --preset realistic-8 --rules phase_rule,kalman_rule
+    python train/imitation_probe.py --preset realistic-8 --shared phasor --rules consensus_rule,kalman_consensus_rule
+
+For each rule: roll it out on training episodes (seed 0, ``--envs`` swarms x ``--data-episodes`` episodes of the
+training scenario of configs/mappo-<preset>.yaml), record every UAV's local observation row (what the MAPPO actor
+reads) and the rule's weight, fit a fresh MAPPO actor of that config (encoder, LSTM, Beta head; hidden from the
+config) by least squares of its Beta mean on the rule's weight over whole episodes (Adam, ``--iters`` minibatches
+of ``--batch`` UAV-episodes), then evaluate the fitted actor (Beta mean, as every learned policy is evaluated) and
+the rule itself on the held-out episodes of the ablation tables (seed 1000003, ``--episodes``).
+
+What it tells: if the clone reaches the rule's D, the actor and its inputs can represent the rule, so a
+reinforcement learner that stays below the rule is held back by learning, not by what it sees or can compute; a
+clone below the rule bounds what this actor can take from the rule. The weights do not change where the UAVs fly,
+so the only feedback of the actions on the inputs is the own previous weight in the row (the clone is trained on
+the rule's and evaluated on its own). A memoryless rule (phase_rule: max(0, cos delta_hat), a function of two
+inputs) is the control: its clone must reach it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from pathlib import Path
+
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from marl_vaa.algos.networks import ActorCritic, beta_params, per_uav_dim  # noqa: E402
+from marl_vaa.algos.policies import make_policy  # noqa: E402
+from marl_vaa.algos.ppo import RecurrentPolicy  # noqa: E402
+from marl_vaa.config import preset_names  # noqa: E402
+from marl_vaa.envs.vector import SwarmVectorEnv  # noqa: E402
+from marl_vaa.evaluate import EVAL_SEED, evaluate_policy  # noqa: E402
+from marl_vaa.runio import atomic_write_text, write_json  # noqa: E402
+from marl_vaa.train import load_train_config, read_config_dir  # noqa: E402
+
+DATA_SEED = 0  #: seed of the training episodes (the held-out episodes use EVAL_SEED)
+
+
+def rule_data(rule: str, env_cfg, envs: int, episodes: int, seed: int = DATA_SEED):
+    """Roll ``rule`` out for ``episodes`` episodes of ``envs`` swarms: (obs [T, M, D] float32, starts [T, M],
+    weights [T, M]) with M = episodes x envs x N rows (one per UAV and episode), T = the episode length."""
+    env = SwarmVectorEnv(env_cfg, num_envs=envs, seed=seed)
+    obs, state, _ = env.reset(seed=seed)
+    policy = make_policy(rule)
+    policy.reset(envs, device=env.device)
+    T, B, N = env_cfg.max_cycles, envs, env_cfg.n_uavs
+    xs, ws = [], []
+    starts = torch.ones(B, device=env.device)
+    for _ in range(episodes):
+        ep_x, ep_w = [], []
+        for _ in range(T):
+            w = policy.act(obs, state, env.core, starts)
+            ep_x.append(obs.float().reshape(B * N, -1))
+            ep_w.append(w.float().reshape(B * N))
+            obs, state, _, term, trunc, _ = env.step(w)
+            starts = (term | trunc).float()
+        if not bool(starts.all()):
+            raise RuntimeError("the swarms' episodes did not end together (a SwarmVectorEnv steps them in lockstep)")
+        xs.append(torch.stack(ep_x))
+        ws.append(torch.stack(ep_w))
+    x, w = torch.cat(xs, 1), torch.cat(ws, 1)  # [T, M, D], [T, M]
+    s = torch.zeros(T, x.shape[1])
+    s[0] = 1.0
+    return x, s, w
+
+
+def clone(net: ActorCritic, x: torch.Tensor, starts: torch.Tensor, w: torch.Tensor, iters: int, batch: int,
+          lr: float, seed: int = 0, log=print) -> list[float]:
+    """Fit the actor's Beta mean to ``w`` by least squares (Adam, minibatches of ``batch`` rows, whole episodes
+    from a zero state). Returns the mean squared error (linear weight units) every tenth of the iterations."""
+    g = torch.Generator().manual_seed(seed)
+    opt = torch.optim.Adam(net.actor.parameters(), lr=lr)
+    M, curve, acc = x.shape[1], [], []
+    for it in range(iters):
+        idx = torch.randint(0, M, (batch,), generator=g)
+        out, _ = net.actor(x[:, idx], net.actor.initial_state(batch, x.device), starts[:, idx])
+        a, b = beta_params(out)
+        loss = ((a / (a + b))[..., 0] - w[:, idx]).pow(2).mean()
+        opt.zero_grad()
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(net.actor.parameters(), 1.0)
+        opt.step()
+        acc.append(float(loss.detach()))
+        if (it + 1) % max(1, iters // 10) == 0:
+            curve.append(sum(acc) / len(acc))
+            log(f"  iter {it + 1}: mse {curve[-1]:.5f}")
+            acc = []
+    return curve
+
+
+def probe(preset: str, rules: list[str], shared: str | None, envs: int, data_episodes: int, iters: int,
+          batch: int, lr: float, episodes: int, log=print) -> dict:
+    """Clone each rule into a fresh MAPPO actor and evaluate clone and rule on the same held-out episodes."""
+    sets = [f"env.shared={shared}"] if shared else []
+    tc = load_train_config(read_config_dir() / f"mappo-{preset}.yaml", sets=sets)
+    env_cfg, hidden = tc.env_config(), tc.ppo_config().hidden
+    probe_env = SwarmVectorEnv(env_cfg, num_envs=1, seed=0)
+    out = {"preset": preset, "shared": env_cfg.shared, "hidden": hidden, "envs": envs, "data_episodes": data_episodes,
+           "iters": iters, "batch": batch, "lr": lr, "episodes": episodes, "eval_seed": EVAL_SEED, "rules": {}}
+    for rule in rules:
+        t0 = time.perf_counter()
+        x, s, w = rule_data(rule, env_cfg, envs, data_episodes)
+        log(f"[{rule}] {x.shape[1]} UAV-episodes of {x.shape[0]} steps ({time.perf_counter() - t0:.0f} s)")
+        torch.manual_seed(0)
+        net = ActorCritic("mappo", env_cfg.n_uavs, probe_env.obs_dim, probe_env.state_dim, hidden,
+                          per_uav_dim=per_uav_dim(probe_env.core.feature_names()))
+        t0 = time.perf_counter()
+        curve = clone(net, x, s, w, iters, batch, lr, log=log)
+        fit_s = time.perf_counter() - t0
+        ev_rule = evaluate_policy(make_policy(rule), env_cfg, episodes=episodes, refined_episodes=0, keep_steps=False)
+        ev_clone = evaluate_policy(RecurrentPolicy(net), env_cfg, episodes=episodes, refined_episodes=0,
+                                   keep_steps=False)
+        row = {"rule": {k: ev_rule["summary"][k] for k in ("D_dB", "M_dB", "reward")},
+               "clone": {k: ev_clone["summary"][k] for k in ("D_dB", "M_dB", "reward")},
+               "mse_curve": curve, "weight_var": float(w.var()), "fit_s": round(fit_s, 1)}
+        out["rules"][rule] = row
+        log(f"[{rule}] rule D {row['rule']['D_dB']:.2f} dB, clone D {row['clone']['D_dB']:.2f} dB "
+            f"(mse {curve[-1]:.5f} of variance {row['weight_var']:.4f}; fit {fit_s:.0f} s)")
+    return out
+
+
+def markdown(res: dict, command: str) -> str:
+    """The probe's table."""
+    lines = [f"`{command}`: preset {res['preset']}, `shared: {res['shared']}`, MAPPO actor of hidden {res['hidden']}, "
+             f"trained on {res['envs'] * res['data_episodes']} episodes of the rule (seed {DATA_SEED}) for "
+             f"{res['iters']} minibatches of {res['batch']} UAV-episodes; evaluated on {res['episodes']} held-out "
+             f"episodes (seed {res['eval_seed']}).", "",
+             "| rule | rule D (dB) | clone D (dB) | rule M (dB) | clone M (dB) | final mse / weight variance |",
+             "|---|---|---|---|---|---|"]
+    for name, r in res["rules"].items():
+        lines.append(f"| {name} | {r['rule']['D_dB']:.2f} | {r['clone']['D_dB']:.2f} | {r['rule']['M_dB']:.2f} | "
+                     f"{r['clone']['M_dB']:.2f} | {r['mse_curve'][-1] / max(r['weight_var'], 1e-12):.3f} |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> None:
+    doc = __doc__.split("\n\n")
+    p = argparse.ArgumentParser(prog="train/imitation_probe.py", description=doc[0],
+                                formatter_class=argparse.RawDescriptionHelpFormatter, epilog="\n\n".join(doc[1:]))
+    p.add_argument("--preset", default="realistic-8", choices=preset_names(), help="(default: realistic-8)")
+    p.add_argument("--shared", default=None, choices=("centroid", "phasor"),
+                   help="the swarm's sharing (default: the preset's)")
+    p.add_argument("--rules", default="phase_rule,kalman_rule", help="comma-separated decentralised rules to clone "
+                   "(default: phase_rule,kalman_rule)")
+    p.add_argument("--envs", type=int, default=64, help="swarms per data episode (default: 64)")
+    p.add_argument("--data-episodes", type=int, default=4, help="training episodes per swarm (default: 4)")
+    p.add_argument("--iters", type=int, default=3000, help="Adam minibatches (default: 3000)")
+    p.add_argument("--batch", type=int, default=256, help="UAV-episodes per minibatch (default: 256)")
+    p.add_argument("--lr", type=float, default=3e-3, help="Adam step size (default: 0.003)")
+    p.add_argument("--episodes", type=int, default=16, help="held-out evaluation episodes (default: 16)")
+    p.add_argument("--threads", type=int, default=1, help="torch threads (default: 1)")
+    p.add_argument("--json", default=None, metavar="FILE", help="write the results as JSON (default: none)")
+    p.add_argument("--markdown", default=None, metavar="FILE", help="write the table as Markdown (default: none)")
+    a = p.parse_args(argv)
+    for k in ("envs", "data_episodes", "iters", "batch", "episodes", "threads"):
+        if getattr(a, k) < 1:
+            p.error(f"--{k.replace('_', '-')} must be >= 1, got {getattr(a, k)}")
+    if not (math.isfinite(a.lr) and a.lr > 0):
+        p.error(f"--lr must be a finite number > 0, got {a.lr}")
+    rules = [r for r in a.rules.split(",") if r]
+    from marl_vaa.algos.rules import RULE_POLICIES
+
+    allowed = ("phase_rule",) + tuple(RULE_POLICIES)
+    bad = [r for r in rules if r not in allowed]
+    if bad or not rules:
+        p.error(f"--rules: unknown or empty {bad or a.rules!r}; allowed: {', '.join(allowed)}")
+    torch.set_num_threads(a.threads)
+    res = probe(a.preset, rules, a.shared, a.envs, a.data_episodes, a.iters, a.batch, a.lr, a.episodes)
+    command = "python train/imitation_probe.py " + " ".join(argv if argv is not None else sys.argv[1:])
+    table = markdown(res, command)
+    print(table)
+    if a.json:
+        write_json(a.json, {"command": command, **res})
+    if a.markdown:
+        atomic_write_text(a.markdown, table)
+
+
+if __name__ == "__main__":
+    main()
