@@ -324,3 +324,12 @@ def test_ablation_help_lists_every_variant_and_default(capsys):
     assert "``" not in out and ":data:" not in out, "help must be plain text"
     text = "".join(out.split())  # argparse wraps lines (also at hyphens)
     assert all(v in text for v in ablation.VARIANTS) and "default:realistic-8" in text and "default:0,1,2" in text
+
+
+@pytest.mark.parametrize("preset", ["paper-8", "realistic-16"])
+def test_every_ablation_variant_is_a_valid_config(tmp_path, preset):
+    from marl_vaa.experiments import ablation
+
+    for v in ablation.VARIANTS.values():
+        tc = ablation.variant_config(v, preset, 0, 1600, tmp_path / v.name)
+        assert tc.ppo_config().total_env_steps == 1600 and tc.seed == 0

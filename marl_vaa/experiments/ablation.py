@@ -69,6 +69,8 @@ VARIANTS: dict[str, Variant] = {v.name: v for v in (
     Variant("ppo_la-shared", "ppo_la_shared", (), "centralised shared-parameter actor, mean pooling"),
     Variant("ppo_la-shared-attention", "ppo_la_shared", ("train.pool=attention",),
             "centralised shared-parameter actor, attention pooling"),
+    Variant("ppo_la-shared-linear-lr", "ppo_la_shared", ("train.lr_schedule=linear",),
+            "centralised shared-parameter actor, mean pooling, step size falling linearly to 0 at the budget"),
 )}
 REFERENCES = ("static", "phase_rule", "oracle")  #: fixed policies evaluated beside the variants
 METRICS = ("D_dB", "M_dB", "reward", "recovery_fraction")
