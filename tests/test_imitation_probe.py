@@ -40,12 +40,15 @@ def test_clone_fits_a_memoryless_rule():
 
 
 def test_probe_table_and_cli_errors(tmp_path, capsys):
-    res = ip.probe("realistic-8", ["phase_rule"], None, envs=2, data_episodes=1, iters=2, batch=4, lr=3e-3,
-                   episodes=1, log=lambda m: None)
+    res = ip.probe("realistic-8", ["phase_rule"], None, envs=2, data_episodes=1, iters=3, batch=4, lr=3e-3,
+                   episodes=1, hidden=8, eval_curve=True, log=lambda m: None)
+    assert res["hidden"] == 8 and [it for it, _ in res["rules"]["phase_rule"]["D_curve"]] == [1, 2, 3]
+    assert "during the fit" in ip.markdown(res, "cmd")
     r = res["rules"]["phase_rule"]
     assert set(r) >= {"rule", "clone", "mse_curve", "weight_var"} and math.isfinite(r["clone"]["D_dB"])
     assert "| phase_rule |" in ip.markdown(res, "cmd")
-    for argv, msg in ((["--rules", "nope"], "allowed: phase_rule"), (["--iters", "0"], "--iters must be >= 1")):
+    for argv, msg in ((["--rules", "nope"], "allowed: phase_rule"), (["--iters", "0"], "--iters must be >= 1"),
+                      (["--hidden", "0"], "--hidden must be >= 1")):
         with pytest.raises(SystemExit):
             ip.main(argv)
         assert msg in capsys.readouterr().err

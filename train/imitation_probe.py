@@ -71,9 +71,10 @@ def rule_data(rule: str, env_cfg, envs: int, episodes: int, seed: int = DATA_SEE
 
 
 def clone(net: ActorCritic, x: torch.Tensor, starts: torch.Tensor, w: torch.Tensor, iters: int, batch: int,
-          lr: float, seed: int = 0, log=print) -> list[float]:
+          lr: float, seed: int = 0, log=print, at_mark=None) -> list[float]:
     """Fit the actor's Beta mean to ``w`` by least squares (Adam, minibatches of ``batch`` rows, whole episodes
-    from a zero state). Returns the mean squared error (linear weight units) every tenth of the iterations."""
+    from a zero state). Returns the mean squared error (linear weight units) every tenth of the iterations;
+    ``at_mark(iteration)``, if given, is called at each of those marks (e.g. to evaluate the actor so far)."""
     g = torch.Generator().manual_seed(seed)
     opt = torch.optim.Adam(net.actor.parameters(), lr=lr)
     M, curve, acc = x.shape[1], [], []
@@ -91,15 +92,20 @@ def clone(net: ActorCritic, x: torch.Tensor, starts: torch.Tensor, w: torch.Tens
             curve.append(sum(acc) / len(acc))
             log(f"  iter {it + 1}: mse {curve[-1]:.5f}")
             acc = []
+            if at_mark is not None:
+                at_mark(it + 1)
     return curve
 
 
 def probe(preset: str, rules: list[str], shared: str | None, envs: int, data_episodes: int, iters: int,
-          batch: int, lr: float, episodes: int, log=print) -> dict:
-    """Clone each rule into a fresh MAPPO actor and evaluate clone and rule on the same held-out episodes."""
+          batch: int, lr: float, episodes: int, hidden: int | None = None, eval_curve: bool = False,
+          log=print) -> dict:
+    """Clone each rule into a fresh MAPPO actor and evaluate clone and rule on the same held-out episodes
+    (``eval_curve``: the clone also at every tenth of the fit; ``hidden``: the actor's width, default the
+    config's)."""
     sets = [f"env.shared={shared}"] if shared else []
     tc = load_train_config(read_config_dir() / f"mappo-{preset}.yaml", sets=sets)
-    env_cfg, hidden = tc.env_config(), tc.ppo_config().hidden
+    env_cfg, hidden = tc.env_config(), hidden or tc.ppo_config().hidden
     probe_env = SwarmVectorEnv(env_cfg, num_envs=1, seed=0)
     out = {"preset": preset, "shared": env_cfg.shared, "hidden": hidden, "envs": envs, "data_episodes": data_episodes,
            "iters": iters, "batch": batch, "lr": lr, "episodes": episodes, "eval_seed": EVAL_SEED, "rules": {}}
@@ -110,15 +116,24 @@ def probe(preset: str, rules: list[str], shared: str | None, envs: int, data_epi
         torch.manual_seed(0)
         net = ActorCritic("mappo", env_cfg.n_uavs, probe_env.obs_dim, probe_env.state_dim, hidden,
                           per_uav_dim=per_uav_dim(probe_env.core.feature_names()))
+        d_curve = []
+
+        def at_mark(it):
+            d = evaluate_policy(RecurrentPolicy(net), env_cfg, episodes=episodes, refined_episodes=0,
+                                keep_steps=False)["summary"]["D_dB"]
+            net.train()  # RecurrentPolicy sets eval mode (the actor has no dropout or batch norm: no effect)
+            d_curve.append([it, d])
+            log(f"  iter {it}: held-out D {d:.2f} dB")
+
         t0 = time.perf_counter()
-        curve = clone(net, x, s, w, iters, batch, lr, log=log)
+        curve = clone(net, x, s, w, iters, batch, lr, log=log, at_mark=at_mark if eval_curve else None)
         fit_s = time.perf_counter() - t0
         ev_rule = evaluate_policy(make_policy(rule), env_cfg, episodes=episodes, refined_episodes=0, keep_steps=False)
         ev_clone = evaluate_policy(RecurrentPolicy(net), env_cfg, episodes=episodes, refined_episodes=0,
                                    keep_steps=False)
         row = {"rule": {k: ev_rule["summary"][k] for k in ("D_dB", "M_dB", "reward")},
                "clone": {k: ev_clone["summary"][k] for k in ("D_dB", "M_dB", "reward")},
-               "mse_curve": curve, "weight_var": float(w.var()), "fit_s": round(fit_s, 1)}
+               "mse_curve": curve, "weight_var": float(w.var()), "fit_s": round(fit_s, 1), "D_curve": d_curve}
         out["rules"][rule] = row
         log(f"[{rule}] rule D {row['rule']['D_dB']:.2f} dB, clone D {row['clone']['D_dB']:.2f} dB "
             f"(mse {curve[-1]:.5f} of variance {row['weight_var']:.4f}; fit {fit_s:.0f} s)")
@@ -136,6 +151,12 @@ def markdown(res: dict, command: str) -> str:
     for name, r in res["rules"].items():
         lines.append(f"| {name} | {r['rule']['D_dB']:.2f} | {r['clone']['D_dB']:.2f} | {r['rule']['M_dB']:.2f} | "
                      f"{r['clone']['M_dB']:.2f} | {r['mse_curve'][-1] / max(r['weight_var'], 1e-12):.3f} |")
+    for name, r in res["rules"].items():
+        if r.get("D_curve"):
+            marks = ", ".join(f"{it}: {d:.2f}" for it, d in r["D_curve"])
+            mse = ", ".join(f"{m / max(r['weight_var'], 1e-12):.3f}" for m in r["mse_curve"])
+            lines += ["", f"{name}, clone's held-out D (dB) during the fit (minibatches: D): {marks}; "
+                      f"mse / weight variance at the same marks: {mse}."]
     return "\n".join(lines) + "\n"
 
 
@@ -152,14 +173,17 @@ def main(argv=None) -> None:
     p.add_argument("--data-episodes", type=int, default=4, help="training episodes per swarm (default: 4)")
     p.add_argument("--iters", type=int, default=3000, help="Adam minibatches (default: 3000)")
     p.add_argument("--batch", type=int, default=256, help="UAV-episodes per minibatch (default: 256)")
+    p.add_argument("--hidden", type=int, default=None, help="the actor's width (default: the config's)")
+    p.add_argument("--eval-curve", action="store_true",
+                   help="also evaluate the clone at every tenth of the fit (default: at the end only)")
     p.add_argument("--lr", type=float, default=3e-3, help="Adam step size (default: 0.003)")
     p.add_argument("--episodes", type=int, default=16, help="held-out evaluation episodes (default: 16)")
     p.add_argument("--threads", type=int, default=1, help="torch threads (default: 1)")
     p.add_argument("--json", default=None, metavar="FILE", help="write the results as JSON (default: none)")
     p.add_argument("--markdown", default=None, metavar="FILE", help="write the table as Markdown (default: none)")
     a = p.parse_args(argv)
-    for k in ("envs", "data_episodes", "iters", "batch", "episodes", "threads"):
-        if getattr(a, k) < 1:
+    for k in ("envs", "data_episodes", "iters", "batch", "episodes", "threads", "hidden"):
+        if getattr(a, k) is not None and getattr(a, k) < 1:
             p.error(f"--{k.replace('_', '-')} must be >= 1, got {getattr(a, k)}")
     if not (math.isfinite(a.lr) and a.lr > 0):
         p.error(f"--lr must be a finite number > 0, got {a.lr}")
@@ -171,7 +195,8 @@ def main(argv=None) -> None:
     if bad or not rules:
         p.error(f"--rules: unknown or empty {bad or a.rules!r}; allowed: {', '.join(allowed)}")
     torch.set_num_threads(a.threads)
-    res = probe(a.preset, rules, a.shared, a.envs, a.data_episodes, a.iters, a.batch, a.lr, a.episodes)
+    res = probe(a.preset, rules, a.shared, a.envs, a.data_episodes, a.iters, a.batch, a.lr, a.episodes,
+                hidden=a.hidden, eval_curve=a.eval_curve)
     command = "python train/imitation_probe.py " + " ".join(argv if argv is not None else sys.argv[1:])
     table = markdown(res, command)
     print(table)
