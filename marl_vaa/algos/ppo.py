@@ -44,8 +44,8 @@ from ..physics.beam import recovery_fraction
 from .networks import (ACTORS, CRITICS, POOLS, WIND_INPUTS, ActorCritic, RecurrentNet, beta_dist, beta_log_prob,
                        beta_log_prob_entropy, beta_params, beta_std, per_uav_dim)
 
-__all__ = ["WIRINGS", "LR_SCHEDULES", "PPOConfig", "check_schedule", "schedule_value", "RunningNorm", "compute_gae", "RecurrentPPO", "RecurrentPolicy",
-           "ActorCritic", "RecurrentNet", "beta_dist"]  # the networks live in .networks, re-exported here
+__all__ = ["WIRINGS", "LR_SCHEDULES", "PPOConfig", "check_schedule", "schedule_value", "RunningNorm", "compute_gae",
+           "RecurrentPPO", "RecurrentPolicy", "ActorCritic", "RecurrentNet", "beta_dist"]  # the networks live in .networks, re-exported here
 
 WIRINGS = ("mappo", "ppo_la")  #: the recurrent algorithms (``train.RECURRENT_ALGOS`` reads this registry)
 LR_SCHEDULES = ("constant", "linear", "kl_adaptive")
