@@ -30,7 +30,6 @@ class SwarmVectorEnv:
             config = load_env_config(overrides.pop("preset", "paper-8"), **overrides)
         elif overrides:
             config = load_env_config(config, **overrides)
-        self.config = config
         self.num_envs = int(num_envs)
         self.core = SwarmCore(config, n_envs=self.num_envs, seed=seed, device=device)
         self.n_agents = config.n_uavs
@@ -39,11 +38,15 @@ class SwarmVectorEnv:
         self.device = self.core.device
         self._reset_done = False
 
+    @property
+    def config(self) -> EnvConfig:
+        """The scenario the core steps (one copy, the core's; also in envs pickled before this was a property)."""
+        return self.core.config
+
     def set_sidelobe_weight(self, w: float) -> None:
         """Set M's weight w in the reward (``EnvConfig.sidelobe_weight``, linear factor on M_dB or the exponent
         of M_lin) from the next step on: a training schedule's hook; nothing else about the scenario changes."""
         self.core.set_sidelobe_weight(w)
-        self.config = self.core.config
 
     def reset(self, seed: Optional[int] = None) -> tuple[torch.Tensor, torch.Tensor, dict]:
         """Reset every env. Returns (obs [B, N, D], state [B, S], info)."""
