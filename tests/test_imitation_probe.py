@@ -46,9 +46,12 @@ def test_probe_table_and_cli_errors(tmp_path, capsys):
     assert "during the fit" in ip.markdown(res, "cmd")
     r = res["rules"]["phase_rule"]
     assert set(r) >= {"rule", "clone", "mse_curve", "weight_var"} and math.isfinite(r["clone"]["D_dB"])
-    assert "| phase_rule |" in ip.markdown(res, "cmd")
+    assert "| phase_rule |" in ip.markdown(res, "cmd") and "memory: its LSTM" in ip.markdown(res, "cmd")
+    win = ip.probe("realistic-8", ["phase_rule"], None, envs=1, data_episodes=1, iters=2, batch=4, lr=3e-3,
+                   episodes=1, hidden=8, window=3, obs_norm=True, log=lambda m: None)
+    assert "memory: a window of its last 3 inputs) with standardised inputs" in ip.markdown(win, "cmd")
     for argv, msg in ((["--rules", "nope"], "allowed: phase_rule"), (["--iters", "0"], "--iters must be >= 1"),
-                      (["--hidden", "0"], "--hidden must be >= 1")):
+                      (["--hidden", "0"], "--hidden must be >= 1"), (["--window", "1"], "--window must be 0")):
         with pytest.raises(SystemExit):
             ip.main(argv)
         assert msg in capsys.readouterr().err

@@ -94,7 +94,7 @@ def test_flat_ppo_la_is_the_paper_network():
 
 
 # ---------------------------------------------------------------------- mappo variants stay decentralised
-@pytest.mark.parametrize("kw", [{}, {"recurrent": False}, {"critic": "local"}, {"wind_input": "zeros"}])
+@pytest.mark.parametrize("kw", [{}, {"recurrent": False}, {"window": 3}, {"critic": "local"}, {"wind_input": "zeros"}])
 def test_mappo_variants_execute_decentralised(kw):
     env = _env()
     net = _net(env, "mappo", **kw)
@@ -173,11 +173,13 @@ def test_wind_input_zeros_removes_the_wind_estimate_from_the_actor(wiring, kw):
     (dict(pool="max"), "unknown pool 'max'; allowed: mean, attention"),
     (dict(wind_input="noise"), "unknown wind_input 'noise'; allowed: observed, zeros"),
     (dict(recurrent="yes"), "recurrent must be true or false"),
+    (dict(window=1), "window must be 0 .* or an integer >= 2"),
+    (dict(window=2.5), "window must be 0 .* or an integer >= 2"),
     (dict(wiring="mappo", actor="shared"), "applies to ppo_la only"),
     (dict(wiring="ppo_la", critic="local"), "critic 'local' needs one actor row per UAV"),
 ])
 def test_new_fields_give_clear_errors(kw, match):
-    with pytest.raises(ValueError, match=match.replace("(", r"\(")):
+    with pytest.raises(ValueError, match=match.replace("(", r"\(") if ".*" not in match else match):
         PPOConfig(**kw).validate()
 
 
@@ -229,11 +231,13 @@ def test_bundled_configs_parse_with_the_old_defaults():
 # ---------------------------------------------------------------------- smoke training of each variant
 VARIANTS = [
     ("mappo", {"recurrent": False}),
+    ("mappo", {"window": 4}),
     ("mappo", {"critic": "local"}),
     ("mappo", {"wind_input": "zeros"}),
     ("ppo_la", {"actor": "shared"}),
     ("ppo_la", {"actor": "shared", "pool": "attention", "critic": "local"}),
     ("ppo_la", {"recurrent": False}),
+    ("ppo_la", {"actor": "shared", "window": 3}),
 ]
 
 

@@ -55,6 +55,36 @@ def test_hidden_state_reset_at_episode_start():
     assert torch.allclose(out[:, 0], full[:, 0]) and torch.allclose(out[:, 2], full[:, 2])
 
 
+def test_window_memory_reads_the_last_k_inputs_of_the_episode():
+    torch.manual_seed(0)
+    K, D = 4, 3
+    net = RecurrentNet(D, 2, 16, head_std=1.0, window=K)
+    assert not net.recurrent and net.state_size == (K - 1) * D
+    x = torch.randn(7, 2, D)
+    starts = torch.zeros(7, 2)
+    starts[0] = 1.0
+    starts[4, 1] = 1.0  # row 1 starts a new episode at step 4
+    whole, _ = net(x, net.initial_state(2, "cpu"), starts)
+    # the window by hand: step t reads steps t-K+1 .. t of its episode, zeros before the episode's start
+    for t in range(7):
+        for m, start in ((0, 0), (1, 4 if t >= 4 else 0)):
+            rows = [x[s, m] if s >= start else torch.zeros(D) for s in range(t - K + 1, t + 1)]
+            ref = net.head(net.mlp(net.encoder(torch.cat(rows))))
+            assert torch.allclose(whole[t, m], ref, atol=1e-6)
+    # stepping one at a time with the carried state gives the same outputs (rollout = learning)
+    hc, steps = net.initial_state(2, "cpu"), []
+    for t in range(7):
+        out, hc = net(x[t : t + 1], hc, starts[t : t + 1])
+        steps.append(out[0])
+    assert torch.allclose(torch.stack(steps), whole, atol=1e-6)
+    # a chunk started from the state carried to its start gives the same outputs
+    _, hc3 = net(x[:3], net.initial_state(2, "cpu"), starts[:3])
+    rest, _ = net(x[3:], hc3, starts[3:])
+    assert torch.allclose(rest, whole[3:], atol=1e-6)
+    with pytest.raises(ValueError, match="window must be 0"):
+        RecurrentNet(D, 2, 16, head_std=1.0, window=1)
+
+
 def test_mappo_execution_is_decentralised():
     torch.manual_seed(0)
     B, N, D, S = 3, 8, 10, 60

@@ -1,8 +1,11 @@
 """The actor and critic networks of recurrent PPO (:mod:`.ppo`), one wiring and its variants each.
 
 Every network maps rows ``x [T, M, in]`` (T steps, M rows) to ``[T, M, out]`` through an encoder, a
-memory (an LSTM, or with ``recurrent=False`` one more tanh layer of the same width and no state) and
-a linear head. What a row is depends on the wiring and its options:
+memory and a linear head. The memory is an LSTM (the default); with ``recurrent=False`` none (one more
+tanh layer of the same width and no state); with ``window=K`` (K >= 2, in place of the LSTM) the last K
+input rows of the episode, concatenated and read by the encoder, then the tanh layer: a windowed MLP
+whose first layer can learn any linear filter of length K over the inputs (steps before the episode's
+start are zeros; its state is the previous K - 1 rows). What a row is depends on the wiring and its options:
 
 - ``mappo``: actor rows are the UAVs' *local* observations (one shared network, R = N rows per env,
   one weight each): decentralised execution.
@@ -119,16 +122,23 @@ class InputNorm(nn.Module):
 
 
 class RecurrentNet(nn.Module):
-    """Encoder -> LSTM (or, ``recurrent=False``, a tanh layer of the same width) -> linear head over
-    [T, M, in] with per-step episode-start masks."""
+    """Encoder -> LSTM (or, ``recurrent=False``, a tanh layer of the same width; or, ``window=K``, the
+    encoder over the last K input rows, then that tanh layer) -> linear head over [T, M, in] with
+    per-step episode-start masks. ``encoder_factory(in_features)`` builds a custom encoder (default: the
+    two-layer tanh MLP); with a window its input is the K concatenated rows."""
 
     def __init__(self, in_dim: int, out_dim: int, hidden: int, head_std: float, recurrent: bool = True,
-                 encoder: Optional[nn.Module] = None, input_norm: bool = False):
+                 encoder_factory=None, input_norm: bool = False, window: int = 0):
         super().__init__()
+        if window == 1 or window < 0:
+            raise ValueError(f"window must be 0 (no window) or an integer >= 2, got {window!r}")
         self.norm = InputNorm(in_dim) if input_norm else None  #: optional input standardisation
-        self.encoder = encoder if encoder is not None else _mlp_encoder(in_dim, hidden)
-        self.in_dim, self.hidden, self.recurrent = in_dim, hidden, recurrent
-        if recurrent:
+        self.window = window  #: K input rows read at once (0: no window)
+        enc_in = in_dim * window if window else in_dim
+        self.encoder = encoder_factory(enc_in) if encoder_factory is not None else _mlp_encoder(enc_in, hidden)
+        self.in_dim, self.hidden = in_dim, hidden
+        self.recurrent = recurrent and not window  #: an LSTM is the memory
+        if self.recurrent:
             self.lstm = nn.LSTM(hidden, hidden)
             for name, p in self.lstm.named_parameters():
                 if "bias" in name:
@@ -137,13 +147,29 @@ class RecurrentNet(nn.Module):
                     nn.init.orthogonal_(p, 1.0)
         else:
             self.mlp = nn.Sequential(_layer(hidden, hidden), nn.Tanh())
-        self.state_size = hidden if recurrent else 0  #: width of h and c (0: no recurrent state)
+        #: width of h and c (0: no state); with a window h holds the previous K - 1 rows (c is unused, zeros)
+        self.state_size = hidden if self.recurrent else (window - 1) * in_dim if window else 0
         self.head = _layer(hidden, out_dim, head_std)
 
     def initial_state(self, m: int, device) -> tuple[torch.Tensor, torch.Tensor]:
-        """Zero (h, c), each [1, M, state_size] (empty without recurrence)."""
+        """Zero (h, c), each [1, M, state_size] (empty without a state)."""
         z = torch.zeros(1, m, self.state_size, device=device)
         return z, z.clone()
+
+    def _windows(self, x: torch.Tensor, h: torch.Tensor, starts: torch.Tensor):
+        """x [T, M, in] (normalised), h [1, M, (K-1) in], starts [T, M] -> (windows [T, M, K in], new h).
+
+        Row j of step t's window (oldest first) is the input of step t - K + 1 + j, zero where that step
+        lies before the latest episode start at or before t (the previous rows come from h)."""
+        T, M, D = x.shape
+        K = self.window
+        full = torch.cat([h[0].view(M, K - 1, D).transpose(0, 1), x], 0)  # [K-1+T, M, D]: step s at index s+K-1
+        win = full.unfold(0, K, 1).permute(0, 1, 3, 2)  # [T, M, K, D]: win[t, :, j] = step t-K+1+j
+        t = torch.arange(T, device=x.device).view(T, 1)
+        last_start = torch.where(starts > 0, t, torch.full_like(t, -K)).cummax(0).values  # [T, M]
+        src = t.view(T, 1, 1) - K + 1 + torch.arange(K, device=x.device).view(1, 1, K)  # [T, 1, K]
+        win = win * (src >= last_start.unsqueeze(-1)).unsqueeze(-1).to(x.dtype)
+        return win.reshape(T, M, K * D), win[-1, :, 1:].reshape(1, M, (K - 1) * D)
 
     def forward(self, x: torch.Tensor, hc: tuple, starts: torch.Tensor):
         """x [T, M, in], hc ([1, M, S], [1, M, S]), starts [T, M] (1 where an episode starts at t).
@@ -151,7 +177,11 @@ class RecurrentNet(nn.Module):
         The hidden state is zeroed *before* processing step t when an episode starts at t.
         Returns (out [T, M, out], new hc).
         """
-        z = self.encoder(x if self.norm is None else self.norm(x))
+        x = x if self.norm is None else self.norm(x)
+        if self.window:
+            w, h = self._windows(x, hc[0], starts)
+            return self.head(self.mlp(self.encoder(w))), (h, hc[1])
+        z = self.encoder(x)
         if not self.recurrent:
             return self.head(self.mlp(z)), hc
         h, c = hc
@@ -237,10 +267,11 @@ class ActorCritic(nn.Module):
 
     def __init__(self, wiring: str, n_agents: int, obs_dim: Optional[int], state_dim: int, hidden: int,
                  actor: str = "flat", critic: str = "centralised", recurrent: bool = True, pool: str = "mean",
-                 wind_input: str = "observed", per_uav_dim: Optional[int] = None, obs_norm: bool = False):
+                 wind_input: str = "observed", per_uav_dim: Optional[int] = None, obs_norm: bool = False,
+                 window: int = 0):
         super().__init__()
         self.wiring, self.n_agents, self.obs_dim, self.state_dim = wiring, n_agents, obs_dim, state_dim
-        self.obs_norm = obs_norm
+        self.obs_norm, self.window = obs_norm, window
         self.actor_kind, self.critic_kind, self.pool, self.wind_input = actor, critic, pool, wind_input
         self.per_uav_dim = per_uav_dim
         rows_needed = actor == "shared" or critic == "local" or wind_input != "observed"
@@ -256,21 +287,22 @@ class ActorCritic(nn.Module):
             self.rows, self.act_dim, actor_in = n_agents, 1, row_dim
         else:
             self.rows, self.act_dim, actor_in = 1, n_agents, state_dim
-        enc = SwarmEncoder(actor_in, hidden, n_agents, pool) if self.shared else None
-        self.actor = RecurrentNet(actor_in, 2 * self.act_dim, hidden, head_std=0.01, recurrent=recurrent, encoder=enc,
-                                  input_norm=obs_norm)
+        enc = (lambda i: SwarmEncoder(i, hidden, n_agents, pool)) if self.shared else None
+        self.actor = RecurrentNet(actor_in, 2 * self.act_dim, hidden, head_std=0.01, recurrent=recurrent,
+                                  encoder_factory=enc, input_norm=obs_norm, window=window)
         if critic == "local":
             self.critic_rows, critic_in = n_agents, (obs_dim if wiring == "mappo" else row_dim)
         else:
             self.critic_rows, critic_in = 1, state_dim
-        self.critic = RecurrentNet(critic_in, 1, hidden, head_std=1.0, recurrent=recurrent, input_norm=obs_norm)
+        self.critic = RecurrentNet(critic_in, 1, hidden, head_std=1.0, recurrent=recurrent, input_norm=obs_norm,
+                                   window=window)
 
     def ctor_args(self) -> dict:
         """The constructor arguments (what a policy file stores to rebuild this network)."""
         return {"wiring": self.wiring, "n_agents": self.n_agents, "obs_dim": self.obs_dim, "state_dim": self.state_dim,
                 "hidden": self.actor.hidden, "actor": self.actor_kind, "critic": self.critic_kind,
                 "recurrent": self.actor.recurrent, "pool": self.pool, "wind_input": self.wind_input,
-                "per_uav_dim": self.per_uav_dim, "obs_norm": self.obs_norm}
+                "per_uav_dim": self.per_uav_dim, "obs_norm": self.obs_norm, "window": self.window}
 
     def update_input_norms(self, actor_in: torch.Tensor, critic_in: torch.Tensor) -> None:
         """With ``obs_norm``: merge a rollout's actor and critic inputs into their running statistics."""

@@ -81,6 +81,8 @@ class PPOConfig:
     actor: str = "flat"  #: ppo_la only: "flat" (the paper's PPO-LA) or "shared" (one per-UAV head + swarm summary)
     critic: str = "centralised"  #: "centralised" (global state) or "local" (each UAV's own row: IPPO)
     recurrent: bool = True  #: LSTM memory; false: an MLP of the same width (no recurrent state)
+    #: K >= 2: the memory is the last K inputs of the episode read at once by an MLP (in place of the LSTM); 0: none
+    window: int = 0
     pool: str = "mean"  #: swarm summary of the shared actor: "mean" or "attention"
     wind_input: str = "observed"  #: the shared wind estimate in the actor's input: "observed" or "zeros"
     obs_norm: bool = False  #: standardise actor and critic inputs by running per-feature statistics
@@ -104,6 +106,9 @@ class PPOConfig:
                              "allowed for the flat ppo_la actor: centralised")
         if not isinstance(self.recurrent, bool):
             raise ValueError(f"recurrent must be true or false, got {self.recurrent!r}")
+        if not isinstance(self.window, int) or isinstance(self.window, bool) or self.window < 0 or self.window == 1:
+            raise ValueError(f"window must be 0 (the LSTM, or no memory with recurrent: false) or an integer >= 2 "
+                             f"(the last window inputs through an MLP), got {self.window!r}")
         if self.lr_schedule not in LR_SCHEDULES:
             raise ValueError(f"unknown lr_schedule {self.lr_schedule!r}; allowed: {', '.join(LR_SCHEDULES)}")
         ints = dict(num_envs=1, rollout_steps=1, total_env_steps=1, epochs=1, minibatches=1, bptt_chunk=1, hidden=1,
@@ -226,7 +231,7 @@ class RecurrentPPO:
         self.net = ActorCritic(cfg.wiring, env.n_agents, env.obs_dim, env.state_dim, cfg.hidden, actor=cfg.actor,
                                critic=cfg.critic, recurrent=cfg.recurrent, pool=cfg.pool, wind_input=cfg.wind_input,
                                per_uav_dim=per_uav_dim(env.core.feature_names()),
-                               obs_norm=cfg.obs_norm).to(self.device)
+                               obs_norm=cfg.obs_norm, window=cfg.window).to(self.device)
         self.value_norm = RunningNorm().to(self.device)
         self.opt = torch.optim.Adam(self.net.parameters(), lr=cfg.lr, eps=1e-5, foreach=True)
         self.lr = cfg.lr

@@ -46,6 +46,8 @@ class Variant:
 VARIANTS: dict[str, Variant] = {v.name: v for v in (
     Variant("mappo", "mappo", (), "MAPPO: shared LSTM actor over local rows, centralised LSTM critic"),
     Variant("mappo-mlp", "mappo", ("train.recurrent=false",), "memory: MLP of the same width instead of the LSTMs"),
+    Variant("mappo-window", "mappo", ("train.window=16",),
+            "memory: the last 16 inputs (8 s) read at once by an MLP of the same width instead of the LSTMs"),
     Variant("mappo-no-wind", "mappo", ("train.wind_input=zeros",), "wind information: the actor's wind estimate zeroed"),
     Variant("mappo-noisy-wind", "mappo", ("env.wind_speed_noise=5.0", "env.wind_direction_noise=1.5"),
             "wind information: 5 m/s / 1.5 rad white noise on the shared wind estimate (training and evaluation)"),
