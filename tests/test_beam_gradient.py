@@ -31,7 +31,16 @@ def test_config_errors_name_the_key_and_what_is_allowed():
         load_train_config(data=TINY, sets=["train.bptt_chunk=3"])
     with pytest.raises(ValueError, match="unknown lr_schedule 'kl_adaptive'; allowed: constant, linear"):
         BeamGradConfig(lr_schedule="kl_adaptive").validate()
+    with pytest.raises(ValueError, match="window must be 0 .* or an integer >= 2"):
+        BeamGradConfig(window=1).validate()
     assert "wiring" not in BeamGradConfig.keys() and "lr" in BeamGradConfig.keys()
+
+
+def test_a_windowed_actor_trains_and_saves_a_windowed_policy(tmp_path):
+    cfg = _cfg(tmp_path, "run", train={**TINY["train"], "window": 3})
+    train_recurrent(cfg, tmp_path / "run", progress=False)
+    pol = load_policy(tmp_path / "run" / "policy.pt")
+    assert pol.net.actor.window == 3 and pol.net.ctor_args()["window"] == 3
 
 
 @pytest.mark.parametrize("preset", ["paper-8", "realistic-8"])

@@ -47,7 +47,7 @@ POOLS = ("mean", "attention")  #: swarm summary of the shared actor
 WIND_INPUTS = ("observed", "zeros")  #: the shared wind estimate in the actor's input, as observed or zeroed
 N_WIND = len(WIND_FEATURES)
 
-__all__ = ["ACTORS", "CRITICS", "POOLS", "WIND_INPUTS", "InputNorm", "RecurrentNet", "SwarmEncoder", "ActorCritic",
+__all__ = ["ACTORS", "CRITICS", "POOLS", "WIND_INPUTS", "check_window", "InputNorm", "RecurrentNet", "SwarmEncoder", "ActorCritic",
            "beta_dist", "beta_params", "beta_log_prob", "beta_log_prob_entropy", "beta_std", "per_uav_dim"]
 
 
@@ -55,6 +55,13 @@ def per_uav_dim(feature_names: tuple[str, ...]) -> int:
     """P: the per-UAV features of a local observation row (``core.feature_names()`` without the wind
     estimate and the agent id), which are also each UAV's block of the global state."""
     return sum(1 for f in feature_names if f not in WIND_FEATURES and not f.startswith("id_"))
+
+
+def check_window(window) -> None:
+    """Raise ValueError unless ``window`` (the windowed memory's length, in steps) is 0 or an integer >= 2."""
+    if not isinstance(window, int) or isinstance(window, bool) or window < 0 or window == 1:
+        raise ValueError(f"window must be 0 (the LSTM, or no memory with recurrent: false) or an integer >= 2 "
+                         f"(the last window inputs through an MLP), got {window!r}")
 
 
 def _layer(i: int, o: int, std: float = math.sqrt(2)) -> nn.Linear:
@@ -130,8 +137,7 @@ class RecurrentNet(nn.Module):
     def __init__(self, in_dim: int, out_dim: int, hidden: int, head_std: float, recurrent: bool = True,
                  encoder_factory=None, input_norm: bool = False, window: int = 0):
         super().__init__()
-        if window == 1 or window < 0:
-            raise ValueError(f"window must be 0 (no window) or an integer >= 2, got {window!r}")
+        check_window(window)
         self.norm = InputNorm(in_dim) if input_norm else None  #: optional input standardisation
         self.window = window  #: K input rows read at once (0: no window)
         enc_in = in_dim * window if window else in_dim

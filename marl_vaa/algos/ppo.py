@@ -42,7 +42,7 @@ import torch.nn.functional as F
 from ..artifacts import restore_rng_state, rng_state
 from ..physics.beam import recovery_fraction
 from .networks import (ACTORS, CRITICS, POOLS, WIND_INPUTS, ActorCritic, RecurrentNet, beta_dist, beta_log_prob,
-                       beta_log_prob_entropy, beta_params, beta_std, per_uav_dim)
+                       beta_log_prob_entropy, beta_params, beta_std, check_window, per_uav_dim)
 
 __all__ = ["WIRINGS", "LR_SCHEDULES", "PPOConfig", "check_schedule", "schedule_value", "RunningNorm", "compute_gae",
            "RecurrentPPO", "RecurrentPolicy", "ActorCritic", "RecurrentNet", "beta_dist"]  # the networks live in .networks, re-exported here
@@ -106,9 +106,7 @@ class PPOConfig:
                              "allowed for the flat ppo_la actor: centralised")
         if not isinstance(self.recurrent, bool):
             raise ValueError(f"recurrent must be true or false, got {self.recurrent!r}")
-        if not isinstance(self.window, int) or isinstance(self.window, bool) or self.window < 0 or self.window == 1:
-            raise ValueError(f"window must be 0 (the LSTM, or no memory with recurrent: false) or an integer >= 2 "
-                             f"(the last window inputs through an MLP), got {self.window!r}")
+        check_window(self.window)
         if self.lr_schedule not in LR_SCHEDULES:
             raise ValueError(f"unknown lr_schedule {self.lr_schedule!r}; allowed: {', '.join(LR_SCHEDULES)}")
         ints = dict(num_envs=1, rollout_steps=1, total_env_steps=1, epochs=1, minibatches=1, bptt_chunk=1, hidden=1,
