@@ -36,11 +36,11 @@ def test_config_errors_name_the_key_and_what_is_allowed():
     assert "wiring" not in BeamGradConfig.keys() and "lr" in BeamGradConfig.keys()
 
 
-def test_a_windowed_actor_trains_and_saves_a_windowed_policy(tmp_path):
-    cfg = _cfg(tmp_path, "run", train={**TINY["train"], "window": 3})
+def test_window_and_action_margin_reach_the_policy_file(tmp_path):
+    cfg = _cfg(tmp_path, "run", train={**TINY["train"], "window": 3, "action_margin": 0.1})
     train_recurrent(cfg, tmp_path / "run", progress=False)
     pol = load_policy(tmp_path / "run" / "policy.pt")
-    assert pol.net.actor.window == 3 and pol.net.ctor_args()["window"] == 3
+    assert pol.net.actor.window == 3 and pol.net.ctor_args()["window"] == 3 and pol.net.action_margin == 0.1
 
 
 @pytest.mark.parametrize("preset", ["paper-8", "realistic-8"])

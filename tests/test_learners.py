@@ -232,6 +232,7 @@ def test_bundled_configs_parse_with_the_old_defaults():
 VARIANTS = [
     ("mappo", {"recurrent": False}),
     ("mappo", {"window": 4}),
+    ("mappo", {"action_margin": 0.1}),
     ("mappo", {"critic": "local"}),
     ("mappo", {"wind_input": "zeros"}),
     ("ppo_la", {"actor": "shared"}),

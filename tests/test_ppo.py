@@ -85,6 +85,16 @@ def test_window_memory_reads_the_last_k_inputs_of_the_episode():
         RecurrentNet(D, 2, 16, head_std=1.0, window=1)
 
 
+def test_action_margin_reaches_exact_zero_and_one_weights():
+    net = ActorCritic("mappo", 4, 6, 30, 8, action_margin=0.25)
+    a = torch.tensor([[[0.05], [0.2], [0.5], [0.95]]])  # [B=1, R=4, A=1]
+    assert torch.allclose(net.to_weights(a), torch.tensor([[0.0, 0.05, 0.5, 1.0]]))
+    plain = ActorCritic("mappo", 4, 6, 30, 8)
+    assert torch.equal(plain.to_weights(a), a.reshape(1, 4))  # no margin: the weight is the action
+    with pytest.raises(ValueError, match=r"action_margin must be a number in \[0, 0.5\]"):
+        PPOConfig(action_margin=0.7).validate()
+
+
 def test_mappo_execution_is_decentralised():
     torch.manual_seed(0)
     B, N, D, S = 3, 8, 10, 60

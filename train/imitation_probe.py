@@ -30,7 +30,7 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from marl_vaa.algos.networks import ActorCritic, beta_params, per_uav_dim  # noqa: E402
+from marl_vaa.algos.networks import ActorCritic, beta_params, margin_weights, per_uav_dim  # noqa: E402
 from marl_vaa.algos.policies import make_policy  # noqa: E402
 from marl_vaa.algos.ppo import RecurrentPolicy  # noqa: E402
 from marl_vaa.config import preset_names  # noqa: E402
@@ -82,7 +82,7 @@ def clone(net: ActorCritic, x: torch.Tensor, starts: torch.Tensor, w: torch.Tens
         idx = torch.randint(0, M, (batch,), generator=g)
         out, _ = net.actor(x[:, idx], net.actor.initial_state(batch, x.device), starts[:, idx])
         a, b = beta_params(out)
-        loss = ((a / (a + b))[..., 0] - w[:, idx]).pow(2).mean()
+        loss = (margin_weights((a / (a + b))[..., 0], net.action_margin) - w[:, idx]).pow(2).mean()
         opt.zero_grad()
         loss.backward()
         torch.nn.utils.clip_grad_norm_(net.actor.parameters(), 1.0)
@@ -99,19 +99,20 @@ def clone(net: ActorCritic, x: torch.Tensor, starts: torch.Tensor, w: torch.Tens
 
 def probe(preset: str, rules: list[str], shared: str | None, envs: int, data_episodes: int, iters: int,
           batch: int, lr: float, episodes: int, hidden: int | None = None, eval_curve: bool = False,
-          obs_norm: bool = False, window: int = 0, log=print) -> dict:
+          obs_norm: bool = False, window: int = 0, action_margin: float = 0.0, log=print) -> dict:
     """Clone each rule into a fresh MAPPO actor and evaluate clone and rule on the same held-out episodes
     (``eval_curve``: the clone also at every tenth of the fit; ``hidden``: the actor's width, default the
     config's; ``obs_norm``: the actor standardises its inputs by the per-feature mean and std of the
     rule's training data, fixed before the fit, as ``train.obs_norm`` does with running statistics;
-    ``window``: the actor's memory is its last ``window`` inputs through an MLP, as ``train.window``)."""
+    ``window``: the actor's memory is its last ``window`` inputs through an MLP, as ``train.window``;
+    ``action_margin``: the weight is the clipped, stretched Beta mean, as ``train.action_margin``)."""
     sets = [f"env.shared={shared}"] if shared else []
     tc = load_train_config(read_config_dir() / f"mappo-{preset}.yaml", sets=sets)
     env_cfg, hidden = tc.env_config(), hidden or tc.ppo_config().hidden
     probe_env = SwarmVectorEnv(env_cfg, num_envs=1, seed=0)
     out = {"preset": preset, "shared": env_cfg.shared, "hidden": hidden, "envs": envs, "data_episodes": data_episodes,
            "iters": iters, "batch": batch, "lr": lr, "episodes": episodes, "eval_seed": EVAL_SEED,
-           "obs_norm": obs_norm, "window": window, "rules": {}}
+           "obs_norm": obs_norm, "window": window, "action_margin": action_margin, "rules": {}}
     for rule in rules:
         t0 = time.perf_counter()
         x, s, w = rule_data(rule, env_cfg, envs, data_episodes)
@@ -119,7 +120,7 @@ def probe(preset: str, rules: list[str], shared: str | None, envs: int, data_epi
         torch.manual_seed(0)
         net = ActorCritic("mappo", env_cfg.n_uavs, probe_env.obs_dim, probe_env.state_dim, hidden,
                           per_uav_dim=per_uav_dim(probe_env.core.feature_names()), obs_norm=obs_norm,
-                          window=window)
+                          window=window, action_margin=action_margin)
         if obs_norm:
             net.actor.norm.update(x)
         d_curve = []
@@ -150,7 +151,8 @@ def markdown(res: dict, command: str) -> str:
     """The probe's table."""
     memory = f"a window of its last {res['window']} inputs" if res.get("window") else "its LSTM"
     lines = [f"`{command}`: preset {res['preset']}, `shared: {res['shared']}`, MAPPO actor of hidden {res['hidden']}"
-             f" (memory: {memory}){' with standardised inputs' if res.get('obs_norm') else ''}, "
+             f" (memory: {memory}){' with standardised inputs' if res.get('obs_norm') else ''}"
+             f"{', action margin ' + str(res['action_margin']) if res.get('action_margin') else ''}, "
              f"trained on {res['envs'] * res['data_episodes']} episodes of the rule (seed {DATA_SEED}) for "
              f"{res['iters']} minibatches of {res['batch']} UAV-episodes; evaluated on {res['episodes']} held-out "
              f"episodes (seed {res['eval_seed']}).", "",
@@ -188,6 +190,8 @@ def main(argv=None) -> None:
                    help="standardise the actor's inputs by the training data's per-feature mean and std (default: off)")
     p.add_argument("--window", type=int, default=0,
                    help="the actor's memory: its last K inputs through an MLP instead of the LSTM (default: 0, the LSTM)")
+    p.add_argument("--action-margin", type=float, default=0.0,
+                   help="weight = clip((1 + 2m) Beta mean - m, 0, 1), as train.action_margin (default: 0)")
     p.add_argument("--lr", type=float, default=3e-3, help="Adam step size (default: 0.003)")
     p.add_argument("--episodes", type=int, default=16, help="held-out evaluation episodes (default: 16)")
     p.add_argument("--threads", type=int, default=1, help="torch threads (default: 1)")
@@ -199,6 +203,8 @@ def main(argv=None) -> None:
             p.error(f"--{k.replace('_', '-')} must be >= 1, got {getattr(a, k)}")
     if a.window == 1 or a.window < 0:
         p.error(f"--window must be 0 (the LSTM) or an integer >= 2, got {a.window}")
+    if not 0.0 <= a.action_margin <= 0.5:
+        p.error(f"--action-margin must be in [0, 0.5], got {a.action_margin}")
     if not (math.isfinite(a.lr) and a.lr > 0):
         p.error(f"--lr must be a finite number > 0, got {a.lr}")
     rules = [r for r in a.rules.split(",") if r]
@@ -210,7 +216,8 @@ def main(argv=None) -> None:
         p.error(f"--rules: unknown or empty {bad or a.rules!r}; allowed: {', '.join(allowed)}")
     torch.set_num_threads(a.threads)
     res = probe(a.preset, rules, a.shared, a.envs, a.data_episodes, a.iters, a.batch, a.lr, a.episodes,
-                hidden=a.hidden, eval_curve=a.eval_curve, obs_norm=a.obs_norm, window=a.window)
+                hidden=a.hidden, eval_curve=a.eval_curve, obs_norm=a.obs_norm, window=a.window,
+                action_margin=a.action_margin)
     command = "python train/imitation_probe.py " + " ".join(argv if argv is not None else sys.argv[1:])
     table = markdown(res, command)
     print(table)

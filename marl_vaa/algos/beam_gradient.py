@@ -35,7 +35,7 @@ import torch
 from ..core import beam_reward
 from ..artifacts import restore_rng_state, rng_state
 from ..physics.beam import recovery_fraction
-from .networks import WIND_INPUTS, ActorCritic, check_window, beta_params, per_uav_dim
+from .networks import WIND_INPUTS, ActorCritic, check_action_margin, check_window, beta_params, per_uav_dim
 
 __all__ = ["BeamGradConfig", "BeamGradient"]
 
@@ -57,6 +57,7 @@ class BeamGradConfig:
     hidden: int = 64  #: width of the actor's encoder and LSTM
     recurrent: bool = True  #: LSTM memory; false: an MLP of the same width
     window: int = 0  #: K >= 2: the memory is the last K inputs read at once by an MLP (in place of the LSTM)
+    action_margin: float = 0.0  #: m: weight = clip((1 + 2m) mean - m, 0, 1) of the Beta mean (as mappo's)
     wind_input: str = "observed"  #: the shared wind estimate in the actor's input: "observed" or "zeros"
     oracle_every: int = 25  #: compute the oracle D every k steps (for beam/recovery_fraction in the logs)
     wiring: str = "mappo"  #: the actor's wiring (fixed: the decentralised MAPPO actor)
@@ -82,6 +83,7 @@ class BeamGradConfig:
         if not isinstance(self.recurrent, bool):
             raise ValueError(f"recurrent must be true or false, got {self.recurrent!r}")
         check_window(self.window)
+        check_action_margin(self.action_margin)
         if self.wind_input not in WIND_INPUTS:
             raise ValueError(f"unknown wind_input {self.wind_input!r}; allowed: {', '.join(WIND_INPUTS)}")
         return self
@@ -102,6 +104,7 @@ class BeamGradient:
         torch.manual_seed(seed)
         self.net = ActorCritic("mappo", env.n_agents, env.obs_dim, env.state_dim, cfg.hidden,
                                recurrent=cfg.recurrent, wind_input=cfg.wind_input, window=cfg.window,
+                               action_margin=cfg.action_margin,
                                per_uav_dim=per_uav_dim(env.core.feature_names())).to(self.device)
         self.opt = torch.optim.Adam(self.net.actor.parameters(), lr=cfg.lr, eps=1e-5, foreach=True)
         self.lr = cfg.lr

@@ -47,8 +47,9 @@ POOLS = ("mean", "attention")  #: swarm summary of the shared actor
 WIND_INPUTS = ("observed", "zeros")  #: the shared wind estimate in the actor's input, as observed or zeroed
 N_WIND = len(WIND_FEATURES)
 
-__all__ = ["ACTORS", "CRITICS", "POOLS", "WIND_INPUTS", "check_window", "InputNorm", "RecurrentNet", "SwarmEncoder", "ActorCritic",
-           "beta_dist", "beta_params", "beta_log_prob", "beta_log_prob_entropy", "beta_std", "per_uav_dim"]
+__all__ = ["ACTORS", "CRITICS", "POOLS", "WIND_INPUTS", "check_action_margin", "check_window", "InputNorm",
+           "RecurrentNet", "SwarmEncoder", "ActorCritic", "beta_dist", "beta_params", "beta_log_prob",
+           "beta_log_prob_entropy", "beta_std", "margin_weights", "per_uav_dim"]
 
 
 def per_uav_dim(feature_names: tuple[str, ...]) -> int:
@@ -62,6 +63,20 @@ def check_window(window) -> None:
     if not isinstance(window, int) or isinstance(window, bool) or window < 0 or window == 1:
         raise ValueError(f"window must be 0 (the LSTM, or no memory with recurrent: false) or an integer >= 2 "
                          f"(the last window inputs through an MLP), got {window!r}")
+
+
+def check_action_margin(margin) -> None:
+    """Raise ValueError unless ``margin`` (of :meth:`ActorCritic.to_weights`, in weight units) is in [0, 0.5]."""
+    if not (isinstance(margin, (int, float)) and not isinstance(margin, bool) and 0.0 <= margin <= 0.5):
+        raise ValueError(f"action_margin must be a number in [0, 0.5] (0: weight = the Beta action), got {margin!r}")
+
+
+def margin_weights(action: torch.Tensor, margin: float) -> torch.Tensor:
+    """Weights in [0, 1] from Beta actions in (0, 1), elementwise: clip((1 + 2 margin) a - margin, 0, 1)
+    (the identity for margin 0). A margin > 0 makes weights of exactly 0 and 1 reachable."""
+    if not margin:
+        return action
+    return (action * (1.0 + 2.0 * margin) - margin).clamp(0.0, 1.0)
 
 
 def _layer(i: int, o: int, std: float = math.sqrt(2)) -> nn.Linear:
@@ -274,10 +289,11 @@ class ActorCritic(nn.Module):
     def __init__(self, wiring: str, n_agents: int, obs_dim: Optional[int], state_dim: int, hidden: int,
                  actor: str = "flat", critic: str = "centralised", recurrent: bool = True, pool: str = "mean",
                  wind_input: str = "observed", per_uav_dim: Optional[int] = None, obs_norm: bool = False,
-                 window: int = 0):
+                 window: int = 0, action_margin: float = 0.0):
         super().__init__()
         self.wiring, self.n_agents, self.obs_dim, self.state_dim = wiring, n_agents, obs_dim, state_dim
-        self.obs_norm, self.window = obs_norm, window
+        check_action_margin(action_margin)
+        self.obs_norm, self.window, self.action_margin = obs_norm, window, float(action_margin)
         self.actor_kind, self.critic_kind, self.pool, self.wind_input = actor, critic, pool, wind_input
         self.per_uav_dim = per_uav_dim
         rows_needed = actor == "shared" or critic == "local" or wind_input != "observed"
@@ -308,7 +324,8 @@ class ActorCritic(nn.Module):
         return {"wiring": self.wiring, "n_agents": self.n_agents, "obs_dim": self.obs_dim, "state_dim": self.state_dim,
                 "hidden": self.actor.hidden, "actor": self.actor_kind, "critic": self.critic_kind,
                 "recurrent": self.actor.recurrent, "pool": self.pool, "wind_input": self.wind_input,
-                "per_uav_dim": self.per_uav_dim, "obs_norm": self.obs_norm, "window": self.window}
+                "per_uav_dim": self.per_uav_dim, "obs_norm": self.obs_norm, "window": self.window,
+                "action_margin": self.action_margin}
 
     def update_input_norms(self, actor_in: torch.Tensor, critic_in: torch.Tensor) -> None:
         """With ``obs_norm``: merge a rollout's actor and critic inputs into their running statistics."""
@@ -347,5 +364,7 @@ class ActorCritic(nn.Module):
         return obs if self.wiring == "mappo" else self.state_rows(state)
 
     def to_weights(self, action: torch.Tensor) -> torch.Tensor:
-        """[B, R, A] actions -> [B, N] weights."""
-        return action.reshape(action.shape[0], self.n_agents)
+        """[B, R, A] Beta actions in (0, 1) -> [B, N] weights in [0, 1]. With ``action_margin`` m > 0 the
+        action is stretched to (-m, 1 + m) and clipped, w = clip((1 + 2m) a - m, 0, 1), so that a weight of
+        exactly 0 or 1 (which max(0, cos) gives about half of the UAVs) is reached with a finite Beta."""
+        return margin_weights(action.reshape(action.shape[0], self.n_agents), self.action_margin)

@@ -42,7 +42,8 @@ import torch.nn.functional as F
 from ..artifacts import restore_rng_state, rng_state
 from ..physics.beam import recovery_fraction
 from .networks import (ACTORS, CRITICS, POOLS, WIND_INPUTS, ActorCritic, RecurrentNet, beta_dist, beta_log_prob,
-                       beta_log_prob_entropy, beta_params, beta_std, check_window, per_uav_dim)
+                       beta_log_prob_entropy, beta_params, beta_std, check_action_margin, check_window,
+                       per_uav_dim)
 
 __all__ = ["WIRINGS", "LR_SCHEDULES", "PPOConfig", "check_schedule", "schedule_value", "RunningNorm", "compute_gae",
            "RecurrentPPO", "RecurrentPolicy", "ActorCritic", "RecurrentNet", "beta_dist"]  # the networks live in .networks, re-exported here
@@ -83,6 +84,8 @@ class PPOConfig:
     recurrent: bool = True  #: LSTM memory; false: an MLP of the same width (no recurrent state)
     #: K >= 2: the memory is the last K inputs of the episode read at once by an MLP (in place of the LSTM); 0: none
     window: int = 0
+    #: m: weight = clip((1 + 2m) a - m, 0, 1) of the Beta action a, so exact 0 and 1 are reachable; 0: weight = a
+    action_margin: float = 0.0
     pool: str = "mean"  #: swarm summary of the shared actor: "mean" or "attention"
     wind_input: str = "observed"  #: the shared wind estimate in the actor's input: "observed" or "zeros"
     obs_norm: bool = False  #: standardise actor and critic inputs by running per-feature statistics
@@ -107,6 +110,7 @@ class PPOConfig:
         if not isinstance(self.recurrent, bool):
             raise ValueError(f"recurrent must be true or false, got {self.recurrent!r}")
         check_window(self.window)
+        check_action_margin(self.action_margin)
         if self.lr_schedule not in LR_SCHEDULES:
             raise ValueError(f"unknown lr_schedule {self.lr_schedule!r}; allowed: {', '.join(LR_SCHEDULES)}")
         ints = dict(num_envs=1, rollout_steps=1, total_env_steps=1, epochs=1, minibatches=1, bptt_chunk=1, hidden=1,
@@ -229,7 +233,8 @@ class RecurrentPPO:
         self.net = ActorCritic(cfg.wiring, env.n_agents, env.obs_dim, env.state_dim, cfg.hidden, actor=cfg.actor,
                                critic=cfg.critic, recurrent=cfg.recurrent, pool=cfg.pool, wind_input=cfg.wind_input,
                                per_uav_dim=per_uav_dim(env.core.feature_names()),
-                               obs_norm=cfg.obs_norm, window=cfg.window).to(self.device)
+                               obs_norm=cfg.obs_norm, window=cfg.window,
+                               action_margin=cfg.action_margin).to(self.device)
         self.value_norm = RunningNorm().to(self.device)
         self.opt = torch.optim.Adam(self.net.parameters(), lr=cfg.lr, eps=1e-5, foreach=True)
         self.lr = cfg.lr
