@@ -35,7 +35,7 @@ import torch
 from ..core import beam_reward
 from ..artifacts import restore_rng_state, rng_state
 from ..physics.beam import recovery_fraction
-from .networks import WIND_INPUTS, ActorCritic, check_action_margin, check_window, beta_params, per_uav_dim
+from .networks import WIND_INPUTS, ActorCritic, beta_params, check_action_margin, check_window, per_uav_dim
 
 __all__ = ["BeamGradConfig", "BeamGradient"]
 

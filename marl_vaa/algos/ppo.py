@@ -82,7 +82,7 @@ class PPOConfig:
     actor: str = "flat"  #: ppo_la only: "flat" (the paper's PPO-LA) or "shared" (one per-UAV head + swarm summary)
     critic: str = "centralised"  #: "centralised" (global state) or "local" (each UAV's own row: IPPO)
     recurrent: bool = True  #: LSTM memory; false: an MLP of the same width (no recurrent state)
-    #: K >= 2: the memory is the last K inputs of the episode read at once by an MLP (in place of the LSTM); 0: none
+    #: K >= 2: the memory is the last K inputs of the episode read at once by an MLP, in place of the LSTM; 0: no window
     window: int = 0
     #: m: weight = clip((1 + 2m) a - m, 0, 1) of the Beta action a, so exact 0 and 1 are reachable; 0: weight = a
     action_margin: float = 0.0
