@@ -51,7 +51,8 @@ def test_probe_table_and_cli_errors(tmp_path, capsys):
                    episodes=1, hidden=8, window=3, obs_norm=True, log=lambda m: None)
     assert "memory: a window of its last 3 inputs) with standardised inputs" in ip.markdown(win, "cmd")
     for argv, msg in ((["--rules", "nope"], "allowed: phase_rule"), (["--iters", "0"], "--iters must be >= 1"),
-                      (["--hidden", "0"], "--hidden must be >= 1"), (["--window", "1"], "--window must be 0")):
+                      (["--hidden", "0"], "--hidden must be >= 1"), (["--window", "1"], "--window must be 0"),
+                      (["--action-margin", "0.7"], "--action-margin must be a number in [0, 0.5]")):
         with pytest.raises(SystemExit):
             ip.main(argv)
         assert msg in capsys.readouterr().err

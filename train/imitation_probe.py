@@ -30,7 +30,8 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from marl_vaa.algos.networks import ActorCritic, beta_params, margin_weights, per_uav_dim  # noqa: E402
+from marl_vaa.algos.networks import (ActorCritic, beta_params, check_action_margin, check_window,  # noqa: E402
+                                     margin_weights, per_uav_dim)
 from marl_vaa.algos.policies import make_policy  # noqa: E402
 from marl_vaa.algos.ppo import RecurrentPolicy  # noqa: E402
 from marl_vaa.config import preset_names  # noqa: E402
@@ -201,10 +202,11 @@ def main(argv=None) -> None:
     for k in ("envs", "data_episodes", "iters", "batch", "episodes", "threads", "hidden"):
         if getattr(a, k) is not None and getattr(a, k) < 1:
             p.error(f"--{k.replace('_', '-')} must be >= 1, got {getattr(a, k)}")
-    if a.window == 1 or a.window < 0:
-        p.error(f"--window must be 0 (the LSTM) or an integer >= 2, got {a.window}")
-    if not 0.0 <= a.action_margin <= 0.5:
-        p.error(f"--action-margin must be in [0, 0.5], got {a.action_margin}")
+    for check, value in ((check_window, a.window), (check_action_margin, a.action_margin)):
+        try:  # the learners' own checks, their messages as the flags' errors
+            check(value)
+        except ValueError as e:
+            p.error("--" + str(e).replace("action_margin", "action-margin", 1))
     if not (math.isfinite(a.lr) and a.lr > 0):
         p.error(f"--lr must be a finite number > 0, got {a.lr}")
     rules = [r for r in a.rules.split(",") if r]
