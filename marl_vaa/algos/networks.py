@@ -293,7 +293,7 @@ class ActorCritic(nn.Module):
         super().__init__()
         self.wiring, self.n_agents, self.obs_dim, self.state_dim = wiring, n_agents, obs_dim, state_dim
         check_action_margin(action_margin)
-        self.obs_norm, self.window, self.action_margin = obs_norm, window, float(action_margin)
+        self.obs_norm, self.action_margin = obs_norm, float(action_margin)
         self.actor_kind, self.critic_kind, self.pool, self.wind_input = actor, critic, pool, wind_input
         self.per_uav_dim = per_uav_dim
         rows_needed = actor == "shared" or critic == "local" or wind_input != "observed"
@@ -324,7 +324,7 @@ class ActorCritic(nn.Module):
         return {"wiring": self.wiring, "n_agents": self.n_agents, "obs_dim": self.obs_dim, "state_dim": self.state_dim,
                 "hidden": self.actor.hidden, "actor": self.actor_kind, "critic": self.critic_kind,
                 "recurrent": self.actor.recurrent, "pool": self.pool, "wind_input": self.wind_input,
-                "per_uav_dim": self.per_uav_dim, "obs_norm": self.obs_norm, "window": self.window,
+                "per_uav_dim": self.per_uav_dim, "obs_norm": self.obs_norm, "window": self.actor.window,
                 "action_margin": self.action_margin}
 
     def update_input_norms(self, actor_in: torch.Tensor, critic_in: torch.Tensor) -> None:
