@@ -30,6 +30,7 @@ PRESET_DIR = bundled_path(PRESETS)
 OBSERVATION_NAMES = ("local", "paper")
 DISPLACEMENT_FRAMES = ("start", "swarm")
 REWARD_NAMES = ("ratio", "db")
+AGENT_REWARD_NAMES = ("shared", "difference")
 ACTION_NAMES = ("continuous", "discrete")
 DOMAIN_NAMES = ("sphere", "upper_hemisphere")
 DTYPE_NAMES = ("float32", "float64")
@@ -67,6 +68,7 @@ class EnvConfig:
     wind_direction_noise: float = 0.0  #: std of the shared wind direction estimate (rad)
     reward: str = "ratio"  #: "ratio" = D_lin / M_lin**w - p0, "db" = D_dB - w M_dB - p0 (w = sidelobe_weight)
     sidelobe_weight: float = 1.0  #: w, the weight of M in the reward (0: D alone; 1: the paper's D / M)
+    agent_reward: str = "shared"  #: each UAV's reward: "shared" (the swarm's r) or "difference" (r - D_dB without that UAV; reward db)
     action_penalty: float = 1.0  #: p0 = action_penalty * mean distance of raw actions outside [0, 1]
     action_mode: str = "continuous"  #: "continuous" Box(0, 1) or "discrete" Discrete(n_levels)
     n_levels: int = 11  #: weight levels of the discrete action mode, w = k / (n_levels - 1)
@@ -102,6 +104,10 @@ class EnvConfig:
         _choice("observation", self.observation, OBSERVATION_NAMES)
         _choice("displacement_frame", self.displacement_frame, DISPLACEMENT_FRAMES)
         _choice("reward", self.reward, REWARD_NAMES)
+        _choice("agent_reward", self.agent_reward, AGENT_REWARD_NAMES)
+        if self.agent_reward == "difference" and self.reward != "db":
+            raise ValueError(f"agent_reward: difference needs reward: db (it subtracts a D in dB), got reward: "
+                             f"{self.reward}; allowed: reward db, or agent_reward shared")
         _choice("action_mode", self.action_mode, ACTION_NAMES)
         _choice("directivity_domain", self.directivity_domain, DOMAIN_NAMES)
         _choice("dtype", self.dtype, DTYPE_NAMES)
@@ -213,8 +219,10 @@ class EnvConfig:
         """This scenario as every evaluation runs it: the continuous action mode (all evaluation
         policies output weights in [0, 1]; a policy trained on discrete levels maps them itself),
         ``sidelobe_weight`` 1 (a weight of M is a training choice: every policy is scored on the same
-        reward, D / M) and ``info_oracle`` as given."""
-        return self.replace(action_mode=EVALUATION_ACTION_MODE, sidelobe_weight=1.0, info_oracle=info_oracle)
+        reward, D / M), ``agent_reward`` shared (per-UAV training signals are not scored) and ``info_oracle``
+        as given."""
+        return self.replace(action_mode=EVALUATION_ACTION_MODE, sidelobe_weight=1.0, agent_reward="shared",
+                            info_oracle=info_oracle)
 
     def to_dict(self) -> dict:
         """Plain-data form (lists for tuples) suitable for YAML/JSON."""

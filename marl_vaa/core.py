@@ -118,6 +118,7 @@ class SwarmCore:
         self._history: list = []  # the last obs_delay_steps + 1 estimate snapshots, oldest first
         self.phases = z(self.B, self.N)
         self.weights = z(self.B, self.N)
+        self.agent_rewards = z(self.B, self.N)  # each UAV's reward of the last step (``agent_reward``)
         self.init_weights = z(self.B, self.N)
         self.init_centroid = z(self.B, 3)
         self.mainlobe = z(self.B, 16 if cfg.mainlobe is None else 1)
@@ -291,6 +292,7 @@ class SwarmCore:
         self.weights = weights
         timing = self.config.beam_timing
         m, at_t = self._measure_instant(self.positions, self.weights, penalty, want_oracle=timing != "decision")
+        start = self.positions
         path, self.last_wind = self._fly_hold(self.wind, self.motion, self.generator)
         self.positions, self._sidelobe_terms = path[:, -1], None
         if timing != "decision":
@@ -301,8 +303,27 @@ class SwarmCore:
         self._update_velocities()
         self._push_estimates(self._draw_estimates(advance=True), None)
         reward = beam_reward(self.config, m.D_lin, m.M_lin) - penalty
+        self.agent_rewards = self._agent_rewards(reward, start, path)
         truncated = self.steps >= self.config.max_cycles
         return reward, truncated
+
+    def _agent_rewards(self, reward: torch.Tensor, start: torch.Tensor, path: torch.Tensor) -> torch.Tensor:
+        """Each UAV's reward [B, N] of the step just scored: ``shared``: the swarm's ``reward`` [B];
+        ``difference``: ``reward`` minus D_dB of the held weights with that UAV's weight set to 0, scored like
+        D (``beam_timing``) over the positions ``start`` [B, N, 3] at t and ``path`` [B, K, N, 3] of the hold
+        (m). The subtracted term does not depend on the UAV's own action, so it is a baseline: each UAV's
+        policy gradient keeps its mean and loses the other UAVs' share of its variance (docs/model.md)."""
+        cfg = self.config
+        if cfg.agent_reward == "shared":
+            return reward.unsqueeze(-1).expand(self.B, self.N)
+        if cfg.beam_timing == "decision":
+            d_out = self.meter.hold_leave_one_out(start.unsqueeze(1), self.phases, self.weights)[:, 0]
+        elif cfg.beam_timing == "end":
+            d_out = self.meter.hold_leave_one_out(path[:, -1:], self.phases, self.weights)[:, 0]
+        else:
+            full = torch.cat([start.unsqueeze(1), path], 1)
+            d_out = hold_mean(self.meter.hold_leave_one_out(full, self.phases, self.weights).transpose(1, 2))
+        return reward.unsqueeze(-1) - 10 * torch.log10(d_out)
 
     def _fly_hold(self, wind, motion, generator) -> tuple[torch.Tensor, torch.Tensor]:
         """Fly the hold interval from the current state with the given wind, motion and generator:

@@ -338,6 +338,52 @@ def test_reward_definition_from_step_info(reward, w):
         assert rew["uav_0"] == pytest.approx(expect, rel=1e-4, abs=1e-4)
 
 
+@pytest.mark.parametrize("timing", ["decision", "interval", "end"])
+@pytest.mark.parametrize("domain", ["sphere", "upper_hemisphere"])
+def test_difference_reward_is_the_reward_minus_d_without_that_uav(timing, domain):
+    cfg = load_env_config("realistic-8", reward="db", agent_reward="difference", beam_timing=timing,
+                          directivity_domain=domain, dtype="float64", **FAST)
+    core = SwarmCore(cfg, n_envs=3, seed=1)
+    core.reset()
+    shared = SwarmCore(cfg.replace(agent_reward="shared"), n_envs=3, seed=1)
+    shared.reset()
+    w = torch.rand(3, 8, generator=torch.Generator().manual_seed(0), dtype=torch.float64)
+    w[0, 1:] = 0.0  # env 0: UAV 0 alone, so without it there is no beam (D floored)
+    r, _ = core.step(w)
+    r_shared, _ = shared.step(w)
+    assert torch.equal(r, r_shared)  # the swarm's reward and the random draws are those of shared
+    assert torch.equal(shared.agent_rewards, r_shared.unsqueeze(-1).expand(3, 8))
+    for i in range(8):  # brute force: the same step flown with UAV i silent, scored on D alone
+        alone = SwarmCore(cfg.replace(agent_reward="shared", sidelobe_weight=0.0), n_envs=3, seed=1)
+        alone.reset()
+        w_out = w.clone()
+        w_out[:, i] = 0.0
+        alone.step(w_out)
+        torch.testing.assert_close(core.agent_rewards[:, i], r - alone.metrics.D_dB, rtol=0, atol=1e-9)
+    assert core.agent_rewards[0, 0] == pytest.approx(float(r[0]) + 30.0)  # 10 log10 of the 1e-3 floor
+
+
+def test_difference_reward_reaches_every_face():
+    kw = dict(preset="realistic-8", reward="db", agent_reward="difference", max_cycles=4, **FAST)
+    env = marl_vaa.parallel_env(**kw)
+    env.reset(seed=3)
+    _, rew, _, _, _ = env.step(const_actions(env, np.linspace(0.1, 1.0, 8)))
+    assert len(set(rew.values())) == 8  # one reward per UAV
+    assert list(rew.values()) == env.core.agent_rewards[0].tolist()
+    vec = SwarmVectorEnv(num_envs=2, seed=3, **kw)
+    _, _, info0 = vec.reset(seed=3)
+    assert info0["agent_rewards"].shape == (2, 8) and not info0["agent_rewards"].any()
+    _, _, reward, _, _, info = vec.step(torch.full((2, 8), 0.5))
+    assert info["agent_rewards"].shape == (2, 8)
+    assert not torch.equal(info["agent_rewards"], reward.unsqueeze(-1).expand(2, 8))
+    with pytest.raises(ValueError, match="agent_reward: difference needs reward: db"):
+        load_env_config("paper-8", reward="ratio", agent_reward="difference")
+    with pytest.raises(ValueError, match="agent_reward"):
+        load_env_config("paper-8", agent_reward="counterfactual")
+    evaluation = load_env_config("realistic-8", reward="db", agent_reward="difference").for_evaluation()
+    assert evaluation.agent_reward == "shared"  # every policy is scored on the swarm's reward
+
+
 def test_core_penalty_exactly_outside_unit_interval():
     cfg = load_env_config("paper-8", action_penalty=2.0, **FAST)
     core = SwarmCore(cfg, n_envs=4, seed=0)

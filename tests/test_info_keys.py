@@ -77,7 +77,7 @@ def test_vector_env_info_keys_stable():
     v = marl_vaa.SwarmVectorEnv(num_envs=3, seed=0, max_cycles=T, info_oracle=False)
     obs, state, info = v.reset(seed=1)
     keys = set(info)
-    assert keys == set(INFO_KEYS) | {"final_obs", "final_state"}
+    assert keys == set(INFO_KEYS) | {"final_obs", "final_state", "agent_rewards"}
     a = torch.full((3, 8), 0.5)
     for t in range(1, 3 * T + 1):
         obs, state, rew, term, trunc, info = v.step(a)
@@ -86,6 +86,7 @@ def test_vector_env_info_keys_stable():
         assert torch.equal(info[TRUNCATION_KEY], trunc & ~term)
         assert bool(trunc.all()) is (t % T == 0)
         assert info["final_obs"].shape == obs.shape and info["final_state"].shape == state.shape
+        assert torch.equal(info["agent_rewards"], rew.unsqueeze(-1).expand(3, 8))  # agent_reward: shared
         if not trunc.any():  # no reset: the final observation is the returned one
             assert torch.equal(info["final_obs"], obs) and torch.equal(info["final_state"], state)
         assert torch.isnan(info["oracle_D_dB"]).all()  # tensors keep the column, NaN without the oracle

@@ -2,6 +2,7 @@
 the wind-input mask, their config errors, old policy files, and a smoke training run of each."""
 
 import copy
+import json
 
 import pytest
 import torch
@@ -308,6 +309,18 @@ def test_ablation_trains_evaluates_tabulates_and_reuses(tmp_path, tiny_train):
         ablation.run_ablation(**{**kw, "env_steps": 40})
     with pytest.raises(ValueError, match="unknown variant"):
         ablation.run_ablation(**{**kw, "variants": ["mappo-lstm"]})
+
+
+def test_ablation_evaluation_cache_predates_later_env_fields():
+    from marl_vaa.config import EnvConfig
+    from marl_vaa.experiments.ablation import _same_key
+
+    key = {"policy": "p.pt", "episodes": 4, "seed": 1, "env": json.loads(json.dumps(EnvConfig().to_dict())),
+           "env_steps": 10}
+    older = {**key, "env": {k: v for k, v in key["env"].items() if k != "agent_reward"}}  # written before the field
+    assert _same_key(key, key) and _same_key(older, key)
+    changed = {**key, "env": {**key["env"], "agent_reward": "difference"}}
+    assert not _same_key(older, changed) and not _same_key({**key, "episodes": 5}, key) and not _same_key(None, key)
 
 
 def test_ablation_cli_errors_are_one_line(capsys):

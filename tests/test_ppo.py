@@ -223,3 +223,33 @@ def test_sidelobe_weight_schedule_sets_the_training_reward():
     ws = [ppo2.update()["sidelobe_weight"] for _ in range(3)]  # 20 env steps per update
     assert ws == [1.0, 0.5, 0.0]
     assert "sidelobe_weight" not in _ppo("mappo").update()
+
+
+def test_difference_reward_trains_one_value_per_uav():
+    env = marl_vaa.SwarmVectorEnv(num_envs=2, seed=0, max_cycles=8, agent_reward="difference", **FAST_ENV)
+    cfg = PPOConfig(wiring="mappo", critic="local", num_envs=2, rollout_steps=10, bptt_chunk=5, epochs=2,
+                    total_env_steps=60, gamma=0.0)
+    ppo = RecurrentPPO(env, cfg, seed=0)
+    seen = []
+    orig = env.step
+
+    def recording_step(a):
+        out = orig(a)
+        seen.append((out[2].clone(), out[5]["agent_rewards"].clone()))
+        return out
+
+    env.step = recording_step
+    s, _ = ppo.rollout()
+    assert s["rewards"].shape == (10, 2, 8)  # [T, B, one critic row per UAV]
+    stored = torch.stack([a for _, a in seen]).float()
+    assert torch.equal(s["rewards"], stored)  # gamma = 0: each UAV learns its own difference reward
+    assert not torch.equal(stored, torch.stack([r for r, _ in seen]).float().unsqueeze(-1).expand_as(stored))
+    st = ppo.update()
+    assert all(torch.isfinite(torch.tensor(v)) for k, v in st.items() if k.startswith("loss/"))
+    swarm = torch.stack([r for r, _ in seen[10:]]).float()  # the update's rollout
+    assert st["reward_mean"] == pytest.approx(float(swarm.mean()), rel=1e-5)  # logged: the swarm's reward
+    for wiring, critic in (("mappo", "centralised"), ("ppo_la", "centralised")):
+        env2 = marl_vaa.SwarmVectorEnv(num_envs=2, seed=0, max_cycles=8, agent_reward="difference", **FAST_ENV)
+        with pytest.raises(ValueError, match="needs one value per UAV: allowed: wiring mappo with critic: local"):
+            RecurrentPPO(env2, PPOConfig(wiring=wiring, critic=critic, num_envs=2, rollout_steps=10, bptt_chunk=5),
+                         seed=0)

@@ -235,6 +235,11 @@ class RecurrentPPO:
                                per_uav_dim=per_uav_dim(env.core.feature_names()),
                                obs_norm=cfg.obs_norm, window=cfg.window,
                                action_margin=cfg.action_margin).to(self.device)
+        self.per_uav_reward = env.core.config.agent_reward == "difference"  # learn each UAV's own reward
+        if self.per_uav_reward and self.net.critic_rows != env.n_agents:
+            raise ValueError(f"agent_reward: difference gives each UAV its own reward, which needs one value per UAV: "
+                             f"allowed: wiring mappo with critic: local; got wiring {cfg.wiring} with critic: "
+                             f"{cfg.critic}")
         self.value_norm = RunningNorm().to(self.device)
         self.opt = torch.optim.Adam(self.net.parameters(), lr=cfg.lr, eps=1e-5, foreach=True)
         self.lr = cfg.lr
@@ -271,7 +276,7 @@ class RecurrentPPO:
             "critic_c": torch.zeros(K, 1, B * C, net.critic.state_size, device=dev),
         }
         stats = {"D_dB": [], "M_dB": [], "static_D_dB": [], "oracle_D_dB": [], "oracle_static_D_dB": [],
-                 "oracle_policy_D_dB": [], "episode_returns": []}
+                 "oracle_policy_D_dB": [], "episode_returns": [], "swarm_reward": []}
         for t in range(T):
             x = net.actor_input(self.obs, self.state)
             xc = net.critic_input(self.obs, self.state)
@@ -292,8 +297,13 @@ class RecurrentPPO:
                 stats["oracle_D_dB"].append(oracle_db.mean())
                 stats["oracle_policy_D_dB"].append(info["D_dB"].mean())
                 stats["oracle_static_D_dB"].append(info["static_D_dB"].mean())
-            reward = reward.to(dev).float().unsqueeze(-1).expand(B, C)  # the shared reward, per critic row
-            self.episode_returns += reward[:, 0]
+            swarm_reward = reward.to(dev).float()
+            self.episode_returns += swarm_reward
+            if self.per_uav_reward:  # each UAV's own reward, one per critic row
+                stats["swarm_reward"].append(swarm_reward.mean())
+                reward = info["agent_rewards"].to(dev).float()
+            else:  # the shared reward, per critic row
+                reward = swarm_reward.unsqueeze(-1).expand(B, C)
             done = (term | trunc).float()
             if bool(trunc.any()):  # time limit: bootstrap from the value of the final state
                 xf = net.critic_input(info["final_obs"].float(), info["final_state"].float())
@@ -438,10 +448,13 @@ class RecurrentPPO:
         storage, stats = self.rollout()
         losses = self.learn(storage)
         self.updates += 1
+        swarm_reward = stats.pop("swarm_reward")
         out = {k: float(torch.stack(v).mean()) for k, v in stats.items() if v and k != "episode_returns"}
         if stats["episode_returns"]:
             out["episodic_return"] = sum(stats["episode_returns"]) / len(stats["episode_returns"])
-        out["reward_mean"] = float(storage["rewards"].mean())
+        # the swarm's reward (with agent_reward: difference the stored rewards are each UAV's own)
+        out["reward_mean"] = float(torch.stack(swarm_reward).mean()) if self.per_uav_reward else float(
+            storage["rewards"].mean())
         if "oracle_D_dB" in out:
             out["recovery_fraction"] = recovery_fraction(out["oracle_policy_D_dB"], out["oracle_static_D_dB"],
                                                          out["oracle_D_dB"])

@@ -22,7 +22,8 @@ from .threads import DEFAULT_THREADS, check_threads, scoped_threads
 class SwarmParallelEnv(ParallelEnv):
     """N UAV agents ``uav_0..uav_{N-1}``, each choosing its own excitation weight in [0, 1].
 
-    All agents share the reward. ``state()`` gives the global state for a centralised critic.
+    All agents share the swarm's reward (``agent_reward: shared``, the default), or each gets its difference
+    reward (``agent_reward: difference``: the swarm's reward minus D_dB without that UAV). ``state()`` gives the global state for a centralised critic.
     Build it with ``marl_vaa.parallel_env(preset="paper-8", **overrides)``. ``num_threads``: torch
     intra-op threads while it resets and steps (1; None leaves torch's setting; see envs.threads).
     """
@@ -87,12 +88,12 @@ class SwarmParallelEnv(ParallelEnv):
         values = [agent_action(a, actions[a], self.config.action_mode, self.config.n_levels)
                   for a in self.possible_agents]
         act = torch.tensor([values], dtype=self.core.dtype, device=self.core.device)
-        reward, truncated = self.core.step(act)
-        r = float(reward[0])
+        _, truncated = self.core.step(act)
+        r = self.core.agent_rewards[0].tolist()  # the swarm's reward, or each UAV's (EnvConfig.agent_reward)
         trunc = bool(truncated[0])
         info = metrics_info(self.core, truncated=trunc)  # same keys every step; True here only at the limit
         obs = self._obs()
-        rewards = {a: r for a in self.agents}
+        rewards = {a: r[i] for i, a in enumerate(self.agents)}
         terminations = {a: False for a in self.agents}
         truncations = {a: trunc for a in self.agents}
         infos = {a: dict(info) for a in self.agents}

@@ -3,7 +3,8 @@
 ``SwarmVectorEnv(config, num_envs)`` wraps one SwarmCore. ``step(weights [B, N])`` returns
 observations [B, N, obs_dim], global states [B, state_dim], the shared reward [B], terminated and
 truncated [B] (bool) and an info dict of tensors with the keys of ``marl_vaa.envs.info.INFO_KEYS``
-plus ``final_obs`` / ``final_state``, the same keys at reset and on every step. Envs that finish are
+plus ``final_obs`` / ``final_state`` and ``agent_rewards`` [B, N] (each UAV's reward of the step,
+``EnvConfig.agent_reward``; zeros at reset), the same keys at reset and on every step. Envs that finish are
 reset at once; their last observation and state are in ``info["final_obs"]`` / ``info["final_state"]``
 (rows where ``truncated``; other rows equal the returned obs and state), so a learner can bootstrap
 the value at a time-limit truncation.
@@ -56,6 +57,7 @@ class SwarmVectorEnv:
         state = self.core.state(obs)
         info = metrics_info_batch(self.core, torch.zeros(self.num_envs, dtype=torch.bool, device=self.device))
         info["final_obs"], info["final_state"] = obs.clone(), state.clone()
+        info["agent_rewards"] = torch.zeros(self.num_envs, self.n_agents, device=self.device, dtype=self.core.dtype)
         return obs, state, info
 
     def step(self, actions: torch.Tensor):
@@ -68,6 +70,7 @@ class SwarmVectorEnv:
         reward, truncated = self.core.step(batch_actions(actions, (self.num_envs, self.n_agents)))
         terminated = torch.zeros_like(truncated)
         info = metrics_info_batch(self.core, truncated & ~terminated)
+        info["agent_rewards"] = self.core.agent_rewards  # [B, N]: each UAV's reward (EnvConfig.agent_reward)
         obs = self.core.observe()
         state = self.core.state(obs)
         info["final_obs"], info["final_state"] = obs, state

@@ -16,6 +16,7 @@ run from its checkpoint, and refuses a finished run trained with another config.
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import re
 import shlex
@@ -25,6 +26,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Optional
 
+from ..config import EnvConfig
 from ..evaluate import EVAL_SEED, evaluate_policy, mean_ci, resolve_policy
 from ..runio import atomic_write_text, read_progress, write_json
 from ..train import load_train_config, read_config_dir, train
@@ -52,6 +54,8 @@ VARIANTS: dict[str, Variant] = {v.name: v for v in (
     Variant("mappo-noisy-wind", "mappo", ("env.wind_speed_noise=5.0", "env.wind_direction_noise=1.5"),
             "wind information: 5 m/s / 1.5 rad white noise on the shared wind estimate (training and evaluation)"),
     Variant("ippo", "mappo", ("train.critic=local",), "credit assignment: local critic over the UAV's own row (IPPO)"),
+    Variant("ippo-difference", "mappo", ("train.critic=local", "env.agent_reward=difference"),
+            "credit assignment: IPPO learning each UAV's difference reward (the reward minus D without that UAV)"),
     Variant("mappo-phasor", "mappo", ("env.shared=phasor",), "sharing: the swarm's mean phasor besides the centroid"),
     Variant("mappo-d-reward", "mappo", ("env.sidelobe_weight=0.0",),
             "objective: trained on D alone (sidelobe_weight 0), scored on the same D / M reward"),
@@ -118,14 +122,22 @@ def ensure_run(tc, log: Callable[[str], None] = print, trainer: Trainer = train)
     return Path(path)
 
 
+def _same_key(cached: Optional[dict], key: dict) -> bool:
+    """Whether a cached evaluation's key is ``key``; an env field the cached key lacks (added to EnvConfig after
+    it was written) matches its default."""
+    if not isinstance(cached, dict) or set(cached) != set(key):
+        return False
+    default = json.loads(json.dumps(EnvConfig().to_dict(), default=str))
+    env = {**{k: v for k, v in default.items() if k not in cached.get("env", {})}, **cached.get("env", {})}
+    return {**cached, "env": env} == key
+
+
 def _evaluate_cached(name: str, policy_spec, env_cfg, episodes: int, path: Path, log, evaluate) -> dict:
     key = {"policy": str(policy_spec), "episodes": episodes, "seed": EVAL_SEED, "env": env_cfg.to_dict(),
            "env_steps": run_meta(Path(policy_spec).parent).get("env_steps") if str(policy_spec).endswith(".pt") else None}
     if path.is_file():
-        import json
-
         cached = json.loads(path.read_text())
-        if cached.get("key") == json.loads(json.dumps(key, default=str)):
+        if _same_key(cached.get("key"), json.loads(json.dumps(key, default=str))):
             return cached["summary"]
     t0 = time.perf_counter()
     summary = evaluate(resolve_policy(str(policy_spec)), env_config=env_cfg, episodes=episodes,

@@ -13,7 +13,7 @@ from ..config import load_env_config
 from ..core import SwarmCore
 from ..physics import GridSampler, directivity, make_sampler, max_sidelobe_level
 from ..runio import write_json
-from .cells import digest, read_cached
+from .cells import digest, env_key, read_cached
 from .spec import Experiment
 
 # the values the paper reports for its initial calibrated swarms, by swarm size (dB)
@@ -22,7 +22,7 @@ PAPER_REPORTED = {8: {"D_dB": 8.25, "M_dB": -1.07}, 16: {"D_dB": 15.0, "M_dB": -
 
 def _locate(exp: Experiment, preset: str, out: Path):
     cfg = load_env_config(preset, dtype="float64", info_oracle=False)
-    key = {"env": cfg.to_dict(), "swarms": exp.paper_swarms, "seed": exp.paper_seed, "refined": exp.refined().describe(),
+    key = {"env": env_key(cfg), "swarms": exp.paper_swarms, "seed": exp.paper_seed, "refined": exp.refined().describe(),
            "version": 2}
     return cfg, key, Path(out) / "cells" / "paper_values" / f"{preset}-{digest(key)}.json"
 

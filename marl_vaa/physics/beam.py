@@ -22,7 +22,7 @@ from .fused import KERNEL_NAMES, sidelobe_max
 from .oracle import amplitude_oracle
 from .sidelobes import inside_mainlobe
 
-__all__ = ["D_FLOOR", "BeamMeter", "SidelobeTerms", "BeamTerms", "bs_direction", "phase_offsets", "coherent_power",
+__all__ = ["D_FLOOR", "BeamMeter", "SidelobeTerms", "BeamTerms", "bs_direction", "phase_offsets", "coherent_power", "leave_one_out_directivity",
            "oracle_weights", "recovery_fraction", "MIN_GAP_DB", "hold_mean", "sidelobe_points"]
 
 D_FLOOR = 1e-3  #: linear directivity floor (-30 dB) so that an all-zero weight vector stays finite
@@ -48,6 +48,21 @@ def phase_offsets(positions: torch.Tensor, phases: torch.Tensor, bs: torch.Tenso
 def coherent_power(weights: torch.Tensor, delta: torch.Tensor) -> torch.Tensor:
     """|sum_i w_i exp(j delta_i)|^2 [...] for weights and phase offsets (rad) [..., N]."""
     return (weights * torch.cos(delta)).sum(-1) ** 2 + (weights * torch.sin(delta)).sum(-1) ** 2
+
+
+def leave_one_out_directivity(weights: torch.Tensor, delta: torch.Tensor, Q: torch.Tensor) -> torch.Tensor:
+    """Linear sphere D [..., N] of ``weights`` [..., N] with element i's weight set to 0, for every i (no floor).
+
+    ``delta`` [..., N]: phase offsets at the BS (rad); ``Q`` [..., N, N]: the coupling matrix
+    (:meth:`BeamMeter.coupling`). Closed form from the full sums: |S - z_i|^2 / (w'Qw - 2 w_i (Qw)_i +
+    w_i^2 Q_ii), z_i = w_i exp(j delta_i), S = sum z; 0 where the remaining weights are all 0.
+    """
+    zr, zi = weights * torch.cos(delta), weights * torch.sin(delta)
+    sr, si = zr.sum(-1, keepdim=True), zi.sum(-1, keepdim=True)
+    p0 = (sr - zr) ** 2 + (si - zi) ** 2
+    qw = (Q @ weights.unsqueeze(-1)).squeeze(-1)
+    denom = (qw * weights).sum(-1, keepdim=True) - 2 * weights * qw + weights ** 2 * torch.diagonal(Q, dim1=-2, dim2=-1)
+    return torch.where(denom > 1e-12, p0 / denom.clamp_min(1e-30), torch.zeros_like(p0))
 
 
 def oracle_weights(positions: torch.Tensor, phases: torch.Tensor, bs: torch.Tensor,
@@ -275,6 +290,24 @@ class BeamMeter:
                 d = self.directivity(rel, u0, ph, w, p0)
             out.append(d.clamp_min(D_FLOOR).reshape(B, K))
         return out
+
+    def hold_leave_one_out(self, path: torch.Tensor, phases: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:
+        """Linear D [B, K, N] (floored at D_FLOOR) at the positions ``path`` [B, K, N, 3] (m) of ``weights``
+        [B, N] with UAV i's weight set to 0, for every UAV i (the swarm's beam without UAV i)."""
+        B, K, N, _ = path.shape
+        flat = path.reshape(B * K, N, 3)
+        ph = phases.unsqueeze(1).expand(B, K, N).reshape(B * K, N)
+        w = weights.unsqueeze(1).expand(B, K, N).reshape(B * K, N)
+        rel, u0, _ = self.geometry(flat)
+        delta = self.delta(rel, u0, ph)
+        if self.domain == "sphere":
+            d = leave_one_out_directivity(w, delta, self.coupling(rel, ph))
+        else:  # no closed form: N weight vectors through the general directivity
+            w_out = w.unsqueeze(1) * (1.0 - torch.eye(N, dtype=w.dtype, device=w.device))  # [B K, N (out), N]
+            rep = lambda x: x.unsqueeze(1).expand(B * K, N, *x.shape[1:]).reshape(B * K * N, *x.shape[1:])
+            d = self.directivity(rep(rel), rep(u0), rep(ph), w_out.reshape(B * K * N, N), None).reshape(B * K, N)
+            d = torch.where(w_out.sum(-1) > 0, d, torch.zeros_like(d))  # no weight left: no beam (0/0)
+        return d.clamp_min(D_FLOOR).reshape(B, K, N)
 
     def hold_sidelobes(self, path: torch.Tensor, phases: torch.Tensor, weights: torch.Tensor,
                        mainlobe: torch.Tensor, keep_terms: bool = False):
