@@ -48,6 +48,12 @@ def test_parallel_api_test_mixed_motion_swarm_frame():
                                             observe_velocity=True, **FAST), num_cycles=30)
 
 
+def test_parallel_and_aec_api_tests_with_difference_rewards():
+    kw = dict(max_cycles=10, reward="db", agent_reward="difference", **FAST)
+    parallel_api_test(marl_vaa.parallel_env(**kw), num_cycles=30)
+    api_test(marl_vaa.env(**kw), num_cycles=30)
+
+
 def test_parallel_api_test_discrete_paper_obs():
     env = marl_vaa.parallel_env(max_cycles=8, action_mode="discrete", observation="paper", agent_id=True, **FAST)
     parallel_api_test(env, num_cycles=20)
