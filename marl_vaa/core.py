@@ -316,13 +316,9 @@ class SwarmCore:
         cfg = self.config
         if cfg.agent_reward == "shared":
             return reward.unsqueeze(-1).expand(self.B, self.N)
-        if cfg.beam_timing == "decision":
-            d_out = self.meter.hold_leave_one_out(start.unsqueeze(1), self.phases, self.weights)[:, 0]
-        elif cfg.beam_timing == "end":
-            d_out = self.meter.hold_leave_one_out(path[:, -1:], self.phases, self.weights)[:, 0]
-        else:
-            full = torch.cat([start.unsqueeze(1), path], 1)
-            d_out = hold_mean(self.meter.hold_leave_one_out(full, self.phases, self.weights).transpose(1, 2))
+        points = {"decision": start.unsqueeze(1), "end": path[:, -1:]}.get(cfg.beam_timing)
+        points = torch.cat([start.unsqueeze(1), path], 1) if points is None else points  # interval: t, then the hold
+        d_out = hold_mean(self.meter.hold_leave_one_out(points, self.phases, self.weights).transpose(1, 2))
         return reward.unsqueeze(-1) - 10 * torch.log10(d_out)
 
     def _fly_hold(self, wind, motion, generator) -> tuple[torch.Tensor, torch.Tensor]:

@@ -23,7 +23,8 @@ class SwarmParallelEnv(ParallelEnv):
     """N UAV agents ``uav_0..uav_{N-1}``, each choosing its own excitation weight in [0, 1].
 
     All agents share the swarm's reward (``agent_reward: shared``, the default), or each gets its difference
-    reward (``agent_reward: difference``: the swarm's reward minus D_dB without that UAV). ``state()`` gives the global state for a centralised critic.
+    reward (``agent_reward: difference``: the swarm's reward minus D_dB without that UAV). ``state()`` gives the
+    global state for a centralised critic.
     Build it with ``marl_vaa.parallel_env(preset="paper-8", **overrides)``. ``num_threads``: torch
     intra-op threads while it resets and steps (1; None leaves torch's setting; see envs.threads).
     """

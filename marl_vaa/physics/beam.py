@@ -22,8 +22,8 @@ from .fused import KERNEL_NAMES, sidelobe_max
 from .oracle import amplitude_oracle
 from .sidelobes import inside_mainlobe
 
-__all__ = ["D_FLOOR", "BeamMeter", "SidelobeTerms", "BeamTerms", "bs_direction", "phase_offsets", "coherent_power", "leave_one_out_directivity",
-           "oracle_weights", "recovery_fraction", "MIN_GAP_DB", "hold_mean", "sidelobe_points"]
+__all__ = ["D_FLOOR", "BeamMeter", "SidelobeTerms", "BeamTerms", "bs_direction", "phase_offsets", "coherent_power",
+           "leave_one_out_directivity", "oracle_weights", "recovery_fraction", "MIN_GAP_DB", "hold_mean", "sidelobe_points"]
 
 D_FLOOR = 1e-3  #: linear directivity floor (-30 dB) so that an all-zero weight vector stays finite
 MIN_GAP_DB = 0.1  #: recovery fraction is undefined where the oracle gains less than this (dB) over static
@@ -266,13 +266,18 @@ class BeamMeter:
         m_lin = self.sidelobe_ratio(rel, u0, phases, weights, p0, mainlobe, terms)
         return Beam(D_lin=d_lin, M_lin=m_lin, p0=p0), d_static
 
+    def _hold_points(self, path: torch.Tensor, phases: torch.Tensor):
+        """The K points of ``path`` [B, K, N, 3] (m) as B * K rows: (centroid-relative positions [B K, N, 3],
+        BS directions [B K, 3], phases [B K, N] (rad))."""
+        B, K, N, _ = path.shape
+        rel, u0, _ = self.geometry(path.reshape(B * K, N, 3))
+        return rel, u0, phases.unsqueeze(1).expand(B, K, N).reshape(B * K, N)
+
     def hold_directivity(self, path: torch.Tensor, phases: torch.Tensor, *weights: torch.Tensor) -> list:
         """Linear D [B, K] (floored at D_FLOOR) of each weight vector [B, N] held over positions ``path``
         [B, K, N, 3] (m), one coupling matrix per point shared by all of them."""
         B, K, N, _ = path.shape
-        flat = path.reshape(B * K, N, 3)
-        ph = phases.unsqueeze(1).expand(B, K, N).reshape(B * K, N)
-        rel, u0, _ = self.geometry(flat)
+        rel, u0, ph = self._hold_points(path, phases)
         delta = self.delta(rel, u0, ph)
         out = []
         if self.domain == "sphere":
@@ -295,10 +300,8 @@ class BeamMeter:
         """Linear D [B, K, N] (floored at D_FLOOR) at the positions ``path`` [B, K, N, 3] (m) of ``weights``
         [B, N] with UAV i's weight set to 0, for every UAV i (the swarm's beam without UAV i)."""
         B, K, N, _ = path.shape
-        flat = path.reshape(B * K, N, 3)
-        ph = phases.unsqueeze(1).expand(B, K, N).reshape(B * K, N)
+        rel, u0, ph = self._hold_points(path, phases)
         w = weights.unsqueeze(1).expand(B, K, N).reshape(B * K, N)
-        rel, u0, _ = self.geometry(flat)
         delta = self.delta(rel, u0, ph)
         if self.domain == "sphere":
             d = leave_one_out_directivity(w, delta, self.coupling(rel, ph))
@@ -314,11 +317,9 @@ class BeamMeter:
         """Linear M [B, K] of ``weights`` [B, N] held over positions ``path`` [B, K, N, 3] (m); with
         ``keep_terms`` also the :class:`SidelobeTerms` of the points (flattened to B * K rows)."""
         B, K, N, _ = path.shape
-        flat = path.reshape(B * K, N, 3)
-        ph = phases.unsqueeze(1).expand(B, K, N).reshape(B * K, N)
+        rel, u0, ph = self._hold_points(path, phases)
         w = weights.unsqueeze(1).expand(B, K, N).reshape(B * K, N)
         ml = mainlobe.unsqueeze(1).expand(B, K, mainlobe.shape[-1]).reshape(B * K, -1)
-        rel, u0, _ = self.geometry(flat)
         p0 = coherent_power(w, self.delta(rel, u0, ph))
         terms = self.sidelobe_terms(rel, u0, ph, ml) if keep_terms else None
         m = self.sidelobe_ratio(rel, u0, ph, w, p0, ml, terms).reshape(B, K)
