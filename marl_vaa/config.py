@@ -83,6 +83,7 @@ class EnvConfig:
     sidelobe_substeps: Optional[int] = None  #: M at t and at this many of the K sub-steps (null: all K)
     obs_delay_steps: int = 0  #: the observation a UAV acts on is this many steps old
     observe_velocity: bool = False  #: add the UAV's own velocity estimate (m/s) to its local observation
+    observe_filter: bool = False  #: add the UAV's Kalman-filtered expected phasor over the hold (kalman_rule's input)
     displacement_frame: str = "start"  #: "start": dx (m) from the start, v (m/s) as estimated; "swarm": both minus the swarm mean
     velocity_noise: float = 0.0  #: std of each UAV's own velocity estimate, white (m/s)
     position_bias_sigma: float = 0.0  #: std of each UAV's Gauss-Markov position-estimate bias (m)
@@ -176,8 +177,9 @@ class EnvConfig:
         _integer("obs_delay_steps", self.obs_delay_steps, 0)
         if self.consensus_rounds is not None:
             _integer("consensus_rounds", self.consensus_rounds, 0, "null (the exact mean) or ")
-        if not isinstance(self.observe_velocity, bool):
-            raise ValueError(f"observe_velocity must be true or false, got {self.observe_velocity!r}")
+        for name in ("observe_velocity", "observe_filter"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{name} must be true or false, got {getattr(self, name)!r}")
         if self.displacement_frame == "swarm" and self.observation == "paper" and not self.observe_velocity:
             raise ValueError("displacement_frame: swarm changes the displacement and velocity columns; observation: "
                              "paper has neither (its x, y, z stay absolute): use observation: local or observe_velocity: true")

@@ -24,6 +24,7 @@ from typing import Optional
 import torch
 
 from .config import EnvConfig
+from .estimation import DEFAULT_ACCEL_PSD, SwarmTracker, expected_phasor
 from .motion import deploy_swarm, make_motion, separation_violations
 from .physics import mainlobe_radius, make_sampler, steering_phases
 from .physics.array import wavenumber
@@ -36,10 +37,11 @@ from .wind import make_wind
 LOCAL_FEATURES = ("dx", "dy", "dz", "altitude", "weight", "cos_delta", "sin_delta")
 VELOCITY_FEATURES = ("vx", "vy", "vz")  #: with observe_velocity: the UAV's own velocity estimate (m/s)
 PHASOR_FEATURES = ("cos_psi", "sin_psi", "phasor_magnitude")  #: with shared="phasor"
+FILTER_FEATURES = ("kf_re", "kf_im")  #: with observe_filter: the filtered expected phasor over the hold
 WIND_FEATURES = ("wind_speed", "cos_wind_dir", "sin_wind_dir")
 PAPER_FEATURES = ("x", "y", "z", "weight")
 __all__ = ["SwarmCore", "BeamMetrics", "beam_reward", "D_FLOOR", "LOCAL_FEATURES", "VELOCITY_FEATURES", "PHASOR_FEATURES",
-           "WIND_FEATURES", "PAPER_FEATURES"]
+           "FILTER_FEATURES", "WIND_FEATURES", "PAPER_FEATURES"]
 
 
 @dataclass
@@ -128,6 +130,9 @@ class SwarmCore:
         self.metrics: Optional[BeamMetrics] = None
         self._warned_disconnected = False
         self._sidelobe_terms = None  # the SidelobeTerms of the current positions, if the last step computed it
+        # observe_filter: each UAV's filters over its estimates, and the features they give (updated with them)
+        self.tracker = SwarmTracker(*self.tracker_params()) if cfg.observe_filter else None
+        self._filter_features = z(self.B, self.N, len(FILTER_FEATURES))
 
     def __getstate__(self) -> dict:
         """Picklable state (the generator is stored as its state): checkpoints hold the whole core."""
@@ -204,6 +209,50 @@ class SwarmCore:
         K = cfg.beam_substeps
         return torch.arange(0, K + 1, **kw) * (cfg.dt / K)
 
+    def hold_horizons(self) -> torch.Tensor:
+        """Seconds [K] from the instant of the estimates the UAVs act on to each point where the coming step
+        scores the beam: :meth:`hold_offsets` plus the observation delay."""
+        return self.hold_offsets() + self.config.obs_delay_steps * self.config.dt
+
+    def hold_point_weights(self) -> torch.Tensor:
+        """Weights [K] (sum 1, float64) of those points in the step's score: the trapezoid rule over the K + 1
+        points of ``beam_timing: interval`` (physics.beam.hold_mean), 1 for a single point."""
+        n = self.hold_offsets().shape[0]
+        a = torch.ones(n, device=self.device, dtype=torch.float64)
+        if n > 1:
+            a[0] = a[-1] = 0.5
+        return a / a.sum()
+
+    def tracker_params(self, q: Optional[float] = None) -> tuple[float, float, float, float, float]:
+        """(q, sigma_w, sigma_v, sigma_b, dt): the :class:`~marl_vaa.estimation.SwarmTracker` of this receiver
+        (noise from the config: m, m/s, m; dt in s); ``q`` (m^2/s^3) None: the motion model's
+        DEFAULT_ACCEL_PSD (0.05 for a model it does not list)."""
+        cfg = self.config
+        q = DEFAULT_ACCEL_PSD.get(cfg.motion, 0.05) if q is None else float(q)
+        return (q, float(cfg.position_noise), float(cfg.velocity_noise), float(cfg.position_bias_sigma),
+                float(cfg.dt))
+
+    def _track(self, mask: Optional[torch.Tensor]) -> None:
+        """observe_filter: advance each UAV's filters with the estimates just pushed (``mask`` [B] bool: start
+        those envs' filters instead, the others unchanged; None: a step of every env) and recompute the
+        filter features (:meth:`filter_features`)."""
+        if self.tracker is None:
+            return
+        if mask is None:
+            self.tracker.update(self.estimates, self._velocity_estimates,
+                                torch.zeros(self.B, dtype=torch.bool, device=self.device))
+        else:
+            self.tracker.start(self.estimates, self._velocity_estimates, mask)
+        mu, var = self.tracker.phase_moments(self.phases, self.bs, self.config.wavelength, self.hold_horizons())
+        self._filter_features = expected_phasor(mu, var, self.hold_point_weights()).to(self.dtype)
+
+    def filter_features(self) -> torch.Tensor:
+        """[B, N, 2] (linear): sum_k a_k E[exp(j delta_i(tau_k))], each UAV's expected phasor of its own phase
+        error at the points where the coming step scores the beam, from its constant-velocity Kalman filters
+        over its own estimates and the shared phase centre (docs/model.md, "Filtered phase"); ``kalman_rule``
+        is max(0, real part). Zeros unless ``observe_filter``."""
+        return self._filter_features
+
     def peek_hold_positions(self) -> torch.Tensor:
         """True positions (m) [B, K, N, 3] at the hold's sub-step points t + k dt / K (k = 1..K) of the coming
         step, WITHOUT advancing the core (the step then flies exactly these positions). For decision timing
@@ -253,6 +302,7 @@ class SwarmCore:
         self._update_velocities()
         self._reset_biases(mask)
         self._push_estimates(self._draw_estimates(advance=False), mask)
+        self._track(mask)
         m, _ = self._measure_instant(self.positions, self.weights, self.action_penalty(None))
         self.metrics = m if self.metrics is None else _merge_metrics(self.metrics, m, mask)
 
@@ -302,6 +352,7 @@ class SwarmCore:
         self.steps = self.steps + 1
         self._update_velocities()
         self._push_estimates(self._draw_estimates(advance=True), None)
+        self._track(None)
         reward = beam_reward(self.config, m.D_lin, m.M_lin) - penalty
         self.agent_rewards = self._agent_rewards(reward, start, path)
         truncated = self.steps >= self.config.max_cycles
@@ -536,6 +587,8 @@ class SwarmCore:
         if cfg.observe_velocity:
             v = self._velocity_estimates
             parts.append(v - v.mean(1, keepdim=True) if cfg.displacement_frame == "swarm" else v)
+        if cfg.observe_filter:
+            parts.append(self._filter_features)
         if cfg.shared == "phasor":
             parts.append(self.shared_phasor())
         obs = torch.cat(parts + [wind], -1)
@@ -549,6 +602,7 @@ class SwarmCore:
         cfg = self.config
         names = PAPER_FEATURES if cfg.observation == "paper" else LOCAL_FEATURES
         names += VELOCITY_FEATURES if cfg.observe_velocity else ()
+        names += FILTER_FEATURES if cfg.observe_filter else ()
         names += PHASOR_FEATURES if cfg.shared == "phasor" else ()
         return names + WIND_FEATURES + (tuple(f"id_{i}" for i in range(self.N)) if cfg.agent_id else ())
 
@@ -556,6 +610,7 @@ class SwarmCore:
         cfg = self.config
         base = len(PAPER_FEATURES) if cfg.observation == "paper" else len(LOCAL_FEATURES)
         return (base + (len(VELOCITY_FEATURES) if cfg.observe_velocity else 0)
+                + (len(FILTER_FEATURES) if cfg.observe_filter else 0)
                 + (len(PHASOR_FEATURES) if cfg.shared == "phasor" else 0))
 
     @property

@@ -54,6 +54,12 @@ def test_parallel_and_aec_api_tests_with_difference_rewards():
     api_test(marl_vaa.env(**kw), num_cycles=30)
 
 
+def test_parallel_and_aec_api_tests_with_filter_features():
+    kw = dict(max_cycles=10, observe_filter=True, position_noise=0.02, velocity_noise=0.05, **FAST)
+    parallel_api_test(marl_vaa.parallel_env(**kw), num_cycles=30)
+    api_test(marl_vaa.env(**kw), num_cycles=30)
+
+
 def test_parallel_api_test_discrete_paper_obs():
     env = marl_vaa.parallel_env(max_cycles=8, action_mode="discrete", observation="paper", agent_id=True, **FAST)
     parallel_api_test(env, num_cycles=20)

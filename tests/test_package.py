@@ -127,8 +127,8 @@ def test_no_private_names_imported_across_modules():
 #: the layers, bottom first (docs/architecture.md): a module imports only from its own layer or below.
 #: A module not listed here (a new one) is only checked for cycles until it is given a layer.
 LAYERS = [
-    ("marl_vaa.physics", "marl_vaa.wind", "marl_vaa.motion", "marl_vaa.yaml_input", "marl_vaa.resources",
-     "marl_vaa.runio"),
+    ("marl_vaa.physics", "marl_vaa.estimation", "marl_vaa.wind", "marl_vaa.motion", "marl_vaa.yaml_input",
+     "marl_vaa.resources", "marl_vaa.runio"),
     ("marl_vaa.config",),
     ("marl_vaa.core",),
     ("marl_vaa.envs",),

@@ -24,16 +24,12 @@ from typing import Optional
 
 import torch
 
-from ..estimation import constant_velocity, kalman_predict, kalman_update, predict_position
+from ..estimation import DEFAULT_ACCEL_PSD, SwarmTracker, predicted_phase_errors  # noqa: F401  (re-exported)
 from .policies import Policy
 
 __all__ = ["consensus_weights", "expected_cos_weights", "predicted_phase_errors", "hold_horizons",
            "hold_point_weights", "ConsensusRulePolicy",
            "VelocityRulePolicy", "KalmanRulePolicy", "KalmanConsensusRulePolicy", "DEFAULT_ACCEL_PSD"]
-
-#: acceleration noise spectral density q (m^2/s^3) of the constant-velocity model, per motion model
-DEFAULT_ACCEL_PSD = {"hold": 1.5e-3, "drift": 1e-4, "mixed": 1.5e-3}  # mixed: the larger (hold's)
-
 
 # ---------------------------------------------------------------------- pure functions
 def consensus_weights(delta: torch.Tensor, psi: torch.Tensor) -> torch.Tensor:
@@ -55,34 +51,17 @@ def expected_cos_weights(mu: torch.Tensor, var: torch.Tensor, psi: Optional[torc
     return torch.einsum("...kn,k->...n", e, point_weights.to(e.dtype)).clamp_min(0.0)
 
 
-def predicted_phase_errors(phases: torch.Tensor, positions: torch.Tensor, centroid: torch.Tensor,
-                           bs: torch.Tensor, wavelength: float) -> tuple[torch.Tensor, torch.Tensor]:
-    """delta_i = phase_i + k (r_i - c) . u0(c) and u0(c) for predicted positions.
-
-    phases [B, N] rad, positions [B, K, N, 3] m, centroid [B, K, 3] m (the phase centre), bs [3] m
-    -> (delta [B, K, N] rad, u0 [B, K, 3] unit vectors from c toward the base station)."""
-    d = bs - centroid
-    u0 = d / d.norm(dim=-1, keepdim=True)
-    k = 2 * math.pi / wavelength
-    delta = phases.unsqueeze(1) + k * torch.einsum("bknc,bkc->bkn", positions - centroid.unsqueeze(2), u0)
-    return delta, u0
-
-
 # ---------------------------------------------------------------------- what a UAV has
 def hold_horizons(core) -> torch.Tensor:
     """Seconds from the instant of the estimates to each point where the coming step scores the beam [K]
-    (``core.hold_offsets()`` plus the observation delay)."""
-    return core.hold_offsets() + core.config.obs_delay_steps * core.config.dt
+    (``core.hold_offsets()`` plus the observation delay; :meth:`SwarmCore.hold_horizons`)."""
+    return core.hold_horizons()
 
 
 def hold_point_weights(core) -> torch.Tensor:
-    """Weights [K] (sum 1) of those points in the step's score: the trapezoid rule over the K + 1 points of
-    ``beam_timing: interval`` (physics.beam.hold_mean), 1 for a single point."""
-    n = core.hold_offsets().shape[0]
-    a = torch.ones(n, device=core.device, dtype=torch.float64)
-    if n > 1:
-        a[0] = a[-1] = 0.5
-    return a / a.sum()
+    """Weights [K] (sum 1, float64) of those points in the step's score: the trapezoid rule over the K + 1 points
+    of ``beam_timing: interval``, 1 for a single point (:meth:`SwarmCore.hold_point_weights`)."""
+    return core.hold_point_weights()
 
 
 def own_estimates(core) -> tuple[torch.Tensor, torch.Tensor]:
@@ -161,12 +140,10 @@ class VelocityRulePolicy(Policy):
 class KalmanRulePolicy(Policy):
     """Per-UAV constant-velocity Kalman filters predicting delta_i over the hold (see the module docstring).
 
-    Each UAV filters its own position estimate (white noise variance sigma_w^2 per axis) and velocity estimate
-    (sigma_v^2), and the shared phase centre (sigma_w^2 / N; its velocity is not measured), every axis
-    independently, with acceleration noise ``q`` (m^2/s^3; default per motion model, DEFAULT_ACCEL_PSD). The
-    predicted phase at a scoring point has mean mu = phase_i + k (m_i - m_c) . u0(m_c) and variance
-    s^2 = k^2 u0^T (P_i + P_c) u0 + k^2 sigma_b^2 (the slowly wandering receiver bias, which no filter on the
-    UAV's own estimates can remove)."""
+    Each UAV filters its own position and velocity estimates and the shared phase centre
+    (:class:`~marl_vaa.estimation.SwarmTracker`, with the receiver's noise from the config), with acceleration
+    noise ``q`` (m^2/s^3; default per motion model, DEFAULT_ACCEL_PSD); the predicted phase at a scoring point
+    has mean mu = phase_i + k (m_i - m_c) . u0(m_c) and variance s^2 = k^2 u0^T (P_i + P_c) u0 + k^2 sigma_b^2."""
 
     name = "kalman_rule"
     decentralised = True
@@ -179,60 +156,16 @@ class KalmanRulePolicy(Policy):
 
     def reset(self, n_envs, device="cpu"):
         super().reset(n_envs, device)
-        self.x = self.P = self.xc = self.Pc = None
-
-    @staticmethod
-    def _noise(core) -> tuple[float, float, float]:
-        """(sigma_w, sigma_b, sigma_v): the receiver's white and bias position noise (m) and velocity noise (m/s)
-        per axis, from its specification (the config)."""
-        cfg = core.config
-        return float(cfg.position_noise), float(cfg.position_bias_sigma), float(cfg.velocity_noise)
+        self.tracker = self.tracker_params = None
 
     def act(self, obs, state, core, starts):
         cfg = core.config
-        q = DEFAULT_ACCEL_PSD.get(cfg.motion, 0.05) if self.q is None else float(self.q)
+        params = core.tracker_params(self.q)
+        if self.tracker is None or self.tracker_params != params:  # the first call, or another receiver
+            self.tracker, self.tracker_params = SwarmTracker(*params), params
         pos, vel = own_estimates(core)
-        pos, vel = pos.double(), vel.double()
-        B, N = pos.shape[:2]
-        sw, sb, sv = self._noise(core)
-        dev = pos.device
-        eye = torch.eye(2, dtype=torch.float64, device=dev)
-        H_c = eye[:1]
-        r_w, r_v = max(sw, 1e-4) ** 2, max(sv, 1e-3) ** 2
-        R = torch.diag(torch.tensor([r_w, r_v], dtype=torch.float64, device=dev))
-        R_c = torch.tensor([[r_w / N]], dtype=torch.float64, device=dev)
-        z = torch.stack([pos, vel], -1)                 # [B, N, 3, 2]
-        c = pos.mean(1)                                 # [B, 3]
-        new = starts.to(torch.bool).to(dev)
-        if self.x is None or self.x.shape[:2] != (B, N):
-            new = torch.ones(B, dtype=torch.bool, device=dev)
-            self.x, self.P = z.clone(), torch.zeros(B, N, 3, 2, 2, dtype=torch.float64, device=dev)
-            self.xc, self.Pc = torch.zeros(B, 3, 2, dtype=torch.float64, device=dev), \
-                torch.zeros(B, 3, 2, 2, dtype=torch.float64, device=dev)
-        F, Q = constant_velocity(cfg.dt, q, device=dev)
-        x, P = kalman_predict(self.x, self.P, F, Q)
-        x, P, _ = kalman_update(x, P, z, eye, R)
-        xc, Pc = kalman_predict(self.xc, self.Pc, F, Q / N)
-        xc, Pc, _ = kalman_update(xc, Pc, c.unsqueeze(-1), H_c, R_c)
-        # a new episode starts from its first measurement (the centre's velocity unknown: 1e2 m^2/s^2)
-        x0, P0 = z, torch.diag_embed(torch.tensor([r_w, r_v], dtype=torch.float64, device=dev)).expand(B, N, 3, 2, 2)
-        xc0 = torch.stack([c, torch.zeros_like(c)], -1)
-        Pc0 = torch.diag(torch.tensor([r_w / N, 1e2], dtype=torch.float64, device=dev)).expand(B, 3, 2, 2)
-        self.x = torch.where(new[:, None, None, None], x0, x)
-        self.P = torch.where(new[:, None, None, None, None], P0, P)
-        self.xc = torch.where(new[:, None, None], xc0, xc)
-        self.Pc = torch.where(new[:, None, None, None], Pc0, Pc)
-        h = hold_horizons(core).to(torch.float64).to(dev)   # [K]
-        m_i, v_i = predict_position(self.x, self.P, h, q)   # [B, N, 3, K]
-        m_c, v_c = predict_position(self.xc, self.Pc, h, q / N)  # [B, 3, K]
-        delta, u0 = predicted_phase_errors(core.phases.double(), m_i.permute(0, 3, 1, 2), m_c.permute(0, 2, 1),
-                                           core.bs.double(), cfg.wavelength)  # [B, K, N], [B, K, 3]
-        k = 2 * math.pi / cfg.wavelength
-        common = k * k * (torch.einsum("bkc,bck->bk", u0 * u0, v_c) + sb * sb)  # [B, K]: the same for every UAV
-        # a factor common to every UAV scales all weights alike, which D and M do not see; divide out its value at
-        # the first point so that a large common variance (a new episode's unknown centre velocity) cannot
-        # underflow every weight to 0
-        var = k * k * torch.einsum("bkc,bnck->bkn", u0 * u0, v_i) + (common - common[:, :1]).unsqueeze(-1)
+        self.tracker.update(pos, vel, starts)
+        delta, var = self.tracker.phase_moments(core.phases, core.bs, cfg.wavelength, hold_horizons(core))
         if self.consensus:  # each UAV rotates by its own consensus value psi_hat_i [B, N]
             warn_unless_shared(self, core)
             delta = delta - shared_psi(core).double().unsqueeze(1)

@@ -1,0 +1,94 @@
+"""The swarm's Kalman filters (estimation.SwarmTracker) and the filtered-phase observation features."""
+
+import pickle
+
+import pytest
+import torch
+
+from marl_vaa.algos.policies import make_policy
+from marl_vaa.config import load_env_config
+from marl_vaa.core import FILTER_FEATURES, SwarmCore
+from marl_vaa.envs import SwarmVectorEnv
+from marl_vaa.estimation import SwarmTracker
+
+
+def _venv(preset="realistic-8", B=3, **kw):
+    cfg = load_env_config(preset, **{"shared": "phasor", "info_oracle": False, "max_cycles": 7, **kw})
+    return SwarmVectorEnv(cfg, num_envs=B, seed=3)
+
+
+@pytest.mark.parametrize("extra", [{}, {"obs_delay_steps": 1, "beam_timing": "end"}, {"motion": "drift"}])
+def test_filter_features_are_the_kalman_rules_through_auto_resets(extra):
+    """max(0, kf_re) is kalman_rule's weight and max(0, kf_re cos psi + kf_im sin psi) kalman_consensus_rule's,
+    step for step across episode ends (the vector env resets finished envs; the rules see ``starts``)."""
+    env = _venv(observe_filter=True, **extra)
+    names = env.core.feature_names()
+    i_re, i_im = names.index("kf_re"), names.index("kf_im")
+    i_cos, i_sin = names.index("cos_psi"), names.index("sin_psi")
+    rules = {n: make_policy(n) for n in ("kalman_rule", "kalman_consensus_rule")}
+    for p in rules.values():
+        p.reset(env.num_envs)
+    obs, state, _ = env.reset(seed=1)
+    starts = torch.ones(env.num_envs)
+    for t in range(17):  # two episode ends
+        w = {n: p.act(obs, state, env.core, starts) for n, p in rules.items()}
+        re, im = obs[..., i_re], obs[..., i_im]
+        torch.testing.assert_close(re.clamp_min(0.0), w["kalman_rule"], atol=1e-6, rtol=1e-5)
+        rotated = re * obs[..., i_cos] + im * obs[..., i_sin]
+        torch.testing.assert_close(rotated.clamp_min(0.0), w["kalman_consensus_rule"], atol=1e-5, rtol=1e-4)
+        assert float(obs[..., [i_re, i_im]].norm(dim=-1).max()) <= 1.0 + 1e-6  # an expected phasor: |E e^{j d}| <= 1
+        obs, state, _, term, trunc, _ = env.step(w["kalman_rule"])
+        starts = (term | trunc).float()
+
+
+def test_filter_features_in_names_sizes_and_state():
+    plain, filt = SwarmCore(load_env_config("realistic-8"), 2, seed=0), \
+        SwarmCore(load_env_config("realistic-8", observe_filter=True), 2, seed=0)
+    for c in (plain, filt):
+        c.reset()
+    assert "kf_re" not in plain.feature_names()
+    assert len(filt.feature_names()) == filt.obs_dim == plain.obs_dim + len(FILTER_FEATURES)
+    assert filt.state_dim == plain.state_dim + plain.N * len(FILTER_FEATURES)
+    assert filt.observe().shape == (2, filt.N, filt.obs_dim) and filt.state().shape == (2, filt.state_dim)
+    # the filter draws no random numbers: the same seed flies the same swarm with or without it
+    for _ in range(3):
+        w = torch.rand(2, plain.N)
+        plain.step(w)
+        filt.step(w)
+    torch.testing.assert_close(plain.positions, filt.positions, rtol=0, atol=0)
+    assert torch.equal(plain.filter_features(), torch.zeros_like(plain.filter_features()))
+    assert not torch.equal(filt.filter_features(), torch.zeros_like(filt.filter_features()))
+
+
+def test_filter_survives_pickling_exactly():
+    core = SwarmCore(load_env_config("realistic-8", observe_filter=True), 2, seed=4)
+    core.reset()
+    for _ in range(3):
+        core.step(torch.full((2, core.N), 0.7))
+    twin = pickle.loads(pickle.dumps(core))
+    for _ in range(3):
+        w = torch.rand(2, core.N)
+        core.step(w)
+        twin.step(w)
+    assert torch.equal(core.observe(), twin.observe())
+
+
+def test_tracker_start_touches_only_the_masked_envs():
+    tr = SwarmTracker(1e-3, 0.05, 0.1, 0.0, 0.5)
+    g = torch.Generator().manual_seed(0)
+    pos, vel = torch.randn(3, 4, 3, generator=g), torch.randn(3, 4, 3, generator=g)
+    tr.update(pos, vel, torch.zeros(3, dtype=torch.bool))  # the first call starts every env
+    for _ in range(2):
+        tr.update(pos + 0.1, vel, torch.zeros(3, dtype=torch.bool))
+    before = [t.clone() for t in (tr.x, tr.P, tr.xc, tr.Pc)]
+    mask = torch.tensor([False, True, False])
+    tr.start(pos, vel, mask)
+    for old, new in zip(before, (tr.x, tr.P, tr.xc, tr.Pc)):
+        assert torch.equal(old[~mask], new[~mask]) and not torch.equal(old[mask], new[mask])
+    with pytest.raises(ValueError, match="q must be"):
+        SwarmTracker(-1.0, 0.05, 0.1, 0.0, 0.5)
+
+
+def test_bad_observe_filter_is_named():
+    with pytest.raises(ValueError, match="observe_filter must be true or false"):
+        load_env_config("realistic-8", observe_filter="yes")
