@@ -66,6 +66,13 @@ VARIANTS: dict[str, Variant] = {v.name: v for v in (
     Variant("mappo-phasor-anneal", "mappo", ("env.shared=phasor",
                                              "train.sidelobe_weight_schedule=[[100000, 1.0], [200000, 0.0]]"),
             "objective and sharing: the mean phasor, shaped by M, then D alone (as mappo-anneal)"),
+    Variant("mappo-filter", "mappo", ("env.observe_filter=true",
+                                      "train.sidelobe_weight_schedule=[[100000, 1.0], [200000, 0.0]]"),
+            "filtering: mappo-anneal given kalman_rule's filtered expected phasor over the hold as two more inputs"),
+    Variant("mappo-phasor-filter", "mappo", ("env.shared=phasor", "env.observe_filter=true",
+                                             "train.sidelobe_weight_schedule=[[100000, 1.0], [200000, 0.0]]"),
+            "filtering and sharing: mappo-phasor-anneal given the filtered expected phasor (kalman_consensus_rule's "
+            "input)"),
     Variant("beamgrad", "beamgrad", (), "model-based: MAPPO's actor trained by the beam model's gradient"),
     Variant("beamgrad-phasor", "beamgrad", ("env.shared=phasor",), "model-based, with the swarm's mean phasor shared"),
     Variant("beamgrad-d", "beamgrad", ("env.sidelobe_weight=0.0",), "model-based, trained on D alone"),
