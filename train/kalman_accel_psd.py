@@ -7,7 +7,7 @@ drift) it flies ``--envs`` swarms for ``--steps`` decisions without estimation n
 error of the constant-velocity prediction r(t) + v(t) h against the true position at the hold's
 points h = 0.1, 0.3 and 0.5 s. A white-acceleration model with spectral density q predicts a per-axis
 error variance of q h^3 / 3, so q_eff = 3 var / h^3 is the q that matches the motion at that horizon
-(marl_vaa.algos.rules.DEFAULT_ACCEL_PSD holds the values used). The first 10 decisions are skipped.
+(marl_vaa.estimation.DEFAULT_ACCEL_PSD holds the values used). The first 10 decisions are skipped.
 """
 
 from __future__ import annotations
