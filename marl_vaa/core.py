@@ -239,8 +239,7 @@ class SwarmCore:
         if self.tracker is None:
             return
         if mask is None:
-            self.tracker.update(self.estimates, self._velocity_estimates,
-                                torch.zeros(self.B, dtype=torch.bool, device=self.device))
+            self.tracker.update(self.estimates, self._velocity_estimates)
         else:
             self.tracker.start(self.estimates, self._velocity_estimates, mask)
         mu, var = self.tracker.phase_moments(self.phases, self.bs, self.config.wavelength, self.hold_horizons())

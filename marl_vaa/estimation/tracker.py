@@ -12,6 +12,7 @@ the UAV's own estimates can remove).
 from __future__ import annotations
 
 import math
+from typing import Optional
 
 import torch
 
@@ -86,13 +87,12 @@ class SwarmTracker:
         self.xc = torch.where(mask[:, None, None], torch.stack([c, torch.zeros_like(c)], -1), self.xc)
         self.Pc = torch.where(mask[:, None, None, None], Pc0, self.Pc)
 
-    def update(self, pos: torch.Tensor, vel: torch.Tensor, new: torch.Tensor) -> None:
+    def update(self, pos: torch.Tensor, vel: torch.Tensor, new: Optional[torch.Tensor] = None) -> None:
         """One filter step (predict dt, then update) with this instant's estimates: position [B, N, 3] (m) and
         velocity [B, N, 3] (m/s); ``new`` [B] bool: envs whose episode starts here (:meth:`start` instead; all
-        at the first call or when B or N changes)."""
+        at the first call or when B or N changes; None: none)."""
         B, N = pos.shape[:2]
         dev = pos.device
-        new = new.to(torch.bool).to(dev)
         if self.x is None or self.x.shape[:2] != (B, N):
             self.start(pos, vel, torch.ones(B, dtype=torch.bool, device=dev))
             return
@@ -105,7 +105,7 @@ class SwarmTracker:
         self.x, self.P, _ = kalman_update(self.x, self.P, z, eye, R)
         self.xc, self.Pc = kalman_predict(self.xc, self.Pc, F, Q / N)
         self.xc, self.Pc, _ = kalman_update(self.xc, self.Pc, z[..., 0].mean(1).unsqueeze(-1), eye[:1], R_c)
-        if bool(new.any()):
+        if new is not None:
             self.start(pos, vel, new)
 
     def phase_moments(self, phases: torch.Tensor, bs: torch.Tensor, wavelength: float,
