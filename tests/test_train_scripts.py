@@ -115,3 +115,17 @@ def test_a_policy_is_not_evaluated_in_another_input_frame(tmp_path, capsys):
         evaluate_policy(policy, cfg, episodes=1, refined_episodes=0)
     s = evaluate_policy(policy, cfg.replace(displacement_frame="swarm"), episodes=1, refined_episodes=0)["summary"]
     assert math.isfinite(s["D_dB"])
+
+
+def test_curve_marks_averages_the_updates_up_to_each_mark(tmp_path, capsys):
+    from train import curve_marks
+    run = tmp_path / "run-s0"
+    run.mkdir()
+    lines = ["update,env_steps,D_dB"] + [f"{i},{1000 * i},{float(i)}" for i in range(1, 21)]
+    (run / "progress.csv").write_text("\n".join(lines) + "\n")
+    assert curve_marks.main([str(run), "--marks", "5000,10500,30000", "--window", "3"]) == 0
+    assert capsys.readouterr().out.split() == ["run-s0", "20000", "4.00", "/", "9.00", "/", "-"]  # (3+4+5)/3, (8+9+10)/3
+    assert curve_marks.main([str(run), "--marks", "5k"]) == 2
+    assert "--marks must be comma-separated integers" in capsys.readouterr().err
+    assert curve_marks.main([str(run), "--marks", "5000", "--key", "X"]) == 2
+    assert "no column 'X'" in capsys.readouterr().err
