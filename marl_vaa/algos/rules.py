@@ -24,7 +24,7 @@ from typing import Optional
 
 import torch
 
-from ..estimation import DEFAULT_ACCEL_PSD, SwarmTracker, predicted_phase_errors  # noqa: F401  (re-exported)
+from ..estimation import DEFAULT_ACCEL_PSD, SwarmTracker, expected_phasor, predicted_phase_errors  # noqa: F401
 from .policies import Policy
 
 __all__ = ["consensus_weights", "expected_cos_weights", "predicted_phase_errors", "hold_horizons",
@@ -45,10 +45,9 @@ def expected_cos_weights(mu: torch.Tensor, var: torch.Tensor, psi: Optional[torc
     a_k [K] summing to 1 (None: 1/K) -> [..., N]. E[cos(delta - psi)] = cos(mu - psi) exp(-var / 2)."""
     if psi is not None:
         mu = mu - psi[..., None, None]
-    e = torch.cos(mu) * torch.exp(-0.5 * var)
     if point_weights is None:
-        return e.mean(-2).clamp_min(0.0)
-    return torch.einsum("...kn,k->...n", e, point_weights.to(e.dtype)).clamp_min(0.0)
+        return (torch.cos(mu) * torch.exp(-0.5 * var)).mean(-2).clamp_min(0.0)
+    return expected_phasor(mu, var, point_weights)[..., 0].clamp_min(0.0)  # the real part
 
 
 # ---------------------------------------------------------------------- what a UAV has
