@@ -49,6 +49,20 @@ variants:
     config: ppo_la_shared
     env: {motion: mixed, displacement_frame: swarm}
     train: {total_env_steps: 192000, max_wall_time_s: 3600}
+  mappo_mixed_tuned:             # mappo_mixed with the settings tuned on the interval-scored presets (docs/training.md)
+    algo: mappo
+    env: {motion: mixed, displacement_frame: swarm}
+    train: &tuned
+      total_env_steps: 400000
+      max_wall_time_s: 7200
+      hidden: 64
+      lr: 0.001
+      action_margin: 0.1
+      sidelobe_weight_schedule: [[100000, 1.0], [200000, 0.0]]
+  mappo_phasor_mixed_tuned:      # mappo_phasor_mixed with the same tuned settings
+    algo: mappo
+    env: {shared: phasor, motion: mixed, displacement_frame: swarm}
+    train: *tuned
 eval:
   episodes: 20
   winds: [constant, shear, dryden, schedule]
