@@ -10,7 +10,10 @@
 # mappo_phasor_hold likewise is comparison.yaml's mappo_phasor (seeds 0-2 of its 5), and mappo_phasor_mixed
 # is the mixed-motion recipe with the swarm's mean phasor shared, beside the rules that read that phasor;
 # ppo_la_shared_hold is comparison.yaml's ppo_la_shared (the centralised shared-parameter actor, seeds 0-2)
-# and ppo_la_shared_mixed the mixed-motion recipe for it.
+# and ppo_la_shared_mixed the mixed-motion recipe for it. mappo_mixed_tuned / mappo_phasor_mixed_tuned are the
+# two mixed-motion MAPPO recipes with the settings that trained best on the interval-scored presets (hidden 64,
+# lr 0.001, action_margin 0.1, M's weight annealed from 1 to 0 between 100k and 200k env steps; docs/training.md)
+# at 400k env steps.
 name: drift
 algos: []
 fixed_policies: [static, phase_rule, kalman_rule, consensus_rule, kalman_consensus_rule, oracle]
