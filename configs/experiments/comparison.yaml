@@ -70,6 +70,19 @@ variants:
     seeds: *headline_seeds
     train: *ppo_la_budget
     preset_train: *paper_budget
+  # the two MAPPO recipes with the settings that trained best on the interval-scored presets (docs/training.md:
+  # hidden 64, lr 0.001, weights of exactly 0 reachable, M's weight annealed from 1 to 0 between 100k and 200k
+  # env steps), at about twice the headline budget; realistic presets, seeds 0-2
+  mappo_centroid_tuned:
+    algo: mappo
+    presets: [realistic-8, realistic-16]
+    train: &tuned {total_env_steps: 400000, max_wall_time_s: 7200, hidden: 64, lr: 0.001, action_margin: 0.1,
+                   sidelobe_weight_schedule: [[100000, 1.0], [200000, 0.0]]}
+  mappo_phasor_tuned:
+    algo: mappo
+    env: {shared: phasor}
+    presets: [realistic-8, realistic-16]
+    train: *tuned
   # SB3 baselines: short, stated budgets (undertrained; see the report's training table)
   sb3_ppo:
     algo: ppo
