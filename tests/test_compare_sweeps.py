@@ -299,17 +299,22 @@ def test_comparison_experiment_validates_and_plans_both_settings():
     assert exp.noise["obs_delay_steps"] == [0, 1, 2] and exp.cross_size_groups == [["paper-8", "paper-16"],
                                                                                   ["realistic-8", "realistic-16"]]
     # the realistic headline learners get the longest budgets (the ablations the same, so that only the ablated
-    # part differs); the SB3 baselines and the paper setting's learners shorter ones
+    # part differs); the SB3 baselines and the paper setting's learners shorter ones; the two tuned MAPPO
+    # recipes, on the realistic presets only, a longer one still
     steps = lambda n, p: exp.train_config(exp.run_spec(n, p, 0), Path("o")).train["total_env_steps"]  # noqa: E731
+    tuned = ("mappo_centroid_tuned", "mappo_phasor_tuned")
+    for n in tuned:
+        assert [p for p in exp.presets if exp.on_preset(n, p)] == ["realistic-8", "realistic-16"]
+        assert steps(n, "realistic-8") > steps("mappo_centroid", "realistic-8") and len(exp.seeds_of(n, "realistic-8")) >= 3
     headline = [steps(n, p) for n in ("mappo_centroid", "mappo_phasor", "ppo_la_flat", "ppo_la_shared")
                 for p in ("realistic-8", "realistic-16")]
-    others = [steps(n, p) for n in exp.learned() for p in exp.presets
+    others = [steps(n, p) for n in exp.learned() if n not in tuned for p in exp.presets
               if exp.on_preset(n, p) and not (n in ("mappo_centroid", "mappo_phasor", "ppo_la_flat", "ppo_la_shared")
                                               and p.startswith("realistic"))]
     assert min(headline) >= max(others)
     ablations = [steps(n, "realistic-8") for n in ("mappo_mlp", "mappo_no_wind")]
     assert ablations == [steps("mappo_centroid", "realistic-8")] * 2
-    shorter = [steps(n, p) for n in exp.learned() for p in exp.presets
+    shorter = [steps(n, p) for n in exp.learned() if n not in tuned for p in exp.presets
                if exp.on_preset(n, p) and n not in ("mappo_mlp", "mappo_no_wind") and not (
                    n in ("mappo_centroid", "mappo_phasor", "ppo_la_flat", "ppo_la_shared") and p.startswith("realistic"))]
     assert min(headline) > max(shorter)

@@ -311,6 +311,57 @@ def test_ablation_trains_evaluates_tabulates_and_reuses(tmp_path, tiny_train):
         ablation.run_ablation(**{**kw, "variants": ["mappo-lstm"]})
 
 
+def test_ablation_extend_continues_a_finished_run_as_if_trained_with_the_larger_budget(tmp_path, tiny_train):
+    import yaml
+
+    from marl_vaa.experiments import ablation
+    from marl_vaa.experiments.runs import run_finished
+
+    tiny_train["checkpoint_every"] = 3  # the final checkpoint, written at the end, is the one extended from
+    cfgs = _tiny_configs(tmp_path, tiny_train)
+    logs = []
+
+    def small_eval(policy, env_config, episodes, **kw):
+        return ablation.evaluate_policy(policy, env_config=env_config.replace(max_cycles=6), episodes=episodes, **kw)
+
+    kw = dict(preset="paper-8", variants=["mappo"], seeds=[0], episodes=1, references=(), configs=cfgs,
+              log=logs.append, evaluate=small_eval)
+    run = "runs/mappo-paper-8-s0"
+    ablation.run_ablation(env_steps=40, out=tmp_path / "ext", **kw)
+    with pytest.raises(ValueError, match="different config"):  # not without being asked
+        ablation.run_ablation(env_steps=80, out=tmp_path / "ext", **kw)
+    with pytest.raises(ValueError, match="not smaller"):
+        ablation.run_ablation(env_steps=20, out=tmp_path / "ext", extend=True, **kw)
+    extended = ablation.run_ablation(env_steps=80, out=tmp_path / "ext", extend=True, **kw)
+    assert any("extending from 40 to 80" in line for line in logs)
+    fresh = ablation.run_ablation(env_steps=80, out=tmp_path / "fresh", **kw)
+
+    def curve(out):
+        rows = (out / run / "progress.csv").read_text().splitlines()
+        cols = rows[0].split(",")
+        keep = [i for i, c in enumerate(cols) if c not in ("wall_time_s", "SPS")]
+        return [[r.split(",")[i] for i in keep] for r in rows]
+
+    assert len(curve(tmp_path / "ext")) == 1 + 4 and curve(tmp_path / "ext") == curve(tmp_path / "fresh")
+    a, b = (torch.load(o / run / "policy.pt", weights_only=False) for o in (tmp_path / "ext", tmp_path / "fresh"))
+    assert all(torch.equal(a["state_dict"][k], b["state_dict"][k]) for k in b["state_dict"])
+    e, f = extended["variants"]["mappo"]["seeds"][0], fresh["variants"]["mappo"]["seeds"][0]  # re-evaluated
+    assert [e[k] for k in ("D_dB", "M_dB", "reward")] == [f[k] for k in ("D_dB", "M_dB", "reward")]
+    assert extended["variants"]["mappo"]["train"][0]["env_steps"] == 80
+
+    # an extension killed before its budget leaves the old finished policy beside a config asking for more
+    cfg_path = tmp_path / "fresh" / run / "config.yaml"
+    saved = yaml.safe_load(cfg_path.read_text())
+    saved["train"]["total_env_steps"] = 120
+    cfg_path.write_text(yaml.safe_dump(saved))
+    assert not run_finished(tmp_path / "fresh" / run)
+
+    with pytest.raises(ValueError, match="depends on the budget"):  # a step size falling to 0 at the budget
+        lin = {**kw, "sets": ("train.lr_schedule=linear",)}
+        ablation.run_ablation(env_steps=20, out=tmp_path / "lin", **lin)
+        ablation.run_ablation(env_steps=40, out=tmp_path / "lin", extend=True, **lin)
+
+
 def test_ablation_evaluation_cache_predates_later_env_fields():
     from marl_vaa.config import EnvConfig
     from marl_vaa.experiments.ablation import _same_key

@@ -10,7 +10,10 @@ so the same command gives the same numbers on CPU. Output folder: ``runs/<varian
 (one training run each, with ``tb/``: ``tensorboard --logdir OUT/runs`` shows one named curve per
 variant and seed), ``evals/<variant>-<preset>-s<seed>.json`` (its held-out evaluation), ``results.json``
 and ``table.md``. Running the command again reuses finished runs and evaluations, resumes an unfinished
-run from its checkpoint, and refuses a finished run trained with another config.
+run from its checkpoint, and refuses a finished run trained with another config; with ``--extend``, a
+finished run whose config differs only in a smaller env-step budget continues from its final checkpoint
+instead (the same numbers as a run trained with the larger budget from the start, for every schedule that
+does not depend on the budget).
 """
 
 from __future__ import annotations
@@ -30,7 +33,7 @@ from ..config import EnvConfig
 from ..evaluate import EVAL_SEED, evaluate_policy, mean_ci, resolve_policy
 from ..runio import atomic_write_text, read_progress, write_json
 from ..train import load_train_config, read_config_dir, train
-from .runs import Trainer, config_diff, run_finished, run_meta
+from .runs import Trainer, config_diff, extend_budget, run_finished, run_meta
 
 __all__ = ["Variant", "VARIANTS", "run_ablation", "ablation_table", "curve_table", "main"]
 
@@ -107,10 +110,20 @@ def variant_config(variant: Variant, preset: str, seed: int, env_steps: int, run
         f"seed={seed}", f"train.total_env_steps={env_steps}", "train.max_wall_time_s=1000000000.0", f"run_dir={run_dir}"])
 
 
-def ensure_run(tc, log: Callable[[str], None] = print, trainer: Trainer = train) -> Path:
+def ensure_run(tc, log: Callable[[str], None] = print, trainer: Trainer = train, extend: bool = False) -> Path:
     """Train ``tc`` into its run directory unless a finished run with the same config is there (an
-    unfinished run with a checkpoint is resumed). Returns the policy file."""
+    unfinished run with a checkpoint is resumed). With ``extend``, a finished run that differs only in a
+    smaller env-step budget continues from its final checkpoint to ``tc``'s (its policy file is replaced).
+    Returns the policy file."""
     run_dir = Path(tc.run_dir)
+    if extend and run_finished(run_dir):
+        old = extend_budget(run_dir, tc)
+        if old is not None:
+            t0 = time.perf_counter()
+            log(f"[train] {run_dir.name}: extending from {old} to {tc.ppo_config().total_env_steps} env steps")
+            path = trainer(tc, resume_dir=run_dir, progress=False)
+            log(f"[train] {run_dir.name}: done in {time.perf_counter() - t0:.0f} s")
+            return Path(path)
     diff = config_diff(run_dir, tc)
     if diff and (run_finished(run_dir) or (run_dir / "checkpoints" / "latest.pt").is_file()):
         raise ValueError(f"{run_dir} holds a run trained with a different config (differs in {', '.join(diff)}); "
@@ -158,10 +171,11 @@ def _evaluate_cached(name: str, policy_spec, env_cfg, episodes: int, path: Path,
 def run_ablation(preset: str, variants: list[str], seeds: list[int], env_steps: int, episodes: int, out: Path,
                  sets: tuple[str, ...] = (), references: tuple[str, ...] = REFERENCES, configs: Optional[Path] = None,
                  log: Callable[[str], None] = print, trainer: Trainer = train,
-                 evaluate: Callable[..., dict] = evaluate_policy) -> dict:
+                 evaluate: Callable[..., dict] = evaluate_policy, extend: bool = False) -> dict:
     """Train (or reuse) every variant x seed, evaluate each on the same ``episodes`` held-out episodes
     (seed ``EVAL_SEED``) of its own scenario, and the ``references`` on the base scenario (the
-    ``mappo-<preset>.yaml`` env). Returns {"variants": {name: {"seeds": {seed: summary}, "train": [...]}},
+    ``mappo-<preset>.yaml`` env). ``extend``: continue finished runs of ``out`` trained with a smaller
+    ``env_steps`` (otherwise the same config) to ``env_steps`` instead of refusing them. Returns {"variants": {name: {"seeds": {seed: summary}, "train": [...]}},
     "references": {name: summary}}."""
     bad = [v for v in variants if v not in VARIANTS]
     if bad:
@@ -174,7 +188,7 @@ def run_ablation(preset: str, variants: list[str], seeds: list[int], env_steps: 
         entry = res["variants"].setdefault(v, {"seeds": {}, "train": []})
         for s in seeds:
             tc = tcs[(v, s)]
-            policy = ensure_run(tc, log, trainer)
+            policy = ensure_run(tc, log, trainer, extend)
             meta = run_meta(policy.parent)
             tail = read_progress(policy.parent)[-CURVE_TAIL:]
             entry["train"].append({"seed": s, "env_steps": meta.get("env_steps"), "wall_time_s": meta.get("wall_time_s"),
@@ -256,6 +270,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="override for every run, dotted keys, YAML values, repeatable, e.g. --set train.num_envs=16 "
                         "(default: none)")
     p.add_argument("--out", default=None, help="output folder (default: out/ablation-<preset>)")
+    p.add_argument("--extend", action="store_true",
+                   help="continue the finished runs of --out that were trained with a smaller --env-steps (and "
+                        "otherwise the same config) from their final checkpoint to --env-steps, exactly as if "
+                        "trained with it from the start, instead of refusing them; their policy files are "
+                        "replaced, so copy the folder first to keep the shorter runs (default: off)")
     return p
 
 
@@ -275,7 +294,8 @@ def main(argv=None) -> None:
         if a.env_steps < 1 or a.episodes < 1:
             raise ValueError(f"--env-steps and --episodes must be >= 1, got {a.env_steps} and {a.episodes}")
         out = Path(a.out or f"out/ablation-{a.preset}")
-        res = run_ablation(a.preset, variants, seeds, a.env_steps, a.episodes, out, tuple(a.set), refs)
+        res = run_ablation(a.preset, variants, seeds, a.env_steps, a.episodes, out, tuple(a.set), refs,
+                           extend=a.extend)
     except (ValueError, FileNotFoundError) as e:
         raise SystemExit(f"ablation: {e}")
     wall = time.perf_counter() - t0

@@ -18,12 +18,12 @@ import os
 import socket
 import time
 from pathlib import Path
-from typing import Callable, Iterator
+from typing import Callable, Iterator, Optional
 
 import torch
 import yaml
 
-from ..train import RECURRENT_ALGOS, TrainConfig
+from ..train import RECURRENT_ALGOS, STOP_MESSAGES, TrainConfig
 from ..yaml_input import load_yaml
 from .spec import Experiment, RunSpec
 
@@ -48,9 +48,59 @@ def run_meta(run_dir: Path) -> dict:
     return data.get("meta", {}) if isinstance(data, dict) else {}
 
 
+def _saved_train(run_dir: Path) -> dict:
+    """The ``train`` block of ``run_dir/config.yaml`` ({} when there is none)."""
+    p = Path(run_dir) / "config.yaml"
+    saved = (load_yaml(p.read_text()) or {}) if p.is_file() else {}
+    return saved.get("train") or {}
+
+
 def run_finished(run_dir: Path) -> bool:
-    """True when ``run_dir/policy.pt`` exists and its meta says the training finished."""
-    return bool(run_meta(run_dir).get("finished"))
+    """True when ``run_dir/policy.pt`` exists and its meta says the training finished. A policy that
+    stopped at its env-step budget while config.yaml now asks for more (a run being extended, see
+    :func:`extend_budget`, that was killed before it got there) is unfinished."""
+    meta = run_meta(run_dir)
+    if not meta.get("finished"):
+        return False
+    want = _saved_train(run_dir).get("total_env_steps")
+    return not (meta.get("stop_reason") == STOP_MESSAGES["env_steps"] and want is not None
+                and int(meta.get("env_steps", 0)) < int(want))
+
+
+#: training schedules whose value at an env step depends on the budget: such a run cannot be extended exactly
+BUDGET_DEPENDENT = {"lr_schedule": "linear"}
+
+
+def extend_budget(run_dir: Path, tc: TrainConfig) -> Optional[int]:
+    """If ``run_dir`` holds a finished recurrent run that differs from ``tc`` only in a smaller
+    ``train.total_env_steps``, reached by its budget, with its final checkpoint, return that budget (the
+    run can continue to ``tc``'s exactly as if it had been trained with it from the start); None when the
+    configs are equal. ValueError (naming what differs) when the run cannot be extended to ``tc``."""
+    diff = config_diff(run_dir, tc)
+    if not diff:
+        return None
+    new = int(tc.train.get("total_env_steps", 0))
+    old = _saved_train(run_dir).get("total_env_steps")
+    meta = run_meta(run_dir)
+    why = None
+    if diff != ["train.total_env_steps"]:
+        why = f"it differs in {', '.join(diff)}"
+    elif tc.algo not in RECURRENT_ALGOS:
+        why = f"{tc.algo} runs keep no resumable state"
+    elif old is None or int(old) >= new:
+        why = f"its budget {old} is not smaller than {new}"
+    elif meta.get("stop_reason") != STOP_MESSAGES["env_steps"] or int(meta.get("env_steps", -1)) != int(old):
+        why = f"it did not stop at its env-step budget ({meta.get('stop_reason', 'unfinished')})"
+    elif not (Path(run_dir) / "checkpoints" / "latest.pt").is_file():
+        why = "it has no checkpoint"
+    else:
+        bad = [f"train.{k}: {v}" for k, v in BUDGET_DEPENDENT.items() if tc.train.get(k) == v]
+        if bad:
+            why = f"its {', '.join(bad)} depends on the budget"
+    if why:
+        raise ValueError(f"{run_dir} holds a finished run that cannot be extended to {new} env steps: {why}; "
+                         "delete it or use another --out")
+    return int(old)
 
 
 def config_diff(run_dir: Path, tc: TrainConfig) -> list[str]:
