@@ -146,6 +146,12 @@ class SwarmCore:
         self.__dict__.update(d)
         self.generator = torch.Generator(device=self.device)
         self.generator.set_state(gen_state)
+        # a core pickled before the filter columns existed (an older checkpoint) has neither: it cannot observe them
+        if "tracker" not in d:
+            self.tracker = None
+        if "_filter_features" not in d:
+            self._filter_features = torch.zeros(self.B, self.N, len(FILTER_FEATURES), device=self.device,
+                                                dtype=self.dtype)
 
     # ------------------------------------------------------------------ geometry helpers
     def set_sidelobe_weight(self, w: float) -> None:

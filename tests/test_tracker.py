@@ -73,6 +73,23 @@ def test_filter_survives_pickling_exactly():
     assert torch.equal(core.observe(), twin.observe())
 
 
+def test_a_core_pickled_before_the_filter_columns_existed_still_steps():
+    """A checkpoint written by an earlier version holds a core without the filter's attributes: it resumes."""
+    core = SwarmCore(load_env_config("realistic-8"), 2, seed=4)
+    core.reset()
+    core.step(torch.full((2, core.N), 0.7))
+    state = core.__getstate__()
+    for k in ("tracker", "_filter_features"):
+        del state[k]
+    old = SwarmCore.__new__(SwarmCore)
+    old.__setstate__(state)
+    twin = pickle.loads(pickle.dumps(core))
+    for _ in range(3):
+        w = torch.rand(2, core.N)
+        assert torch.equal(old.step(w)[0], twin.step(w)[0])
+    assert torch.equal(old.observe(), twin.observe())
+
+
 def test_tracker_start_touches_only_the_masked_envs():
     tr = SwarmTracker(1e-3, 0.05, 0.1, 0.0, 0.5)
     g = torch.Generator().manual_seed(0)
