@@ -94,7 +94,10 @@ def test_observation_ranges_prints_each_setting(tmp_path, capsys):
     assert "| training env (dryden, hold) |" in out and "| dryden 6 m/s, drift |" in out
     drift = next(line for line in out.splitlines() if line.startswith("| dryden 6 m/s, drift"))
     hold = next(line for line in out.splitlines() if line.startswith("| dryden 6 m/s, hold"))
-    assert float(drift.split("|")[4]) > 10 * float(hold.split("|")[4])   # dx p99: the swarm drifts away
+    header = next(line for line in out.splitlines() if line.startswith("| setting")).split("|")
+    dx, zero = header.index(" dx p99 "), header.index(" weights at 0 ")
+    assert float(drift.split("|")[dx]) > 10 * float(hold.split("|")[dx])   # the swarm drifts away
+    assert all(0.0 <= float(line.split("|")[zero]) <= 1.0 for line in (drift, hold))
     with pytest.raises(SystemExit, match="observation_ranges: .*policy.pt"):
         observation_ranges.main([str(tmp_path)])
     with pytest.raises(SystemExit, match="observation_ranges: .*motion"):

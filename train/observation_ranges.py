@@ -5,7 +5,8 @@
 
 For every run, plays ``--episodes`` episodes of the run's training env in the given wind (Dryden at moderate
 intensity by default) under each motion model, and also in the run's own training env, with the
-policy's deterministic action. Prints, per setting, the mean D (dB) and mean weight over the episode,
+policy's deterministic action. Prints, per setting, the mean D (dB), the mean weight and the share of
+weights exactly 0 (a UAV switched off; all of them: D at the core's -30 dB floor) over the episode,
 and the 99th percentile of |value| of every observation column (displacements in metres, the rest as
 docs/environments.md defines them). A column whose evaluation range is far outside its training range
 is an input the policy never learned to read. Seeded: same arguments, same numbers.
@@ -28,22 +29,23 @@ from marl_vaa.train import load_train_config  # noqa: E402
 
 
 def play(policy, cfg, episodes: int, seed: int) -> dict:
-    """Mean D (dB), mean weight and per-column 99th percentile of |observation| over ``episodes`` episodes."""
+    """Mean D (dB), mean weight, share of weights exactly 0 and per-column 99th percentile of |observation|."""
     cfg = cfg.for_evaluation(info_oracle=False)
     venv = SwarmVectorEnv(cfg, num_envs=episodes, seed=seed)
     obs, state, _ = venv.reset(seed=seed)
     policy.reset(episodes, device=venv.core.device)
     starts = torch.ones(episodes, device=venv.core.device)
-    rows, d, w_mean = [], [], []
+    rows, d, w_mean, w_zero = [], [], [], []
     for _ in range(cfg.max_cycles):
         rows.append(obs.reshape(-1, obs.shape[-1]).abs().float().cpu())
         w = policy.act(obs, state, venv.core, starts)
         w_mean.append(float(w.mean()))
+        w_zero.append(float((w <= 0).float().mean()))
         obs, state, _, term, trunc, info = venv.step(w.to(venv.core.dtype))
         d.append(float(info["D_dB"].mean()))
         starts = (term | trunc).float()
     q = np.percentile(torch.cat(rows).double().numpy(), 99, axis=0)  # numpy: no input-size limit
-    return {"D_dB": sum(d) / len(d), "w": sum(w_mean) / len(w_mean),
+    return {"D_dB": sum(d) / len(d), "w": sum(w_mean) / len(w_mean), "w0": sum(w_zero) / len(w_zero),
             "p99": dict(zip(venv.core.feature_names(), q.tolist()))}
 
 
@@ -92,10 +94,10 @@ def main(argv=None) -> None:
         except ValueError as e:  # an unknown wind or motion, a bad speed: one line
             raise SystemExit(f"observation_ranges: {e}") from None
         cols = list(results[0][1]["p99"])
-        print("| setting | D (dB) | mean weight | " + " | ".join(f"{c} p99" for c in cols) + " |")
-        print("|---|---|---|" + "---|" * len(cols))
+        print("| setting | D (dB) | mean weight | weights at 0 | " + " | ".join(f"{c} p99" for c in cols) + " |")
+        print("|---|---|---|---|" + "---|" * len(cols))
         for label, r in results:
-            print(f"| {label} | {r['D_dB']:.2f} | {r['w']:.2f} | " + " | ".join(f"{r['p99'][c]:.3g}" for c in cols) + " |")
+            print(f"| {label} | {r['D_dB']:.2f} | {r['w']:.2f} | {r['w0']:.2f} | " + " | ".join(f"{r['p99'][c]:.3g}" for c in cols) + " |")
         print()
 
 

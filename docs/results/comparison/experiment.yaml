@@ -91,6 +91,30 @@ variants:
     seeds: *id001
     train: *id004
     preset_train: *id003
+  mappo_centroid_tuned:
+    algo: mappo
+    presets:
+    - realistic-8
+    - realistic-16
+    train: &id005
+      total_env_steps: 400000
+      max_wall_time_s: 7200
+      hidden: 64
+      lr: 0.001
+      action_margin: 0.1
+      sidelobe_weight_schedule:
+      - - 100000
+        - 1.0
+      - - 200000
+        - 0.0
+  mappo_phasor_tuned:
+    algo: mappo
+    env:
+      shared: phasor
+    presets:
+    - realistic-8
+    - realistic-16
+    train: *id005
   sb3_ppo:
     algo: ppo
     config:
