@@ -75,6 +75,29 @@ variants:
     train:
       total_env_steps: 192000
       max_wall_time_s: 3600
+  mappo_mixed_tuned:
+    algo: mappo
+    env:
+      motion: mixed
+      displacement_frame: swarm
+    train: &id001
+      total_env_steps: 400000
+      max_wall_time_s: 7200
+      hidden: 64
+      lr: 0.001
+      action_margin: 0.1
+      sidelobe_weight_schedule:
+      - - 100000
+        - 1.0
+      - - 200000
+        - 0.0
+  mappo_phasor_mixed_tuned:
+    algo: mappo
+    env:
+      shared: phasor
+      motion: mixed
+      displacement_frame: swarm
+    train: *id001
 eval:
   episodes: 20
   winds:
