@@ -17,7 +17,7 @@ import yaml
 
 __all__ = ["atomic_write_bytes", "atomic_write_text", "atomic_torch_save", "torch_load", "DamagedFileError",
            "load_torch_file", "write_checkpoint", "read_checkpoint", "write_yaml", "write_json", "write_csv",
-           "read_progress", "code_version", "rng_state", "restore_rng_state", "RUN_ARTEFACTS"]
+           "read_progress", "code_version", "note_code_version", "rng_state", "restore_rng_state", "RUN_ARTEFACTS"]
 
 #: what a training run writes into its run directory (removed by ``--overwrite``, nothing else is)
 RUN_ARTEFACTS = ("config.yaml", "code_version.txt", "progress.csv", "policy.pt", "checkpoints", "tb", "eval",
@@ -188,6 +188,31 @@ def read_progress(run_dir: str | Path) -> list[dict]:
 
 
 def code_version() -> str:
+    """Git commit (with '-dirty' if the tree has changes) or the package version, then the torch and Python versions.
+
+    The same config and seed give the same numbers with the same torch build; another build may differ in the
+    last bits of a float and so, over a training run, in its numbers.
+    """
+    import platform
+
+    import torch
+
+    return f"{_package_version()}, torch {torch.__version__}, Python {platform.python_version()}"
+
+
+def note_code_version(run_dir: Path) -> None:
+    """Append :func:`code_version` to ``run_dir/code_version.txt`` unless it is already its last line.
+
+    A run resumed with other code or another torch keeps the history: one line per version it ran under.
+    """
+    path = Path(run_dir) / "code_version.txt"
+    lines = path.read_text().splitlines() if path.exists() else []
+    now = code_version()
+    if not lines or lines[-1] != now:
+        atomic_write_text(path, "\n".join(lines + [now]) + "\n")
+
+
+def _package_version() -> str:
     """Git commit (with '-dirty' if the tree has changes) or the package version."""
     from . import __version__
 

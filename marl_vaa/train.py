@@ -34,7 +34,7 @@ import yaml
 
 from .algos.ppo import PPOConfig
 from .algos.registry import ALGOS, MODEL_BASED_ALGOS, RECURRENT_ALGOS, SB3_ALGOS
-from .artifacts import (RUN_ARTEFACTS, atomic_write_text, code_version, read_checkpoint, write_checkpoint,
+from .artifacts import (RUN_ARTEFACTS, note_code_version, read_checkpoint, write_checkpoint,
                         write_csv, write_yaml)
 from .config import EnvConfig, load_env_config
 from .resources import CONFIGS, bundled_path, find_config
@@ -435,7 +435,7 @@ def train(tc: TrainConfig, resume_dir: Optional[Path] = None, progress: bool = T
         claim_run_dir(run_dir, overwrite)
     run_dir.mkdir(parents=True, exist_ok=True)
     write_yaml(run_dir / "config.yaml", resolved)
-    atomic_write_text(run_dir / "code_version.txt", code_version() + "\n")
+    note_code_version(run_dir)
     if setup is not None:
         return train_recurrent(tc, run_dir, resume=resume, progress=progress, setup=setup, log=log)
     try:
@@ -468,7 +468,8 @@ examples:
   marl-vaa train --resume runs/mappo-paper-8-s0 --set train.total_env_steps=4000000
 
 The run directory is run_dir from the config (configs/*.yaml: runs/<algo>-<preset>-s<seed>),
-relative to the current directory. It holds config.yaml, code_version.txt, progress.csv (the
+relative to the current directory. It holds config.yaml, code_version.txt (the package's git commit,
+the torch and Python versions; one line more for each version a resumed run ran under), progress.csv (the
 learning curve), tb/ (TensorBoard), checkpoints/latest.pt and previous.pt, and policy.pt.
 Training stops at train.total_env_steps (the budget; mappo and ppo_la finish the update that reaches
 it, num_envs x rollout_steps env steps each; so does beamgrad) or at train.max_wall_time_s (a safety cap, checked

@@ -44,7 +44,8 @@ def test_run_directory_artefacts(tmp_path):
     for f in ("config.yaml", "code_version.txt", "progress.csv", "policy.pt", "checkpoints/latest.pt"):
         assert (run / f).exists(), f
     assert list((run / "tb").glob("events.out.tfevents.*"))
-    assert "marl-vaa" in (run / "code_version.txt").read_text()
+    version = (run / "code_version.txt").read_text()
+    assert "marl-vaa" in version and f"torch {torch.__version__}," in version and len(version.splitlines()) == 1
     lines = (run / "progress.csv").read_text().splitlines()
     assert len(lines) == 1 + 4 and lines[0].startswith("update,env_steps,wall_time_s")
     from marl_vaa.algos.policies import load_policy
@@ -91,3 +92,15 @@ def test_resume_reads_the_saved_config_as_yaml_1_2_and_names_a_broken_one(tmp_pa
         main(["--resume", str(run)])
     msg = str(e.value)
     assert "not valid YAML" in msg and str(run / "config.yaml") in msg and "\n" not in msg
+
+
+def test_code_version_keeps_one_line_per_version_a_run_ran_under(tmp_path, monkeypatch):
+    from marl_vaa import artifacts
+
+    artifacts.note_code_version(tmp_path)
+    artifacts.note_code_version(tmp_path)            # resumed with the same code: nothing added
+    first = (tmp_path / "code_version.txt").read_text().splitlines()
+    assert len(first) == 1 and first[0] == artifacts.code_version()
+    monkeypatch.setattr(artifacts, "code_version", lambda: "marl-vaa 9 git abc, torch 0.0, Python 3.0")
+    artifacts.note_code_version(tmp_path)            # resumed under another torch: the history grows
+    assert (tmp_path / "code_version.txt").read_text().splitlines() == first + ["marl-vaa 9 git abc, torch 0.0, Python 3.0"]

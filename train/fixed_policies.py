@@ -178,7 +178,7 @@ def main(argv=None) -> None:
     out = Path(args.out)
     cells, ref_wall, t_all = {}, {}, time.perf_counter()
     code = code_version()
-    if code.endswith("-dirty"):
+    if "-dirty" in code:
         print(f"warning: {code}: uncommitted changes; the cells cannot name the code that produced them", flush=True)
     for preset in args.presets:
         for scenario in args.scenarios:
