@@ -200,17 +200,29 @@ def base_of(exp: Experiment, algo: str) -> Optional[str]:
 
 
 def variant_pairs(exp: Experiment) -> list[tuple[str, str, list]]:
-    """[(base, variant, presets)]: each learned policy set beside the plain policy of its algorithm
-    (:func:`base_of`) on the presets where both have runs, in the experiment's order."""
+    """[(reference, variant, presets)]: each learned policy set beside the nearest learned policy of its
+    algorithm listed before it (the fewest differing settings, :func:`setting_changes`, averaged over the
+    presets both have runs on; the plain policy of the algorithm, :func:`base_of`, wins a tie), in the
+    experiment's order. A variant that changes one thing from another variant is then measured against it,
+    not against a policy that differs in several."""
     out = []
-    for name in exp.learned():
+    learned = exp.learned()
+    for i, name in enumerate(learned):
         algo = exp.algo_of(name)
         base = base_of(exp, algo)
         if base is None or base == name:
             continue
-        common = [p for p in exp.presets if exp.on_preset(base, p) and exp.on_preset(name, p)]
-        if common:
-            out.append((base, name, common))
+        candidates = [base] + [n for n in learned[:i] if n != base and exp.algo_of(n) == algo]
+        best = None
+        for ref in candidates:
+            common = [p for p in exp.presets if exp.on_preset(ref, p) and exp.on_preset(name, p)]
+            if not common:
+                continue
+            distance = sum(len(setting_changes(exp, ref, name, p)) for p in common) / len(common)
+            if best is None or distance < best[0]:
+                best = (distance, ref, common)
+        if best is not None:
+            out.append((best[1], name, best[2]))
     return out
 
 

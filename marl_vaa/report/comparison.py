@@ -485,16 +485,17 @@ class ComparisonReport:
         return L
 
     def variants_section(self, res: dict) -> list[str]:
-        """Each variant beside the plain policy of its algorithm: what differs, and the difference in D, M,
-        reward and recovery per preset and motion with its 95% CI."""
+        """Each variant beside the nearest policy listed before it (:func:`variant_pairs`): what differs, and the
+        difference in D, M, reward and recovery per preset and motion with its 95% CI."""
         exp = self.exp
         pairs = variant_pairs(exp)
         if not pairs:
             return []
         L = ['<a id="variants"></a>', "", "## What each variant changes", "",
-             "Each learned variant beside the plain policy of its algorithm (no env overrides, the algorithm's own "
-             "base configs) on the same held-out episodes. Differs in: every resolved env field and training setting "
-             "whose value differs (wall-time caps left out). Δ = variant - plain, mean over the wind types and speeds, "
+             "Each learned variant beside the nearest learned policy of its algorithm listed before it in the "
+             "experiment (the fewest differing settings; on a tie the plain policy: no env overrides, the "
+             "algorithm's own base configs), on the same held-out episodes. Differs in: every resolved env field and training setting "
+             "whose value differs (wall-time caps left out). Δ = variant - reference, mean over the wind types and speeds, "
              "± the 95% CI of the difference: Welch's t over the two policies' per-seed means (independent training "
              "runs); † with one seed each, paired over the evaluation episodes. D, reward, recovery: higher is "
              "better; M: lower is better.", ""]
