@@ -116,24 +116,19 @@ def ensure_run(tc, log: Callable[[str], None] = print, trainer: Trainer = train,
     smaller env-step budget continues from its final checkpoint to ``tc``'s (its policy file is replaced).
     Returns the policy file."""
     run_dir = Path(tc.run_dir)
-    if extend and run_finished(run_dir):
-        old = extend_budget(run_dir, tc)
-        if old is not None:
-            t0 = time.perf_counter()
-            log(f"[train] {run_dir.name}: extending from {old} to {tc.ppo_config().total_env_steps} env steps")
-            path = trainer(tc, resume_dir=run_dir, progress=False)
-            log(f"[train] {run_dir.name}: done in {time.perf_counter() - t0:.0f} s")
-            return Path(path)
-    diff = config_diff(run_dir, tc)
-    if diff and (run_finished(run_dir) or (run_dir / "checkpoints" / "latest.pt").is_file()):
-        raise ValueError(f"{run_dir} holds a run trained with a different config (differs in {', '.join(diff)}); "
-                         "delete it or use another --out")
-    if run_finished(run_dir):
-        log(f"[train] {run_dir.name}: finished run reused")
-        return run_dir / "policy.pt"
+    old = extend_budget(run_dir, tc) if extend and run_finished(run_dir) else None
+    if old is None:
+        diff = config_diff(run_dir, tc)
+        if diff and (run_finished(run_dir) or (run_dir / "checkpoints" / "latest.pt").is_file()):
+            raise ValueError(f"{run_dir} holds a run trained with a different config (differs in {', '.join(diff)}); "
+                             "delete it or use another --out")
+        if run_finished(run_dir):
+            log(f"[train] {run_dir.name}: finished run reused")
+            return run_dir / "policy.pt"
     t0 = time.perf_counter()
-    if (run_dir / "checkpoints" / "latest.pt").is_file():
-        log(f"[train] {run_dir.name}: resuming from its checkpoint")
+    if old is not None or (run_dir / "checkpoints" / "latest.pt").is_file():
+        log(f"[train] {run_dir.name}: " + (f"extending from {old} to {tc.ppo_config().total_env_steps} env steps"
+                                           if old is not None else "resuming from its checkpoint"))
         path = trainer(tc, resume_dir=run_dir, progress=False)
     else:
         log(f"[train] {run_dir.name}: training {tc.ppo_config().total_env_steps} env steps")

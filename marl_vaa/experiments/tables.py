@@ -212,17 +212,14 @@ def variant_pairs(exp: Experiment) -> list[tuple[str, str, list]]:
         base = base_of(exp, algo)
         if base is None or base == name:
             continue
-        candidates = [base] + [n for n in learned[:i] if n != base and exp.algo_of(n) == algo]
-        best = None
-        for ref in candidates:
+        options = []  # (distance, reference, common presets); the base first, so that min() gives it a tie
+        for ref in [base] + [n for n in learned[:i] if n != base and exp.algo_of(n) == algo]:
             common = [p for p in exp.presets if exp.on_preset(ref, p) and exp.on_preset(name, p)]
-            if not common:
-                continue
-            distance = sum(len(setting_changes(exp, ref, name, p)) for p in common) / len(common)
-            if best is None or distance < best[0]:
-                best = (distance, ref, common)
-        if best is not None:
-            out.append((best[1], name, best[2]))
+            if common:
+                options.append((sum(len(setting_changes(exp, ref, name, p)) for p in common) / len(common), ref, common))
+        if options:
+            _, ref, common = min(options, key=lambda o: o[0])
+            out.append((ref, name, common))
     return out
 
 
