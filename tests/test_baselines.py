@@ -318,3 +318,20 @@ def test_sb3_training_shows_a_progress_bar_over_its_env_step_budget(tmp_path, ca
               max_wall_time_s=60, tb_log=False, progress=True)
     err = capsys.readouterr().err
     assert "sac 8 UAVs" in err and "/64" in err and "env-step" in err
+
+
+def test_sb3_ppo_progress_rows_carry_the_updates_entropy_and_kl(tmp_path):
+    """SB3 PPO's learning-curve rows hold the last update's entropy and approximate KL (as the recurrent
+    trainer's do); an algorithm that records neither (DDPG) writes no such columns."""
+    from marl_vaa.runio import read_progress
+
+    cfg = load_env_config("paper-8", motion="hold", wind="dryden", wind_params={"intensity": "moderate"},
+                          max_cycles=16, info_oracle=False, reward="db")
+    train_sb3("ppo", cfg, num_envs=4, total_env_steps=4096, seed=0, run_dir=tmp_path / "ppo",
+              hyperparams=SMOKE_HP["ppo"], max_wall_time_s=120, tb_log=False)
+    rows = read_progress(tmp_path / "ppo")
+    assert len(rows) == 2 and all(np.isfinite(r["entropy"]) and r["approx_kl"] >= 0 for r in rows)
+    assert rows[0]["entropy"] != rows[1]["entropy"]  # each row reads the update before it, not a constant
+    train_sb3("ddpg", cfg, num_envs=4, total_env_steps=2048, seed=0, run_dir=tmp_path / "ddpg",
+              hyperparams=SMOKE_HP["ddpg"], max_wall_time_s=120, tb_log=False)
+    assert not {"entropy", "approx_kl"} & set(read_progress(tmp_path / "ddpg")[0])

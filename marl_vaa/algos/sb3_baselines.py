@@ -237,6 +237,17 @@ class _CapCallback(BaseCallback):
         if self.bar is not None:
             self.bar.close()
 
+    #: SB3 logger keys of the last policy update -> progress.csv columns (and the sign that makes an entropy);
+    #: SB3 PPO records them in train(), which runs after the dump of the previous iteration's logs, so they
+    #: are there while the next rollout is collected
+    UPDATE_STATS = {"train/entropy_loss": ("entropy", -1.0), "train/approx_kl": ("approx_kl", 1.0)}
+
+    def _update_stats(self) -> dict:
+        """The last update's policy entropy (nats, SB3's entropy summed over the action dimensions) and
+        approximate KL, where the algorithm records them (PPO; {} for DDPG, SAC, DQN and before the first update)."""
+        values = getattr(self.logger, "name_to_value", {}) or {}
+        return {col: sign * float(values[key]) for key, (col, sign) in self.UPDATE_STATS.items() if key in values}
+
     def _on_step(self) -> bool:
         infos = self.locals.get("infos") or []
         for k in ("D_dB", "M_dB", "oracle_D_dB"):
@@ -253,6 +264,7 @@ class _CapCallback(BaseCallback):
             self._last_row = self.env_steps
             row = {"env_steps": self.env_steps, "wall_time_s": round(time.perf_counter() - self.t0, 3)}
             row.update({k: float(np.mean(v)) for k, v in self._acc.items() if v})
+            row.update(self._update_stats())
             self.rows.append(row)
             self._acc = {}
         if self.env_steps > self.max_env_steps:  # == is left to learn(): PPO still trains a full last rollout
