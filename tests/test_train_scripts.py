@@ -52,26 +52,6 @@ def test_experiment_runs_trains_then_reuses(tmp_path, capsys):
     assert "finished run reused" in capsys.readouterr().out
 
 
-def test_training_report_rewrites_the_page_from_json(tmp_path):
-    s = {"D_dB": 5.0, "D_dB_ci95": 0.5, "M_dB": 1.0, "M_dB_ci95": 0.2, "reward": 3.0, "reward_ci95": 0.1,
-         "recovery_fraction": 0.4, "recovery_fraction_ci95": 0.1, "latency_ms_per_decision": 0.01}
-    results = {"paper-8": {"eval": {"phase_rule": s, "mappo": {**s, "D_dB": 5.1, "reward": 3.5}},
-                           "train": {"mappo": {"env_steps": 1000, "wall_time_s": 10.0, "finished": True}},
-                           "curves": {"mappo": []}}}
-    out = tmp_path / "runs"
-    out.mkdir()
-    (out / "training_report.json").write_text(json.dumps({"args": {"minutes": 5.0, "episodes": 20},
-                                                          "results": results}))
-    doc = tmp_path / "training.md"
-    training_report.main(["--out", str(out), "--doc", str(doc), "--from-json"])
-    text = doc.read_text()
-    assert text.startswith("# Training results\n\nProduced by `python -m train.training_report --minutes 5 ")
-    assert "M > 0 dB means some sidelobe is stronger than the beam toward the base station" in text
-    assert "| mappo | 5.10 ± 0.50 | 1.00 ± 0.20 | n/a | n/a | 3.500 ± 0.100 | 0.40 ± 0.10 | 1000 | 10 | 100 |" in text
-    assert ("MAPPO against `phase_rule`: mean reward 3.500 vs 3.000 (above); D 5.10 vs 5.00 dB (0.10 dB above)"
-            in text)
-
-
 def test_fixed_policies_help_describes_every_option_with_its_default(capsys):
     import re
 

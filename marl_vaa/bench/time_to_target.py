@@ -166,29 +166,14 @@ def common_level(d: dict) -> dict:
             "common_speedup": rb["wall_time_s"] / ra["wall_time_s"] if ra["wall_time_s"] else None}
 
 
-def _training_note(training: dict | None) -> list[str]:
-    """How docs/training.md measures the time to the phase rule's D, from the training report's JSON
-    (``training``: ``<out>/training_report.json`` of train/training_report.py; a plain pointer without it)."""
-    head = ("This page's time to the target counts deterministic evaluations on held-out episodes. "
-            "[training.md](training.md) reports a different measure, the rolling mean of the training-time (sampled) "
-            "D against the phase rule's D on its own")
-    tail = " The README's \"time to the phase rule's D\" is this page's measure."
-    res = next(iter((training or {}).get("results", {}).values()), None)
-    if not training or not res or "phase_rule" not in res.get("eval", {}):
-        return [head + " evaluation episodes." + tail, ""]
-    from ..experiments.training_study import first_crossing
-
-    a = training.get("args", {})
-    t = first_crossing(res.get("curves", {}).get("mappo", []), "D_dB", res["eval"]["phase_rule"]["D_dB"])
-    reach = (f"its MAPPO run reaches that level at {t[0]:,.0f} env steps" if t else
-             "its MAPPO run does not reach that level")
-    return [head + f" {a.get('episodes', 20)} evaluation episodes, in {a.get('minutes', 15):g}-minute runs with "
-            f"{a.get('torch_threads', 1)} torch thread{'s' if a.get('torch_threads', 1) != 1 else ''}; {reach}." + tail,
-            ""]
+TRAINING_NOTE = ("This page's time to the target counts deterministic evaluations on held-out episodes. "
+                 "[training.md](training.md) shows every learner's learning curves in env steps (training-time, "
+                 "sampled actions, several seeds), not a time to a level. The README's \"time to the phase rule's "
+                 "D\" is this page's measure.")
 
 
-def to_markdown(d: dict, command: str, training: dict | None = None) -> str:
-    """The page for one run (``training``: the training report's JSON, for the cross-reference)."""
+def to_markdown(d: dict, command: str) -> str:
+    """The page for one run."""
     m, ma = d["machine"], d["machine_after"]
     rows = []
     for k, label in (("mappo", "MAPPO, batched core"), ("sb3_ppo", "SB3 PPO via SuperSuit")):
@@ -223,7 +208,7 @@ def to_markdown(d: dict, command: str, training: dict | None = None) -> str:
         f"{d['sb3_ppo']['num_envs']} env copies, n_steps {d['sb3_ppo']['n_steps']}, gamma {d['sb3_ppo']['gamma']} "
         "(the MAPPO config's), SB3's other defaults. Higher D is better.", "",
         "| learner | env-step budget | env-steps/s | env steps to the target | seconds to the target | "
-        "best evaluated D (dB) |", "|---|---|---|---|---|---|", *rows, "", verdict, "", *_training_note(training),
+        "best evaluated D (dB) |", "|---|---|---|---|---|---|", *rows, "", verdict, "", TRAINING_NOTE, "",
         *_common_lines(d)])
 
 
@@ -253,9 +238,6 @@ def main(argv=None) -> None:
     p.add_argument("--json", default=None, help="write the results to this JSON file (default: none)")
     p.add_argument("--markdown", default=None, help="write the page to this file (default: none)")
     p.add_argument("--from-json", default=None, help="render --markdown from this JSON without training (default: train)")
-    p.add_argument("--training-json", default=None,
-                   help="the training report's JSON (<out>/training_report.json of train/training_report.py) for the "
-                        "page's cross-reference to docs/training.md (default: none, a plain pointer)")
     a = p.parse_args(argv)
     for k in ("mappo_env_steps", "sb3_env_steps", "eval_every", "eval_episodes", "sb3_num_envs", "sb3_n_steps", "threads"):
         if getattr(a, k) < 1:
@@ -275,17 +257,10 @@ def main(argv=None) -> None:
         d["command"] = "python -m marl_vaa.bench.time_to_target " + " ".join(sys.argv[1:] if argv is None else argv)
         if a.json:
             atomic_write_text(Path(a.json), json.dumps(d, indent=1))
-    training = None
-    if a.training_json:
-        try:
-            training = json.loads(Path(a.training_json).read_text())
-        except (OSError, ValueError) as e:
-            p.error(f"--training-json {a.training_json}: not a readable JSON file ({e.__class__.__name__})")
     if a.markdown:
-        atomic_write_text(Path(a.markdown), to_markdown(d, d.get("command", "python -m marl_vaa.bench.time_to_target"),
-                                                        training))
+        atomic_write_text(Path(a.markdown), to_markdown(d, d.get("command", "python -m marl_vaa.bench.time_to_target")))
     if not a.markdown and not a.json:
-        print(to_markdown(d, d.get("command", ""), training))
+        print(to_markdown(d, d.get("command", "")))
 
 
 if __name__ == "__main__":

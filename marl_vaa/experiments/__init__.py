@@ -10,7 +10,7 @@ each table needs), :mod:`.runs` (training-run reuse), :mod:`.cells` (the cell ca
 (train and evaluate with a trainer and an evaluation function passed in), :mod:`.stats` (mean and
 CI over seeds), :mod:`.tables` (tables read from the cache), :mod:`.traces` (episode traces for the
 figures), :mod:`.paper_values` (the paper's initial values on our swarms), :mod:`.store` (the files a later
-sitting needs to resume) and :mod:`.training_study` (the one-seed study of docs/training.md).
+sitting needs to resume) and :mod:`.training_study` (the study of docs/training.md: one scenario per preset, several seeds).
 """
 
 from .cells import CellCache, MissingCell

@@ -1,171 +1,149 @@
-"""The training study's page (docs/training.md): provenance, the per-preset tables beside the
-fixed policies, and the training curves (the project's one training-curve plot)."""
+"""The training study's page (docs/training.md): provenance, the per-preset tables of every learner beside
+the fixed policies (mean and 95% CI over training seeds), the learning curves (the project's one
+training-curve plot) and the page's written sections, which a rewrite keeps."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from ..experiments.training_study import first_crossing
 from ..runio import atomic_write_text
 from .plots import training_curves_figure
 from .text import format_mean_ci, provenance
 
+__all__ = ["CURVE_KEYS", "KEEP_MARKER", "training_curves", "write_training_doc"]
+
+#: the quantities of every learning-curve panel (progress.csv columns; SB3 PPO logs entropy and KL too, DDPG,
+#: SAC and DQN neither)
+CURVE_KEYS = ("reward_mean", "D_dB", "M_dB", "entropy", "approx_kl")
+#: the line after which docs/training.md is written by hand; a rewrite keeps it and everything below it
+KEEP_MARKER = "<!-- Written by hand from here on: train/training_report.py rewrites the page above this line only. -->"
+
 SETUP_NOTE = (
-    "**Which setup this page measures.** One training seed per algorithm, trained and evaluated on one fixed "
-    "scenario (moderate Dryden, 5 m/s mean wind, position hold). The algorithm comparison in "
-    "[results_paper.md](results_paper.md) trains on *randomised* wind with 3 seeds and evaluates over 15 scenarios; rankings "
-    "differ between the two pages (here PPO-LA and DDPG edge past MAPPO on 8 UAVs) because one fixed wind is an "
-    "easier task for the centralised learners. Read results.md (both settings) for rankings, this page for learning curves.")
+    "**Which setup this page measures.** Every learner trained on one fixed scenario (moderate Dryden, 5 m/s "
+    "mean wind, position hold) and evaluated on held-out episodes of the same scenario. The algorithm comparison "
+    "in [results.md](results.md) (and the earlier paper-setting one, [results_paper.md](results_paper.md)) trains "
+    "on *randomised* wind and evaluates over a grid of winds; rankings can differ between the pages because one "
+    "fixed wind is an easier task for the centralised learners. Read results.md for rankings, this page for how "
+    "each learner learns.")
 COLUMNS_NOTE = (
     "Columns: D and reward, higher is better; M (maximum sidelobe level relative to the beam toward the BS), "
     "lower is better, and M > 0 dB means some sidelobe is stronger than the beam toward the base station; "
     "recovery fraction = (D - D_static) / (D_oracle - D_static), 1 = the per-step amplitude optimum; "
-    "latency in ms per decision, lower is better.")
+    "env steps, train s and env-steps/s are the mean over a learner's runs (train s is wall time on a shared "
+    "machine: it moves with the load, the env steps do not); latency in ms per decision, lower is better.")
+CURVES_NOTE = (
+    "Learning curves: training-time (sampled) actions on the training scenario, against env steps; thin: each "
+    "seed's rolling mean, bold: their mean; dashed: the fixed policies' evaluated D. The entropy is of each "
+    "learner's own action distribution (per UAV for MAPPO and the shared-parameter PPO-LA, over all N weights for "
+    "the flat PPO-LA and SB3 PPO), so compare a curve's trend, not levels across learners; DDPG, SAC and DQN log "
+    "no entropy or KL of a policy update.")
 
 
-def training_curves(curves: dict, preset: str, path: Path) -> bool:
-    """The study's training curves of ``preset`` against env steps and wall time (one run per algorithm)."""
-    return training_curves_figure({a: [rows] for a, rows in curves.items()}, path,
-                                  f"training curves on {preset} (moderate Dryden, position hold); training-time "
-                                  "(stochastic) actions; thin: raw progress rows, bold: rolling mean",
-                                  x_keys=("env_steps", "wall_time_s"))
+def training_curves(curves: dict, preset: str, path: Path, references: dict | None = None) -> bool:
+    """The study's learning curves of ``preset`` ({learner: [progress rows per seed]}) against env steps, the
+    seeds' mean bold; ``references``: {fixed policy: evaluated D (dB)} drawn on the D panel."""
+    return training_curves_figure(curves, path, f"learning curves on {preset} (moderate Dryden, position hold); "
+                                  "training-time (sampled) actions; thin: each seed, bold: mean over seeds",
+                                  keys=CURVE_KEYS, x_keys=("env_steps",), references=references, seed_mean=True)
 
 
-def _ttt_note(ttt: dict | None) -> str:
-    """How docs/time_to_target.md measures the time to the phase rule's D, from its JSON (``ttt``; a plain
-    pointer without it)."""
-    if not ttt:
-        return "; [time_to_target.md](time_to_target.md) measures it differently, with deterministic evaluations"
-    m = ttt["mappo"]
-    there = (f"there MAPPO reached it at {m['env_steps']:,} env steps" if m.get("reached") else
-             f"there MAPPO did not reach it within {m['final_env_steps']:,} env steps")
-    return (f"; [time_to_target.md](time_to_target.md) measures it differently, with deterministic evaluations on "
-            f"{ttt['eval_episodes']} held-out episodes against the phase rule's D on those episodes, and {there}")
+def _est(entry: dict, key: str, digits: int = 2) -> str:
+    e = entry["estimates"].get(key) or {}
+    return format_mean_ci(e.get("mean"), e.get("ci"), digits)
 
 
-def _comparisons(res: dict, ev: dict, ttt: dict | None = None) -> list[str]:
-    """The lines under a preset's table: MAPPO and PPO-LA against the phase rule and the oracle, and the time
-    of MAPPO and of SB3 PPO through SuperSuit to phase-rule-level D (``ttt``: docs/time_to_target.json)."""
-    pr = ev.get("phase_rule")
+def _runs_mean(entry: dict, key: str):
+    vals = [r[key] for r in entry.get("runs", {}).values() if r.get(key)]
+    return sum(vals) / len(vals) if vals else None
+
+
+def _row(name: str, entry: dict) -> str:
+    steps, wall = _runs_mean(entry, "env_steps"), _runs_mean(entry, "wall_time_s")
+    per_seed = " / ".join(f"{v:.2f}" for v in entry["per_seed"].values()) if entry["learned"] else "-"
+    cells = [name, _est(entry, "D_dB"), _est(entry, "M_dB"), _est(entry, "M_refined_dB"), _est(entry, "M_heldout_dB"),
+             _est(entry, "reward", 3), _est(entry, "recovery_fraction"), per_seed,
+             f"{steps:,.0f}" if steps else "-", f"{wall:.0f}" if wall else "-",
+             f"{steps / wall:,.0f}" if steps and wall else "-",
+             f"{entry['estimates']['latency_ms_per_decision']['mean']:.4f}"]
+    return "| " + " | ".join(cells) + " |"
+
+
+def _mean(pols: dict, name: str, key: str):
+    return (pols.get(name) or {}).get("estimates", {}).get(key, {}).get("mean")
+
+
+def _lines(pols: dict) -> list[str]:
+    """The lines under a preset's table: each learner against the phase rule, and the runs a cap stopped."""
     lines = []
-    if pr and "mappo" in ev:
-        m = ev["mappo"]
-        dd = m["D_dB"] - pr["D_dB"]
-        lines.append(f"- MAPPO against `phase_rule`: mean reward {m['reward']:.3f} vs {pr['reward']:.3f} "
-                     f"({'above' if m['reward'] > pr['reward'] else 'below' if m['reward'] < pr['reward'] else 'equal'}); "
-                     f"D {m['D_dB']:.2f} vs {pr['D_dB']:.2f} dB ({abs(dd):.2f} dB {'above' if dd >= 0 else 'below'}); "
-                     f"recovery fraction {m['recovery_fraction']:.2f} vs {pr['recovery_fraction']:.2f}.")
-    if "ppo_la" in ev:
-        lines.append(f"- PPO-LA: recovery fraction {ev['ppo_la']['recovery_fraction']:.2f} (oracle 1).")
-    if "supersuit_ppo_curve" in res and pr:
-        lvl = pr["D_dB"]
-        t_m = first_crossing(res["curves"].get("mappo", []), "D_dB", lvl)
-        t_s = first_crossing(res["supersuit_ppo_curve"], "D_dB", lvl)
-        desc = lambda t: f"{t[1]:.0f} s ({t[0]:.0f} env steps)" if t else "not reached within the budget"  # noqa: E731
-        ratio = (t_s[1] / t_m[1]) if (t_m and t_s) else None
-        last_s = res["supersuit_ppo_curve"][-1] if res["supersuit_ppo_curve"] else None
-        extra = "" if t_s else (f"; SB3+SuperSuit reached D {last_s['D_dB']:.2f} dB after {last_s['wall_time_s']:.0f} s "
-                                f"({last_s['env_steps']:.0f} env steps)" if last_s else "")
-        if ratio:
-            verdict = f"{ratio:.1f}x"
-        elif t_m and last_s:
-            verdict = (f"not decided by this run: at least {last_s['wall_time_s'] / t_m[1]:.1f}x, since SB3 + SuperSuit "
-                       f"had not reached the level when its {last_s['wall_time_s']:.0f} s budget ended")
-        else:
-            verdict = "not measurable (MAPPO did not reach the level)"
-        mappo_rows = res["curves"].get("mappo", [])
-        thr = ""
-        if mappo_rows and last_s:
-            m_sps = mappo_rows[-1]["env_steps"] / mappo_rows[-1]["wall_time_s"]
-            s_sps = last_s["env_steps"] / last_s["wall_time_s"]
-            thr = (f" Training throughput in the same run: MAPPO {m_sps:.0f} env-steps/s, SB3 PPO through SuperSuit "
-                   f"{s_sps:.0f} env-steps/s ({m_sps / s_sps:.1f}x).")
-        lines.append(f"- Time to phase-rule-level D ({lvl:.2f} dB, training-time actions, rolling mean of 3 points"
-                     f"{_ttt_note(ttt)}): MAPPO on the batched core {desc(t_m)}; SB3 PPO with parameter sharing "
-                     f"through SuperSuit {desc(t_s)}{extra}. Ratio of the times to that level: {verdict}.{thr}")
+    pr = _mean(pols, "phase_rule", "D_dB")
+    for name, e in pols.items():
+        if not e["learned"] or pr is None:
+            continue
+        d = _mean(pols, name, "D_dB")
+        ci = e["estimates"]["D_dB"]["ci"]
+        rel = "above" if d - ci > pr else "below" if d + ci < pr else "level with (the CI includes it)"
+        lines.append(f"- {name}: D {d:.2f} ± {ci:.2f} dB against the phase rule's {pr:.2f}: {rel}; recovery "
+                     f"fraction {_mean(pols, name, 'recovery_fraction'):.2f}.")
+    capped = [f"{name} seed {seed}" for name, e in pols.items() for seed, r in e.get("runs", {}).items()
+              if r.get("stop", "").startswith("wall-time cap")]
+    if capped:
+        lines.append(f"- Stopped by the wall-time cap before their env-step budget (not reproducible): {', '.join(capped)}.")
     return lines
 
 
-def _threads_note(torch_threads: int, minutes: float | None, baseline_minutes: float | None,
-                  reliability: dict | None) -> list[str]:
-    """Why this page's throughput is not comparable with the other pages (only when it was measured with more
-    than one torch thread; ``reliability``: docs/reliability.json, whose threads section says how much slower)."""
-    if torch_threads == 1:
-        return []
-    rows = {(r["algo"], r["threads"]): r for r in (reliability or {}).get("threads", {}).get("data", [])}
-    slower = [(label, rows[(a, 1)]["env_steps_per_s"] / rows[(a, 2)]["env_steps_per_s"],
-               (rows[(a, 1)]["load"] + rows[(a, 2)]["load"]) / 2)
-              for a, label in (("mappo", "MAPPO"), ("ppo_la", "PPO-LA")) if (a, 1) in rows and (a, 2) in rows]
-    if slower:
-        load = sum(x[2] for x in slower) / len(slower)
-        how = (" and ".join(f"{x[1]:.0f}x ({x[0]})" for x in slower)
-               + f" slower at a load average of about {load:.0f}")
-        how = "a second thread made a training update about " + how
-    else:
-        how = "a second thread made a training update several times slower"
-    caps = (f" ({minutes:g} min recurrent, {baseline_minutes:g} min SB3)"
-            if minutes is not None and baseline_minutes is not None else "")
-    return [f"**Throughput on this page is not comparable with the other pages.** It was measured with "
-            f"{torch_threads} torch threads per process (`--torch-threads {torch_threads}`), where the training "
-            "configs, `marl-vaa quickstart` and docs/performance.md use 1: on this shared 2-core machine "
-            f"{how} ([reliability.md](reliability.md)). Every run here was stopped by its wall time{caps}, so the "
-            "train env steps, train env-steps/s and the seconds to a level below, and through them the D each run "
-            "reached, depend on that setting and on the load; the fixed policies' rows do not.", ""]
+def _budgets(results: dict) -> str:
+    """One sentence of every learner's env-step budget (from its runs; the same on every preset here)."""
+    seen = {}
+    for res in results.values():
+        for name, e in res["policies"].items():
+            stops = [r.get("stop", "") for r in e.get("runs", {}).values()]
+            steps = [r.get("env_steps") for r in e.get("runs", {}).values() if r.get("env_steps")]
+            if e["learned"] and steps and name not in seen:
+                seen[name] = (max(steps), len(stops))
+    return "Budgets (env steps per run) and seeds: " + "; ".join(f"{n} {s:,} ({k} seeds)" for n, (s, k) in seen.items()) + "."
 
 
-def _read_json(path: Path) -> dict | None:
-    """A JSON file beside the page, or None where it is missing or unreadable."""
-    import json
-
+def _kept_tail(doc: Path) -> list[str]:
+    """The page's written sections: the marker line and everything below it ([] for a page without it)."""
     try:
-        return json.loads(path.read_text())
-    except (OSError, ValueError):
-        return None
+        text = doc.read_text()
+    except OSError:
+        return []
+    i = text.find(KEEP_MARKER)
+    return text[i:].rstrip("\n").split("\n") if i >= 0 else []
 
 
 def write_training_doc(results: dict, command: str, episodes: int, refined_episodes: int, torch_threads: int,
-                       doc: Path, minutes: float | None = None, baseline_minutes: float | None = None) -> None:
-    """Write docs/training.md from the study's results ({preset: experiments.training_study.study_preset(...)});
-    ``command``: the command line named in the provenance header; ``minutes`` / ``baseline_minutes``: the
-    wall-time caps of the recurrent and SB3 runs (min). docs/time_to_target.json and docs/reliability.json
-    beside the page, where present, supply the cross-reference and the thread slowdown."""
+                       doc: Path, eval_seed: int, experiment: str) -> None:
+    """Write the generated part of docs/training.md from the study's results
+    (:func:`marl_vaa.experiments.training_study.study_results`) and keep the written part (from
+    :data:`KEEP_MARKER` on); ``command``: the command named in the provenance header; ``experiment``: the
+    experiment file; the learning curves go beside the page as training_curves_<preset>.png."""
     L = ["# Training results", "",
-         provenance(command, torch_threads) + " One training seed (0) per "
-         "algorithm; evaluation on the same held-out episodes for every policy (seed 1000003), deterministic "
-         "actions (Beta mean / SB3 deterministic predict). ± is the 95% confidence interval over the "
-         f"{episodes} evaluation episodes (not over training seeds: one seed here; see docs/results_paper.md for seeds).",
-         "",
-         "Scenario: configs/<algo>-<preset>.yaml — moderate Dryden turbulence (W20 = 15.4 m/s) on a 5 m/s mean wind, "
-         "position-hold motion, reward `db` = D_dB - M_dB - p0, M on the 4096-direction antipodal Fibonacci "
-         "sampler; M refined = RefinedSampler (a lattice set by the aperture + Newton refinement, docs/model.md section 3) at the last step of the first "
-         f"{refined_episodes} episodes; M held-out = a randomly rotated 4096-point Fibonacci set at the same step.",
-         "",
+         provenance(command, torch_threads) + f" Experiment `{experiment}`: every learner trained with several seeds "
+         f"and budgets in env steps, evaluated on the same {episodes} held-out episodes (seed {eval_seed}) as the fixed "
+         "policies, with deterministic actions (Beta mean / SB3 deterministic predict). ± is the 95% confidence "
+         "interval (Student t) over the training seeds for a learned policy and over the evaluation episodes for a "
+         "fixed one.", "",
+         _budgets(results), "",
+         "Scenario: the env block of configs/<algo>-<preset>.yaml: moderate Dryden turbulence (W20 = 15.4 m/s) on a "
+         "5 m/s mean wind, position-hold motion, reward `db` = D_dB - M_dB - p0, M on the 4096-direction antipodal "
+         "Fibonacci sampler; M refined = the refined search (docs/model.md section 3) and M held-out = a randomly "
+         f"rotated 4096-point Fibonacci set, both at the last step of the first {refined_episodes} episodes.", "",
          "Why gamma = 0: the weights do not change where the UAVs fly or what they observe next, so the problem is a "
          "contextual bandit and any discount has the same optimal policy; gamma = 0 removes the variance of "
          "future rewards from the advantage. Truncation bootstrapping, GAE and the recurrent machinery are still "
          "exercised and tested (tests/test_ppo.py) and matter when gamma > 0.", "", SETUP_NOTE, "", COLUMNS_NOTE, "",
-         *_threads_note(torch_threads, minutes, baseline_minutes, _read_json(doc.parent / "reliability.json"))]
-    ttt = _read_json(doc.parent / "time_to_target.json")
-    nan = float("nan")
+         CURVES_NOTE, ""]
     for preset, res in results.items():
-        ev = res["eval"]
-        L += [f"## {preset}", "", f"![training curves](training_curves_{preset}.png)", "",
-              "| policy | D (dB) | M train sampler (dB) | M refined (dB) | M held-out (dB) | reward (db) | recovery fraction | "
-              "train env steps | train wall (s) | train env-steps/s | latency (ms/decision) |",
-              "|---|---|---|---|---|---|---|---|---|---|---|"]
-        for name, s in ev.items():
-            tr = res["train"].get(name, {})
-            steps, wall = tr.get("env_steps"), tr.get("wall_time_s")
-            sps = f"{steps / wall:.0f}" if steps and wall else "-"
-            L.append(f"| {name} | {format_mean_ci(s['D_dB'], s['D_dB_ci95'])} | {format_mean_ci(s['M_dB'], s['M_dB_ci95'])} | "
-                     f"{format_mean_ci(s.get('M_refined_dB'), s.get('M_refined_dB_ci95', nan))} | "
-                     f"{format_mean_ci(s.get('M_heldout_dB'), s.get('M_heldout_dB_ci95', nan))} | "
-                     f"{format_mean_ci(s['reward'], s['reward_ci95'], 3)} | "
-                     f"{format_mean_ci(s['recovery_fraction'], s['recovery_fraction_ci95'])} | "
-                     f"{steps if steps else '-'} | {f'{wall:.0f}' if wall else '-'} | {sps} | "
-                     f"{s['latency_ms_per_decision']:.4f} |")
-        L.append("")
-        L += _comparisons(res, ev, ttt if ttt and Path(ttt.get("config", "")).stem.endswith("-" + preset) else None) + [""]
+        pols = res["policies"]
+        refs = {n: _mean(pols, n, "D_dB") for n, e in pols.items() if not e["learned"]}
+        training_curves(res["curves"], preset, doc.parent / f"training_curves_{preset}.png", references=refs)
+        L += [f"## {preset}", "", f"![learning curves](training_curves_{preset}.png)", "",
+              "| policy | D (dB) | M train sampler (dB) | M refined (dB) | M held-out (dB) | reward (db) | recovery "
+              "fraction | D per seed (dB) | env steps | train s | env-steps/s | latency (ms/decision) |",
+              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+        L += [_row(name, e) for name, e in pols.items()] + [""] + _lines(pols) + [""]
     L += ["## What limits the results", "",
           "- The amplitude-only ceiling: the oracle row is the best any policy can do at each instant with the "
           "calibrated phases (docs/model.md, section 4); under moderate turbulence a UAV moves 0.08 m RMS per 0.5 s "
@@ -173,7 +151,9 @@ def write_training_doc(results: dict, command: str, episodes: int, refined_episo
           "phases at the BS are effectively random and even the oracle stays far below full coherence (9.03 / 12.04 dB).",
           "- Decentralised policies see only their own phase error: the local rule w_i = max(0, cos delta_i) is "
           "close to what a per-UAV policy can reach; going beyond it needs the others' phases (PPO-LA, oracle).",
-          "- Budgets: runs are capped by wall time on 2 shared CPU cores; the learning curves show whether a run "
-          "had converged when it was stopped.", ""]
+          "- Budgets: the learning curves show whether a run was still improving when its env-step budget ended; "
+          "longer budgets for single learners are measured in the sections below.", ""]
+    tail = _kept_tail(doc)
+    L += tail or [KEEP_MARKER]
     atomic_write_text(doc, "\n".join(L) + "\n")
     print(f"wrote {doc}")
