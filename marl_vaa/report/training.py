@@ -128,8 +128,10 @@ def write_training_doc(results: dict, command: str, episodes: int, refined_episo
          _budgets(results), "",
          "Scenario: the env block of configs/<algo>-<preset>.yaml: moderate Dryden turbulence (W20 = 15.4 m/s) on a "
          "5 m/s mean wind, position-hold motion, reward `db` = D_dB - M_dB - p0, M on the 4096-direction antipodal "
-         "Fibonacci sampler; M refined = the refined search (docs/model.md section 3) and M held-out = a randomly "
-         f"rotated 4096-point Fibonacci set, both at the last step of the first {refined_episodes} episodes.", "",
+         "Fibonacci sampler; " + (f"M refined = the refined search (docs/model.md section 3) and M held-out = a "
+                                  "randomly rotated 4096-point Fibonacci set, both at the last step of the first "
+                                  f"{refined_episodes} episodes." if refined_episodes else
+                                  "M refined and M held-out not measured (`eval.refined_episodes: 0`)."), "",
          "Why gamma = 0: the weights do not change where the UAVs fly or what they observe next, so the problem is a "
          "contextual bandit and any discount has the same optimal policy; gamma = 0 removes the variance of "
          "future rewards from the advantage. Truncation bootstrapping, GAE and the recurrent machinery are still "
