@@ -12,12 +12,15 @@
 # (or the last command alone: the same numbers, about twice the wall time). `marl-vaa compare --config
 # configs/experiments/training.yaml --out out/training` trains and evaluates the same runs and cells.
 #
-# Budgets: the recurrent learners 192,000 env steps (120 updates of 32 envs x 50 steps: the shared-parameter
+# beamgrad is the model-based learner (MAPPO's actor trained by the beam model's gradient, told the true
+# positions of the hold in training), beside the model-free ones as a reference.
+#
+# Budgets: the recurrent learners and beamgrad 192,000 env steps (120 updates of 32 envs x 50 steps: the shared-parameter
 # PPO-LA is at recovery ~0.85-0.89 there, docs/training.md), the SB3 baselines fewer (their env-steps/s is
 # 2-10x lower on this machine: 64,000 for PPO, 32,000 for DDPG and SAC, 16,000 for DQN). max_wall_time_s is
 # only a safety cap: a run it stops is marked on the page.
 name: training
-algos: [mappo, ppo_la, ppo, ddpg, sac, dqn]
+algos: [mappo, ppo_la, ppo, ddpg, sac, dqn, beamgrad]
 fixed_policies: [static, phase_rule, oracle]
 presets: [paper-8, paper-16]
 seeds: [0, 1, 2]
@@ -36,6 +39,7 @@ train_budget:                    # merged into the train block of configs/<algo>
   ddpg: {total_env_steps: 32000, max_wall_time_s: 1800}
   sac: {total_env_steps: 32000, max_wall_time_s: 1800}
   dqn: {total_env_steps: 16000, max_wall_time_s: 1800}
+  beamgrad: {total_env_steps: 192000, max_wall_time_s: 1800}   # model-based: trained through the beam model
 variants:
   ppo_la_shared:                 # the centralised shared-parameter actor (configs/ppo_la_shared-<preset>.yaml)
     algo: ppo_la

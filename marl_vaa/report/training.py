@@ -36,7 +36,9 @@ CURVES_NOTE = (
     "seed's rolling mean, bold: their mean; dashed: the fixed policies' evaluated D. The entropy is of each "
     "learner's own action distribution (per UAV for MAPPO and the shared-parameter PPO-LA, over all N weights for "
     "the flat PPO-LA and SB3 PPO), so compare a curve's trend, not levels across learners; DDPG, SAC and DQN log "
-    "no entropy or KL of a policy update.")
+    "no entropy or KL of a policy update, and `beamgrad` has neither: it is the model-based learner (MAPPO's actor "
+    "trained by the beam model's gradient, told the true positions of the hold in training), a reference beside "
+    "the model-free ones.")
 
 
 def training_curves(curves: dict, preset: str, path: Path, references: dict | None = None) -> bool:
