@@ -6,6 +6,7 @@ algos:
 - ddpg
 - sac
 - dqn
+- beamgrad
 fixed_policies:
 - static
 - phase_rule
@@ -44,6 +45,9 @@ train_budget:
     max_wall_time_s: 1800
   dqn:
     total_env_steps: 16000
+    max_wall_time_s: 1800
+  beamgrad:
+    total_env_steps: 192000
     max_wall_time_s: 1800
 variants:
   ppo_la_shared:
