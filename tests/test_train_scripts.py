@@ -112,3 +112,26 @@ def test_curve_marks_averages_the_updates_up_to_each_mark(tmp_path, capsys):
     assert "--marks must be comma-separated integers" in capsys.readouterr().err
     assert curve_marks.main([str(run), "--marks", "5000", "--key", "X"]) == 2
     assert "no column 'X'" in capsys.readouterr().err
+
+
+def test_ablation_summary_pairs_each_row_with_the_reference_by_seed(tmp_path, capsys):
+    from train import ablation_summary
+
+    def results(folder, fname, variant, d, refs=None):
+        (tmp_path / folder).mkdir(exist_ok=True)
+        (tmp_path / folder / fname).write_text(json.dumps({
+            "variants": {variant: {"seeds": {str(s): {"D_dB": v} for s, v in enumerate(d)}}},
+            "references": {n: {"D_dB": x} for n, x in (refs or {}).items()}}))
+
+    refs = {n: float(i) for i, n in enumerate(ablation_summary.REFERENCES)}
+    results("base", "r.json", "a", [1.0, 2.0, 3.0], refs)
+    results("other", "r.json", "b", [1.5, 2.0, 3.7])
+    rows = [("base", "the reference", {"p8": ("base", "r.json", "a")}),
+            ("b", "a change", {"p8": ("other", "r.json", "b"), "p16": ("missing", "r.json", "b")})]
+    text = ablation_summary.summary(tmp_path, rows, presets=("p8", "p16"))
+    line = next(x for x in text.splitlines() if x.startswith("| b |"))
+    assert "(+0.50 / +0.00 / +0.70)" in line and line.endswith("| - | - |")
+    assert "p8: phase_rule 0.00, kalman_rule 1.00" in text
+    with pytest.raises(SystemExit):
+        ablation_summary.main(["--root", str(tmp_path / "nowhere")])
+    assert "no such folder" in capsys.readouterr().err

@@ -1,0 +1,105 @@
+"""What each part of the learner is worth: finished ablations (docs/ablation/<folder>/results*.json) set beside
+one reference variant, per preset, as one markdown table of held-out D with the paired difference by seed.
+
+    python train/ablation_summary.py [--root docs/ablation]
+
+Each row names, per preset, an ablation results file and the variant in it (the defaults, ROWS, are the
+recipe ablations of docs/training.md: 400k env steps, seeds 0-2, the same 16 held-out episodes per preset).
+A row's difference is paired by training seed against the reference row of the same preset (same seeds,
+same episodes): mean and 95% CI (Student t) of the per-seed differences in dB; "-" where a preset has no run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from marl_vaa.evaluate import mean_ci  # noqa: E402
+from marl_vaa.report.text import format_mean_ci  # noqa: E402
+
+PRESETS = ("realistic-8", "realistic-16")
+_RECIPE = "400k-anneal-hidden64-lr1e-3-margin0.1"
+#: (label, what it tests, {preset: (folder, results file, variant)}); the first row is the reference
+ROWS = [
+    ("recipe (mappo-anneal)", "shared LSTM actor, centralised LSTM critic, `shared: centroid`",
+     {p: (f"{p}-{_RECIPE}", "results-mappo-anneal.json", "mappo-anneal") for p in PRESETS}),
+    ("MLP", "memory: a tanh layer of the same width instead of the LSTMs",
+     {p: (f"{p}-400k-mlp-anneal-hidden64-lr1e-3-margin0.1", "results.json", "mappo-anneal") for p in PRESETS}),
+    ("wind zeroed", "wind information: the actor's wind estimate set to 0",
+     {p: (f"{p}-400k-no-wind-anneal-hidden64-lr1e-3-margin0.1", "results.json", "mappo-anneal") for p in PRESETS}),
+    ("wind noisy", "wind information: 5 m/s and 1.5 rad of noise on the estimate (training and evaluation)",
+     {p: (f"{p}-400k-noisy-wind-anneal-hidden64-lr1e-3-margin0.1", "results.json", "mappo-noisy-wind")
+      for p in PRESETS}),
+    ("IPPO", "credit: a local critic over the UAV's own row",
+     {"realistic-8": ("realistic-8-400k-ippo-difference-anneal-hidden64-lr1e-3-margin0.1", "results.json", "ippo"),
+      "realistic-16": ("realistic-16-400k-ippo-anneal-hidden64-lr1e-3-margin0.1", "results.json", "ippo")}),
+    ("IPPO, difference reward", "credit: a local critic and each UAV's own difference reward",
+     {p: (f"{p}-400k-ippo-difference-anneal-hidden64-lr1e-3-margin0.1", "results.json", "ippo-difference")
+      for p in PRESETS}),
+    ("phasor", "sharing: the swarm's mean phasor as well (`shared: phasor`)",
+     {p: (f"{p}-{_RECIPE}", "results-mappo-phasor-anneal.json", "mappo-phasor-anneal") for p in PRESETS}),
+    ("filter's output (told the model)", "filtering: kalman_rule's expected phasor over the hold as two inputs",
+     {p: (f"{p}-400k-filter-anneal-hidden64-lr1e-3-margin0.1", "results.json", "mappo-filter") for p in PRESETS}),
+]
+REFERENCES = ("phase_rule", "kalman_rule", "consensus_rule", "kalman_consensus_rule")
+
+
+def seed_values(path: Path, variant: str, key: str = "D_dB") -> dict[str, float]:
+    """{seed: held-out ``key``} of ``variant`` in an ablation results file."""
+    return {s: float(r[key]) for s, r in json.loads(path.read_text())["variants"][variant]["seeds"].items()}
+
+
+def reference_value(path: Path, name: str, key: str = "D_dB") -> float:
+    """A fixed policy's held-out ``key`` in an ablation results file."""
+    return float(json.loads(path.read_text())["references"][name][key])
+
+
+def summary(root: Path, rows=ROWS, presets=PRESETS) -> str:
+    """The markdown table (and the reference policies' line) of ``rows`` over ``presets``."""
+    base = {}
+    head = "| variant | what it tests | " + " | ".join(f"{p}: D (dB) | {p}: paired difference (dB)" for p in presets) + " |"
+    lines = [head, "|" + "---|" * (2 + 2 * len(presets))]
+    for i, (label, what, files) in enumerate(rows):
+        cells = [label, what]
+        for p in presets:
+            if p not in files or not (root / files[p][0] / files[p][1]).is_file():
+                cells += ["-", "-"]
+                continue
+            folder, fname, variant = files[p]
+            vals = seed_values(root / folder / fname, variant)
+            m, ci = mean_ci(list(vals.values()))
+            per = " / ".join(f"{vals[s]:.2f}" for s in sorted(vals))
+            cells.append(f"{format_mean_ci(m, ci)} ({per})")
+            if i == 0:
+                base[p] = (vals, root / folder / fname)
+                cells.append("reference")
+            else:
+                ref = base[p][0]
+                common = sorted(set(vals) & set(ref))
+                d = [vals[s] - ref[s] for s in common]
+                dm, dci = mean_ci(d)
+                cells.append(f"{format_mean_ci(dm, dci)} ({' / '.join(f'{x:+.2f}' for x in d)})")
+        lines.append("| " + " | ".join(cells) + " |")
+    refs = [f"{p}: " + ", ".join(f"{n} {reference_value(base[p][1], n):.2f}" for n in REFERENCES)
+            for p in presets if p in base]
+    return "\n".join(lines) + "\n\nHand-made policies on the same episodes (D, dB): " + "; ".join(refs) + "."
+
+
+def main(argv=None) -> None:
+    first, rest = __doc__.split("\n\n", 1)
+    p = argparse.ArgumentParser(prog="python train/ablation_summary.py", description=first, epilog=rest,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--root", type=Path, default=Path("docs/ablation"),
+                   help="the folder of the ablation results (default: docs/ablation)")
+    a = p.parse_args(argv)
+    if not a.root.is_dir():
+        p.error(f"--root {a.root}: no such folder")
+    print(summary(a.root))
+
+
+if __name__ == "__main__":
+    main()
