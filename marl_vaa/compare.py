@@ -62,6 +62,12 @@ def build_parser() -> argparse.ArgumentParser:
                         "experiment (runs' configs, progress and policies, unfinished runs' checkpoints, cells, "
                         "logs), one path per line, and do nothing else; for example pipe them to "
                         "`git add -f --pathspec-from-file=-` or `tar -T -` (default: off)")
+    p.add_argument("--extend", action="store_true",
+                   help="continue the finished recurrent runs of --out that were trained with a smaller env-step "
+                        "budget (and otherwise the same config) from their final checkpoint to the experiment's "
+                        "budget, exactly as if trained with it from the start, instead of refusing them; their "
+                        "policy files are replaced and their cells evaluated again, so copy --out first to keep "
+                        "the shorter runs (default: off)")
     p.add_argument("--no-progress", action="store_true",
                    help="no progress bars for training runs, evaluation cells and the report; log lines only "
                         "(default: bars on)")
@@ -90,7 +96,8 @@ def main(argv=None) -> None:
     log = (lambda s: tqdm.write(s)) if progress else (lambda s: print(s, flush=True))
     only = [x.strip() for x in a.presets.split(",") if x.strip()] if a.presets else None
     try:
-        runner = make_runner(a.executor, exp, out, address=a.address, log=log, progress=progress, reverse=a.reverse)
+        runner = make_runner(a.executor, exp, out, address=a.address, log=log, progress=progress, reverse=a.reverse,
+                             extend=a.extend)
         times = runner.run(only_presets=only)
     except ValueError as e:
         raise SystemExit(f"marl-vaa compare: {e}")

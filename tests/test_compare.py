@@ -222,7 +222,7 @@ def test_cli_help_is_plain_text_with_every_default(capsys):
     assert "``" not in text and ":func:" not in text
     options = [line.split()[0] for line in text.splitlines() if line.startswith("  --")]
     assert options == ["--config", "--out", "--set", "--plan", "--presets", "--reverse", "--executor", "--address",
-                       "--resumable-files", "--no-progress"]
+                       "--resumable-files", "--extend", "--no-progress"]
     for opt in options:
         block = text.split("  " + opt, 1)[1].split("\n  --", 1)[0]
         assert "(default" in block or "(required)" in block, opt

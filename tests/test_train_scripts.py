@@ -135,3 +135,34 @@ def test_ablation_summary_pairs_each_row_with_the_reference_by_seed(tmp_path, ca
     with pytest.raises(SystemExit):
         ablation_summary.main(["--root", str(tmp_path / "nowhere")])
     assert "no such folder" in capsys.readouterr().err
+
+
+def test_compare_extend_continues_finished_runs_as_if_trained_with_the_larger_budget(tmp_path):
+    from marl_vaa.experiments import load_experiment
+    from marl_vaa.experiments.runner import Runner
+    from marl_vaa.experiments.runs import run_meta
+
+    def exp(steps):
+        return load_experiment(data={
+            "name": "tiny", "algos": ["mappo"], "fixed_policies": ["static"], "presets": ["paper-8"], "seeds": [0],
+            "torch_threads": 1, "train_env": {"max_cycles": 10, "sampler_params": {"n_points": 256, "antipodal": True}},
+            "train_budget": {"mappo": {"num_envs": 2, "rollout_steps": 10, "bptt_chunk": 5, "epochs": 1,
+                                       "total_env_steps": steps}},
+            "eval": {"episodes": 2, "winds": ["dryden"], "speeds": [5.0]}, "paper_values": {"swarms": 0}})
+
+    logs = []
+    run = "runs/mappo-paper-8-s0"
+    Runner(exp(40), tmp_path / "ext", log=logs.append).train_all()
+    with pytest.raises(ValueError, match="differs in train.total_env_steps.*--extend"):
+        Runner(exp(80), tmp_path / "ext", log=logs.append).train_all()
+    with pytest.raises(ValueError, match="not smaller"):
+        Runner(exp(20), tmp_path / "ext", log=logs.append, extend=True).train_all()
+    Runner(exp(80), tmp_path / "ext", log=logs.append, extend=True).train_all()
+    assert any("extending from 40 to 80 env steps" in line for line in logs)
+    Runner(exp(80), tmp_path / "fresh", log=logs.append).train_all()
+    assert run_meta(tmp_path / "ext" / run)["env_steps"] == 80
+    a, b = (torch.load(o / run / "policy.pt", weights_only=False) for o in (tmp_path / "ext", tmp_path / "fresh"))
+    assert all(torch.equal(a["state_dict"][k], b["state_dict"][k]) for k in b["state_dict"])
+    logs.clear()
+    Runner(exp(80), tmp_path / "ext", log=logs.append, extend=True).train_all()  # nothing left to extend
+    assert any("finished run reused" in line for line in logs)

@@ -40,6 +40,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="override an experiment key, dotted, YAML value, repeatable, e.g. --set seeds=[0] "
                         "(default: none)")
     p.add_argument("--doc", default="docs/training.md", help="the page to write (default: docs/training.md)")
+    p.add_argument("--extend", action="store_true",
+                   help="continue finished recurrent runs of --out trained with a smaller env-step budget to the "
+                        "experiment's, as marl-vaa compare --extend (default: off)")
     return p
 
 
@@ -59,7 +62,7 @@ def main(argv=None) -> None:
         exp = load_experiment(find_config(a.config), sets=a.set)
         presets = [p for p in a.presets.split(",") if p] if a.presets else None
         out, doc = Path(a.out), Path(a.doc)
-        run_study(exp, out, presets)
+        run_study(exp, out, presets, extend=a.extend)
         if presets is not None:
             print(f"presets {', '.join(presets)} done; run without --presets to write {doc}")
             return

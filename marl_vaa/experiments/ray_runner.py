@@ -25,7 +25,7 @@ from .cells import CellCache, MissingCell, reference_scenario
 from .paper_values import paper_values
 from .plan import cross_size_cells, preset_cells
 from .runner import Runner, progress_bar
-from .runs import RunBusy, ensure_trained, run_finished
+from .runs import RunBusy, ensure_trained, extend_budget, run_finished
 
 
 def import_ray():
@@ -41,11 +41,11 @@ def _gpus(device: str) -> int:
     return 1 if str(device).startswith("cuda") else 0
 
 
-def _train_task(exp, spec, out: str, trainer) -> tuple[str, str]:
+def _train_task(exp, spec, out: str, trainer, extend: bool = False) -> tuple[str, str]:
     """(run label, "" or why it was skipped: another worker holds its lock and is training it now)."""
     torch.set_num_threads(exp.torch_threads)
     try:
-        ensure_trained(exp, spec, Path(out), trainer, log=lambda s: print(s, flush=True))
+        ensure_trained(exp, spec, Path(out), trainer, log=lambda s: print(s, flush=True), extend=extend)
     except RunBusy as e:
         return spec.label, str(e)
     return spec.label, ""
@@ -110,7 +110,8 @@ class RayRunner(Runner):
         """Every unfinished training run of the experiment (or of ``only_presets``) as one Ray task each."""
         exp, out = self.exp, self.out
         runs = [r for r in exp.runs() if only_presets is None or r.preset in only_presets]
-        todo = [r for r in runs if not run_finished(out / "runs" / r.label)]
+        todo = [r for r in runs if not run_finished(out / "runs" / r.label) or (
+            self.extend and extend_budget(out / "runs" / r.label, exp.train_config(r, out)) is not None)]
         self.log(f"[compare] {exp.name}: {len(runs)} training runs ({len(runs) - len(todo)} finished), "
                  f"presets {exp.presets}, seeds {exp.seeds}; Ray tasks of {exp.torch_threads} CPU(s)")
         for r in runs:
@@ -121,7 +122,7 @@ class RayRunner(Runner):
             self._start()
             task = self.ray.remote(_train_task)
             refs = [task.options(num_cpus=exp.torch_threads, num_gpus=_gpus(exp.train_config(r, out).env.get("device", "cpu")),
-                                 name=f"train {r.label}").remote(exp, r, str(out), self.trainer) for r in todo]
+                                 name=f"train {r.label}").remote(exp, r, str(out), self.trainer, self.extend) for r in todo]
             for label, busy in self._wait(refs, "training runs"):
                 if busy:  # as with the local executor: its cells wait for a later pass
                     self.mark_busy(label, busy)

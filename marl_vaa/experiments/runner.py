@@ -44,9 +44,11 @@ class Runner:
 
     def __init__(self, exp: Experiment, out: Path, trainer: Trainer = train,
                  evaluate: Callable[..., dict] = evaluate_policy, reference: Callable[..., dict] = reference_trace,
-                 log: Callable[[str], None] = print, progress: bool = False, reverse: bool = False):
+                 log: Callable[[str], None] = print, progress: bool = False, reverse: bool = False,
+                 extend: bool = False):
         self.exp, self.out, self.log, self.progress = exp, Path(out), log, progress
         self.reverse = reverse  # walk runs and cells last-first: a second worker on the same presets meets the first
+        self.extend = extend  # continue finished runs trained with a smaller env-step budget (runs.extend_budget)
         self.busy: set[str] = set()  # runs another worker is training now: their cells are left to a later pass
         self.trainer = trainer
         self.cells = CellCache(exp, self.out, log, evaluate=evaluate, reference=reference)
@@ -72,7 +74,7 @@ class Runner:
             for spec in runs:
                 bar.set_postfix_str(spec.label)
                 try:
-                    ensure_trained(exp, spec, self.out, self.trainer, self.log)
+                    ensure_trained(exp, spec, self.out, self.trainer, self.log, extend=self.extend)
                 except RunBusy as e:
                     self.mark_busy(spec.label, str(e))
                 torch.set_num_threads(exp.torch_threads)

@@ -170,40 +170,51 @@ def run_lock(run_dir: Path) -> Iterator[None]:
 
 
 def ensure_trained(exp: Experiment, spec: RunSpec, out: Path, trainer: Trainer, log: Callable[[str], None] = print,
-                   progress: bool = False) -> Path:
+                   progress: bool = False, extend: bool = False) -> Path:
     """Train ``spec`` with ``trainer`` unless its run directory already holds a finished run (resume an
-    unfinished recurrent run from its checkpoint); returns the run directory. Raises ValueError when a
+    unfinished recurrent run from its checkpoint); returns the run directory. With ``extend``, a finished
+    recurrent run whose config differs only in a smaller env-step budget continues from its final checkpoint
+    to the experiment's (:func:`extend_budget`; its policy file is replaced). Raises ValueError when a
     finished run was trained with a different config, RunBusy when another worker is training it now."""
     tc = exp.train_config(spec, out)
     run_dir = Path(tc.run_dir)
-    if _reuse(run_dir, tc, spec, log):
+    if _reuse(run_dir, tc, spec, log, extend):
         return run_dir
     with run_lock(run_dir):
-        if _reuse(run_dir, tc, spec, log):  # another worker finished it while this one waited for the lock
+        if _reuse(run_dir, tc, spec, log, extend):  # another worker finished it while this one waited for the lock
             return run_dir
-        _train(exp, spec, tc, run_dir, trainer, log, progress)
+        _train(exp, spec, tc, run_dir, trainer, log, progress, extend)
     return run_dir
 
 
-def _reuse(run_dir: Path, tc: TrainConfig, spec: RunSpec, log: Callable[[str], None]) -> bool:
-    """True for a finished run with the same config (logged); ValueError for one with another config."""
+def _reuse(run_dir: Path, tc: TrainConfig, spec: RunSpec, log: Callable[[str], None], extend: bool = False) -> bool:
+    """True for a finished run with the same config (logged); False for an unfinished one, or with ``extend`` for
+    one that can be extended to ``tc``'s budget; ValueError for a finished one with another config."""
     if not run_finished(run_dir):
+        return False
+    if extend and extend_budget(run_dir, tc) is not None:
         return False
     diff = config_diff(run_dir, tc)
     if diff:
         raise ValueError(f"{run_dir} holds a finished run trained with a different config (differs in "
-                         f"{', '.join(diff)}); delete it or use another --out")
+                         f"{', '.join(diff)}); delete it, use another --out, or extend a smaller env-step budget "
+                         "with --extend")
     log(f"[train] {spec.label}: finished run reused")
     return True
 
 
 def _train(exp: Experiment, spec: RunSpec, tc: TrainConfig, run_dir: Path, trainer: Trainer,
-           log: Callable[[str], None], progress: bool) -> None:
-    """Resume an unfinished recurrent run from its checkpoint, or train the run from the start."""
+           log: Callable[[str], None], progress: bool, extend: bool = False) -> None:
+    """Resume an unfinished recurrent run from its checkpoint, extend a finished one (``extend``), or train the
+    run from the start."""
+    old = extend_budget(run_dir, tc) if extend and run_finished(run_dir) else None
     diff = config_diff(run_dir, tc)
     t0 = time.perf_counter()
     ckpt = run_dir / "checkpoints" / "latest.pt"
-    if spec.algo in RECURRENT_ALGOS and ckpt.is_file() and not diff:
+    if old is not None:
+        log(f"[train] {spec.label}: extending from {old} to {tc.train['total_env_steps']} env steps")
+        trainer(tc, resume_dir=run_dir, progress=progress)
+    elif spec.algo in RECURRENT_ALGOS and ckpt.is_file() and not diff:
         log(f"[train] {spec.label}: resuming from {ckpt}")
         trainer(tc, resume_dir=run_dir, progress=progress)
     else:
