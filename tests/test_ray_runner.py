@@ -215,3 +215,22 @@ def test_ray_runner_skips_a_run_another_worker_trains(tmp_path, local_ray):
     assert any("left for a later pass" in s for s in logs)
     assert not (out / "cells" / "mappo-paper-8-s1").exists() and (out / "cells" / "mappo-paper-8-s0").is_dir()
     assert not (out / "report.md").exists()
+
+
+@needs_ray
+def test_ray_extend_gives_the_local_extension(tmp_path, local_ray):
+    """--extend under Ray continues the finished runs as the local executor does: the same policies."""
+    cfg = _config(tmp_path)
+    longer = ["--set", "train_budget.mappo.total_env_steps=64"]
+    for out, ex in (("local", []), ("ray", ["--executor", "ray"])):
+        compare.main(["--config", str(cfg), "--out", str(tmp_path / out), "--no-progress"] + ex)
+        with pytest.raises(SystemExit, match="--extend"):
+            compare.main(["--config", str(cfg), "--out", str(tmp_path / out), "--no-progress"] + ex + longer)
+        compare.main(["--config", str(cfg), "--out", str(tmp_path / out), "--no-progress", "--extend"] + ex + longer)
+    wl, wr = _weights(tmp_path / "local"), _weights(tmp_path / "ray")
+    assert set(wl) == set(wr) == {"mappo-paper-8-s0", "mappo-paper-8-s1"}
+    for run in wl:
+        for k, v in wl[run].items():
+            if isinstance(v, torch.Tensor):
+                assert torch.equal(v, wr[run][k]), (run, k)
+    assert all(run_finished(tmp_path / "ray" / "runs" / r) for r in wr)
