@@ -98,10 +98,9 @@ def _budgets(results: dict) -> str:
     seen = {}
     for res in results.values():
         for name, e in res["policies"].items():
-            stops = [r.get("stop", "") for r in e.get("runs", {}).values()]
             steps = [r.get("env_steps") for r in e.get("runs", {}).values() if r.get("env_steps")]
             if e["learned"] and steps and name not in seen:
-                seen[name] = (max(steps), len(stops))
+                seen[name] = (max(steps), len(e["runs"]))
     return "Budgets (env steps per run) and seeds: " + "; ".join(f"{n} {s:,} ({k} seeds)" for n, (s, k) in seen.items()) + "."
 
 
