@@ -87,6 +87,8 @@ VARIANTS: dict[str, Variant] = {v.name: v for v in (
             "centralised shared-parameter actor, attention pooling"),
     Variant("ppo_la-shared-linear-lr", "ppo_la_shared", ("train.lr_schedule=linear",),
             "centralised shared-parameter actor, mean pooling, step size falling linearly to 0 at the budget"),
+    Variant("ppo_la-shared-anneal", "ppo_la_shared", ("train.sidelobe_weight_schedule=[[100000, 1.0], [200000, 0.0]]",),
+            "centralised shared-parameter actor, mean pooling, shaped by M, then D alone (as mappo-anneal)"),
 )}
 REFERENCES = ("static", "phase_rule", "oracle")  #: fixed policies evaluated beside the variants
 METRICS = ("D_dB", "M_dB", "reward", "recovery_fraction")
