@@ -311,6 +311,31 @@ def test_ablation_trains_evaluates_tabulates_and_reuses(tmp_path, tiny_train):
         ablation.run_ablation(**{**kw, "variants": ["mappo-lstm"]})
 
 
+def test_plan_run_reuses_extends_resumes_or_trains_and_refuses_a_stale_checkpoint_only_when_asked(tmp_path, tiny_train):
+    from marl_vaa.experiments import ablation
+    from marl_vaa.experiments.runs import plan_run
+    from marl_vaa.train import train
+
+    tiny_train["checkpoint_every"] = 1
+    cfgs = _tiny_configs(tmp_path, tiny_train)
+    run_dir = tmp_path / "run"
+
+    def tc(env_steps=40, *sets):
+        return ablation.variant_config(ablation.VARIANTS["mappo"], "paper-8", 0, env_steps, run_dir, sets, cfgs)
+
+    assert plan_run(run_dir, tc()) == ("train", None)  # nothing there yet
+    train(tc(), progress=False)
+    assert plan_run(run_dir, tc()) == ("reuse", None)
+    assert plan_run(run_dir, tc(80), extend=True) == ("extend", 40)
+    with pytest.raises(ValueError, match="finished run .*different config .*total_env_steps.*--extend"):
+        plan_run(run_dir, tc(80))
+    (run_dir / "policy.pt").unlink()  # an unfinished run with its checkpoint
+    assert plan_run(run_dir, tc(), extend=True) == ("resume", None)
+    assert plan_run(run_dir, tc(40, "train.lr=0.01")) == ("train", None)  # compare: a stale cell starts again
+    with pytest.raises(ValueError, match="unfinished run .*different config .*train.lr"):  # the ablation: refused
+        plan_run(run_dir, tc(40, "train.lr=0.01"), refuse_stale_checkpoint=True)
+
+
 def test_ablation_extend_continues_a_finished_run_as_if_trained_with_the_larger_budget(tmp_path, tiny_train):
     import yaml
 

@@ -33,7 +33,7 @@ from ..config import EnvConfig
 from ..evaluate import EVAL_SEED, evaluate_policy, mean_ci, resolve_policy
 from ..runio import atomic_write_text, read_progress, write_json
 from ..train import load_train_config, read_config_dir, train
-from .runs import Trainer, config_diff, extend_budget, run_finished, run_meta
+from .runs import Trainer, plan_run, run_meta
 
 __all__ = ["Variant", "VARIANTS", "run_ablation", "ablation_table", "curve_table", "main"]
 
@@ -114,23 +114,18 @@ def variant_config(variant: Variant, preset: str, seed: int, env_steps: int, run
 
 def ensure_run(tc, log: Callable[[str], None] = print, trainer: Trainer = train, extend: bool = False) -> Path:
     """Train ``tc`` into its run directory unless a finished run with the same config is there (an
-    unfinished run with a checkpoint is resumed). With ``extend``, a finished run that differs only in a
-    smaller env-step budget continues from its final checkpoint to ``tc``'s (its policy file is replaced).
-    Returns the policy file."""
+    unfinished run with a checkpoint is resumed; one whose checkpoint holds another config is refused). With
+    ``extend``, a finished run that differs only in a smaller env-step budget continues from its final
+    checkpoint to ``tc``'s (its policy file is replaced). Returns the policy file."""
     run_dir = Path(tc.run_dir)
-    old = extend_budget(run_dir, tc) if extend and run_finished(run_dir) else None
-    if old is None:
-        diff = config_diff(run_dir, tc)
-        if diff and (run_finished(run_dir) or (run_dir / "checkpoints" / "latest.pt").is_file()):
-            raise ValueError(f"{run_dir} holds a run trained with a different config (differs in {', '.join(diff)}); "
-                             "delete it or use another --out")
-        if run_finished(run_dir):
-            log(f"[train] {run_dir.name}: finished run reused")
-            return run_dir / "policy.pt"
+    action, old = plan_run(run_dir, tc, extend, refuse_stale_checkpoint=True)
+    if action == "reuse":
+        log(f"[train] {run_dir.name}: finished run reused")
+        return run_dir / "policy.pt"
     t0 = time.perf_counter()
-    if old is not None or (run_dir / "checkpoints" / "latest.pt").is_file():
+    if action in ("extend", "resume"):
         log(f"[train] {run_dir.name}: " + (f"extending from {old} to {tc.ppo_config().total_env_steps} env steps"
-                                           if old is not None else "resuming from its checkpoint"))
+                                           if action == "extend" else "resuming from its checkpoint"))
         path = trainer(tc, resume_dir=run_dir, progress=False)
     else:
         log(f"[train] {run_dir.name}: training {tc.ppo_config().total_env_steps} env steps")

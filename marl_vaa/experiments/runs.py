@@ -122,6 +122,33 @@ def config_diff(run_dir: Path, tc: TrainConfig) -> list[str]:
     return diffs
 
 
+def plan_run(run_dir: Path, tc: TrainConfig, extend: bool = False,
+             refuse_stale_checkpoint: bool = False) -> tuple[str, Optional[int]]:
+    """What ``run_dir`` calls for to hold a run of ``tc``: ``("reuse", None)`` for a finished run with the same
+    config; ``("extend", old_budget)`` with ``extend`` for a finished run that differs only in a smaller env-step
+    budget (:func:`extend_budget`); ``("resume", None)`` for an unfinished recurrent run with a checkpoint and the
+    same config; ``("train", None)`` otherwise (nothing there, or an unfinished run of another config, which
+    starts again). ValueError for a finished run of another config and, with ``refuse_stale_checkpoint``, for an
+    unfinished one whose checkpoint holds another config."""
+    run_dir = Path(run_dir)
+    finished = run_finished(run_dir)
+    if finished and extend:
+        old = extend_budget(run_dir, tc)
+        if old is not None:
+            return "extend", old
+    diff = config_diff(run_dir, tc)
+    checkpoint = (run_dir / "checkpoints" / "latest.pt").is_file()
+    if diff and (finished or (refuse_stale_checkpoint and checkpoint)):
+        hint = ", or extend a smaller env-step budget with --extend" if finished else ""
+        raise ValueError(f"{run_dir} holds {'a finished' if finished else 'an unfinished'} run trained with a "
+                         f"different config (differs in {', '.join(diff)}); delete it, use another --out{hint}")
+    if finished:
+        return "reuse", None
+    if checkpoint and not diff and tc.algo in RECURRENT_ALGOS:
+        return "resume", None
+    return "train", None
+
+
 class RunBusy(RuntimeError):
     """Another live process holds the run's lock: it is training that run now."""
 
@@ -178,45 +205,27 @@ def ensure_trained(exp: Experiment, spec: RunSpec, out: Path, trainer: Trainer, 
     finished run was trained with a different config, RunBusy when another worker is training it now."""
     tc = exp.train_config(spec, out)
     run_dir = Path(tc.run_dir)
-    if _reuse(run_dir, tc, spec, log, extend):
-        return run_dir
-    with run_lock(run_dir):
-        if _reuse(run_dir, tc, spec, log, extend):  # another worker finished it while this one waited for the lock
-            return run_dir
-        _train(exp, spec, tc, run_dir, trainer, log, progress, extend)
+    if plan_run(run_dir, tc, extend)[0] != "reuse":
+        with run_lock(run_dir):
+            action, old = plan_run(run_dir, tc, extend)  # another worker may have finished it during the wait
+            if action != "reuse":
+                _train(exp, spec, tc, action, old, trainer, log, progress)
+                return run_dir
+    log(f"[train] {spec.label}: finished run reused")
     return run_dir
 
 
-def _reuse(run_dir: Path, tc: TrainConfig, spec: RunSpec, log: Callable[[str], None], extend: bool = False) -> bool:
-    """True for a finished run with the same config (logged); False for an unfinished one, or with ``extend`` for
-    one that can be extended to ``tc``'s budget; ValueError for a finished one with another config."""
-    if not run_finished(run_dir):
-        return False
-    if extend and extend_budget(run_dir, tc) is not None:
-        return False
-    diff = config_diff(run_dir, tc)
-    if diff:
-        raise ValueError(f"{run_dir} holds a finished run trained with a different config (differs in "
-                         f"{', '.join(diff)}); delete it, use another --out, or extend a smaller env-step budget "
-                         "with --extend")
-    log(f"[train] {spec.label}: finished run reused")
-    return True
-
-
-def _train(exp: Experiment, spec: RunSpec, tc: TrainConfig, run_dir: Path, trainer: Trainer,
-           log: Callable[[str], None], progress: bool, extend: bool = False) -> None:
-    """Resume an unfinished recurrent run from its checkpoint, extend a finished one (``extend``), or train the
-    run from the start."""
-    old = extend_budget(run_dir, tc) if extend and run_finished(run_dir) else None
-    diff = config_diff(run_dir, tc)
+def _train(exp: Experiment, spec: RunSpec, tc: TrainConfig, action: str, old: Optional[int], trainer: Trainer,
+           log: Callable[[str], None], progress: bool) -> None:
+    """Carry out :func:`plan_run`'s ``action``: extend a finished run from its ``old`` budget, resume an unfinished
+    one from its checkpoint, or train the run from the start."""
     t0 = time.perf_counter()
-    ckpt = run_dir / "checkpoints" / "latest.pt"
-    if old is not None:
+    if action == "extend":
         log(f"[train] {spec.label}: extending from {old} to {tc.train['total_env_steps']} env steps")
-        trainer(tc, resume_dir=run_dir, progress=progress)
-    elif spec.algo in RECURRENT_ALGOS and ckpt.is_file() and not diff:
-        log(f"[train] {spec.label}: resuming from {ckpt}")
-        trainer(tc, resume_dir=run_dir, progress=progress)
+        trainer(tc, resume_dir=Path(tc.run_dir), progress=progress)
+    elif action == "resume":
+        log(f"[train] {spec.label}: resuming from {Path(tc.run_dir) / 'checkpoints' / 'latest.pt'}")
+        trainer(tc, resume_dir=Path(tc.run_dir), progress=progress)
     else:
         budget = exp.variants[spec.variant].train_for(spec.preset) if spec.variant else exp.train_budget.get(spec.algo, {})
         log(f"[train] {spec.label}: training ({', '.join(f'{k}={v}' for k, v in budget.items())})")
