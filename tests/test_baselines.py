@@ -297,6 +297,8 @@ def test_retarget_runs_the_shared_mappo_actor_on_another_swarm_size():
 def test_sb3_training_without_tensorboard_leaves_nothing_in_the_temp_directory(tmp_path, monkeypatch):
     import tempfile
 
+    import torch._dynamo  # noqa: F401  torch's first optimizer imports it, which makes its compiler cache folder in
+    # the temp directory: imported before the redirect, so the test passes alone as in the whole suite
     from marl_vaa.algos.sb3_baselines import train_sb3
 
     tmp = tmp_path / "tmp"
