@@ -137,6 +137,26 @@ def test_ablation_summary_pairs_each_row_with_the_reference_by_seed(tmp_path, ca
     assert "no such folder" in capsys.readouterr().err
 
 
+def test_ablation_summary_pair_gives_b_minus_a_by_seed_and_names_a_bad_spec(tmp_path, capsys):
+    from train import ablation_summary
+
+    def results(folder, variant, seeds):
+        (tmp_path / folder).mkdir()
+        (tmp_path / folder / "results.json").write_text(json.dumps({"variants": {variant: {"seeds": {
+            str(s): {k: v + i for i, k in enumerate(ablation_summary.PAIR_KEYS)} for s, v in seeds.items()}}}}))
+
+    results("a", "x", {0: 1.0, 1: 2.0, 2: 3.0})
+    results("b", "y", {1: 2.5, 2: 2.0, 3: 9.0})  # seeds 1 and 2 in common
+    text = ablation_summary.paired(tmp_path, "a:x", "b/results.json:y")
+    line = next(x for x in text.splitlines() if x.startswith("| D_dB |"))
+    assert "+0.500 / -1.000" in line and line.endswith("| -0.250 ± 9.529 |") and text.endswith("seeds: 1, 2")
+    assert len([x for x in text.splitlines() if x.startswith("| ")]) == 1 + len(ablation_summary.PAIR_KEYS)
+    for spec, why in (("a", "expected FOLDER"), ("a:z", "no variant 'z'"), ("c:x", "no results file")):
+        with pytest.raises(SystemExit):
+            ablation_summary.main(["--root", str(tmp_path), "--pair", spec, "b:y"])
+        assert why in capsys.readouterr().err
+
+
 def test_compare_extend_continues_finished_runs_as_if_trained_with_the_larger_budget(tmp_path):
     from marl_vaa.experiments import load_experiment
     from marl_vaa.experiments.runner import Runner

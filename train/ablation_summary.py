@@ -2,11 +2,14 @@
 one reference variant, per preset, as one markdown table of held-out D with the paired difference by seed.
 
     python train/ablation_summary.py [--root docs/ablation]
+    python train/ablation_summary.py --pair paper-8-shared-480k:ppo_la-shared paper-8-shared-480k-anneal:ppo_la-shared-anneal
 
 Each row names, per preset, an ablation results file and the variant in it (the defaults, ROWS, are the
 recipe ablations of docs/training.md: 400k env steps, seeds 0-2, the same 16 held-out episodes per preset).
 A row's difference is paired by training seed against the reference row of the same preset (same seeds,
 same episodes): mean and 95% CI (Student t) of the per-seed differences in dB; "-" where a preset has no run.
+``--pair A B`` compares any two finished ablations instead: B minus A, paired by seed, for D, M, reward and
+recovery (A and B as ``FOLDER[/FILE]:VARIANT`` under ``--root``, FILE results.json unless given).
 """
 
 from __future__ import annotations
@@ -89,15 +92,58 @@ def summary(root: Path, rows=ROWS, presets=PRESETS) -> str:
     return "\n".join(lines) + "\n\nHand-made policies on the same episodes (D, dB): " + "; ".join(refs) + "."
 
 
+PAIR_KEYS = ("D_dB", "M_dB", "reward", "recovery_fraction")
+
+
+def _pair_file(root: Path, spec: str) -> tuple[Path, str]:
+    """``FOLDER[/FILE]:VARIANT`` -> (results file, variant); ValueError naming what is wrong."""
+    where, sep, variant = spec.rpartition(":")
+    if not sep or not where or not variant:
+        raise ValueError(f"--pair {spec!r}: expected FOLDER[/FILE]:VARIANT, e.g. paper-8-shared-480k:ppo_la-shared")
+    path = root / where
+    path = path if path.suffix == ".json" else path / "results.json"
+    if not path.is_file():
+        raise ValueError(f"--pair {spec!r}: no results file {path}")
+    variants = json.loads(path.read_text())["variants"]
+    if variant not in variants:
+        raise ValueError(f"--pair {spec!r}: {path} has no variant {variant!r} (it has: {', '.join(sorted(variants))})")
+    return path, variant
+
+
+def paired(root: Path, a: str, b: str, keys=PAIR_KEYS) -> str:
+    """Markdown table of B minus A, paired by training seed, for each of ``keys``: per-seed differences and their
+    mean and 95% CI (Student t); A and B as ``FOLDER[/FILE]:VARIANT`` under ``root``. ValueError without a common seed."""
+    (pa, va), (pb, vb) = _pair_file(root, a), _pair_file(root, b)
+    lines = [f"{b} minus {a}, paired by seed", "", "| metric | A | B | B - A per seed | B - A |", "|---|---|---|---|---|"]
+    for key in keys:
+        x, y = seed_values(pa, va, key), seed_values(pb, vb, key)
+        common = sorted(set(x) & set(y), key=int)
+        if not common:
+            raise ValueError(f"--pair: {a} and {b} share no training seed")
+        d = [y[s] - x[s] for s in common]
+        cells = [key] + [format_mean_ci(*mean_ci([v[s] for s in common]), digits=3) for v in (x, y)]
+        cells += [" / ".join(f"{v:+.3f}" for v in d), format_mean_ci(*mean_ci(d), digits=3)]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + f"\n\nseeds: {', '.join(common)}"
+
+
 def main(argv=None) -> None:
     first, rest = __doc__.split("\n\n", 1)
     p = argparse.ArgumentParser(prog="python train/ablation_summary.py", description=first, epilog=rest,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--root", type=Path, default=Path("docs/ablation"),
                    help="the folder of the ablation results (default: docs/ablation)")
+    p.add_argument("--pair", nargs=2, metavar=("A", "B"), default=None,
+                   help="compare two ablations instead, B minus A paired by seed (each FOLDER[/FILE]:VARIANT)")
     a = p.parse_args(argv)
     if not a.root.is_dir():
         p.error(f"--root {a.root}: no such folder")
+    if a.pair:
+        try:
+            print(paired(a.root, *a.pair))
+        except ValueError as e:
+            p.error(str(e))
+        return
     print(summary(a.root))
 
 
