@@ -25,7 +25,7 @@ from .cells import CellCache, MissingCell, reference_scenario
 from .paper_values import paper_values
 from .plan import cross_size_cells, preset_cells
 from .runner import Runner, progress_bar
-from .runs import RunBusy, ensure_trained, extend_budget, run_finished
+from .runs import RunBusy, ensure_trained, plan_run
 
 
 def import_ray():
@@ -110,8 +110,7 @@ class RayRunner(Runner):
         """Every unfinished training run of the experiment (or of ``only_presets``) as one Ray task each."""
         exp, out = self.exp, self.out
         runs = [r for r in exp.runs() if only_presets is None or r.preset in only_presets]
-        todo = [r for r in runs if not run_finished(out / "runs" / r.label) or (
-            self.extend and extend_budget(out / "runs" / r.label, exp.train_config(r, out)) is not None)]
+        todo = [r for r in runs if plan_run(out / "runs" / r.label, exp.train_config(r, out), self.extend)[0] != "reuse"]
         self.log(f"[compare] {exp.name}: {len(runs)} training runs ({len(runs) - len(todo)} finished), "
                  f"presets {exp.presets}, seeds {exp.seeds}; Ray tasks of {exp.torch_threads} CPU(s)")
         for r in runs:
