@@ -10,7 +10,8 @@ core's random stream does not depend on the actions.
 Metrics: D_dB (exact sphere directivity), M_dB on the training sampler, M_dB refined (dense
 search + local refinement) and M_dB on held-out directions (a randomly rotated Fibonacci set)
 at the steps listed in ``refined_steps``, the reward, the recovery fraction
-(D - D_static) / (D_oracle - D_static) in dB, separation violations, and the per-decision latency.
+(D - D_static) / (D_oracle - D_static) in dB, separation violations, the share of UAVs the policy switches
+off (``off_fraction``: weight < 0.01; a policy at >= 0.9 is reported as nearly silent) and the per-decision latency.
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ import torch
 from .config import EnvConfig, load_env_config, preset_names
 from .physics import FibonacciSampler, RefinedSampler, max_sidelobe_level
 from .artifacts import write_csv, write_json
-from .physics.beam import MIN_GAP_DB, recovery_fraction  # noqa: F401  (the project's one definition)
+from .physics.beam import MIN_GAP_DB, SILENT_FRACTION, off_fraction, recovery_fraction  # noqa: F401  (the project's one definition)
 from .yaml_input import parse_sets
 
 EVAL_SEED = 1_000_003  # held-out: training seeds are small integers
@@ -147,7 +148,8 @@ def evaluate_policy(policy, env_config: EnvConfig, episodes: int = 20, seed: int
     core = venv.core
     policy.reset(episodes, device=core.device)
     starts = torch.ones(episodes, device=core.device)
-    keys = ("reward", "D_dB", "M_dB", "oracle_D_dB", "static_D_dB", "separation_violations")
+    from_info = ("D_dB", "M_dB", "oracle_D_dB", "static_D_dB", "separation_violations")
+    keys = ("reward",) + from_info + ("off_fraction",)
     per = {k: torch.zeros(T, episodes) for k in keys}
     refined = {"M_refined_dB": [], "M_heldout_dB": []}
     act_time = 0.0
@@ -170,9 +172,10 @@ def evaluate_policy(policy, env_config: EnvConfig, episodes: int = 20, seed: int
                                                               sampler=refined_sampler, mainlobe=cfg.mainlobe))
             refined["M_heldout_dB"].append(max_sidelobe_level(rel, a, u0.double(), cfg.wavelength,
                                                               sampler=HELDOUT_SAMPLER, mainlobe=cfg.mainlobe))
+        per["off_fraction"][t] = off_fraction(w.clamp(0, 1)).cpu()
         obs, state, reward, term, trunc, info = venv.step(w)
         per["reward"][t] = reward.float().cpu()
-        for k in keys[1:]:
+        for k in from_info:
             if k != "oracle_D_dB" or reference is None:
                 per[k][t] = info[k].float().cpu()
         starts = (term | trunc).float()
@@ -189,7 +192,8 @@ def evaluate_policy(policy, env_config: EnvConfig, episodes: int = 20, seed: int
                "reward": per["reward"][:, e].mean().item(), "D_dB": d, "M_dB": per["M_dB"][:, e].mean().item(),
                "static_D_dB": ds, "oracle_D_dB": do,
                "recovery_fraction": recovery_fraction(d, ds, do),
-               "separation_violations": per["separation_violations"][:, e].sum().item()}
+               "separation_violations": per["separation_violations"][:, e].sum().item(),
+               "off_fraction": per["off_fraction"][:, e].mean().item()}
         if refined["M_refined_dB"] and e < refined["M_refined_dB"][0].shape[0]:
             row["M_refined_dB"] = float(torch.stack([m[e] for m in refined["M_refined_dB"]]).mean())
             row["M_heldout_dB"] = float(torch.stack([m[e] for m in refined["M_heldout_dB"]]).mean())
@@ -318,6 +322,9 @@ def main(argv=None) -> None:
     print(f"{s['policy']}: D {s['D_dB']:.2f} +- {s['D_dB_ci95']:.2f} dB, M {s['M_dB']:.2f} dB "
           f"(refined {s.get('M_refined_dB', float('nan')):.2f}), reward {s['reward']:.3f}, "
           f"recovery {s['recovery_fraction']:.2f}; wrote {out}")
+    if s["off_fraction"] >= SILENT_FRACTION:
+        print(f"warning: {s['policy']} switches off {s['off_fraction']:.0%} of the UAVs on average (weight < 0.01): "
+              "the swarm is nearly silent (docs/training.md, 'A silent policy')")
 
 
 if __name__ == "__main__":

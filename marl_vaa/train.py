@@ -37,6 +37,7 @@ from .algos.registry import ALGOS, MODEL_BASED_ALGOS, RECURRENT_ALGOS, SB3_ALGOS
 from .artifacts import (RUN_ARTEFACTS, note_code_version, read_checkpoint, write_checkpoint,
                         write_csv, write_yaml)
 from .config import EnvConfig, load_env_config
+from .physics.beam import OFF_WEIGHT, SILENT_FRACTION
 from .resources import CONFIGS, bundled_path, find_config
 from .yaml_input import apply_sets, read_yaml_mapping
 
@@ -307,6 +308,14 @@ def prepare_recurrent(tc: TrainConfig, run_dir: Path, resume: bool = False, log=
     return setup
 
 
+def silence_warning(algo: str, update: int, env_steps: int, off: float) -> str:
+    """The one line a run prints the first time its deterministic policy switches off ``off`` (a share >=
+    SILENT_FRACTION) of the UAVs at an update (``progress.csv`` column ``off_fraction``)."""
+    return (f"{algo}: warning: at update {update} ({env_steps:,} env steps) the policy's mean action switches off "
+            f"{off:.0%} of the UAVs (weight < {OFF_WEIGHT}): evaluated like this the swarm is nearly silent and D "
+            f"falls toward the -30 dB floor (docs/training.md, 'A silent policy')")
+
+
 def train_recurrent(tc: TrainConfig, run_dir: Path, resume: bool = False, progress: bool = True,
                     stop_after_updates: Optional[int] = None, setup: Optional[RecurrentSetup] = None,
                     log=print) -> Path:
@@ -337,7 +346,7 @@ def train_recurrent(tc: TrainConfig, run_dir: Path, resume: bool = False, progre
     bar = _progress_bar(cfg.total_env_steps, min(trainer.global_step, cfg.total_env_steps), progress, desc=tc.algo)
     t0 = time.perf_counter() - elapsed
     start_step, start_time = trainer.global_step, time.perf_counter()
-    done_updates, reason = 0, None
+    done_updates, reason, warned_silent = 0, None, False
     try:
         while True:
             if trainer.global_step >= cfg.total_env_steps:
@@ -357,7 +366,8 @@ def train_recurrent(tc: TrainConfig, run_dir: Path, resume: bool = False, progre
             step = trainer.global_step
             row = {"update": trainer.updates, "env_steps": step, "wall_time_s": round(elapsed, 3), "SPS": sps}
             row.update({k: st[k] for k in ("episodic_return", "reward_mean", "D_dB", "M_dB", "static_D_dB",
-                                            "oracle_D_dB", "recovery_fraction", "sidelobe_weight") if k in st})
+                                            "oracle_D_dB", "recovery_fraction", "sidelobe_weight", "off_fraction")
+                        if k in st})
             row.update({k[5:]: st[k] for k in ("loss/entropy", "loss/approx_kl", "loss/explained_variance",
                                                "loss/action_std", "loss/model_reward", "loss/grad_norm",
                                                "loss/weight_std") if k in st})
@@ -370,6 +380,11 @@ def train_recurrent(tc: TrainConfig, run_dir: Path, resume: bool = False, progre
             writer.add_scalar("charts/reward_mean", st["reward_mean"], step)
             if "sidelobe_weight" in st:
                 writer.add_scalar("charts/sidelobe_weight", st["sidelobe_weight"], step)
+            if "off_fraction" in st:
+                writer.add_scalar("policy/off_fraction", st["off_fraction"], step)
+                if st["off_fraction"] >= SILENT_FRACTION and not warned_silent:
+                    warned_silent = True
+                    log(silence_warning(tc.algo, trainer.updates, step, st["off_fraction"]))
             for k, v in st.items():
                 if k.startswith("loss/"):
                     writer.add_scalar("losses/" + k[5:], v, step)

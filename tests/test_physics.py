@@ -568,3 +568,10 @@ def test_sync_free_mainlobe_mask_equals_the_cpu_one(preset):
         meter.sync_free = True
         free = meter.mainlobe_mask(u0, core.mainlobe)
         assert cpu[:8].any(-1).all() and torch.equal(cpu, free)
+
+
+def test_off_fraction_counts_weights_under_a_hundredth():
+    from marl_vaa.physics.beam import OFF_WEIGHT, off_fraction
+
+    w = torch.tensor([[0.0, 0.5 * OFF_WEIGHT, OFF_WEIGHT, 1.0], [0.3, 0.2, 0.1, 0.9]])
+    assert off_fraction(w).tolist() == [0.5, 0.0]

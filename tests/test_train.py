@@ -104,3 +104,33 @@ def test_code_version_keeps_one_line_per_version_a_run_ran_under(tmp_path, monke
     monkeypatch.setattr(artifacts, "code_version", lambda: "marl-vaa 9 git abc, torch 0.0, Python 3.0")
     artifacts.note_code_version(tmp_path)            # resumed under another torch: the history grows
     assert (tmp_path / "code_version.txt").read_text().splitlines() == first + ["marl-vaa 9 git abc, torch 0.0, Python 3.0"]
+
+
+def test_a_policy_that_switches_the_swarm_off_is_logged_and_warned_once(tmp_path):
+    """progress.csv's off_fraction is the share of UAVs the Beta-mean policy (as evaluated) switches off; the
+    first update at >= 0.9 prints one warning line; the evaluation reports the same share per episode."""
+    from marl_vaa.artifacts import read_progress
+    from marl_vaa.evaluate import evaluate_policy
+    from marl_vaa.algos.policies import load_policy
+    from marl_vaa.train import prepare_recurrent
+
+    tc = _cfg(tmp_path, "silent", train={**TINY["train"], "action_margin": 0.1, "lr": 1e-9})
+    run, lines = tmp_path / "silent", []
+    setup = prepare_recurrent(tc, run, log=lines.append)
+    head = setup.trainer.net.actor.head
+    with torch.no_grad():  # alpha ~ 1, beta ~ 51: Beta mean 0.02, a weight of 0 with the margin
+        head.weight.zero_()
+        head.bias.copy_(torch.tensor([-20.0, 50.0]))
+    policy = train_recurrent(tc, run, progress=False, setup=setup, log=lines.append)
+    rows = read_progress(run)
+    assert len(rows) == 4 and all(r["off_fraction"] == 1.0 for r in rows)
+    warned = [s for s in lines if "switches off 100% of the UAVs" in s]
+    assert len(warned) == 1 and "at update 1 (20 env steps)" in warned[0], lines
+    res = evaluate_policy(load_policy(policy), tc.env_config(), episodes=2, keep_steps=False)
+    assert res["summary"]["off_fraction"] == 1.0 and res["summary"]["D_dB"] < -29
+
+    fresh = _cfg(tmp_path, "fresh")  # an untrained policy (Beta mean ~0.5) switches nobody off, and says nothing
+    lines.clear()
+    train_recurrent(fresh, tmp_path / "fresh", progress=False, log=lines.append)
+    assert all(r["off_fraction"] == 0.0 for r in read_progress(tmp_path / "fresh"))
+    assert not [s for s in lines if "warning" in s]

@@ -34,7 +34,7 @@ import torch
 
 from ..core import beam_reward
 from ..artifacts import restore_rng_state, rng_state
-from ..physics.beam import recovery_fraction
+from ..physics.beam import off_fraction, recovery_fraction
 from .networks import WIND_INPUTS, ActorCritic, beta_params, check_action_margin, check_window, per_uav_dim
 
 __all__ = ["BeamGradConfig", "BeamGradient"]
@@ -133,7 +133,7 @@ class BeamGradient:
             for g in self.opt.param_groups:
                 g["lr"] = self.lr
         stats = {k: [] for k in ("D_dB", "M_dB", "static_D_dB", "model_reward", "grad_norm", "weight_std",
-                                 "oracle_D_dB", "oracle_policy_D_dB", "oracle_static_D_dB")}
+                                 "oracle_D_dB", "oracle_policy_D_dB", "oracle_static_D_dB", "off_fraction")}
         returns, rewards = [], []
         for t0 in range(0, cfg.rollout_steps, cfg.bptt_chunk):
             self.actor_hc = tuple(h.detach() for h in self.actor_hc)  # truncate the memory's gradient here
@@ -149,6 +149,7 @@ class BeamGradient:
                 loss = loss - r.mean() / cfg.bptt_chunk
                 stats["model_reward"].append(r.detach().mean())
                 stats["weight_std"].append(w.detach().std(-1).mean())
+                stats["off_fraction"].append(off_fraction(w.detach()).mean())  # the weights it acts with
                 w = w.detach()
                 if t % cfg.oracle_every == 0:
                     oracle_db = core.oracle_D_dB()

@@ -40,7 +40,7 @@ import torch.nn as nn
 import torch.nn.functional as F
 
 from ..artifacts import restore_rng_state, rng_state
-from ..physics.beam import recovery_fraction
+from ..physics.beam import off_fraction, recovery_fraction
 from .networks import (ACTORS, CRITICS, POOLS, WIND_INPUTS, ActorCritic, RecurrentNet, beta_dist, beta_log_prob,
                        beta_log_prob_entropy, beta_params, beta_std, check_action_margin, check_window,
                        per_uav_dim)
@@ -276,7 +276,7 @@ class RecurrentPPO:
             "critic_c": torch.zeros(K, 1, B * C, net.critic.state_size, device=dev),
         }
         stats = {"D_dB": [], "M_dB": [], "static_D_dB": [], "oracle_D_dB": [], "oracle_static_D_dB": [],
-                 "oracle_policy_D_dB": [], "episode_returns": [], "swarm_reward": []}
+                 "oracle_policy_D_dB": [], "episode_returns": [], "swarm_reward": [], "off_fraction": []}
         for t in range(T):
             x = net.actor_input(self.obs, self.state)
             xc = net.critic_input(self.obs, self.state)
@@ -288,6 +288,8 @@ class RecurrentPPO:
                                            self.starts.repeat_interleave(R).view(1, -1))
             alpha, beta = beta_params(out[0].view(B, R, 2 * A))
             action = torch.distributions.Beta(alpha, beta, validate_args=False).sample().clamp(1e-6, 1 - 1e-6)
+            # UAVs the deterministic policy (the Beta mean, as evaluated and saved) switches off
+            stats["off_fraction"].append(off_fraction(net.to_weights(alpha / (alpha + beta))).mean())
             v, self.critic_hc = net.critic(xc.reshape(1, B * C, -1), self.critic_hc,
                                            self.starts.repeat_interleave(C).view(1, -1))
             if t % cfg.oracle_every == 0:

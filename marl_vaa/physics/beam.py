@@ -23,10 +23,13 @@ from .oracle import amplitude_oracle
 from .sidelobes import inside_mainlobe
 
 __all__ = ["D_FLOOR", "BeamMeter", "SidelobeTerms", "BeamTerms", "bs_direction", "phase_offsets", "coherent_power",
-           "leave_one_out_directivity", "oracle_weights", "recovery_fraction", "MIN_GAP_DB", "hold_mean", "sidelobe_points"]
+           "leave_one_out_directivity", "oracle_weights", "recovery_fraction", "MIN_GAP_DB", "hold_mean", "sidelobe_points",
+           "OFF_WEIGHT", "SILENT_FRACTION", "off_fraction"]
 
 D_FLOOR = 1e-3  #: linear directivity floor (-30 dB) so that an all-zero weight vector stays finite
 MIN_GAP_DB = 0.1  #: recovery fraction is undefined where the oracle gains less than this (dB) over static
+OFF_WEIGHT = 0.01  #: an element whose weight is below this (under -40 dB of full power) counts as switched off
+SILENT_FRACTION = 0.9  #: a policy that switches off at least this share of the UAVs is reported as (nearly) silent
 
 
 def bs_direction(positions: torch.Tensor, bs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -83,6 +86,12 @@ def recovery_fraction(d_db: float, static_db: float, oracle_db: float) -> float:
     if any(v is None or not math.isfinite(float(v)) for v in vals) or oracle_db - static_db < MIN_GAP_DB:
         return float("nan")
     return (d_db - static_db) / (oracle_db - static_db)
+
+
+def off_fraction(weights: torch.Tensor) -> torch.Tensor:
+    """Share of the elements switched off (weight < OFF_WEIGHT) per swarm: weights [..., N] (linear, in [0, 1])
+    -> [...] in [0, 1]. All of them off puts D at the -30 dB floor (D_FLOOR)."""
+    return (weights < OFF_WEIGHT).to(torch.float32).mean(-1)
 
 
 @dataclass
