@@ -427,3 +427,34 @@ def test_every_ablation_variant_is_a_valid_config(tmp_path, preset):
     for v in ablation.VARIANTS.values():
         tc = ablation.variant_config(v, preset, 0, 1600, tmp_path / v.name)
         assert tc.ppo_config().total_env_steps == 1600 and tc.seed == 0
+
+
+def test_parallel_actor_acts_in_the_pettingzoo_env_as_the_evaluation_does(tmp_path, tiny_train):
+    """A saved policy stepped through ParallelActor in parallel_env scores the same D per step as
+    evaluate_policy on the same episode (one env, same seed); a discrete-action env is refused."""
+    import numpy as np
+
+    import marl_vaa
+    from marl_vaa.algos.policies import ParallelActor, load_policy, make_policy
+    from marl_vaa.evaluate import evaluate_policy
+    from marl_vaa.train import load_train_config, train
+
+    tc = load_train_config(data={**tiny_train, "run_dir": str(tmp_path / "run")})
+    path = train(tc, progress=False)
+    cfg = tc.env_config().replace(info_oracle=False)
+    for policy in (load_policy(path), make_policy("phase_rule")):
+        env = marl_vaa.parallel_env(cfg)
+        actor = ParallelActor(policy, env)
+        obs, _ = env.reset(seed=5)
+        actor.reset()
+        d = []
+        while env.agents:
+            acts = actor(obs)
+            assert set(acts) == set(env.possible_agents) and all(a.shape == (1,) and a.dtype == np.float32
+                                                                  for a in acts.values())
+            obs, _, _, _, infos = env.step(acts)
+            d.append(infos["uav_0"]["D_dB"])
+        steps = evaluate_policy(policy, cfg, episodes=1, seed=5, refined_episodes=0)["steps"]
+        assert np.allclose(d, [s["D_dB"] for s in steps], atol=1e-4)
+    with pytest.raises(ValueError, match="continuous action mode"):
+        ParallelActor(make_policy("static"), marl_vaa.parallel_env(cfg.replace(action_mode="discrete")))

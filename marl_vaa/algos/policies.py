@@ -45,7 +45,7 @@ from .ppo import ActorCritic, RecurrentPolicy
 
 __all__ = ["Policy", "StaticPolicy", "PhaseRulePolicy", "OraclePolicy", "GradientOraclePolicy", "POLICY_NAMES",
            "make_policy", "save_policy", "load_policy", "retarget", "POLICY_KINDS", "POLICY_LOADERS",
-           "load_recurrent_ppo"]
+           "load_recurrent_ppo", "ParallelActor"]
 
 FORMAT_VERSION = 1
 
@@ -321,3 +321,47 @@ def retarget(policy, n_uavs: int):
     pol.net.n_agents = pol.net.rows = int(n_uavs)
     pol.hc = None
     return pol
+
+
+class ParallelActor:
+    """Acts with ``policy`` (a :class:`Policy` or a loaded learned one, e.g. ``load_policy("runs/.../policy.pt")``
+    or ``make_policy("phase_rule")``) in this project's PettingZoo ``parallel_env``, as ``marl-vaa evaluate``
+    acts: the local observations, the global state and the env's core go to ``policy.act``::
+
+        env = marl_vaa.parallel_env(preset="paper-8", motion="hold")
+        actor = ParallelActor(load_policy("runs/mappo-paper-8-s0/policy.pt"), env)
+        obs, infos = env.reset(seed=0)
+        actor.reset()                        # after every env.reset(): the policy's memory starts again
+        while env.agents:
+            obs, rewards, terms, truncs, infos = env.step(actor(obs))
+
+    Each action is the agent's weight in [0, 1], a float32 array of shape (1,). The env must be in the
+    continuous action mode (the mode every policy here is evaluated in)."""
+
+    def __init__(self, policy, env):
+        if getattr(env.config, "action_mode", "continuous") != "continuous":
+            raise ValueError(f"ParallelActor needs an env in the continuous action mode (weights), got action_mode "
+                             f"{env.config.action_mode!r}; allowed: continuous")
+        self.policy, self.env = policy, env
+        self.reset()
+
+    def reset(self) -> None:
+        """Start a new episode (call after ``env.reset()``)."""
+        dev = self.env.core.device
+        self.policy.reset(1, device=dev)
+        self._starts = torch.ones(1, device=dev)
+
+    @torch.no_grad()
+    def __call__(self, observations: dict) -> dict:
+        """{agent: local observation} of every live agent -> {agent: weight array (1,)}."""
+        agents, core = self.env.possible_agents, self.env.core
+        missing = [a for a in agents if a not in observations]
+        if missing:
+            raise ValueError(f"observations lack agent(s) {missing}; the episode is over (call env.reset() and "
+                             "actor.reset()) or the dict is not the env's")
+        obs = torch.as_tensor(np.stack([observations[a] for a in agents]), device=core.device).unsqueeze(0)
+        state = torch.as_tensor(self.env.state(), device=core.device).unsqueeze(0)
+        w = self.policy.act(obs, state, core, self._starts).reshape(-1).clamp(0, 1)
+        self._starts = torch.zeros(1, device=core.device)
+        w = w.detach().cpu().numpy().astype(np.float32)
+        return {a: w[i : i + 1] for i, a in enumerate(agents)}
