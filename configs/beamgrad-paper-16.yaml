@@ -3,7 +3,7 @@
 # Train: marl-vaa train --config configs/beamgrad-paper-16.yaml
 algo: beamgrad
 seed: 0
-run_dir: runs/beamgrad-paper-16-s0
+run_dir: runs/beamgrad-{preset}-s{seed}   # filled in from env.preset and seed
 env:
   preset: paper-16
   reward: db            # D_dB - M_dB - p0, the same reward as the MAPPO configs

@@ -3,7 +3,7 @@
 # Train: marl-vaa train --config configs/beamgrad-realistic-8.yaml
 algo: beamgrad
 seed: 0
-run_dir: runs/beamgrad-realistic-8-s0
+run_dir: runs/beamgrad-{preset}-s{seed}   # filled in from env.preset and seed
 env:
   preset: realistic-8
   reward: db            # D_dB - M_dB - p0, the same reward as the MAPPO configs

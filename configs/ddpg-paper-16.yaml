@@ -2,7 +2,7 @@
 # moderate Dryden turbulence, position hold. Train: marl-vaa train --config configs/ddpg-paper-16.yaml
 algo: ddpg
 seed: 0
-run_dir: runs/ddpg-paper-16-s0
+run_dir: runs/ddpg-{preset}-s{seed}   # filled in from env.preset and seed
 env:
   preset: paper-16
   wind: dryden

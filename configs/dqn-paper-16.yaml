@@ -3,7 +3,7 @@
 # Train: marl-vaa train --config configs/dqn-paper-16.yaml
 algo: dqn
 seed: 0
-run_dir: runs/dqn-paper-16-s0
+run_dir: runs/dqn-{preset}-s{seed}   # filled in from env.preset and seed
 env:
   preset: paper-16
   wind: dryden

@@ -2,7 +2,7 @@
 # Train: marl-vaa train --config configs/mappo-paper-16.yaml
 algo: mappo
 seed: 0
-run_dir: runs/mappo-paper-16-s0
+run_dir: runs/mappo-{preset}-s{seed}   # filled in from env.preset and seed
 env:
   preset: paper-16
   wind: dryden

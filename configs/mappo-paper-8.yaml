@@ -2,7 +2,7 @@
 # Train: marl-vaa train --config configs/mappo-paper-8.yaml
 algo: mappo
 seed: 0
-run_dir: runs/mappo-paper-8-s0
+run_dir: runs/mappo-{preset}-s{seed}   # filled in from env.preset and seed
 env:
   preset: paper-8
   wind: dryden

@@ -2,7 +2,7 @@
 # moderate Dryden turbulence, position hold. Train: marl-vaa train --config configs/ppo-paper-16.yaml
 algo: ppo
 seed: 0
-run_dir: runs/ppo-paper-16-s0
+run_dir: runs/ppo-{preset}-s{seed}   # filled in from env.preset and seed
 env:
   preset: paper-16
   wind: dryden

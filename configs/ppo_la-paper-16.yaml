@@ -2,7 +2,7 @@
 # Train: marl-vaa train --config configs/ppo_la-paper-16.yaml
 algo: ppo_la
 seed: 0
-run_dir: runs/ppo_la-paper-16-s0
+run_dir: runs/ppo_la-{preset}-s{seed}   # filled in from env.preset and seed
 env:
   preset: paper-16
   wind: dryden

@@ -2,7 +2,7 @@
 # Train: marl-vaa train --config configs/ppo_la-realistic-8.yaml
 algo: ppo_la
 seed: 0
-run_dir: runs/ppo_la-realistic-8-s0
+run_dir: runs/ppo_la-{preset}-s{seed}   # filled in from env.preset and seed
 env:
   preset: realistic-8       # interval-scored beam, RTK-like noisy estimates, velocity estimates, moderate Dryden, hold
   reward: db            # D_dB - M_dB - p0 (better conditioned than the ratio)

@@ -2,7 +2,7 @@
 # Train: marl-vaa train --config configs/ppo_la_shared-paper-16.yaml
 algo: ppo_la
 seed: 0
-run_dir: runs/ppo_la_shared-paper-16-s0
+run_dir: runs/ppo_la_shared-{preset}-s{seed}   # filled in from env.preset and seed
 env:
   preset: paper-16       # moderate Dryden turbulence, position hold
   wind: dryden

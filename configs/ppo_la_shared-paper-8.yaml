@@ -2,7 +2,7 @@
 # Train: marl-vaa train --config configs/ppo_la_shared-paper-8.yaml
 algo: ppo_la
 seed: 0
-run_dir: runs/ppo_la_shared-paper-8-s0
+run_dir: runs/ppo_la_shared-{preset}-s{seed}   # filled in from env.preset and seed
 env:
   preset: paper-8       # moderate Dryden turbulence, position hold
   wind: dryden

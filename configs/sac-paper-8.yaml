@@ -2,7 +2,7 @@
 # moderate Dryden turbulence, position hold. Train: marl-vaa train --config configs/sac-paper-8.yaml
 algo: sac
 seed: 0
-run_dir: runs/sac-paper-8-s0
+run_dir: runs/sac-{preset}-s{seed}   # filled in from env.preset and seed
 env:
   preset: paper-8
   wind: dryden

@@ -17,7 +17,8 @@ import yaml
 
 __all__ = ["atomic_write_bytes", "atomic_write_text", "atomic_torch_save", "torch_load", "DamagedFileError",
            "load_torch_file", "write_checkpoint", "read_checkpoint", "write_yaml", "write_json", "write_csv",
-           "read_progress", "code_version", "note_code_version", "rng_state", "restore_rng_state", "RUN_ARTEFACTS"]
+           "read_progress", "code_version", "note_code_version", "rng_state", "restore_rng_state", "RUN_ARTEFACTS",
+           "check_folder"]
 
 #: what a training run writes into its run directory (removed by ``--overwrite``, nothing else is)
 RUN_ARTEFACTS = ("config.yaml", "code_version.txt", "progress.csv", "policy.pt", "checkpoints", "tb", "eval",
@@ -53,6 +54,19 @@ def atomic_write_bytes(path: str | Path, data: bytes, keep_previous: Optional[st
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+
+
+def check_folder(path: str | Path, what: str) -> Path:
+    """``path`` as a Path if it is a folder or can be made one; ValueError naming ``what`` (such as ``--out``)
+    when it, or a folder above it, is an existing file."""
+    path = Path(path)
+    for p in (path, *path.parents):
+        if p.exists():
+            if not p.is_dir():
+                where = "" if p == path else f" (its parent {p} is a file)"
+                raise ValueError(f"{what} {path}: not a folder{where}; allowed: a new or existing folder")
+            return path
+    return path
 
 
 def atomic_write_text(path: str | Path, text: str) -> None:

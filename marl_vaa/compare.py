@@ -21,6 +21,8 @@ from pathlib import Path
 
 from .experiments import Experiment, RunSpec, Runner, Scenario, load_experiment, plan_text, run_finished, run_meta
 from .experiments.ray_runner import make_runner
+from .experiments.runner import check_presets
+from .artifacts import check_folder
 from .experiments.store import resumable_files
 
 __all__ = ["main", "Experiment", "RunSpec", "Scenario", "load_experiment", "plan_text", "run_finished", "run_meta"]
@@ -77,14 +79,19 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv=None) -> None:
     argv = list(sys.argv[1:] if argv is None else argv)
     a = build_parser().parse_args(argv)
+    only = [x.strip() for x in a.presets.split(",") if x.strip()] if a.presets else None
     try:
         exp = load_experiment(a.config, a.set)
+        check_presets(exp, only)
     except (ValueError, FileNotFoundError) as e:
         raise SystemExit(f"marl-vaa compare: {e}")
     if a.plan:
         print(plan_text(exp))
         return
-    out = Path(a.out) if a.out else Path("out") / exp.name
+    try:
+        out = check_folder(Path(a.out) if a.out else Path("out") / exp.name, "--out")
+    except ValueError as e:
+        raise SystemExit(f"marl-vaa compare: {e}")
     if a.resumable_files:
         print("\n".join(str(f) for f in resumable_files(out)))
         return
@@ -94,7 +101,6 @@ def main(argv=None) -> None:
 
     progress = not a.no_progress
     log = (lambda s: tqdm.write(s)) if progress else (lambda s: print(s, flush=True))
-    only = [x.strip() for x in a.presets.split(",") if x.strip()] if a.presets else None
     try:
         runner = make_runner(a.executor, exp, out, address=a.address, log=log, progress=progress, reverse=a.reverse,
                              extend=a.extend)

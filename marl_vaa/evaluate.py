@@ -17,6 +17,7 @@ off (``off_fraction``: weight < 0.01; a policy at >= 0.9 is reported as nearly s
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import time
 from pathlib import Path
@@ -27,7 +28,7 @@ import torch
 
 from .config import EnvConfig, load_env_config, preset_names
 from .physics import FibonacciSampler, RefinedSampler, max_sidelobe_level
-from .artifacts import write_csv, write_json
+from .artifacts import check_folder, write_csv, write_json
 from .physics.beam import MIN_GAP_DB, SILENT_FRACTION, off_fraction, recovery_fraction  # noqa: F401  (the project's one definition)
 from .yaml_input import parse_sets
 
@@ -201,7 +202,8 @@ def evaluate_policy(policy, env_config: EnvConfig, episodes: int = 20, seed: int
         episodes_out.append(row)
     summary = {"policy": getattr(policy, "name", str(policy)), "decentralised": bool(getattr(policy, "decentralised", False)),
                "episodes": episodes, "seed": seed, "n_uavs": n, "wind": cfg.wind, "wind_speed": cfg.wind_speed,
-               "motion": cfg.motion, "reward_kind": cfg.reward, "sampler": core.sampler.describe(),
+               "motion": cfg.motion, "reward_kind": cfg.reward, "scenario": env_config.to_dict(),
+               "sampler": core.sampler.describe(),
                "refined_sampler": refined_sampler.describe(), "heldout_sampler": HELDOUT_SAMPLER.describe(),
                "refined_steps": refined_steps,
                "refined_episodes": episodes if refined_episodes is None else min(int(refined_episodes), episodes),
@@ -266,14 +268,46 @@ def write_results(result: dict, out_dir: Path) -> None:
         write_csv(out_dir / "steps.csv", result["steps"])
 
 
+def scenario_text(cfg: EnvConfig) -> str:
+    """A short description of an evaluation scenario: UAVs, wind, speed (m/s), motion, beam timing."""
+    return (f"{cfg.n_uavs} UAVs, {cfg.wind} wind at {cfg.wind_speed:g} m/s, motion {cfg.motion}, "
+            f"beam timing {cfg.beam_timing}")
+
+
+def other_evaluation(out: Path, policy: str, cfg: EnvConfig, episodes: int, seed: int) -> Optional[str]:
+    """What the evaluation already in ``out`` (its summary.json) was of, when it is not this one (another policy
+    name, scenario, episode count or seed); None when ``out`` holds none or the same one."""
+    path = Path(out) / "summary.json"
+    if not path.is_file():
+        return None
+    try:
+        old = json.loads(path.read_text())["summary"]
+    except (ValueError, KeyError, TypeError):
+        return "an unreadable summary.json"
+    same = (old.get("policy") == policy and old.get("episodes") == episodes and old.get("seed") == seed
+            and old.get("scenario") == json.loads(json.dumps(cfg.to_dict())))
+    if same:
+        return None
+    if "scenario" in old:
+        try:
+            desc = scenario_text(EnvConfig.from_dict(old["scenario"]))
+        except (ValueError, TypeError):
+            desc = "another scenario"
+    else:
+        desc = f"{old.get('n_uavs', '?')} UAVs, {old.get('wind', '?')} wind at {old.get('wind_speed', '?')} m/s"
+    return f"{old.get('policy', '?')} on {desc}, {old.get('episodes', '?')} episodes (seed {old.get('seed', '?')})"
+
+
 HELP_EPILOG = """\
 examples:
   marl-vaa evaluate runs/mappo-paper-8-s0
-  marl-vaa evaluate runs/mappo-paper-8-s0 --set wind_speed=12 --episodes 50
+  marl-vaa evaluate runs/mappo-paper-8-s0 --set wind_speed=12 --episodes 50 --out runs/mappo-paper-8-s0/eval-wind12
   marl-vaa evaluate phase_rule --scenario paper-16
 
 Every policy sees the same swarms, winds and noise for a given --seed. Writes summary.json,
-episodes.csv and steps.csv. D is the exact directivity toward the base station (dB, higher is
+episodes.csv and steps.csv (a run directory's own evaluation goes to RUN_DIR/eval: give each other
+scenario its own --out, e.g. --out RUN_DIR/eval-wind12; an evaluation of another scenario, episode
+count or seed already there is refused unless --overwrite). D is the exact directivity toward the base station (dB, higher is
 better); M is the maximum sidelobe level relative to the beam (dB, lower is better; M > 0 dB means a
 sidelobe stronger than the beam toward the base station)."""
 
@@ -294,11 +328,16 @@ def main(argv=None) -> None:
     p.add_argument("--seed", type=int, default=EVAL_SEED, help=f"seed of the held-out episodes (default: {EVAL_SEED})")
     p.add_argument("--out", default=None, metavar="DIR",
                    help="output folder (default: RUN_DIR/eval for a run directory, else out/eval/<policy>)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace an evaluation in --out of another scenario, episode count or seed (default: refuse; "
+                        "the same evaluation again is rewritten with the same numbers)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar (default: a progress bar)")
     a = p.parse_args(argv)
     if a.episodes < 1:
         raise SystemExit("marl-vaa evaluate: --episodes must be >= 1")
+    out = Path(a.out) if a.out else (Path(a.policy) / "eval" if Path(a.policy).is_dir() else Path("out/eval") / Path(a.policy).stem)
     try:
+        check_folder(out, "--out")
         policy = resolve_policy(a.policy)
         overrides = parse_sets(a.set)
         if a.scenario is None:
@@ -311,15 +350,19 @@ def main(argv=None) -> None:
                                     "or an existing env YAML file)")
         else:
             cfg = load_env_config(a.scenario, **overrides)
+        other = other_evaluation(out, getattr(policy, "name", str(policy)), cfg, a.episodes, a.seed)
+        if other and not a.overwrite:
+            raise ValueError(f"--out {out} already holds an evaluation of {other}; write this one elsewhere with "
+                             "--out DIR, or replace it with --overwrite")
         res = evaluate_policy(policy, cfg, episodes=a.episodes, seed=a.seed, progress=not a.no_progress)
     except (ValueError, FileNotFoundError) as e:
         raise SystemExit(f"marl-vaa evaluate: {e}")
     except KeyboardInterrupt:
         raise SystemExit("marl-vaa evaluate: interrupted; nothing was written") from None
-    out = Path(a.out) if a.out else (Path(a.policy) / "eval" if Path(a.policy).is_dir() else Path("out/eval") / Path(a.policy).stem)
     write_results(res, out)
     s = res["summary"]
-    print(f"{s['policy']}: D {s['D_dB']:.2f} +- {s['D_dB_ci95']:.2f} dB, M {s['M_dB']:.2f} dB "
+    print(f"{s['policy']} on {scenario_text(cfg)}, {s['episodes']} episodes (seed {s['seed']}): "
+          f"D {s['D_dB']:.2f} +- {s['D_dB_ci95']:.2f} dB, M {s['M_dB']:.2f} dB "
           f"(refined {s.get('M_refined_dB', float('nan')):.2f}), reward {s['reward']:.3f}, "
           f"recovery {s['recovery_fraction']:.2f}; wrote {out}")
     if s["off_fraction"] >= SILENT_FRACTION:

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import torch
 
-from .artifacts import read_progress
+from .artifacts import check_folder, read_progress
 from .evaluate import evaluate_policy, reference_trace, resolve_policy, write_results
 from .report.quickstart import quickstart_figure, summary_table
 from .train import DEFAULT_TORCH_THREADS, RunDirError, load_train_config, read_config_dir, train
@@ -62,6 +62,7 @@ def run(env_steps: dict | int | None = None, episodes: int = 10, out: str = "out
     bad = [f for f in fixed if f not in POLICY_NAMES]
     if bad:
         raise ValueError(f"unknown fixed policy {bad[0]!r}; allowed: {', '.join(POLICY_NAMES)}")
+    check_folder(out, "--out")
     torch.set_num_threads(int(threads))
     steps = dict(ENV_STEPS) if env_steps is None else (
         {a: int(env_steps) for a in ENV_STEPS} if isinstance(env_steps, int) else {**ENV_STEPS, **env_steps})
@@ -74,14 +75,14 @@ def run(env_steps: dict | int | None = None, episodes: int = 10, out: str = "out
                                sets=[f"train.total_env_steps={steps[algo]}", f"train.max_wall_time_s={minutes * 60}",
                                      f"run_dir={out_dir / 'runs' / algo}", f"seed={seed}", f"torch_threads={threads}",
                                      *sets])
-        plans[algo] = (tc, _reuse_or_claim(tc, Path(tc.run_dir), overwrite))
+        plans[algo] = (tc, _reuse_or_claim(tc, tc.resolved_run_dir(), overwrite))
     print(f"quickstart: paper-8, moderate Dryden turbulence, position hold; {threads} torch thread(s); "
           f"runs in {out_dir / 'runs'}", flush=True)
     training = {}
     env_cfg = None
     for algo, (tc, plan) in plans.items():
         env_cfg = tc.env_config()
-        run_dir = Path(tc.run_dir)
+        run_dir = tc.resolved_run_dir()
         if plan == "reuse":
             print(f"{algo}: reusing the finished run in {run_dir} (--overwrite trains again)", flush=True)
         else:
@@ -115,7 +116,7 @@ def run(env_steps: dict | int | None = None, episodes: int = 10, out: str = "out
         if t["undertrained"]:
             print(f"undertrained: {algo} recovers {rec:.2f} of the oracle's gain over static (below "
                   f"{UNDERTRAINED_RECOVERY:g}): it learned (almost) nothing in {t['env_steps']:,} env steps; train "
-                  f"longer (--env-steps {4 * steps[algo]}) and check {out_dir / 'runs' / algo / 'progress.csv'}")
+                  f"longer (--env-steps {max(4 * steps[algo], ENV_STEPS[algo])}) and check {out_dir / 'runs' / algo / 'progress.csv'}")
         summaries[algo]["training"] = t
     _plot(summaries, out_dir)
     print(f"wrote {out_dir / 'quickstart.png'}; total {time.perf_counter() - t_start:.0f} s")

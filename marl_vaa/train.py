@@ -24,6 +24,7 @@ import dataclasses
 import io
 import math
 import shutil
+import string
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -34,7 +35,7 @@ import yaml
 
 from .algos.ppo import PPOConfig
 from .algos.registry import ALGOS, MODEL_BASED_ALGOS, RECURRENT_ALGOS, SB3_ALGOS
-from .artifacts import (RUN_ARTEFACTS, note_code_version, read_checkpoint, write_checkpoint,
+from .artifacts import (RUN_ARTEFACTS, check_folder, note_code_version, read_checkpoint, write_checkpoint,
                         write_csv, write_yaml)
 from .config import EnvConfig, load_env_config
 from .physics.beam import OFF_WEIGHT, SILENT_FRACTION
@@ -88,6 +89,16 @@ class TrainConfig:
         if self.run_dir is not None and (not isinstance(self.run_dir, (str, Path)) or not str(self.run_dir).strip()):
             raise ValueError(f"run_dir must be a folder path (a string) or null (runs/<algo>-<preset>-s<seed>), "
                              f"got {self.run_dir!r}")
+        if self.run_dir is not None:
+            try:
+                names = {f for _, f, _, _ in string.Formatter().parse(str(self.run_dir)) if f is not None}
+            except ValueError as e:
+                raise ValueError(f"run_dir {str(self.run_dir)!r}: {e}; allowed placeholders: "
+                                 f"{', '.join('{' + k + '}' for k in RUN_DIR_FIELDS)}") from None
+            if names - set(RUN_DIR_FIELDS):
+                raise ValueError(f"run_dir {str(self.run_dir)!r}: unknown placeholder(s) "
+                                 f"{', '.join('{' + k + '}' for k in sorted(names - set(RUN_DIR_FIELDS)))}; allowed: "
+                                 f"{', '.join('{' + k + '}' for k in RUN_DIR_FIELDS)}")
         for name in ("env", "train"):
             if not isinstance(getattr(self, name), dict):
                 raise ValueError(f"{name} must be a mapping of settings, got {getattr(self, name)!r}")
@@ -143,9 +154,13 @@ class TrainConfig:
         return self._parsed()[1]
 
     def resolved_run_dir(self) -> Path:
+        """The run folder: ``run_dir`` with its placeholders {algo}, {preset} and {seed} filled in from this
+        config (so ``--set seed=1`` moves a shipped config's run to its own folder), or
+        runs/<algo>-<preset>-s<seed> when ``run_dir`` is null."""
+        fields = {"algo": self.algo, "preset": self.env.get("preset", "custom"), "seed": self.seed}
         if self.run_dir:
-            return Path(self.run_dir)
-        return Path("runs") / f"{self.algo}-{self.env.get('preset', 'custom')}-s{self.seed}"
+            return Path(str(self.run_dir).format(**fields))
+        return Path("runs") / "{algo}-{preset}-s{seed}".format(**fields)
 
     def to_dict(self) -> dict:
         """The config as written (plain data: ``env`` and ``train`` as given)."""
@@ -182,6 +197,8 @@ def load_train_config(path: Optional[Union[str, Path]] = None, sets: Optional[li
 
 # ---------------------------------------------------------------------- run directories
 #: what ``--resume`` may change (everything else is held by the checkpoint: env state, networks, optimiser)
+#: placeholders a config's run_dir may hold, filled in by TrainConfig.resolved_run_dir
+RUN_DIR_FIELDS = ("algo", "preset", "seed")
 RESUME_CHANGEABLE = ("train.total_env_steps", "train.max_wall_time_s", "checkpoint_every", "torch_threads", "run_dir")
 #: torch threads per training process when the config sets none: at the quickstart's sizes one thread
 #: is faster than two on a 2-core machine (docs/reliability.md), and several workers never oversubscribe
@@ -400,13 +417,13 @@ def train_recurrent(tc: TrainConfig, run_dir: Path, resume: bool = False, progre
         reason = "interrupted"
     finally:
         bar.close()
+    policy_path = run_dir / "policy.pt"
     if reason == "interrupted":  # the trainer may be mid-update: go back to the last update boundary
         trainer.load_state_dict(torch.load(io.BytesIO(snap.data), map_location=s.env.device, weights_only=False)["trainer"])
     if snap.updates != on_disk:
         write(snap)
     writer.flush()
     writer.close()
-    policy_path = run_dir / "policy.pt"
     finished = reason in ("env_steps", "wall_time")
     msg = STOP_MESSAGES[reason].format(cap=cfg.max_wall_time_s)
     if reason == "wall_time":
@@ -433,7 +450,7 @@ def train(tc: TrainConfig, resume_dir: Optional[Path] = None, progress: bool = T
     refused unless ``overwrite`` (which removes that run's artefacts first); on resume the checkpoint
     must be readable and fit ``tc``. ``tc.torch_threads`` (default 1) threads per process."""
     torch.set_num_threads(int(tc.torch_threads or DEFAULT_TORCH_THREADS))
-    run_dir = Path(resume_dir) if resume_dir is not None else tc.resolved_run_dir()
+    run_dir = check_folder(Path(resume_dir) if resume_dir is not None else tc.resolved_run_dir(), "run_dir")
     resume = resume_dir is not None
     if resume and tc.algo not in RECURRENT_ALGOS:
         raise RunDirError(f"--resume supports {', '.join(RECURRENT_ALGOS)}; {tc.algo} runs restart (SB3 keeps no "
@@ -441,12 +458,19 @@ def train(tc: TrainConfig, resume_dir: Optional[Path] = None, progress: bool = T
     if not resume:
         claim_run_dir(run_dir, overwrite, check_only=True)
     setup = prepare_recurrent(tc, run_dir, resume=resume, log=log) if tc.algo in RECURRENT_ALGOS else None
+    if resume and setup.trainer.global_step >= setup.cfg.total_env_steps and (run_dir / "policy.pt").is_file():
+        log(f"{tc.algo}: {run_dir} is already finished: {setup.trainer.global_step:,} env steps trained, budget "
+            f"train.total_env_steps {setup.cfg.total_env_steps:,}; nothing written (to train it further: --resume "
+            f"{run_dir} --set train.total_env_steps=N with N > {setup.trainer.global_step:,})")
+        return run_dir / "policy.pt"
     resolved = tc.to_dict()
     resolved["env_resolved"] = tc.env_config().to_dict()
     if tc.algo in RECURRENT_ALGOS:
         resolved["train_resolved"] = dataclasses.asdict(tc.ppo_config())
     resolved["run_dir"] = str(run_dir)
     if not resume:
+        if overwrite and existing_artefacts(run_dir):
+            log(f"--overwrite: removing the earlier run's {', '.join(existing_artefacts(run_dir))} from {run_dir}")
         claim_run_dir(run_dir, overwrite)
     run_dir.mkdir(parents=True, exist_ok=True)
     write_yaml(run_dir / "config.yaml", resolved)
@@ -482,7 +506,8 @@ examples:
   marl-vaa train --config configs/mappo-paper-8.yaml --set train.lr=0.001 --set run_dir=runs/lr1e-3
   marl-vaa train --resume runs/mappo-paper-8-s0 --set train.total_env_steps=4000000
 
-The run directory is run_dir from the config (configs/*.yaml: runs/<algo>-<preset>-s<seed>),
+The run directory is run_dir from the config (configs/*.yaml: runs/<algo>-<preset>-s<seed>, its
+placeholders {algo}, {preset} and {seed} filled in after --set, so --set seed=1 writes runs/...-s1),
 relative to the current directory. It holds config.yaml, code_version.txt (the package's git commit,
 the torch and Python versions; one line more for each version a resumed run ran under), progress.csv (the
 learning curve), tb/ (TensorBoard), checkpoints/latest.pt and previous.pt, and policy.pt.
@@ -524,12 +549,15 @@ def main(argv=None) -> None:
             check_resume(data, tc)
         else:
             tc = load_train_config(a.config, a.set)
+        old = Path(a.resume) / "policy.pt" if a.resume else None
+        before = old.stat().st_mtime_ns if old is not None and old.is_file() else None
         policy = train(tc, Path(a.resume) if a.resume else None, progress=not a.no_progress, overwrite=a.overwrite)
     except (ValueError, FileNotFoundError, yaml.YAMLError) as e:
         raise SystemExit(f"marl-vaa train: {e}")
     except KeyboardInterrupt:
         raise SystemExit("marl-vaa train: interrupted before training started (no checkpoint written)") from None
-    print(f"policy written to {policy}")
+    if before is None or policy.stat().st_mtime_ns != before:
+        print(f"policy written to {policy}")
 
 
 if __name__ == "__main__":

@@ -293,3 +293,19 @@ def test_the_input_frame_shares_the_oracle_reference():
     swarm = plain.replace(displacement_frame="swarm", shared="phasor")
     assert env_key(reference_config(swarm)) == env_key(reference_config(plain))
     assert "displacement_frame" not in env_key(plain) and env_key(swarm)["displacement_frame"] == "swarm"
+
+
+def test_a_null_budget_drops_an_algorithm_left_out_of_algos():
+    exp = _exp(algos=["mappo"], train_budget={"mappo": {"total_env_steps": 400}, "sac": None})
+    assert list(exp.train_budget) == ["mappo"]
+
+
+def test_compare_finds_bundled_experiments_from_any_folder_and_checks_presets_before_planning(tmp_path, monkeypatch,
+                                                                                             refuse, capsys):
+    from marl_vaa.compare import main
+
+    monkeypatch.chdir(tmp_path)
+    main(["--config", "configs/experiments/quick.yaml", "--plan"])
+    assert "paper-8" in capsys.readouterr().out
+    msg = refuse(main, ["--config", "configs/experiments/quick.yaml", "--plan", "--presets", "paper-32"])
+    assert msg == "marl-vaa compare: --presets paper-32 not in the experiment's presets ['paper-8']"

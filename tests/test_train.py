@@ -134,3 +134,27 @@ def test_a_policy_that_switches_the_swarm_off_is_logged_and_warned_once(tmp_path
     train_recurrent(fresh, tmp_path / "fresh", progress=False, log=lines.append)
     assert all(r["off_fraction"] == 0.0 for r in read_progress(tmp_path / "fresh"))
     assert not [s for s in lines if "warning" in s]
+
+
+def test_resuming_a_finished_run_writes_nothing_and_says_how_to_continue(tmp_path, capsys):
+    from marl_vaa.train import main
+
+    tc = _cfg(tmp_path, "done")
+    policy = train(tc, progress=False)
+    stamps = {p: p.stat().st_mtime_ns for p in (tmp_path / "done").rglob("*") if p.is_file()}
+    capsys.readouterr()
+    main(["--resume", str(tmp_path / "done"), "--no-progress"])
+    out = capsys.readouterr().out
+    assert "is already finished: 80 env steps trained, budget train.total_env_steps 80; nothing written" in out
+    assert "--set train.total_env_steps=N with N > 80" in out and "policy written" not in out
+    assert {p: p.stat().st_mtime_ns for p in (tmp_path / "done").rglob("*") if p.is_file()} == stamps
+    assert policy.is_file()
+
+
+def test_overwrite_names_what_it_removes(tmp_path):
+    tc = _cfg(tmp_path, "again")
+    train(tc, progress=False)
+    lines = []
+    train(tc, progress=False, overwrite=True, log=lines.append)
+    assert lines[0] == (f"--overwrite: removing the earlier run's config.yaml, code_version.txt, progress.csv, policy.pt, "
+                        f"checkpoints, tb from {tmp_path / 'again'}")

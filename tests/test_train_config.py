@@ -139,3 +139,53 @@ def test_evaluate_and_demo_clis_refuse_bad_overrides_in_one_line(tmp_path, monke
     assert "agent_id must be true or false" in refuse(demo.main, ["--set", "agent_id=2"])
     assert "--set expects KEY=VALUE" in refuse(demo.main, ["--set", "wind"])
     assert not any(tmp_path.iterdir())
+
+
+def test_run_dir_placeholders_follow_seed_and_preset_overrides():
+    tc = load_train_config("configs/mappo-paper-8.yaml", sets=["seed=2", "env.preset=paper-16"])
+    assert str(tc.resolved_run_dir()) == "runs/mappo-paper-16-s2"
+    assert str(load_train_config("configs/ppo_la_shared-paper-8.yaml").resolved_run_dir()) == "runs/ppo_la_shared-paper-8-s0"
+    assert str(load_train_config("configs/mappo-paper-8.yaml", sets=["run_dir=out/r"]).resolved_run_dir()) == "out/r"
+    with pytest.raises(ValueError, match=r"unknown placeholder\(s\) \{oops\}; allowed: \{algo\}, \{preset\}, \{seed\}"):
+        load_train_config("configs/mappo-paper-8.yaml", sets=["run_dir=runs/{oops}"])
+    with pytest.raises(ValueError, match="allowed placeholders"):
+        load_train_config("configs/mappo-paper-8.yaml", sets=["run_dir=runs/{seed"])
+
+
+def test_an_output_path_that_is_a_file_is_refused_in_one_line(tmp_path, monkeypatch, refuse):
+    from marl_vaa import compare, evaluate, quickstart, train
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "afile").write_text("mine")
+    assert "--out afile: not a folder; allowed" in refuse(evaluate.main, ["static", "--out", "afile"])
+    assert "(its parent afile is a file)" in refuse(evaluate.main, ["static", "--out", "afile/x"])
+    assert "--out afile: not a folder" in refuse(quickstart.main, ["--out", "afile"])
+    assert "run_dir afile: not a folder" in refuse(train.main, ["--config", "configs/mappo-paper-8.yaml",
+                                                                "--set", "run_dir=afile"])
+    assert "--out afile: not a folder" in refuse(compare.main, ["--config", "configs/experiments/quick.yaml",
+                                                                "--out", "afile"])
+    assert (tmp_path / "afile").read_text() == "mine"
+
+
+def test_evaluate_refuses_to_replace_an_evaluation_of_another_scenario(tmp_path, monkeypatch, refuse, capsys):
+    import json
+
+    from marl_vaa import evaluate
+
+    monkeypatch.chdir(tmp_path)
+    args = ["phase_rule", "--episodes", "2", "--no-progress", "--set", "max_cycles=3", "--out", "ev"]
+    evaluate.main(args)
+    first = capsys.readouterr().out
+    assert first.startswith("phase_rule on 8 UAVs, constant wind at 5 m/s, motion drift, beam timing decision, "
+                            "2 episodes (seed 1000003): D ")
+    summary = (tmp_path / "ev" / "summary.json").read_text()
+    evaluate.main(args)  # the same evaluation again: the same numbers, rewritten
+    assert json.loads((tmp_path / "ev" / "summary.json").read_text())["episodes"] == json.loads(summary)["episodes"]
+    msg = refuse(evaluate.main, args + ["--set", "wind_speed=12"])
+    assert "--out ev already holds an evaluation of phase_rule on 8 UAVs, constant wind at 5 m/s" in msg
+    assert "--overwrite" in msg
+    before = (tmp_path / "ev" / "summary.json").read_text()
+    capsys.readouterr()
+    evaluate.main(args + ["--set", "wind_speed=12", "--overwrite"])
+    assert "constant wind at 12 m/s" in capsys.readouterr().out
+    assert (tmp_path / "ev" / "summary.json").read_text() != before

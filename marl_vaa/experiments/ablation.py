@@ -117,7 +117,7 @@ def ensure_run(tc, log: Callable[[str], None] = print, trainer: Trainer = train,
     unfinished run with a checkpoint is resumed; one whose checkpoint holds another config is refused). With
     ``extend``, a finished run that differs only in a smaller env-step budget continues from its final
     checkpoint to ``tc``'s (its policy file is replaced). Returns the policy file."""
-    run_dir = Path(tc.run_dir)
+    run_dir = tc.resolved_run_dir()
     action, old = plan_run(run_dir, tc, extend, refuse_stale_checkpoint=True)
     if action == "reuse":
         log(f"[train] {run_dir.name}: finished run reused")

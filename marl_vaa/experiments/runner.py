@@ -39,6 +39,14 @@ class RunTimes:
     wall_seconds: float = 0.0
 
 
+def check_presets(exp, only_presets: Optional[list[str]]) -> None:
+    """Raise ValueError when ``only_presets`` (``--presets``) names a preset that is not in the experiment ``exp``."""
+    if only_presets is not None:
+        bad = [p for p in only_presets if p not in exp.presets]
+        if bad:
+            raise ValueError(f"--presets {', '.join(bad)} not in the experiment's presets {exp.presets}")
+
+
 class Runner:
     """Trains and evaluates an experiment into ``out`` (see ``marl_vaa.experiments`` for the layout)."""
 
@@ -56,10 +64,7 @@ class Runner:
 
     def check_presets(self, only_presets: Optional[list[str]]) -> None:
         """Raise ValueError when ``only_presets`` names a preset that is not in the experiment."""
-        if only_presets is not None:
-            bad = [p for p in only_presets if p not in self.exp.presets]
-            if bad:
-                raise ValueError(f"--presets {', '.join(bad)} not in the experiment's presets {self.exp.presets}")
+        check_presets(self.exp, only_presets)
 
     def train_all(self, only_presets: Optional[list[str]] = None) -> None:
         """Train (or reuse, or resume) every run of the experiment, or of ``only_presets``."""

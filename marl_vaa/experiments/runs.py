@@ -204,7 +204,7 @@ def ensure_trained(exp: Experiment, spec: RunSpec, out: Path, trainer: Trainer, 
     to the experiment's (:func:`extend_budget`; its policy file is replaced). Raises ValueError when a
     finished run was trained with a different config, RunBusy when another worker is training it now."""
     tc = exp.train_config(spec, out)
-    run_dir = Path(tc.run_dir)
+    run_dir = tc.resolved_run_dir()
     if plan_run(run_dir, tc, extend)[0] != "reuse":
         with run_lock(run_dir):
             action, old = plan_run(run_dir, tc, extend)  # another worker may have finished it during the wait
@@ -222,10 +222,10 @@ def _train(exp: Experiment, spec: RunSpec, tc: TrainConfig, action: str, old: Op
     t0 = time.perf_counter()
     if action == "extend":
         log(f"[train] {spec.label}: extending from {old} to {tc.train['total_env_steps']} env steps")
-        trainer(tc, resume_dir=Path(tc.run_dir), progress=progress)
+        trainer(tc, resume_dir=tc.resolved_run_dir(), progress=progress)
     elif action == "resume":
-        log(f"[train] {spec.label}: resuming from {Path(tc.run_dir) / 'checkpoints' / 'latest.pt'}")
-        trainer(tc, resume_dir=Path(tc.run_dir), progress=progress)
+        log(f"[train] {spec.label}: resuming from {tc.resolved_run_dir() / 'checkpoints' / 'latest.pt'}")
+        trainer(tc, resume_dir=tc.resolved_run_dir(), progress=progress)
     else:
         budget = exp.variants[spec.variant].train_for(spec.preset) if spec.variant else exp.train_budget.get(spec.algo, {})
         log(f"[train] {spec.label}: training ({', '.join(f'{k}={v}' for k, v in budget.items())})")

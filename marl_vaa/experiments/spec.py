@@ -107,6 +107,7 @@ from ..motion import MOTION_MODELS
 from ..physics import RefinedSampler
 from ..train import ALGOS, TrainConfig, apply_sets, load_train_config, read_config_dir
 from ..wind import WIND_MODELS
+from ..resources import find_config
 from ..yaml_input import read_yaml_mapping
 
 TOP_KEYS = ("name", "algos", "variants", "fixed_policies", "fixed_presets", "presets", "seeds", "torch_threads",
@@ -536,7 +537,7 @@ def load_experiment(path: Optional[str | Path] = None, sets: Optional[list[str]]
         if path is None:
             raise ValueError("an experiment config is required (--config configs/experiments/<name>.yaml)")
         try:
-            data = read_yaml_mapping(path, what="experiment config")
+            data = read_yaml_mapping(find_config(path), what="experiment config")
         except FileNotFoundError as e:
             raise ValueError(str(e)) from None
     if not isinstance(data, dict):
@@ -577,11 +578,13 @@ def _validate(data: dict) -> Experiment:
             load_env_config(p, **copy.deepcopy(train_env))
         except ValueError as e:
             raise ValueError(f"train_env on {p}: {e}") from None
-    budget = _mapping("train_budget", data.get("train_budget"), ALGOS)
+    budget = {a: v for a, v in _mapping("train_budget", data.get("train_budget"), ALGOS).items()
+              if v is not None}  # null drops an entry (e.g. --set train_budget.ppo=null with ppo left out of algos)
     for a, v in budget.items():
         budget[a] = _mapping(f"train_budget.{a}", v)
         if a not in algos and a != CROSS_WIND_ALGO:
-            raise ValueError(f"train_budget.{a}: {a} is not in algos {algos} (a variant's budget is variants.<name>.train)")
+            raise ValueError(f"train_budget.{a}: {a} is not in algos {algos} (drop its budget with --set "
+                             f"train_budget.{a}=null; a variant's budget is variants.<name>.train)")
 
     ev = _mapping("eval", data["eval"], EVAL_KEYS)
     episodes = _int("eval.episodes", ev.get("episodes", 20), 1)
