@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 import copy
 import dataclasses
+import difflib
 import io
 import math
 import shutil
@@ -116,7 +117,10 @@ class TrainConfig:
             cls, names = PPOConfig, {f.name for f in dataclasses.fields(PPOConfig)} - {"wiring"}
         unknown = sorted(set(self.train) - names)
         if unknown:
-            raise ValueError(f"unknown {self.algo} hyperparameter(s) {unknown}; allowed: {', '.join(sorted(names))}")
+            close = {k: [HYPER_ALIASES[k]] if HYPER_ALIASES.get(k) in names else difflib.get_close_matches(k, names, n=1)
+                     for k in unknown}
+            hint = "".join(f" (did you mean {c[0]!r} for {k!r}?)" for k, c in close.items() if c)
+            raise ValueError(f"unknown {self.algo} hyperparameter(s) {unknown}{hint}; allowed: {', '.join(sorted(names))}")
         return (cls(**self.train) if cls is not PPOConfig else PPOConfig(wiring=self.algo, **self.train)).validate()
 
     def _parse_sb3(self) -> SB3Settings:
@@ -197,6 +201,10 @@ def load_train_config(path: Optional[Union[str, Path]] = None, sets: Optional[li
 
 # ---------------------------------------------------------------------- run directories
 #: what ``--resume`` may change (everything else is held by the checkpoint: env state, networks, optimiser)
+#: hyperparameter names of Stable-Baselines3 / CleanRL -> this trainer's (for the unknown-key hint)
+HYPER_ALIASES = {"learning_rate": "lr", "n_epochs": "epochs", "update_epochs": "epochs", "n_steps": "rollout_steps",
+                 "num_steps": "rollout_steps", "num_minibatches": "minibatches", "clip_range": "clip_coef",
+                 "total_timesteps": "total_env_steps"}
 #: placeholders a config's run_dir may hold, filled in by TrainConfig.resolved_run_dir
 RUN_DIR_FIELDS = ("algo", "preset", "seed")
 RESUME_CHANGEABLE = ("train.total_env_steps", "train.max_wall_time_s", "checkpoint_every", "torch_threads", "run_dir")

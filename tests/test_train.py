@@ -24,6 +24,10 @@ def test_unknown_algorithm_and_bad_hyperparameters_are_clear(tmp_path):
         _cfg(tmp_path, "x", algo="a2c")
     with pytest.raises(ValueError, match=r"unknown mappo hyperparameter\(s\) \['learning_rate'\]"):
         load_train_config(data={**TINY, "train": {"learning_rate": 0.1}})
+    with pytest.raises(ValueError, match=r"\(did you mean 'lr' for 'learning_rate'\?\)"):
+        load_train_config(data={**TINY, "train": {"learning_rate": 0.1}})
+    with pytest.raises(ValueError, match=r"\(did you mean 'epochs' for 'epoch'\?\)"):
+        load_train_config(data={**TINY, "train": {"epoch": 3}})
     with pytest.raises(ValueError, match="gamma must be in"):
         load_train_config(data=TINY, sets=["train.gamma=3"])
     with pytest.raises(ValueError, match="unknown training-config key"):

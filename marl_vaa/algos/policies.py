@@ -211,7 +211,7 @@ def make_policy(name_or_path, **kw) -> Policy:
     if isinstance(name_or_path, (str, os.PathLike)) and Path(name_or_path).is_file():
         return load_policy(name_or_path, **kw)
     raise ValueError(f"unknown policy {str(name_or_path)!r} (not a name and no such file); allowed: "
-                     f"{', '.join(POLICY_NAMES)}, or the path of a saved policy file (policy.pt)")
+                     f"{', '.join(POLICY_NAMES)}, a run directory holding policy.pt, or the path of a saved policy file (policy.pt)")
 
 
 # ---------------------------------------------------------------------- policy files
