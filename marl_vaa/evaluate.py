@@ -112,8 +112,8 @@ def check_policy_fits(policy, n_uavs: int, obs_dim: int, state_dim: int,
     key = "obs_dim" if "obs_dim" in dims else "state_dim"
     have = {"n_uavs": int(n_uavs), "obs_dim": int(obs_dim), "state_dim": int(state_dim)}
     if dims["n_uavs"] != have["n_uavs"] or dims[key] != have[key]:
-        hint = (" (a MAPPO policy without the agent-id feature runs on other swarm sizes through "
-                "marl_vaa.algos.policies.retarget)" if key == "obs_dim" and dims[key] == have[key] else "")
+        hint = (" (a MAPPO policy without the agent-id feature runs on other swarm sizes: marl-vaa evaluate "
+                "--retarget, or marl_vaa.algos.policies.retarget)" if key == "obs_dim" and dims[key] == have[key] else "")
         raise ValueError(f"policy {getattr(policy, 'name', policy)!s} was trained for {dims['n_uavs']} UAVs / {key} "
                          f"{dims[key]}, scenario has {have['n_uavs']} UAVs / {key} {have[key]}: evaluate it on its "
                          f"training scenario (leave out --scenario) or one with the same swarm size and observation"
@@ -328,6 +328,9 @@ def main(argv=None) -> None:
     p.add_argument("--seed", type=int, default=EVAL_SEED, help=f"seed of the held-out episodes (default: {EVAL_SEED})")
     p.add_argument("--out", default=None, metavar="DIR",
                    help="output folder (default: RUN_DIR/eval for a run directory, else out/eval/<policy>)")
+    p.add_argument("--retarget", action="store_true",
+                   help="run a MAPPO policy (one shared per-UAV actor) on the scenario's swarm size, e.g. a paper-8 "
+                        "policy with --scenario paper-16 (default: the policy's own size only)")
     p.add_argument("--overwrite", action="store_true",
                    help="replace an evaluation in --out of another scenario, episode count or seed (default: refuse; "
                         "the same evaluation again is rewritten with the same numbers)")
@@ -350,6 +353,10 @@ def main(argv=None) -> None:
                                     "or an existing env YAML file)")
         else:
             cfg = load_env_config(a.scenario, **overrides)
+        if a.retarget and policy_dims(policy) is not None:  # (hand-made policies act for any swarm size)
+            from .algos.policies import retarget
+
+            policy = retarget(policy, cfg.n_uavs)
         other = other_evaluation(out, getattr(policy, "name", str(policy)), cfg, a.episodes, a.seed)
         if other and not a.overwrite:
             raise ValueError(f"--out {out} already holds an evaluation of {other}; write this one elsewhere with "

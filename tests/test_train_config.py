@@ -189,3 +189,17 @@ def test_evaluate_refuses_to_replace_an_evaluation_of_another_scenario(tmp_path,
     evaluate.main(args + ["--set", "wind_speed=12", "--overwrite"])
     assert "constant wind at 12 m/s" in capsys.readouterr().out
     assert (tmp_path / "ev" / "summary.json").read_text() != before
+
+
+def test_evaluate_retarget_runs_a_mappo_policy_on_another_swarm_size(tmp_path, monkeypatch, refuse, capsys, tiny_train):
+    from marl_vaa import evaluate
+    from marl_vaa.train import train
+
+    monkeypatch.chdir(tmp_path)
+    run = tmp_path / "run"
+    train(load_train_config(data={**tiny_train, "run_dir": str(run)}), progress=False)
+    args = [str(run), "--scenario", "paper-16", "--set", "max_cycles=3", "--episodes", "2", "--no-progress"]
+    assert "marl-vaa evaluate --retarget" in refuse(evaluate.main, args)
+    evaluate.main(args + ["--retarget", "--out", "e16"])
+    assert capsys.readouterr().out.startswith("mappo on 16 UAVs,")
+    evaluate.main(["phase_rule", "--retarget", "--episodes", "2", "--set", "max_cycles=3", "--no-progress"])
