@@ -484,7 +484,11 @@ def train(tc: TrainConfig, resume_dir: Optional[Path] = None, progress: bool = T
     write_yaml(run_dir / "config.yaml", resolved)
     note_code_version(run_dir)
     if setup is not None:
-        return train_recurrent(tc, run_dir, resume=resume, progress=progress, setup=setup, log=log)
+        policy = train_recurrent(tc, run_dir, resume=resume, progress=progress, setup=setup, log=log)
+        if resume and (run_dir / "eval" / "summary.json").is_file():
+            log(f"{run_dir / 'eval'} holds an evaluation of the policy before this resume: evaluate again with "
+                f"marl-vaa evaluate {run_dir}")
+        return policy
     try:
         from .algos.sb3_baselines import train_sb3
     except ImportError as e:  # SB3 is an optional extra

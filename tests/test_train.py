@@ -153,6 +153,10 @@ def test_resuming_a_finished_run_writes_nothing_and_says_how_to_continue(tmp_pat
     assert "--set train.total_env_steps=N with N > 80" in out and "policy written" not in out
     assert {p: p.stat().st_mtime_ns for p in (tmp_path / "done").rglob("*") if p.is_file()} == stamps
     assert policy.is_file()
+    (tmp_path / "done" / "eval").mkdir()
+    (tmp_path / "done" / "eval" / "summary.json").write_text("{}")
+    main(["--resume", str(tmp_path / "done"), "--no-progress", "--set", "train.total_env_steps=100"])
+    assert "holds an evaluation of the policy before this resume" in capsys.readouterr().out
 
 
 def test_overwrite_names_what_it_removes(tmp_path):
