@@ -109,6 +109,8 @@ def test_micro_experiment_end_to_end_then_reuses_runs_and_cells(tmp_path):
     assert "Compute stored in this folder over all invocations: 1 training runs" in text
     assert f"Produced by `marl-vaa compare --config {cfg_path} --out {out} --no-progress`" in text
     assert "M > 0 dB means a sidelobe stronger than the beam toward the BS" in text and "docs/model.md, section 9" in text
+    assert "| UAVs switched off (share) | separation violations" in text  # every cell carries off_fraction
+    assert "UAVs switched off: the share of UAVs with a weight below 0.01" in text
     figs = {p.name for p in (out / "figures").glob("*.png")}
     assert {"training_curves_paper-8.png", "d_vs_m_paper-8.png", "speed_paper-8.png", "speed_all_paper-8.png",
             "beam_paper-8.png", "displacement_paper-8.png"} <= figs

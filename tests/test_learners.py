@@ -301,6 +301,11 @@ def test_ablation_trains_evaluates_tabulates_and_reuses(tmp_path, tiny_train):
     assert set(res["variants"]) == {"mappo", "mappo-mlp", "ppo_la-shared"} and "phase_rule" in res["references"]
     table = ablation.ablation_table(res)
     assert table.count("\n") == 2 + 4 and " ± " in table  # two seeds: a CI per cell
+    assert "Nearly silent" not in table and all(p["off_fraction"] == 0.0 for p in res["variants"]["mappo"]["seeds"].values())
+    quiet = copy.deepcopy(res)
+    quiet["variants"]["mappo"]["seeds"][1]["off_fraction"] = 0.95
+    assert "Nearly silent (the policy switches off at least 90% of the UAVs on the held-out episodes, weight < 0.01): " \
+           "mappo seed 1 (95%)." in ablation.ablation_table(quiet)
     curves = ablation.curve_table(res)
     assert curves.count("\n") == 2 + 3 and "| - |" not in curves  # entropy, KL, ... read from every run
     again = ablation.run_ablation(**kw)  # everything reused: no training, same numbers

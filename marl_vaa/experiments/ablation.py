@@ -31,6 +31,7 @@ from typing import Callable, Optional
 
 from ..config import EnvConfig
 from ..evaluate import EVAL_SEED, evaluate_policy, mean_ci, resolve_policy
+from ..physics.beam import OFF_WEIGHT, SILENT_FRACTION
 from ..runio import atomic_write_text, read_progress, write_json
 from ..train import load_train_config, read_config_dir, train
 from .runs import Trainer, plan_run, run_meta
@@ -216,7 +217,12 @@ def ablation_table(res: dict) -> str:
     for name, p in res["references"].items():
         cells = [("%.3f" if k == "recovery_fraction" else "%.2f") % p[k] for k in METRICS]
         rows.append(f"| {name} | fixed policy (reference) | " + " | ".join(cells) + " | - | - | - |")
-    return head + "\n".join(rows) + "\n"
+    silent = [f"{name} seed {s} ({p['off_fraction']:.0%})" for name, e in res["variants"].items()
+              for s, p in e["seeds"].items() if p.get("off_fraction", 0.0) >= SILENT_FRACTION]
+    note = ("\nNearly silent (the policy switches off at least "
+            f"{SILENT_FRACTION:.0%} of the UAVs on the held-out episodes, weight < {OFF_WEIGHT}): {', '.join(silent)}.\n"
+            if silent else "")
+    return head + "\n".join(rows) + "\n" + note
 
 
 def curve_table(res: dict) -> str:

@@ -15,6 +15,8 @@ METRICS = ("D_dB", "M_dB", "M_refined_dB", "M_heldout_dB", "reward", "recovery_f
            "latency_ms_per_decision")
 #: recovery relative to the realistic setting's ceiling (the clairvoyant reference), where it is evaluated
 CEILING_KEY = "recovery_vs_ceiling"
+#: the share of UAVs a policy switches off (evaluate: weight < 0.01), where the cells carry it
+OFF_KEY = "off_fraction"
 
 
 @dataclass
@@ -71,10 +73,11 @@ def aggregate(cells_by_seed: dict, key: str) -> MetricEstimate:
 
 
 def summarise(cells_by_seed: dict) -> dict:
-    """{metric: MetricEstimate} for every metric of METRICS (and CEILING_KEY where the cells carry it)."""
+    """{metric: MetricEstimate} for every metric of METRICS (and CEILING_KEY, OFF_KEY where the cells carry them)."""
     out = {k: aggregate(cells_by_seed, k) for k in METRICS}
-    if any(CEILING_KEY in c["summary"] for cells in cells_by_seed.values() for c in cells):
-        out[CEILING_KEY] = aggregate(cells_by_seed, CEILING_KEY)
+    for key in (CEILING_KEY, OFF_KEY):
+        if any(key in c["summary"] for cells in cells_by_seed.values() for c in cells):
+            out[key] = aggregate(cells_by_seed, key)
     return out
 
 

@@ -20,7 +20,7 @@ from ..experiments.plan import policies, sources
 from ..experiments.runner import RunTimes, progress_bar
 from ..experiments.runs import plain_yaml, run_meta, stop_reason, stored_train_seconds
 from ..experiments.spec import EXACT, PHASOR_POLICIES, VARIANT_TRAIN_ONLY_KEYS, Experiment, Scenario, n_uavs_of
-from ..experiments.stats import CEILING_KEY, METRICS, MetricEstimate, estimate_of
+from ..experiments.stats import CEILING_KEY, METRICS, OFF_KEY, MetricEstimate, estimate_of
 from ..experiments.tables import (best_learned, difference, generalisation_tables, is_centralised, preset_tables,
                                   setting_changes, variant_pairs)
 from ..experiments.traces import episode_trace
@@ -36,6 +36,7 @@ METRIC_LABELS = {"D_dB": "D (dB, higher better)", "M_dB": "M train sampler (dB, 
                  "reward": "reward (higher better)", "recovery_fraction": "recovery fraction (0-1, higher better)",
                  "recovery_vs_ceiling": "recovery vs clairvoyant (0-1, higher better)",
                  "separation_violations": "separation violations / episode (lower better)",
+                 "off_fraction": "UAVs switched off (share)",
                  "latency_ms_per_decision": "latency (ms / decision, lower better)"}
 MODEL_SECTION_9 = "docs/model.md, section 9 (The paper's reported numbers vs ours)"
 # units of the generalisation.noise keys (spec.NOISE_SWEEP_KEYS)
@@ -251,6 +252,8 @@ class ComparisonReport:
         keys = list(METRICS)
         if any(CEILING_KEY in r["overall"][p] for p in pols):
             keys.insert(keys.index("recovery_fraction") + 1, CEILING_KEY)
+        if any(OFF_KEY in r["overall"][p] for p in pols):  # cells evaluated since the share was measured
+            keys.insert(keys.index("separation_violations"), OFF_KEY)
         L += [f"### Overall, {self.section_title(preset, motion)} ({len(exp.winds)} wind types x {len(exp.speeds)} speeds)", "",
               "| policy | seeds | episodes per seed (refined) | " + " | ".join(METRIC_LABELS[k] for k in keys) + " |",
               "|---" * (len(keys) + 3) + "|"]
@@ -259,7 +262,7 @@ class ComparisonReport:
             ns = o["D_dB"].n_seeds
             L.append(f"| {label(p)} | {ns if p in exp.learned() else '- (fixed)'} | "
                      f"{exp.episodes * n_cells} ({exp.refined_episodes * n_cells}) | "
-                     + " | ".join(format_estimate(o[k], _digits(k)) for k in keys) + " |")
+                     + " | ".join(format_estimate(o[k], _digits(k)) if k in o else "n/a" for k in keys) + " |")
         L += ["", metric_notes(keys), "",
               f"Episodes per cell (one wind type at one speed): {exp.episodes} ({exp.refined_episodes} with refined / "
               f"held-out M); {n_cells} cells per seed.", ""]

@@ -20,6 +20,8 @@ METRIC_NOTES = {
     "recovery_vs_ceiling": "recovery vs clairvoyant: (D - D_static) / (D_clairvoyant - D_static), unitless, 1 = the "
                            "clairvoyant ceiling (every true future position over the hold), higher is better",
     "separation_violations": "separation violations: UAV pairs closer than d_min per episode, lower is better",
+    "off_fraction": "UAVs switched off: the share of UAVs with a weight below 0.01 (the phase rule switches off "
+                    "those with cos delta <= 0; near 1 the swarm is silent and D falls toward -30 dB)",
     "latency_ms_per_decision": "latency: ms per decision of the whole swarm, lower is better",
 }
 
