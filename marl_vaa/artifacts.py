@@ -18,7 +18,7 @@ import yaml
 __all__ = ["atomic_write_bytes", "atomic_write_text", "atomic_torch_save", "torch_load", "DamagedFileError",
            "load_torch_file", "write_checkpoint", "read_checkpoint", "write_yaml", "write_json", "write_csv",
            "read_progress", "code_version", "note_code_version", "rng_state", "restore_rng_state", "RUN_ARTEFACTS",
-           "check_folder"]
+           "check_folder", "run_meta"]
 
 #: what a training run writes into its run directory (removed by ``--overwrite``, nothing else is)
 RUN_ARTEFACTS = ("config.yaml", "code_version.txt", "progress.csv", "policy.pt", "checkpoints", "tb", "eval",
@@ -54,6 +54,18 @@ def atomic_write_bytes(path: str | Path, data: bytes, keep_previous: Optional[st
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+
+
+def run_meta(run_dir: str | Path) -> dict:
+    """The meta data saved with ``run_dir/policy.pt`` ({} when there is no readable policy file)."""
+    p = Path(run_dir) / "policy.pt"
+    if not p.is_file():
+        return {}
+    try:
+        data = torch.load(p, map_location="cpu", weights_only=True)
+    except Exception:  # a corrupt file is an unfinished run
+        return {}
+    return data.get("meta", {}) if isinstance(data, dict) else {}
 
 
 def check_folder(path: str | Path, what: str) -> Path:

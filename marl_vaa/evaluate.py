@@ -274,9 +274,18 @@ def scenario_text(cfg: EnvConfig) -> str:
             f"beam timing {cfg.beam_timing}")
 
 
-def other_evaluation(out: Path, policy: str, cfg: EnvConfig, episodes: int, seed: int) -> Optional[str]:
+def policy_source(spec: str) -> str:
+    """What ``marl-vaa evaluate`` was given as the policy: the absolute path of a run directory or policy file,
+    else the name of a hand-made policy."""
+    return str(Path(spec).resolve()) if Path(spec).exists() else str(spec)
+
+
+def other_evaluation(out: Path, policy: str, cfg: EnvConfig, episodes: int, seed: int,
+                     source: Optional[str] = None) -> Optional[str]:
     """What the evaluation already in ``out`` (its summary.json) was of, when it is not this one (another policy
-    name, scenario, episode count or seed); None when ``out`` holds none or the same one."""
+    name or ``source``, scenario, episode count or seed); None when ``out`` holds none or the same one. A summary
+    written before the scenario was stored is compared on its swarm size, wind, speed, motion and reward; a
+    scenario field added to EnvConfig since it was written counts at its default."""
     path = Path(out) / "summary.json"
     if not path.is_file():
         return None
@@ -284,8 +293,15 @@ def other_evaluation(out: Path, policy: str, cfg: EnvConfig, episodes: int, seed
         old = json.loads(path.read_text())["summary"]
     except (ValueError, KeyError, TypeError):
         return "an unreadable summary.json"
+    want = json.loads(json.dumps(cfg.to_dict()))
+    if isinstance(old.get("scenario"), dict):
+        default = json.loads(json.dumps(EnvConfig().to_dict()))
+        same_scenario = {**default, **old["scenario"]} == want
+    else:
+        same_scenario = (old.get("n_uavs"), old.get("wind"), old.get("wind_speed"), old.get("motion"),
+                         old.get("reward_kind")) == (cfg.n_uavs, cfg.wind, cfg.wind_speed, cfg.motion, cfg.reward)
     same = (old.get("policy") == policy and old.get("episodes") == episodes and old.get("seed") == seed
-            and old.get("scenario") == json.loads(json.dumps(cfg.to_dict())))
+            and same_scenario and old.get("policy_source", source) == source)
     if same:
         return None
     if "scenario" in old:
@@ -295,7 +311,9 @@ def other_evaluation(out: Path, policy: str, cfg: EnvConfig, episodes: int, seed
             desc = "another scenario"
     else:
         desc = f"{old.get('n_uavs', '?')} UAVs, {old.get('wind', '?')} wind at {old.get('wind_speed', '?')} m/s"
-    return f"{old.get('policy', '?')} on {desc}, {old.get('episodes', '?')} episodes (seed {old.get('seed', '?')})"
+    src = f" ({old['policy_source']})" if old.get("policy_source") not in (None, source) else ""
+    return (f"{old.get('policy', '?')}{src} on {desc}, {old.get('episodes', '?')} episodes "
+            f"(seed {old.get('seed', '?')})")
 
 
 HELP_EPILOG = """\
@@ -357,7 +375,8 @@ def main(argv=None) -> None:
             from .algos.policies import retarget
 
             policy = retarget(policy, cfg.n_uavs)
-        other = other_evaluation(out, getattr(policy, "name", str(policy)), cfg, a.episodes, a.seed)
+        source = policy_source(a.policy)
+        other = other_evaluation(out, getattr(policy, "name", str(policy)), cfg, a.episodes, a.seed, source)
         if other and not a.overwrite:
             raise ValueError(f"--out {out} already holds an evaluation of {other}; write this one elsewhere with "
                              "--out DIR, or replace it with --overwrite")
@@ -366,6 +385,7 @@ def main(argv=None) -> None:
         raise SystemExit(f"marl-vaa evaluate: {e}")
     except KeyboardInterrupt:
         raise SystemExit("marl-vaa evaluate: interrupted; nothing was written") from None
+    res["summary"]["policy_source"] = source
     write_results(res, out)
     s = res["summary"]
     print(f"{s['policy']} on {scenario_text(cfg)}, {s['episodes']} episodes (seed {s['seed']}): "

@@ -20,7 +20,7 @@ import torch
 from .artifacts import check_folder, read_progress
 from .evaluate import evaluate_policy, reference_trace, resolve_policy, write_results
 from .report.quickstart import quickstart_figure, summary_table
-from .train import DEFAULT_TORCH_THREADS, RunDirError, load_train_config, read_config_dir, train
+from .train import DEFAULT_TORCH_THREADS, RunDirError, literal_run_dir, load_train_config, read_config_dir, train
 from .yaml_input import load_yaml
 
 #: env steps per algorithm: MAPPO learns most of the phase rule's recovery by ~100k (docs/training.md);
@@ -73,7 +73,7 @@ def run(env_steps: dict | int | None = None, episodes: int = 10, out: str = "out
     for algo in ("mappo", "ppo_la"):  # check both before training either
         tc = load_train_config(configs / f"{algo}-paper-8.yaml",
                                sets=[f"train.total_env_steps={steps[algo]}", f"train.max_wall_time_s={minutes * 60}",
-                                     f"run_dir={out_dir / 'runs' / algo}", f"seed={seed}", f"torch_threads={threads}",
+                                     f"run_dir={literal_run_dir(out_dir / 'runs' / algo)}", f"seed={seed}", f"torch_threads={threads}",
                                      *sets])
         plans[algo] = (tc, _reuse_or_claim(tc, tc.resolved_run_dir(), overwrite))
     print(f"quickstart: paper-8, moderate Dryden turbulence, position hold; {threads} torch thread(s); "

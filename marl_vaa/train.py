@@ -36,7 +36,7 @@ import yaml
 
 from .algos.ppo import PPOConfig
 from .algos.registry import ALGOS, MODEL_BASED_ALGOS, RECURRENT_ALGOS, SB3_ALGOS
-from .artifacts import (RUN_ARTEFACTS, check_folder, note_code_version, read_checkpoint, write_checkpoint,
+from .artifacts import (RUN_ARTEFACTS, check_folder, run_meta, note_code_version, read_checkpoint, write_checkpoint,
                         write_csv, write_yaml)
 from .config import EnvConfig, load_env_config
 from .physics.beam import OFF_WEIGHT, SILENT_FRACTION
@@ -200,13 +200,13 @@ def load_train_config(path: Optional[Union[str, Path]] = None, sets: Optional[li
 
 
 # ---------------------------------------------------------------------- run directories
-#: what ``--resume`` may change (everything else is held by the checkpoint: env state, networks, optimiser)
 #: hyperparameter names of Stable-Baselines3 / CleanRL -> this trainer's (for the unknown-key hint)
 HYPER_ALIASES = {"learning_rate": "lr", "n_epochs": "epochs", "update_epochs": "epochs", "n_steps": "rollout_steps",
                  "num_steps": "rollout_steps", "num_minibatches": "minibatches", "clip_range": "clip_coef",
                  "total_timesteps": "total_env_steps"}
 #: placeholders a config's run_dir may hold, filled in by TrainConfig.resolved_run_dir
 RUN_DIR_FIELDS = ("algo", "preset", "seed")
+#: what ``--resume`` may change (everything else is held by the checkpoint: env state, networks, optimiser)
 RESUME_CHANGEABLE = ("train.total_env_steps", "train.max_wall_time_s", "checkpoint_every", "torch_threads", "run_dir")
 #: torch threads per training process when the config sets none: at the quickstart's sizes one thread
 #: is faster than two on a 2-core machine (docs/reliability.md), and several workers never oversubscribe
@@ -218,6 +218,12 @@ STOP_MESSAGES = {"env_steps": "env-step budget reached", "wall_time": "wall-time
 
 class RunDirError(ValueError):
     """A run directory that cannot be used as asked (it holds another run, or its checkpoint does not fit)."""
+
+
+def literal_run_dir(path: str | Path) -> str:
+    """``path`` as a run_dir value that names exactly that folder (braces escaped, so no placeholder is filled
+    in): for run directories built by the commands themselves from an output folder."""
+    return str(path).replace("{", "{{").replace("}", "}}")
 
 
 def existing_artefacts(run_dir: Path) -> list[str]:
@@ -466,7 +472,9 @@ def train(tc: TrainConfig, resume_dir: Optional[Path] = None, progress: bool = T
     if not resume:
         claim_run_dir(run_dir, overwrite, check_only=True)
     setup = prepare_recurrent(tc, run_dir, resume=resume, log=log) if tc.algo in RECURRENT_ALGOS else None
-    if resume and setup.trainer.global_step >= setup.cfg.total_env_steps and (run_dir / "policy.pt").is_file():
+    meta = run_meta(run_dir) if resume else {}
+    if (resume and setup.trainer.global_step >= setup.cfg.total_env_steps and meta.get("finished")
+            and meta.get("env_steps") == setup.trainer.global_step):  # (policy.pt is written after the last checkpoint)
         log(f"{tc.algo}: {run_dir} is already finished: {setup.trainer.global_step:,} env steps trained, budget "
             f"train.total_env_steps {setup.cfg.total_env_steps:,}; nothing written (to train it further: --resume "
             f"{run_dir} --set train.total_env_steps=N with N > {setup.trainer.global_step:,})")
@@ -475,7 +483,7 @@ def train(tc: TrainConfig, resume_dir: Optional[Path] = None, progress: bool = T
     resolved["env_resolved"] = tc.env_config().to_dict()
     if tc.algo in RECURRENT_ALGOS:
         resolved["train_resolved"] = dataclasses.asdict(tc.ppo_config())
-    resolved["run_dir"] = str(run_dir)
+    resolved["run_dir"] = literal_run_dir(run_dir)
     if not resume:
         if overwrite and existing_artefacts(run_dir):
             log(f"--overwrite: removing the earlier run's {', '.join(existing_artefacts(run_dir))} from {run_dir}")

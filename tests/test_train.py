@@ -166,3 +166,21 @@ def test_overwrite_names_what_it_removes(tmp_path):
     train(tc, progress=False, overwrite=True, log=lines.append)
     assert lines[0] == (f"--overwrite: removing the earlier run's config.yaml, code_version.txt, progress.csv, policy.pt, "
                         f"checkpoints, tb from {tmp_path / 'again'}")
+
+
+def test_resume_rewrites_a_policy_file_older_than_the_final_checkpoint(tmp_path, capsys):
+    """A run killed between its last checkpoint and its policy file: --resume writes the final policy."""
+    from marl_vaa.artifacts import run_meta
+    from marl_vaa.train import main
+
+    tc = _cfg(tmp_path, "late")
+    run = tmp_path / "late"
+    train(tc, progress=False)
+    data = torch.load(run / "policy.pt", weights_only=False)  # as if the policy file were the one of update 2
+    data["meta"].update(finished=False, env_steps=40)
+    torch.save(data, run / "policy.pt")
+    assert not run_meta(run)["finished"]
+    capsys.readouterr()
+    main(["--resume", str(run), "--no-progress"])
+    assert "already finished" not in capsys.readouterr().out
+    assert run_meta(run)["finished"] and run_meta(run)["env_steps"] == 80

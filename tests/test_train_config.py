@@ -203,3 +203,27 @@ def test_evaluate_retarget_runs_a_mappo_policy_on_another_swarm_size(tmp_path, m
     evaluate.main(args + ["--retarget", "--out", "e16"])
     assert capsys.readouterr().out.startswith("mappo on 16 UAVs,")
     evaluate.main(["phase_rule", "--retarget", "--episodes", "2", "--set", "max_cycles=3", "--no-progress"])
+
+
+def test_evaluate_reruns_an_evaluation_written_before_the_scenario_was_stored(tmp_path, monkeypatch, refuse, capsys):
+    import json
+
+    from marl_vaa import evaluate
+
+    monkeypatch.chdir(tmp_path)
+    args = ["phase_rule", "--episodes", "2", "--no-progress", "--set", "max_cycles=3", "--out", "ev"]
+    evaluate.main(args)
+    path = tmp_path / "ev" / "summary.json"
+    data = json.loads(path.read_text())
+    del data["summary"]["scenario"], data["summary"]["policy_source"]  # as written by an earlier version
+    path.write_text(json.dumps(data))
+    evaluate.main(args)  # the same evaluation: rewritten
+    assert "scenario" in json.loads(path.read_text())["summary"]
+    assert "already holds" in refuse(evaluate.main, ["static"] + args[1:])  # another policy
+
+
+def test_run_directories_built_from_an_output_folder_with_braces_are_taken_literally(tmp_path):
+    from marl_vaa.train import literal_run_dir
+
+    tc = load_train_config("configs/mappo-paper-8.yaml", sets=[f"run_dir={literal_run_dir(tmp_path / 'o{x}/runs/a')}"])
+    assert tc.resolved_run_dir() == tmp_path / "o{x}" / "runs" / "a"

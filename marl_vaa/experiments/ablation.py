@@ -33,7 +33,7 @@ from ..config import EnvConfig
 from ..evaluate import EVAL_SEED, evaluate_policy, mean_ci, resolve_policy
 from ..physics.beam import OFF_WEIGHT, SILENT_FRACTION
 from ..runio import atomic_write_text, read_progress, write_json
-from ..train import load_train_config, read_config_dir, train
+from ..train import literal_run_dir, load_train_config, read_config_dir, train
 from .runs import Trainer, plan_run, run_meta
 
 __all__ = ["Variant", "VARIANTS", "run_ablation", "ablation_table", "curve_table", "main"]
@@ -110,7 +110,7 @@ def variant_config(variant: Variant, preset: str, seed: int, env_steps: int, run
     if not path.is_file():
         raise ValueError(f"variant {variant.name} needs the training config {path}, which does not exist")
     return load_train_config(path, sets=list(variant.sets) + list(sets) + [
-        f"seed={seed}", f"train.total_env_steps={env_steps}", "train.max_wall_time_s=1000000000.0", f"run_dir={run_dir}"])
+        f"seed={seed}", f"train.total_env_steps={env_steps}", "train.max_wall_time_s=1000000000.0", f"run_dir={literal_run_dir(run_dir)}"])
 
 
 def ensure_run(tc, log: Callable[[str], None] = print, trainer: Trainer = train, extend: bool = False) -> Path:

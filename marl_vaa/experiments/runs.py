@@ -20,9 +20,9 @@ import time
 from pathlib import Path
 from typing import Callable, Iterator, Optional
 
-import torch
 import yaml
 
+from ..artifacts import run_meta  # noqa: F401  (re-exported: the run-directory helpers are imported from here)
 from ..train import RECURRENT_ALGOS, STOP_MESSAGES, TrainConfig
 from ..yaml_input import load_yaml
 from .spec import Experiment, RunSpec
@@ -36,16 +36,6 @@ def plain_yaml(x):
     return json.loads(json.dumps(yaml.safe_load(yaml.safe_dump(x)), sort_keys=True, default=str))
 
 
-def run_meta(run_dir: Path) -> dict:
-    """The meta data saved with ``run_dir/policy.pt`` ({} when there is no readable policy file)."""
-    p = Path(run_dir) / "policy.pt"
-    if not p.is_file():
-        return {}
-    try:
-        data = torch.load(p, map_location="cpu", weights_only=True)
-    except Exception:  # a corrupt file is an unfinished run
-        return {}
-    return data.get("meta", {}) if isinstance(data, dict) else {}
 
 
 def _saved_train(run_dir: Path) -> dict:

@@ -105,7 +105,7 @@ from ..config import FIELD_NAMES, EnvConfig, load_env_config, preset_names
 from ..evaluate import EVAL_SEED
 from ..motion import MOTION_MODELS
 from ..physics import RefinedSampler
-from ..train import ALGOS, TrainConfig, apply_sets, load_train_config, read_config_dir
+from ..train import ALGOS, TrainConfig, apply_sets, literal_run_dir, load_train_config, read_config_dir
 from ..wind import WIND_MODELS
 from ..resources import find_config
 from ..yaml_input import read_yaml_mapping
@@ -380,7 +380,7 @@ class Experiment:
             env = self._single_wind_env(env, spec.wind)
         extra = var.train_for(spec.preset) if var else self.train_budget.get(spec.algo, {})
         train_hp = {**(base.get("train") or {}), **copy.deepcopy(extra)}
-        data = {"algo": spec.algo, "seed": int(spec.seed), "run_dir": str(out / "runs" / spec.label), "env": env,
+        data = {"algo": spec.algo, "seed": int(spec.seed), "run_dir": literal_run_dir(out / "runs" / spec.label), "env": env,
                 "train": train_hp, "checkpoint_every": base.get("checkpoint_every", 10),
                 "torch_threads": self.torch_threads}
         try:

@@ -73,11 +73,13 @@ def aggregate(cells_by_seed: dict, key: str) -> MetricEstimate:
 
 
 def summarise(cells_by_seed: dict) -> dict:
-    """{metric: MetricEstimate} for every metric of METRICS (and CEILING_KEY, OFF_KEY where the cells carry them)."""
+    """{metric: MetricEstimate} for every metric of METRICS, CEILING_KEY where the cells carry it and OFF_KEY where
+    every cell carries it."""
     out = {k: aggregate(cells_by_seed, k) for k in METRICS}
-    for key in (CEILING_KEY, OFF_KEY):
-        if any(key in c["summary"] for cells in cells_by_seed.values() for c in cells):
-            out[key] = aggregate(cells_by_seed, key)
+    if any(CEILING_KEY in c["summary"] for cells in cells_by_seed.values() for c in cells):
+        out[CEILING_KEY] = aggregate(cells_by_seed, CEILING_KEY)
+    if all(OFF_KEY in c["summary"] for cells in cells_by_seed.values() for c in cells):  # not a mean of some cells
+        out[OFF_KEY] = aggregate(cells_by_seed, OFF_KEY)
     return out
 
 
