@@ -70,13 +70,18 @@ def run_meta(run_dir: str | Path) -> dict:
 
 def check_folder(path: str | Path, what: str) -> Path:
     """``path`` as a Path if it is a folder or can be made one; ValueError naming ``what`` (such as ``--out``)
-    when it, or a folder above it, is an existing file."""
+    when it, or a folder above it, is an existing file, or when nothing can be written where it would go."""
     path = Path(path)
     for p in (path, *path.parents):
         if p.exists():
             if not p.is_dir():
                 where = "" if p == path else f" (its parent {p} is a file)"
                 raise ValueError(f"{what} {path}: not a folder{where}; allowed: a new or existing folder")
+            try:  # can a folder be made there? (a probe, removed at once)
+                os.rmdir(tempfile.mkdtemp(dir=p, prefix=".marl-vaa-probe-"))
+            except OSError as e:
+                raise ValueError(f"{what} {path}: cannot write in {p} ({e.strerror}); allowed: a folder you can "
+                                 "write to") from None
             return path
     return path
 

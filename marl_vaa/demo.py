@@ -11,6 +11,7 @@ import argparse
 from pathlib import Path
 
 import numpy as np
+from .artifacts import check_folder
 from .config import load_env_config, preset_names
 from .core import SwarmCore
 from .physics import phase_rule_weights
@@ -36,7 +37,7 @@ def run_demo(preset: str = "paper-8", out_dir: str = "out/demo", seed: int = 0, 
     (one entry per control step, t in seconds; ``active`` = UAVs with a weight > 0; ``final`` = the beam at the
     end of the episode, which the table's last row and the beam figure show) and writes two PNGs."""
     cfg = load_env_config(preset, **overrides)
-    out = Path(out_dir)
+    out = check_folder(out_dir, "--out")
     out.mkdir(parents=True, exist_ok=True)
     results = {}
     cores = {}

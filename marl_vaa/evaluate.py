@@ -29,6 +29,7 @@ import torch
 from .config import EnvConfig, load_env_config, preset_names
 from .physics import FibonacciSampler, RefinedSampler, max_sidelobe_level
 from .artifacts import check_folder, write_csv, write_json
+from .algos.policies import check_policy_fits, policy_dims  # noqa: F401  (re-exported)
 from .physics.beam import MIN_GAP_DB, SILENT_FRACTION, off_fraction, recovery_fraction  # noqa: F401  (the project's one definition)
 from .yaml_input import parse_sets
 
@@ -79,45 +80,6 @@ def resolve_policy(spec: str | object, **kw):
     if p.suffix == ".pt" or p.exists():
         return load_policy(p)
     return make_policy(str(spec), **kw)
-
-
-def policy_dims(policy) -> Optional[dict]:
-    """What a learned policy was trained for: {"n_uavs", "obs_dim" (per-UAV input, decentralised
-    actors) or "state_dim" (global-state input)}; None for the non-learning policies (any swarm)."""
-    net = getattr(policy, "net", None)
-    if net is not None and hasattr(net, "actor"):
-        first = net.actor.in_dim if net.wiring == "mappo" else net.state_dim  # ppo_la: flat or per-UAV state rows
-        return {"n_uavs": int(net.n_agents), ("obs_dim" if net.wiring == "mappo" else "state_dim"): int(first)}
-    model = getattr(policy, "model", None)
-    if model is not None and getattr(model, "observation_space", None) is not None:
-        dim = int(np.prod(model.observation_space.shape))
-        return {"n_uavs": int(policy.n_agents), ("obs_dim" if getattr(policy, "decentralised", False) else "state_dim"): dim}
-    return None
-
-
-def check_policy_fits(policy, n_uavs: int, obs_dim: int, state_dim: int,
-                      displacement_frame: Optional[str] = None) -> None:
-    """Raise ValueError ("trained for 8 UAVs / obs_dim 10, scenario has 16 UAVs / obs_dim 10") when a
-    learned policy cannot act in a scenario of ``n_uavs`` UAVs with these observation sizes, or (given
-    ``displacement_frame``) when its displacement inputs were measured in another frame (same sizes,
-    other meaning: a silent misreading otherwise)."""
-    dims = policy_dims(policy)
-    if dims is None:
-        return
-    trained_env = (getattr(policy, "meta", None) or {}).get("env") or {}
-    frame = trained_env.get("displacement_frame", "start")
-    if displacement_frame is not None and frame != displacement_frame:
-        raise ValueError(f"policy {getattr(policy, 'name', policy)!s} reads displacement_frame {frame}, the scenario "
-                         f"has {displacement_frame}: evaluate it with --set displacement_frame={frame}")
-    key = "obs_dim" if "obs_dim" in dims else "state_dim"
-    have = {"n_uavs": int(n_uavs), "obs_dim": int(obs_dim), "state_dim": int(state_dim)}
-    if dims["n_uavs"] != have["n_uavs"] or dims[key] != have[key]:
-        hint = (" (a MAPPO policy without the agent-id feature runs on other swarm sizes: marl-vaa evaluate "
-                "--retarget, or marl_vaa.algos.policies.retarget)" if key == "obs_dim" and dims[key] == have[key] else "")
-        raise ValueError(f"policy {getattr(policy, 'name', policy)!s} was trained for {dims['n_uavs']} UAVs / {key} "
-                         f"{dims[key]}, scenario has {have['n_uavs']} UAVs / {key} {have[key]}: evaluate it on its "
-                         f"training scenario (leave out --scenario) or one with the same swarm size and observation"
-                         f"{hint}")
 
 
 @torch.no_grad()
@@ -288,11 +250,12 @@ def other_evaluation(out: Path, policy: str, cfg: EnvConfig, episodes: int, seed
     scenario field added to EnvConfig since it was written counts at its default."""
     path = Path(out) / "summary.json"
     if not path.is_file():
-        return None
+        others = [n for n in ("episodes.csv", "steps.csv") if (Path(out) / n).exists()]
+        return f"unknown origin (it has {', '.join(others)}, which this would replace, and no summary.json)" if others else None
     try:
         old = json.loads(path.read_text())["summary"]
     except (ValueError, KeyError, TypeError):
-        return "an unreadable summary.json"
+        return "unknown origin (its summary.json cannot be read)"
     want = json.loads(json.dumps(cfg.to_dict()))
     if isinstance(old.get("scenario"), dict):
         default = json.loads(json.dumps(EnvConfig().to_dict()))
@@ -348,7 +311,8 @@ def main(argv=None) -> None:
                    help="output folder (default: RUN_DIR/eval for a run directory, else out/eval/<policy>)")
     p.add_argument("--retarget", action="store_true",
                    help="run a MAPPO policy (one shared per-UAV actor) on the scenario's swarm size, e.g. a paper-8 "
-                        "policy with --scenario paper-16 (default: the policy's own size only)")
+                        "run with --set n_uavs=16 (its training scenario at 16 UAVs; --scenario paper-16 is the bare "
+                        "preset: constant wind, drift) (default: the policy's own size only)")
     p.add_argument("--overwrite", action="store_true",
                    help="replace an evaluation in --out of another scenario, episode count or seed (default: refuse; "
                         "the same evaluation again is rewritten with the same numbers)")

@@ -80,8 +80,8 @@ class TrainConfig:
         """Check every field and parse ``env`` and ``train``; ValueError names the bad field and what is allowed."""
         if not isinstance(self.algo, str) or self.algo not in ALGOS:
             raise ValueError(f"unknown algorithm {self.algo!r}; allowed: {', '.join(ALGOS)}")
-        if not isinstance(self.seed, int) or isinstance(self.seed, bool):
-            raise ValueError(f"seed must be an integer, got {self.seed!r}")
+        if not isinstance(self.seed, int) or isinstance(self.seed, bool) or self.seed < 0:
+            raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}")
         if not isinstance(self.checkpoint_every, int) or isinstance(self.checkpoint_every, bool) or self.checkpoint_every < 1:
             raise ValueError(f"checkpoint_every must be an integer >= 1 (updates), got {self.checkpoint_every!r}")
         if self.torch_threads is not None and (not isinstance(self.torch_threads, int) or
@@ -368,7 +368,9 @@ def train_recurrent(tc: TrainConfig, run_dir: Path, resume: bool = False, progre
     ck_dir = run_dir / "checkpoints"
     snap = _snapshot(trainer, tc, rows, elapsed)
     on_disk = trainer.updates if resume else -1
-    writer = SummaryWriter(str(run_dir / "tb"), purge_step=trainer.global_step if resume else None)
+    # on resume, drop the events logged after the checkpoint (their updates are trained again); the
+    # checkpoint's own update (step global_step) stays
+    writer = SummaryWriter(str(run_dir / "tb"), purge_step=trainer.global_step + 1 if resume else None)
 
     def write(sn: _Snapshot) -> None:
         write_checkpoint(sn.data, ck_dir)
@@ -486,7 +488,10 @@ def train(tc: TrainConfig, resume_dir: Optional[Path] = None, progress: bool = T
     resolved["run_dir"] = literal_run_dir(run_dir)
     if not resume:
         if overwrite and existing_artefacts(run_dir):
-            log(f"--overwrite: removing the earlier run's {', '.join(existing_artefacts(run_dir))} from {run_dir}")
+            kept = sorted(p.name for p in run_dir.iterdir() if p.name not in RUN_ARTEFACTS)
+            log(f"--overwrite: removing the earlier run's {', '.join(existing_artefacts(run_dir))} from {run_dir}"
+                + (f"; kept (not written by training, e.g. evaluations of the earlier policy): {', '.join(kept)}"
+                   if kept else ""))
         claim_run_dir(run_dir, overwrite)
     run_dir.mkdir(parents=True, exist_ok=True)
     write_yaml(run_dir / "config.yaml", resolved)
@@ -560,6 +565,9 @@ def main(argv=None) -> None:
                 raise ValueError("give either --config (a new run) or --resume RUN_DIR (its saved config), not both")
             if a.overwrite:
                 raise ValueError("--overwrite starts a new run; it cannot be combined with --resume")
+            if Path(a.resume).is_file():
+                raise ValueError(f"--resume {a.resume}: a file; allowed: the run directory that holds it "
+                                 f"(--resume {Path(a.resume).parent})")
             cfg_file = Path(a.resume) / "config.yaml"
             if not cfg_file.is_file():
                 raise FileNotFoundError(f"--resume {a.resume}: no run there (no {cfg_file})")

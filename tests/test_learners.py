@@ -463,3 +463,14 @@ def test_parallel_actor_acts_in_the_pettingzoo_env_as_the_evaluation_does(tmp_pa
         assert np.allclose(d, [s["D_dB"] for s in steps], atol=1e-4)
     with pytest.raises(ValueError, match="continuous action mode"):
         ParallelActor(make_policy("static"), marl_vaa.parallel_env(cfg.replace(action_mode="discrete")))
+
+
+def test_parallel_actor_refuses_a_policy_for_another_swarm_and_load_policy_reads_a_run_directory(tmp_path, tiny_train):
+    from marl_vaa.algos.policies import ParallelActor
+    from marl_vaa.train import load_train_config, train
+
+    path = train(load_train_config(data={**tiny_train, "run_dir": str(tmp_path / "run")}), progress=False)
+    policy = load_policy(tmp_path / "run")  # the run directory's policy.pt
+    assert policy.meta["env_steps"] == load_policy(path).meta["env_steps"]
+    with pytest.raises(ValueError, match="was trained for 8 UAVs / obs_dim 10, scenario has 16 UAVs"):
+        ParallelActor(policy, marl_vaa.parallel_env(preset="paper-16"))

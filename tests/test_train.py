@@ -184,3 +184,23 @@ def test_resume_rewrites_a_policy_file_older_than_the_final_checkpoint(tmp_path,
     main(["--resume", str(run), "--no-progress"])
     assert "already finished" not in capsys.readouterr().out
     assert run_meta(run)["finished"] and run_meta(run)["env_steps"] == 80
+
+
+def test_resume_keeps_every_tensorboard_point(tmp_path):
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    tc = _cfg(tmp_path, "tbrun")
+    run = tmp_path / "tbrun"
+    train_recurrent(tc, run, progress=False, stop_after_updates=2)
+    train_recurrent(tc, run, resume=True, progress=False)
+    acc = EventAccumulator(str(run / "tb"))
+    acc.Reload()
+    assert [e.step for e in acc.Scalars("beam/D_dB")] == [20, 40, 60, 80]
+
+
+def test_resume_given_the_policy_file_names_its_run_directory(tmp_path, refuse):
+    from marl_vaa.train import main
+
+    policy = train(_cfg(tmp_path, "r"), progress=False)
+    assert refuse(main, ["--resume", str(policy)]) == (f"marl-vaa train: --resume {policy}: a file; allowed: the run "
+                                                       f"directory that holds it (--resume {policy.parent})")

@@ -56,7 +56,8 @@ def test_broken_files_give_one_line(tmp_path, text, match):
     (["torch_threads=true"], r"torch_threads must be an integer >= 1"),
     (["run_dir=5"], r"run_dir must be a folder path \(a string\) or null.*got 5"),
     (["run_dir=[a]"], r"run_dir must be a folder path"),
-    (["seed=1.5"], r"seed must be an integer, got 1.5"),
+    (["seed=1.5"], r"seed must be an integer >= 0, got 1.5"),
+    (["seed=-1"], r"seed must be an integer >= 0, got -1"),
     (["checkpoint_every=true"], r"checkpoint_every must be an integer >= 1"),
     (["env=3"], r"env must be a mapping of settings, got 3"),
     (["env.agent_id=maybe"], r"agent_id must be true or false, got 'maybe'"),
@@ -227,3 +228,19 @@ def test_run_directories_built_from_an_output_folder_with_braces_are_taken_liter
 
     tc = load_train_config("configs/mappo-paper-8.yaml", sets=[f"run_dir={literal_run_dir(tmp_path / 'o{x}/runs/a')}"])
     assert tc.resolved_run_dir() == tmp_path / "o{x}" / "runs" / "a"
+
+
+def test_evaluate_keeps_a_users_own_csv_and_refuses_an_unwritable_folder(tmp_path, monkeypatch, refuse):
+    from marl_vaa import evaluate
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "mine").mkdir()
+    (tmp_path / "mine" / "steps.csv").write_text("my,data\n")
+    msg = refuse(evaluate.main, ["static", "--episodes", "2", "--no-progress", "--out", "mine"])
+    assert "unknown origin (it has steps.csv, which this would replace, and no summary.json)" in msg
+    assert (tmp_path / "mine" / "steps.csv").read_text() == "my,data\n"
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    monkeypatch.setattr("tempfile.mkdtemp", lambda **kw: (_ for _ in ()).throw(PermissionError(1, "Permission denied")))
+    msg = refuse(evaluate.main, ["static", "--out", str(locked / "x")])
+    assert f"cannot write in {locked} (Permission denied); allowed: a folder you can write to" in msg

@@ -1,6 +1,8 @@
 # A quick comparison (under 15 min on 2 CPU cores): MAPPO, PPO-LA and SB3 PPO on paper-8, one seed,
 # 2 wind types x 2 speeds, 5 episodes. For a first look and for checking the pipeline.
 #   marl-vaa compare --config configs/experiments/quick.yaml --out out/quick
+# SB3 PPO needs the baselines extra (pip install -e ".[baselines]"); without it, leave it out with
+#   --set "algos=[mappo,ppo_la]" --set train_budget.ppo=null
 # Estimate: training 3 x ~120 s = 6 min (budgets in env steps, so the numbers do not depend on the load); evaluation 6 policies x 4 scenarios = 24 cells x ~3 s
 # (5 episodes + 1 refined episode) + noise 2 x 3 cells ~ 1.5 min; paper values 5 swarms ~ 1 min;
 # figures < 1 min. Total ~ 9-10 min; measured 516 s (8 min 39 s wall for the command) on 2 cores on 2026-12-13. With one seed every ± is over evaluation episodes (marked †).

@@ -45,7 +45,7 @@ from .ppo import ActorCritic, RecurrentPolicy
 
 __all__ = ["Policy", "StaticPolicy", "PhaseRulePolicy", "OraclePolicy", "GradientOraclePolicy", "POLICY_NAMES",
            "make_policy", "save_policy", "load_policy", "retarget", "POLICY_KINDS", "POLICY_LOADERS",
-           "load_recurrent_ppo", "ParallelActor"]
+           "load_recurrent_ppo", "ParallelActor", "policy_dims", "check_policy_fits"]
 
 FORMAT_VERSION = 1
 
@@ -289,8 +289,10 @@ def save_policy(policy_or_net, path, meta: Optional[dict] = None) -> Path:
 
 def load_policy(path, device="cpu", deterministic: bool = True):
     """Rebuild the evaluation policy of a file written by :func:`save_policy` (a ``RecurrentPolicy`` or an
-    ``SB3Policy``); ``policy.meta`` holds the saved meta data."""
+    ``SB3Policy``), or of a run directory's ``policy.pt``; ``policy.meta`` holds the saved meta data."""
     path = Path(path)
+    if path.is_dir():
+        path = path / "policy.pt"
     if not path.is_file():
         raise FileNotFoundError(f"no policy file at {path}")
     from ..artifacts import load_torch_file
@@ -313,7 +315,8 @@ def retarget(policy, n_uavs: int):
     whose length is N; acting then fails with a shape error."""
     net = getattr(policy, "net", None)
     if net is None or getattr(net, "wiring", None) != "mappo":
-        raise ValueError(f"only a MAPPO policy can run on another swarm size, got {policy!r}")
+        raise ValueError(f"only a MAPPO policy (one shared per-UAV actor) can run on another swarm size, got "
+                         f"{getattr(policy, 'name', type(policy).__name__)}")
     if int(n_uavs) < 1:
         raise ValueError(f"n_uavs must be >= 1, got {n_uavs}")
     pol = copy.copy(policy)
@@ -321,6 +324,45 @@ def retarget(policy, n_uavs: int):
     pol.net.n_agents = pol.net.rows = int(n_uavs)
     pol.hc = None
     return pol
+
+
+def policy_dims(policy) -> Optional[dict]:
+    """What a learned policy was trained for: {"n_uavs", "obs_dim" (per-UAV input, decentralised
+    actors) or "state_dim" (global-state input)}; None for the non-learning policies (any swarm)."""
+    net = getattr(policy, "net", None)
+    if net is not None and hasattr(net, "actor"):
+        first = net.actor.in_dim if net.wiring == "mappo" else net.state_dim  # ppo_la: flat or per-UAV state rows
+        return {"n_uavs": int(net.n_agents), ("obs_dim" if net.wiring == "mappo" else "state_dim"): int(first)}
+    model = getattr(policy, "model", None)
+    if model is not None and getattr(model, "observation_space", None) is not None:
+        dim = int(np.prod(model.observation_space.shape))
+        return {"n_uavs": int(policy.n_agents), ("obs_dim" if getattr(policy, "decentralised", False) else "state_dim"): dim}
+    return None
+
+
+def check_policy_fits(policy, n_uavs: int, obs_dim: int, state_dim: int,
+                      displacement_frame: Optional[str] = None) -> None:
+    """Raise ValueError ("trained for 8 UAVs / obs_dim 10, scenario has 16 UAVs / obs_dim 10") when a
+    learned policy cannot act in a scenario of ``n_uavs`` UAVs with these observation sizes, or (given
+    ``displacement_frame``) when its displacement inputs were measured in another frame (same sizes,
+    other meaning: a silent misreading otherwise)."""
+    dims = policy_dims(policy)
+    if dims is None:
+        return
+    trained_env = (getattr(policy, "meta", None) or {}).get("env") or {}
+    frame = trained_env.get("displacement_frame", "start")
+    if displacement_frame is not None and frame != displacement_frame:
+        raise ValueError(f"policy {getattr(policy, 'name', policy)!s} reads displacement_frame {frame}, the scenario "
+                         f"has {displacement_frame}: evaluate it with --set displacement_frame={frame}")
+    key = "obs_dim" if "obs_dim" in dims else "state_dim"
+    have = {"n_uavs": int(n_uavs), "obs_dim": int(obs_dim), "state_dim": int(state_dim)}
+    if dims["n_uavs"] != have["n_uavs"] or dims[key] != have[key]:
+        hint = (" (a MAPPO policy without the agent-id feature runs on other swarm sizes: marl-vaa evaluate "
+                "--retarget, or marl_vaa.algos.policies.retarget)" if key == "obs_dim" and dims[key] == have[key] else "")
+        raise ValueError(f"policy {getattr(policy, 'name', policy)!s} was trained for {dims['n_uavs']} UAVs / {key} "
+                         f"{dims[key]}, scenario has {have['n_uavs']} UAVs / {key} {have[key]}: evaluate it on its "
+                         f"training scenario (leave out --scenario) or one with the same swarm size and observation"
+                         f"{hint}")
 
 
 class ParallelActor:
@@ -336,12 +378,15 @@ class ParallelActor:
             obs, rewards, terms, truncs, infos = env.step(actor(obs))
 
     Each action is the agent's weight in [0, 1], a float32 array of shape (1,). The env must be in the
-    continuous action mode (the mode every policy here is evaluated in)."""
+    continuous action mode (the mode every policy here is evaluated in), and a learned policy must fit it
+    (:func:`check_policy_fits`: swarm size, observation, displacement frame)."""
 
     def __init__(self, policy, env):
         if getattr(env.config, "action_mode", "continuous") != "continuous":
             raise ValueError(f"ParallelActor needs an env in the continuous action mode (weights), got action_mode "
                              f"{env.config.action_mode!r}; allowed: continuous")
+        cfg = env.config
+        check_policy_fits(policy, cfg.n_uavs, env.core.obs_dim, env.core.state_dim, cfg.displacement_frame)
         self.policy, self.env = policy, env
         self.reset()
 
