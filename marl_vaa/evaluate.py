@@ -27,6 +27,7 @@ import numpy as np
 import torch
 
 from .config import EnvConfig, load_env_config, preset_names
+from .resources import find_config
 from .physics import FibonacciSampler, RefinedSampler, max_sidelobe_level
 from .artifacts import check_folder, write_csv, write_json
 from .algos.policies import check_policy_fits, policy_dims  # noqa: F401  (re-exported)
@@ -230,10 +231,31 @@ def write_results(result: dict, out_dir: Path) -> None:
         write_csv(out_dir / "steps.csv", result["steps"])
 
 
+def training_scenario(path: str | Path) -> Optional[EnvConfig]:
+    """The env of a run directory (its config.yaml) or of a training config file (a YAML with ``algo`` and
+    ``env``); None for any other path (an env YAML)."""
+    from .train import TOP_KEYS, load_train_config
+    from .yaml_input import read_yaml_mapping
+
+    p = Path(path)
+    p = p / "config.yaml" if p.is_dir() else p
+    if not p.is_file():
+        raise FileNotFoundError(f"--scenario {path}: a folder without config.yaml (allowed: a run directory, a preset, "
+                                "an env YAML file or a training config)")
+    data = read_yaml_mapping(p, what="scenario")
+    if not ("algo" in data and "env" in data):
+        return None
+    return load_train_config(data={k: data[k] for k in TOP_KEYS if k in data}).env_config()
+
+
 def scenario_text(cfg: EnvConfig) -> str:
-    """A short description of an evaluation scenario: UAVs, wind, speed (m/s), motion, beam timing."""
-    return (f"{cfg.n_uavs} UAVs, {cfg.wind} wind at {cfg.wind_speed:g} m/s, motion {cfg.motion}, "
-            f"beam timing {cfg.beam_timing}")
+    """A short description of an evaluation scenario: UAVs, wind, speed (m/s), motion, beam timing, reward."""
+    wind = f"{cfg.wind} wind at {cfg.wind_speed:g} m/s"
+    if cfg.wind == "random":  # type and speed drawn per episode
+        lo, hi = (cfg.wind_params or {}).get("speed_range", (None, None))
+        types = "/".join((cfg.wind_params or {}).get("types", [])) or "random"
+        wind = f"random wind ({types}" + (f", {lo:g}-{hi:g} m/s" if lo is not None else "") + ")"
+    return f"{cfg.n_uavs} UAVs, {wind}, motion {cfg.motion}, beam timing {cfg.beam_timing}, reward {cfg.reward}"
 
 
 def policy_source(spec: str) -> str:
@@ -301,8 +323,9 @@ def main(argv=None) -> None:
 
     p.add_argument("policy", help=f"a run directory (its policy.pt), a policy file, or one of {', '.join(POLICY_NAMES)}")
     p.add_argument("--scenario", default=None, metavar="PRESET_OR_YAML",
-                   help=f"preset name ({', '.join(preset_names())}) or env YAML (default: the policy's training scenario; "
-                        "paper-8 for the non-learning policies)")
+                   help=f"preset name ({', '.join(preset_names())}), env YAML, or a run directory / training config "
+                        "(its env: e.g. a hand-made policy on a run's training scenario) (default: the policy's training "
+                        "scenario; paper-8 for the non-learning policies)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scenario value (YAML value), repeatable, e.g. --set wind_speed=12 (default: none)")
     p.add_argument("--episodes", type=int, default=20, help="held-out episodes, run in parallel (default: 20)")
@@ -328,11 +351,15 @@ def main(argv=None) -> None:
         if a.scenario is None:
             meta_env = getattr(policy, "meta", {}).get("env") if hasattr(policy, "meta") else None
             cfg = EnvConfig.from_dict(meta_env).replace(**overrides) if meta_env else load_env_config("paper-8", **overrides)
-        elif Path(a.scenario).exists():
-            cfg = load_env_config(path=a.scenario, **overrides)
-        elif a.scenario.endswith((".yaml", ".yml")):
-            raise FileNotFoundError(f"--scenario {a.scenario}: no such file (allowed: a preset, {', '.join(preset_names())}, "
-                                    "or an existing env YAML file)")
+        elif Path(a.scenario).exists() or a.scenario.endswith((".yaml", ".yml")):
+            try:
+                path = a.scenario if Path(a.scenario).exists() else find_config(a.scenario)  # (or the bundled file)
+            except FileNotFoundError:
+                raise FileNotFoundError(f"--scenario {a.scenario}: no such file (allowed: a preset, "
+                                        f"{', '.join(preset_names())}, an existing env YAML file, a training config "
+                                        "or a run directory)") from None
+            cfg = training_scenario(path)
+            cfg = cfg.replace(**overrides) if cfg is not None else load_env_config(path=path, **overrides)
         else:
             cfg = load_env_config(a.scenario, **overrides)
         if a.retarget and policy_dims(policy) is not None:  # (hand-made policies act for any swarm size)

@@ -193,7 +193,9 @@ def load_train_config(path: Optional[Union[str, Path]] = None, sets: Optional[li
     data = {k: v for k, v in apply_sets(data, sets).items() if k not in RESOLVED_KEYS}
     unknown = sorted(set(data) - set(TOP_KEYS))
     if unknown:
-        raise ValueError(f"unknown training-config key(s) {unknown}; allowed: {', '.join(TOP_KEYS)}")
+        hyper = {f.name for f in dataclasses.fields(PPOConfig)} | set(HYPER_ALIASES)
+        hint = "".join(f" ({k} is a hyperparameter: train.{HYPER_ALIASES.get(k, k)})" for k in unknown if k in hyper)
+        raise ValueError(f"unknown training-config key(s) {unknown}{hint}; allowed: {', '.join(TOP_KEYS)}")
     if "algo" not in data:
         raise ValueError(f"training config needs 'algo'; allowed: {', '.join(ALGOS)}")
     return TrainConfig(**data).validate()

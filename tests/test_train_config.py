@@ -178,7 +178,7 @@ def test_evaluate_refuses_to_replace_an_evaluation_of_another_scenario(tmp_path,
     evaluate.main(args)
     first = capsys.readouterr().out
     assert first.startswith("phase_rule on 8 UAVs, constant wind at 5 m/s, motion drift, beam timing decision, "
-                            "2 episodes (seed 1000003): D ")
+                            "reward ratio, 2 episodes (seed 1000003): D ")
     summary = (tmp_path / "ev" / "summary.json").read_text()
     evaluate.main(args)  # the same evaluation again: the same numbers, rewritten
     assert json.loads((tmp_path / "ev" / "summary.json").read_text())["episodes"] == json.loads(summary)["episodes"]
@@ -244,3 +244,25 @@ def test_evaluate_keeps_a_users_own_csv_and_refuses_an_unwritable_folder(tmp_pat
     monkeypatch.setattr("tempfile.mkdtemp", lambda **kw: (_ for _ in ()).throw(PermissionError(1, "Permission denied")))
     msg = refuse(evaluate.main, ["static", "--out", str(locked / "x")])
     assert f"cannot write in {locked} (Permission denied); allowed: a folder you can write to" in msg
+
+
+def test_evaluate_scenario_can_be_a_run_directory_or_a_training_config(tmp_path, monkeypatch, capsys, tiny_train, refuse):
+    from marl_vaa import evaluate
+    from marl_vaa.train import train
+
+    monkeypatch.chdir(tmp_path)
+    run = tmp_path / "run"
+    train(load_train_config(data={**tiny_train, "run_dir": str(run)}), progress=False)
+    capsys.readouterr()
+    evaluate.main(["phase_rule", "--scenario", str(run), "--episodes", "2", "--no-progress", "--out", "a"])
+    assert capsys.readouterr().out.startswith("phase_rule on 8 UAVs, dryden wind at 5 m/s, motion hold, beam timing "
+                                              "decision, reward db,")
+    evaluate.main(["phase_rule", "--scenario", "configs/mappo-realistic-8.yaml", "--set", "max_cycles=3",
+                   "--episodes", "2", "--no-progress", "--out", "b"])  # the bundled file, from any folder
+    assert "beam timing interval" in capsys.readouterr().out
+    assert "a folder without config.yaml" in refuse(evaluate.main, ["phase_rule", "--scenario", str(tmp_path)])
+
+
+def test_a_hyperparameter_at_the_top_level_is_pointed_to_train(tiny_train):
+    with pytest.raises(ValueError, match=r"\(learning_rate is a hyperparameter: train.lr\)"):
+        load_train_config(data=tiny_train, sets=["learning_rate=0.1"])
