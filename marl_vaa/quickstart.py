@@ -17,11 +17,10 @@ from pathlib import Path
 
 import torch
 
-from .artifacts import check_folder, read_progress
+from .artifacts import check_folder, read_progress, run_meta
 from .evaluate import evaluate_policy, reference_trace, resolve_policy, write_results
 from .report.quickstart import quickstart_figure, summary_table
 from .train import DEFAULT_TORCH_THREADS, RunDirError, literal_run_dir, load_train_config, read_config_dir, train
-from .yaml_input import load_yaml
 
 #: env steps per algorithm: MAPPO learns most of the phase rule's recovery by ~100k (docs/training.md);
 #: PPO-LA runs ~2x more env steps per second. Both take ~2-3 min on one busy core.
@@ -35,16 +34,13 @@ def _reuse_or_claim(tc, run_dir: Path, overwrite: bool, log=print) -> str:
     saved = run_dir / "config.yaml"
     if overwrite or not saved.is_file():
         return "new"
-    old = load_yaml(saved.read_text()) or {}
-    same = {k: old.get(k) for k in ("algo", "seed", "env", "train")} == {k: getattr(tc, k) for k in ("algo", "seed", "env", "train")}
-    if not same:
-        raise RunDirError(f"{run_dir} holds a quickstart run with other settings: pass --overwrite to replace it, "
-                          f"or --out DIR to keep it")
-    try:
-        meta = torch.load(run_dir / "policy.pt", map_location="cpu", weights_only=True).get("meta", {})
-    except Exception:  # no or unreadable policy: not finished
-        meta = {}
-    if meta.get("finished"):
+    from .experiments.runs import config_diff
+
+    diff = config_diff(run_dir, tc)
+    if diff:
+        raise RunDirError(f"{run_dir} holds a quickstart run with other settings (differs in {', '.join(diff)}): pass "
+                          f"--overwrite to replace it, or --out DIR to keep it")
+    if run_meta(run_dir).get("finished"):
         return "reuse"
     return "resume" if (run_dir / "checkpoints").is_dir() else "new"
 
@@ -89,7 +85,7 @@ def run(env_steps: dict | int | None = None, episodes: int = 10, out: str = "out
             print(f"{algo}: {'resuming' if plan == 'resume' else 'training'} for {steps[algo]:,} env steps "
                   f"(wall-time cap {minutes:g} min) in {run_dir}", flush=True)
             train(tc, resume_dir=run_dir if plan == "resume" else None, progress=progress, overwrite=overwrite)
-        meta = torch.load(run_dir / "policy.pt", map_location="cpu", weights_only=True)["meta"]
+        meta = run_meta(run_dir)
         wall = float(meta.get("wall_time_s") or 0.0)
         training[algo] = {"env_steps": int(meta.get("env_steps", 0)), "wall_time_s": wall,
                           "env_steps_per_s": meta.get("env_steps", 0) / wall if wall > 0 else float("nan"),

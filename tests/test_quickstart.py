@@ -59,7 +59,7 @@ def test_quickstart_trains_both_wirings_and_evaluates(tmp_path, capsys, monkeypa
     assert "reusing the finished run" in capsys.readouterr().out
     import pytest
 
-    with pytest.raises(ValueError, match="other settings: pass --overwrite"):
+    with pytest.raises(ValueError, match=r"other settings \(differs in train.total_env_steps\): pass --overwrite"):
         run(env_steps=60, episodes=2, out=str(tmp_path), refined_episodes=0, progress=False)
     run(env_steps=60, episodes=2, out=str(tmp_path), refined_episodes=0, progress=False, overwrite=True)
     assert summaries is not None and "training for 60 env steps" in capsys.readouterr().out
