@@ -310,6 +310,7 @@ def test_evaluate_missing_scenario_yaml_names_the_file(tmp_path):
     from marl_vaa.evaluate import main as eval_main
 
     missing = tmp_path / "nothere.yaml"
-    msg = rf"--scenario {missing}: no such file \(allowed: a preset, .*realistic-8, or an existing env YAML file\)"
+    msg = (rf"--scenario {missing}: no such file \(allowed: a preset, .*realistic-8, an existing env YAML file, "
+           r"a training config or a run directory\)")
     with pytest.raises(SystemExit, match=msg):
         eval_main(["static", "--scenario", str(missing), "--episodes", "1", "--no-progress"])
