@@ -70,7 +70,10 @@ def run_meta(run_dir: str | Path) -> dict:
 
 def check_folder(path: str | Path, what: str) -> Path:
     """``path`` as a Path if it is a folder or can be made one; ValueError naming ``what`` (such as ``--out``)
-    when it, or a folder above it, is an existing file, or when nothing can be written where it would go."""
+    when it is empty, when it, or a folder above it, is an existing file, or when nothing can be written where
+    it would go."""
+    if not str(path).strip():
+        raise ValueError(f"{what}: an empty folder name; allowed: a folder path such as out/run")
     path = Path(path)
     for p in (path, *path.parents):
         if p.exists():

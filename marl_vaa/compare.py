@@ -89,7 +89,7 @@ def main(argv=None) -> None:
         print(plan_text(exp))
         return
     try:
-        out = check_folder(Path(a.out) if a.out else Path("out") / exp.name, "--out")
+        out = check_folder(a.out if a.out is not None else Path("out") / exp.name, "--out")
     except ValueError as e:
         raise SystemExit(f"marl-vaa compare: {e}")
     if a.resumable_files:

@@ -343,9 +343,9 @@ def main(argv=None) -> None:
     a = p.parse_args(argv)
     if a.episodes < 1:
         raise SystemExit("marl-vaa evaluate: --episodes must be >= 1")
-    out = Path(a.out) if a.out else (Path(a.policy) / "eval" if Path(a.policy).is_dir() else Path("out/eval") / Path(a.policy).stem)
+    out = a.out if a.out is not None else (Path(a.policy) / "eval" if Path(a.policy).is_dir() else Path("out/eval") / Path(a.policy).stem)
     try:
-        check_folder(out, "--out")
+        out = check_folder(out, "--out")
         policy = resolve_policy(a.policy)
         overrides = parse_sets(a.set)
         if a.scenario is None:

@@ -7,6 +7,7 @@ checkout (where the top-level ``configs/`` folder is the same files).
 
 from __future__ import annotations
 
+import difflib
 from importlib import resources
 from pathlib import Path
 
@@ -44,4 +45,11 @@ def find_config(path: str | Path) -> Path:
         if cand.is_file():
             return cand
     bundled = f" (nor bundled as {CONFIGS}/{'/'.join(rel)})" if not p.is_absolute() and rel else ""
-    raise FileNotFoundError(f"no config file at {p}{bundled}; bundled configs are in {bundled_path(CONFIGS)}")
+    hint = ""
+    if rel:  # the bundled file whose name is closest, e.g. configs/experiments/quick.yaml for "quick"
+        root = bundled_path(CONFIGS)
+        names = {f.stem: f.relative_to(root) for f in sorted(root.rglob("*.yaml"))}
+        close = difflib.get_close_matches(Path(rel[-1]).stem, list(names), n=1, cutoff=0.6)
+        hint = f"; did you mean {CONFIGS}/{names[close[0]].as_posix()}?" if close else ""
+    raise FileNotFoundError(f"no config file at {p}{bundled}{hint} (bundled configs are in "
+                            f"{bundled_path(CONFIGS)})")

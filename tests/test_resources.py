@@ -32,6 +32,14 @@ def test_find_config_prefers_the_given_path_then_the_bundled_file(tmp_path, monk
     assert find_config("configs/mappo-paper-8.yaml") == Path("configs/mappo-paper-8.yaml")
     with pytest.raises(FileNotFoundError, match="no config file at nope.yaml"):
         find_config("nope.yaml")
+    # a bare or misspelt name is pointed at the closest bundled file
+    with pytest.raises(FileNotFoundError, match=r"did you mean configs/experiments/quick\.yaml\?"):
+        find_config("quick")
+    with pytest.raises(FileNotFoundError, match=r"did you mean configs/mappo-paper-8\.yaml\?"):
+        find_config("mappo-paper8.yaml")
+    with pytest.raises(FileNotFoundError) as e:
+        find_config("zzz.yaml")
+    assert "did you mean" not in str(e.value)
 
 
 CHECK = """

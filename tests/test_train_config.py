@@ -168,6 +168,18 @@ def test_an_output_path_that_is_a_file_is_refused_in_one_line(tmp_path, monkeypa
     assert (tmp_path / "afile").read_text() == "mine"
 
 
+def test_an_empty_output_folder_name_is_refused_not_replaced_by_the_default(tmp_path, monkeypatch, refuse):
+    from marl_vaa import compare, demo, evaluate, quickstart
+
+    monkeypatch.chdir(tmp_path)
+    empty = "--out: an empty folder name; allowed: a folder path"
+    assert empty in refuse(evaluate.main, ["static", "--out", "", "--no-progress"])
+    assert empty in refuse(quickstart.main, ["--out", " "])
+    assert empty in refuse(compare.main, ["--config", "configs/experiments/quick.yaml", "--out", ""])
+    assert empty in refuse(demo.main, ["--out", ""])
+    assert not any(tmp_path.iterdir())
+
+
 def test_evaluate_refuses_to_replace_an_evaluation_of_another_scenario(tmp_path, monkeypatch, refuse, capsys):
     import json
 
