@@ -352,6 +352,8 @@ def bad_inputs(work: Path, policy_file: Path, log=print) -> list[dict]:
     add("marl-vaa train", "--set train.gamma=3", lambda: train_main(["--config", str(work / "resume.yaml"),
                                                                      "--set", "train.gamma=3"]))
     add("marl-vaa train", "--resume a folder without a run", lambda: train_main(["--resume", str(work / "nothing")]))
+    add("marl-vaa train", "--config mappo-paper8.yaml (misspelt)", lambda: train_main(["--config", "mappo-paper8.yaml"]))
+    add("marl-vaa evaluate", '--out "" (empty)', lambda: eval_main(["static", "--out", "", *ev]))
     for r in rows:
         log(f"[input] {r['face']}: {r['input']} -> {r['error']}")
     return rows
