@@ -114,6 +114,7 @@ class EnvConfig:
         _choice("dtype", self.dtype, DTYPE_NAMES)
         _choice("sidelobe_kernel", self.sidelobe_kernel, KERNEL_NAMES)
         _choice("sampler", self.sampler, FIXED_SAMPLER_NAMES)
+        check_device(self.device)
         if not isinstance(self.n_uavs, int) or isinstance(self.n_uavs, bool) or self.n_uavs < 2:
             raise ValueError(f"n_uavs must be an integer >= 2, got {self.n_uavs!r}")
         if self.n_uavs > MAX_UAVS:
@@ -233,6 +234,33 @@ class EnvConfig:
             if isinstance(v, tuple):
                 out[k] = list(v)
         return out
+
+
+def check_device(device, available: bool = False) -> None:
+    """Raise ValueError naming ``device`` unless it names a torch device (``cpu``, ``cuda``, ``cuda:N``, ...);
+    ``available``: and this machine has it (a config written on a GPU machine still reads on a CPU one)."""
+    import torch
+
+    try:
+        dev = torch.device(device)
+    except (RuntimeError, TypeError):
+        raise ValueError(f"device {device!r} is not a torch device; allowed: cpu, cuda, cuda:N") from None
+    if available and dev.type == "cuda" and not torch.cuda.is_available():
+        raise ValueError(f"device {device!r}: this machine has no CUDA device (torch {torch.__version__}); "
+                         "allowed: cpu")
+
+
+MAX_SEED = 2**63 - 1  #: the largest seed a torch generator takes
+
+
+def check_seed(seed, what: str = "seed") -> None:
+    """Raise ValueError naming ``what`` unless ``seed`` is None or an integer in [0, 2**63 - 1]."""
+    import numbers
+
+    if seed is None:
+        return
+    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or not 0 <= int(seed) <= MAX_SEED:
+        raise ValueError(f"{what} must be an integer in [0, 2**63 - 1] or None, got {seed!r}")
 
 
 def _choice(name: str, value: Any, allowed) -> None:

@@ -23,7 +23,7 @@ from typing import Optional
 
 import torch
 
-from .config import EnvConfig
+from .config import EnvConfig, check_device, check_seed
 from .estimation import DEFAULT_ACCEL_PSD, SwarmTracker, expected_phasor
 from .motion import deploy_swarm, make_motion, separation_violations
 from .physics import mainlobe_radius, make_sampler, steering_phases
@@ -90,6 +90,8 @@ class SwarmCore:
             raise ValueError(f"n_envs must be >= 1, got {n_envs!r}")
         self.config = cfg = config
         self.B, self.N = int(n_envs), cfg.n_uavs
+        check_device(device if device is not None else cfg.device, available=True)
+        check_seed(seed)
         self.device = torch.device(device if device is not None else cfg.device)
         self.dtype = getattr(torch, cfg.dtype)
         self.k = wavenumber(cfg.wavelength)
@@ -271,6 +273,7 @@ class SwarmCore:
     # ------------------------------------------------------------------ reset
     def reset(self, env_mask: Optional[torch.Tensor] = None, seed: Optional[int] = None) -> None:
         """Start new episodes for the envs in ``env_mask`` (all if None); ``seed`` reseeds the core."""
+        check_seed(seed)
         if seed is not None:
             self.generator.manual_seed(int(seed))
             self.motion.reseed()

@@ -782,3 +782,23 @@ def test_mixed_motion_velocity_and_seeded_reset():
     assert mixed.motion.drifting.tolist() == [False, True]
     with pytest.raises(ValueError, match="displacement_frame: swarm .*observation: paper"):
         load_env_config(observation="paper", displacement_frame="swarm")
+
+
+@pytest.mark.parametrize("seed", ["abc", -1, 1.5, 2**70, True])
+def test_a_bad_seed_is_refused_in_one_line_everywhere(seed):
+    """A seed that is not a non-negative integer is named, not cast (1.5 would silently be seed 1)."""
+    msg = r"seed must be an integer in \[0, 2\*\*63 - 1\] or None"
+    with pytest.raises(ValueError, match=msg):
+        marl_vaa.parallel_env(seed=seed)
+    env = marl_vaa.parallel_env()
+    with pytest.raises(ValueError, match=msg):
+        env.reset(seed=seed)
+    env.reset(seed=np.int64(3))  # numpy integers are integers
+
+
+def test_a_bad_device_is_named():
+    with pytest.raises(ValueError, match=r"device 'tpu' is not a torch device; allowed: cpu, cuda, cuda:N"):
+        marl_vaa.parallel_env(device="tpu")
+    if not torch.cuda.is_available():
+        with pytest.raises(ValueError, match=r"device 'cuda': this machine has no CUDA device"):
+            marl_vaa.parallel_env(device="cuda")
