@@ -304,15 +304,45 @@ def other_evaluation(out: Path, policy: str, cfg: EnvConfig, episodes: int, seed
 HELP_EPILOG = """\
 examples:
   marl-vaa evaluate runs/mappo-paper-8-s0
+  marl-vaa evaluate runs/mappo-paper-8-s0 --scenario realistic-8 --set env.wind=dryden
   marl-vaa evaluate runs/mappo-paper-8-s0 --set wind_speed=12 --episodes 50 --out runs/mappo-paper-8-s0/eval-wind12
   marl-vaa evaluate phase_rule --scenario paper-16
 
-Every policy sees the same swarms, winds and noise for a given --seed. Writes summary.json,
+Every policy sees the same swarms, winds and noise for a given --seed and --episodes: the episodes are
+one batch drawn from --seed, so another --episodes count is another set of episodes (episode k is not
+the same one). Writes summary.json,
 episodes.csv and steps.csv (a run directory's own evaluation goes to RUN_DIR/eval: give each other
 scenario its own --out, e.g. --out RUN_DIR/eval-wind12; an evaluation of another scenario, episode
 count or seed already there is refused unless --overwrite). D is the exact directivity toward the base station (dB, higher is
 better); M is the maximum sidelobe level relative to the beam (dB, lower is better; M > 0 dB means a
 sidelobe stronger than the beam toward the base station)."""
+
+
+def scenario_sets(sets) -> dict:
+    """``--set`` items of ``marl-vaa evaluate`` -> scenario overrides: keys of the env (``wind_speed=12``), also
+    written as in a training config (``env.wind_speed=12``); ``preset`` is pointed at ``--scenario``."""
+    overrides = parse_sets(sets)
+    env = overrides.pop("env", None)
+    if env is not None:
+        if not isinstance(env, dict):
+            raise ValueError("--set env=...: give the scenario's keys one at a time, e.g. --set wind_speed=12 "
+                             "(or env.wind_speed=12)")
+        overrides = {**env, **overrides}
+    if "preset" in overrides:
+        raise ValueError(f"--set preset={overrides['preset']}: the scenario's preset is --scenario, e.g. "
+                         f"--scenario {overrides['preset']}")
+    return overrides
+
+
+def default_out(policy: str) -> Path:
+    """Where ``marl-vaa evaluate POLICY`` writes without ``--out``: RUN_DIR/eval for a run directory or a
+    run's own policy file (RUN_DIR/policy.pt), else out/eval/<name> (the file's stem or the policy's name)."""
+    p = Path(policy)
+    if p.is_dir():
+        return p / "eval"
+    if p.is_file() and p.name == "policy.pt" and (p.parent / "config.yaml").is_file():
+        return p.parent / "eval"
+    return Path("out/eval") / p.stem
 
 
 def main(argv=None) -> None:
@@ -331,7 +361,8 @@ def main(argv=None) -> None:
     p.add_argument("--episodes", type=int, default=20, help="held-out episodes, run in parallel (default: 20)")
     p.add_argument("--seed", type=int, default=EVAL_SEED, help=f"seed of the held-out episodes (default: {EVAL_SEED})")
     p.add_argument("--out", default=None, metavar="DIR",
-                   help="output folder (default: RUN_DIR/eval for a run directory, else out/eval/<policy>)")
+                   help="output folder (default: RUN_DIR/eval for a run directory or its policy.pt, else "
+                        "out/eval/<policy>)")
     p.add_argument("--retarget", action="store_true",
                    help="run a MAPPO policy (one shared per-UAV actor) on the scenario's swarm size, e.g. a paper-8 "
                         "run with --set n_uavs=16 (its training scenario at 16 UAVs; --scenario paper-16 is the bare "
@@ -343,11 +374,11 @@ def main(argv=None) -> None:
     a = p.parse_args(argv)
     if a.episodes < 1:
         raise SystemExit("marl-vaa evaluate: --episodes must be >= 1")
-    out = a.out if a.out is not None else (Path(a.policy) / "eval" if Path(a.policy).is_dir() else Path("out/eval") / Path(a.policy).stem)
+    out = a.out if a.out is not None else default_out(a.policy)
     try:
         out = check_folder(out, "--out")
         policy = resolve_policy(a.policy)
-        overrides = parse_sets(a.set)
+        overrides = scenario_sets(a.set)
         if a.scenario is None:
             meta_env = getattr(policy, "meta", {}).get("env") if hasattr(policy, "meta") else None
             cfg = EnvConfig.from_dict(meta_env).replace(**overrides) if meta_env else load_env_config("paper-8", **overrides)
@@ -379,8 +410,9 @@ def main(argv=None) -> None:
     res["summary"]["policy_source"] = source
     write_results(res, out)
     s = res["summary"]
-    print(f"{s['policy']} on {scenario_text(cfg)}, {s['episodes']} episodes (seed {s['seed']}): "
-          f"D {s['D_dB']:.2f} +- {s['D_dB_ci95']:.2f} dB, M {s['M_dB']:.2f} dB "
+    ci = f" +- {s['D_dB_ci95']:.2f}" if s["episodes"] > 1 else ""  # (no interval from one episode)
+    print(f"{s['policy']} on {scenario_text(cfg)}, {s['episodes']} episode{'s' if s['episodes'] > 1 else ''} "
+          f"(seed {s['seed']}): D {s['D_dB']:.2f}{ci} dB, M {s['M_dB']:.2f} dB "
           f"(refined {s.get('M_refined_dB', float('nan')):.2f}), reward {s['reward']:.3f}, "
           f"recovery {s['recovery_fraction']:.2f}; wrote {out}")
     if s["off_fraction"] >= SILENT_FRACTION:

@@ -18,7 +18,7 @@ from pathlib import Path
 import torch
 
 from .artifacts import check_folder, read_progress, run_meta
-from .evaluate import evaluate_policy, reference_trace, resolve_policy, write_results
+from .evaluate import EVAL_SEED, evaluate_policy, other_evaluation, reference_trace, resolve_policy, write_results
 from .report.quickstart import quickstart_figure, summary_table
 from .train import DEFAULT_TORCH_THREADS, RunDirError, literal_run_dir, load_train_config, read_config_dir, train
 
@@ -91,6 +91,12 @@ def run(env_steps: dict | int | None = None, episodes: int = 10, out: str = "out
                           "env_steps_per_s": meta.get("env_steps", 0) / wall if wall > 0 else float("nan"),
                           "stop_reason": meta.get("stop_reason", "")}
     summaries = {}
+    replaced = {name: other for name in (*fixed, "mappo", "ppo_la")
+                if (other := other_evaluation(out_dir / "eval" / name, name, env_cfg, episodes, EVAL_SEED))}
+    if replaced:  # the quickstart's own evaluations of its runs: said, not silent
+        first, more = next(iter(replaced.values())), len(replaced) - 1
+        print(f"replacing the earlier evaluations in {out_dir / 'eval'}: {first}"
+              f"{f' and {more} more' if more else ''} (this run: {episodes} episodes)", flush=True)
     print(f"evaluating {len(fixed) + 2} policies on {episodes} held-out episodes ...", flush=True)
     ref = reference_trace(env_cfg, episodes=episodes, progress=progress)  # the per-step oracle D, solved once for every policy
     for name in (*fixed, "mappo", "ppo_la"):
@@ -128,7 +134,8 @@ def _plot(summaries: dict, out_dir: Path) -> None:
 HELP_EPILOG = """\
 Runs go to OUT/runs/mappo and OUT/runs/ppo_la, evaluations to OUT/eval/<policy>, the figure to
 OUT/quickstart.png. Running again reuses finished runs of the same settings and resumes interrupted
-ones; other settings need --overwrite or another --out."""
+ones; other settings need --overwrite or another --out. Another --episodes replaces the evaluations in
+OUT/eval (it says so) and keeps the runs."""
 
 
 def main(argv=None) -> None:

@@ -471,8 +471,9 @@ def train(tc: TrainConfig, resume_dir: Optional[Path] = None, progress: bool = T
     run_dir = check_folder(Path(resume_dir) if resume_dir is not None else tc.resolved_run_dir(), "run_dir")
     resume = resume_dir is not None
     if resume and tc.algo not in RECURRENT_ALGOS:
-        raise RunDirError(f"--resume supports {', '.join(RECURRENT_ALGOS)}; {tc.algo} runs restart (SB3 keeps no "
-                          "exact resumable state here)")
+        raise RunDirError(f"--resume supports {', '.join(RECURRENT_ALGOS)}; a {tc.algo} run keeps no exact resumable "
+                          f"state (SB3): start it again with marl-vaa train --config {run_dir / 'config.yaml'} "
+                          "--overwrite")
     if not resume:
         claim_run_dir(run_dir, overwrite, check_only=True)
     setup = prepare_recurrent(tc, run_dir, resume=resume, log=log) if tc.algo in RECURRENT_ALGOS else None

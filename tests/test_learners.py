@@ -461,8 +461,17 @@ def test_parallel_actor_acts_in_the_pettingzoo_env_as_the_evaluation_does(tmp_pa
             d.append(infos["uav_0"]["D_dB"])
         steps = evaluate_policy(policy, cfg, episodes=1, seed=5, refined_episodes=0)["steps"]
         assert np.allclose(d, [s["D_dB"] for s in steps], atol=1e-4)
+        # the same episode again without actor.reset(): its first step restarts the policy's memory
+        obs, _ = env.reset(seed=5)
+        again = []
+        while env.agents:
+            obs, _, _, _, infos = env.step(actor(obs))
+            again.append(infos["uav_0"]["D_dB"])
+        assert again == d
     with pytest.raises(ValueError, match="continuous action mode"):
         ParallelActor(make_policy("static"), marl_vaa.parallel_env(cfg.replace(action_mode="discrete")))
+    with pytest.raises(ValueError, match=r"needs this project's PettingZoo parallel env .* got OrderEnforcingWrapper"):
+        ParallelActor(make_policy("static"), marl_vaa.env(cfg))
 
 
 def test_parallel_actor_refuses_a_policy_for_another_swarm_and_load_policy_reads_a_run_directory(tmp_path, tiny_train):
@@ -474,3 +483,7 @@ def test_parallel_actor_refuses_a_policy_for_another_swarm_and_load_policy_reads
     assert policy.meta["env_steps"] == load_policy(path).meta["env_steps"]
     with pytest.raises(ValueError, match="was trained for 8 UAVs / obs_dim 10, scenario has 16 UAVs"):
         ParallelActor(policy, marl_vaa.parallel_env(preset="paper-16"))
+    (tmp_path / "run" / "sb3_ppo.zip").write_bytes(b"PK")  # an SB3 run's model archive beside its policy.pt
+    with pytest.raises(ValueError, match=r"sb3_ppo.zip is the Stable-Baselines3 model of its run .* pass it or the "
+                                         r"run directory"):
+        load_policy(tmp_path / "run" / "sb3_ppo.zip")

@@ -56,7 +56,13 @@ def test_quickstart_trains_both_wirings_and_evaluates(tmp_path, capsys, monkeypa
         assert (f"undertrained: {algo} recovers" in out) == t["undertrained"]
     # a second run reuses the finished runs; other settings are refused; --overwrite trains again
     run(env_steps=40, episodes=2, out=str(tmp_path), refined_episodes=0, progress=False)
-    assert "reusing the finished run" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "reusing the finished run" in out and "replacing the earlier evaluations" not in out
+    # other held-out episodes replace its own evaluations, and it says so
+    run(env_steps=40, episodes=3, out=str(tmp_path), refined_episodes=0, progress=False)
+    out = capsys.readouterr().out
+    assert "replacing the earlier evaluations in" in out and "static on " in out and "2 episodes" in out
+    assert "(this run: 3 episodes)" in out
     import pytest
 
     with pytest.raises(ValueError, match=r"other settings \(differs in train.total_env_steps\): pass --overwrite"):

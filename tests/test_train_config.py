@@ -1,5 +1,7 @@
 """Training configs: parsed once into typed objects, every bad value refused at load with one line."""
 
+from pathlib import Path
+
 import pytest
 import yaml
 
@@ -204,6 +206,29 @@ def test_evaluate_refuses_to_replace_an_evaluation_of_another_scenario(tmp_path,
     assert (tmp_path / "ev" / "summary.json").read_text() != before
 
 
+def test_evaluate_takes_env_keys_as_in_a_training_config_and_names_a_run_policy_files_folder(tmp_path, monkeypatch,
+                                                                                           refuse, capsys):
+    import json
+
+    from marl_vaa import evaluate
+
+    monkeypatch.chdir(tmp_path)
+    base = ["phase_rule", "--episodes", "1", "--no-progress", "--set", "max_cycles=3"]
+    evaluate.main(base + ["--set", "env.wind_speed=12", "--out", "ev"])
+    out = capsys.readouterr().out
+    assert "constant wind at 12 m/s" in out and "1 episode (seed" in out and "+-" not in out
+    assert json.loads((tmp_path / "ev" / "summary.json").read_text())["summary"]["wind_speed"] == 12.0
+    assert "the scenario's preset is --scenario, e.g. --scenario paper-16" in refuse(
+        evaluate.main, base + ["--set", "preset=paper-16"])
+    run = tmp_path / "runs" / "r"  # a run's own policy file evaluates into its folder, as the run directory does
+    run.mkdir(parents=True)
+    (run / "config.yaml").write_text("algo: mappo\n")
+    (run / "policy.pt").write_bytes(b"")
+    assert evaluate.default_out(str(run / "policy.pt")) == run / "eval" == evaluate.default_out(str(run))
+    assert evaluate.default_out("elsewhere/mine.pt") == Path("out/eval/mine")
+    assert evaluate.default_out("phase_rule") == Path("out/eval/phase_rule")
+
+
 def test_evaluate_retarget_runs_a_mappo_policy_on_another_swarm_size(tmp_path, monkeypatch, refuse, capsys, tiny_train):
     from marl_vaa import evaluate
     from marl_vaa.train import train
@@ -278,3 +303,15 @@ def test_evaluate_scenario_can_be_a_run_directory_or_a_training_config(tmp_path,
 def test_a_hyperparameter_at_the_top_level_is_pointed_to_train(tiny_train):
     with pytest.raises(ValueError, match=r"\(learning_rate is a hyperparameter: train.lr\)"):
         load_train_config(data=tiny_train, sets=["learning_rate=0.1"])
+
+
+def test_resume_of_an_sb3_run_says_how_to_start_it_again(tmp_path, refuse):
+    from marl_vaa import train
+
+    run = tmp_path / "sb3run"
+    tc = load_train_config("configs/ppo-paper-8.yaml", sets=[f"run_dir={run}"])
+    run.mkdir()
+    (run / "config.yaml").write_text(yaml.safe_dump(tc.to_dict()))
+    msg = refuse(train.main, ["--resume", str(run)])
+    assert "a ppo run keeps no exact resumable state (SB3)" in msg
+    assert f"start it again with marl-vaa train --config {run / 'config.yaml'} --overwrite" in msg

@@ -295,6 +295,9 @@ def load_policy(path, device="cpu", deterministic: bool = True):
         path = path / "policy.pt"
     if not path.is_file():
         raise FileNotFoundError(f"no policy file at {path}")
+    if path.suffix == ".zip" and (path.parent / "policy.pt").is_file():  # an SB3 run's own model archive
+        raise ValueError(f"{path} is the Stable-Baselines3 model of its run (load it with SB3); this project's "
+                         f"policy file is {path.parent / 'policy.pt'}: pass it or the run directory {path.parent}")
     from ..artifacts import load_torch_file
 
     data = load_torch_file(path, "policy file", map_location=device, weights_only=True)
@@ -360,9 +363,9 @@ def check_policy_fits(policy, n_uavs: int, obs_dim: int, state_dim: int,
         hint = (" (a MAPPO policy without the agent-id feature runs on other swarm sizes: marl-vaa evaluate "
                 "--retarget, or marl_vaa.algos.policies.retarget)" if key == "obs_dim" and dims[key] == have[key] else "")
         raise ValueError(f"policy {getattr(policy, 'name', policy)!s} was trained for {dims['n_uavs']} UAVs / {key} "
-                         f"{dims[key]}, scenario has {have['n_uavs']} UAVs / {key} {have[key]}: evaluate it on its "
-                         f"training scenario (leave out --scenario) or one with the same swarm size and observation"
-                         f"{hint}")
+                         f"{dims[key]}, scenario has {have['n_uavs']} UAVs / {key} {have[key]}: run it on a scenario "
+                         f"with its swarm size and observation (marl-vaa evaluate without --scenario and --set uses "
+                         f"its training scenario){hint}")
 
 
 class ParallelActor:
@@ -373,7 +376,7 @@ class ParallelActor:
         env = marl_vaa.parallel_env(preset="paper-8", motion="hold")
         actor = ParallelActor(load_policy("runs/mappo-paper-8-s0/policy.pt"), env)
         obs, infos = env.reset(seed=0)
-        actor.reset()                        # after every env.reset(): the policy's memory starts again
+        actor.reset()                        # optional: the first step after env.reset() does it too
         while env.agents:
             obs, rewards, terms, truncs, infos = env.step(actor(obs))
 
@@ -382,6 +385,12 @@ class ParallelActor:
     (:func:`check_policy_fits`: swarm size, observation, displacement frame)."""
 
     def __init__(self, policy, env):
+        from pettingzoo import AECEnv
+
+        if isinstance(env, AECEnv) or not hasattr(env, "core") or not hasattr(env, "possible_agents"):
+            raise ValueError(f"ParallelActor needs this project's PettingZoo parallel env (marl_vaa.parallel_env(...)),"
+                             f" got {type(env).__name__}; the AEC env marl_vaa.env(...) is stepped one agent at a "
+                             "time: use marl_vaa.parallel_env with the same settings")
         if getattr(env.config, "action_mode", "continuous") != "continuous":
             raise ValueError(f"ParallelActor needs an env in the continuous action mode (weights), got action_mode "
                              f"{env.config.action_mode!r}; allowed: continuous")
@@ -391,7 +400,8 @@ class ParallelActor:
         self.reset()
 
     def reset(self) -> None:
-        """Start a new episode (call after ``env.reset()``)."""
+        """Start a new episode: the policy's memory starts again (done by itself on the first step after
+        ``env.reset()``)."""
         dev = self.env.core.device
         self.policy.reset(1, device=dev)
         self._starts = torch.ones(1, device=dev)
@@ -404,6 +414,8 @@ class ParallelActor:
         if missing:
             raise ValueError(f"observations lack agent(s) {missing}; the episode is over (call env.reset() and "
                              "actor.reset()) or the dict is not the env's")
+        if int(core.steps[0]) == 0:  # the episode's first step (env.reset() was called): its memory starts again
+            self.reset()
         obs = torch.as_tensor(np.stack([observations[a] for a in agents]), device=core.device).unsqueeze(0)
         state = torch.as_tensor(self.env.state(), device=core.device).unsqueeze(0)
         w = self.policy.act(obs, state, core, self._starts).reshape(-1).clamp(0, 1)
