@@ -19,7 +19,7 @@ import shlex
 import sys
 from pathlib import Path
 
-from .experiments import Experiment, RunSpec, Runner, Scenario, load_experiment, plan_text, run_finished, run_meta
+from .experiments import Experiment, RunSpec, Scenario, load_experiment, plan_text, run_finished, run_meta
 from .experiments.ray_runner import make_runner
 from .experiments.runner import check_presets
 from .artifacts import check_folder

@@ -451,7 +451,7 @@ def train_recurrent(tc: TrainConfig, run_dir: Path, resume: bool = False, progre
                                                 "stop_reason": msg, "env": env_cfg.to_dict(), "seed": tc.seed})
     wall = time.perf_counter() - start_time
     rate = (snap.env_steps - start_step) / max(wall, 1e-9)
-    log(f"{tc.algo}: stopped: {msg}; {snap.env_steps:,} env steps, {snap.updates} updates, "
+    log(f"{tc.algo}: stopped: {msg}; {snap.env_steps:,} env steps, {snap.updates} update{'' if snap.updates == 1 else 's'}, "
         f"{snap.wall_time_s:.0f} s, {rate:.0f} env-steps/s")
     if reason == "interrupted":
         log(f"interrupted: the unfinished update was discarded; checkpoint at update {snap.updates} "

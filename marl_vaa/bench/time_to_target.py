@@ -33,7 +33,6 @@ from datetime import date
 from pathlib import Path
 from typing import Optional
 
-import torch
 
 from .timing import machine, set_threads
 

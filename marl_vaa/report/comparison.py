@@ -311,7 +311,7 @@ class ComparisonReport:
         if gen:
             parts = [t for k, t in (("cross_size", "cross-size"), ("cross_wind", "cross-wind"), ("noise", "noise"),
                                     ("consensus", "consensus rounds")) if k in gen]
-            L.append(f"- [Generalisation](#generalisation): " + ", ".join(
+            L.append("- [Generalisation](#generalisation): " + ", ".join(
                 f"[{t}](#{anchor(t)})" for t in parts))
         L += ["- [The paper's values beside ours](#paper-values)", "- [Every training run](#training-runs)",
               "- [Figures](#figures)", ""]
@@ -590,7 +590,7 @@ class ComparisonReport:
                 by_value = {v: exp.noise_scenario(p, k, v) for v in vals}
                 sweeps_[k] = list(by_value)
                 own = exp.base_noise(k, p)
-                L += [f"| policy | " + " | ".join(f"{k} {v:g} {NOISE_UNITS[k]}" + (" (the preset's own)" if v == own else "")
+                L += ["| policy | " + " | ".join(f"{k} {v:g} {NOISE_UNITS[k]}" + (" (the preset's own)" if v == own else "")
                                                   for v in by_value) + " |",
                       "|---" * (len(by_value) + 1) + "|"]
                 for name in names:
