@@ -37,7 +37,7 @@ import yaml
 from .algos.ppo import PPOConfig
 from .algos.registry import ALGOS, MODEL_BASED_ALGOS, RECURRENT_ALGOS, SB3_ALGOS
 from .artifacts import (RUN_ARTEFACTS, check_folder, run_meta, note_code_version, read_checkpoint, write_checkpoint,
-                        write_csv, write_yaml)
+                        read_progress, write_csv, write_yaml)
 from .config import EnvConfig, load_env_config
 from .physics.beam import OFF_WEIGHT, SILENT_FRACTION
 from .resources import CONFIGS, bundled_path, find_config
@@ -341,9 +341,14 @@ def prepare_recurrent(tc: TrainConfig, run_dir: Path, resume: bool = False, log=
     return setup
 
 
-def silence_warning(algo: str, update: int, env_steps: int, off: float) -> str:
-    """The one line a run prints the first time its deterministic policy switches off ``off`` (a share >=
-    SILENT_FRACTION) of the UAVs at an update (``progress.csv`` column ``off_fraction``)."""
+def silence_warning(algo: str, update: Optional[int], env_steps: int, off: float) -> str:
+    """The one line a run prints the first time its policy switches off ``off`` (a share >= SILENT_FRACTION) of
+    the UAVs (``progress.csv`` column ``off_fraction``): the recurrent learners' deterministic (mean) action at
+    update ``update``; ``update=None``: an SB3 run's actions in training, up to ``env_steps``."""
+    if update is None:
+        return (f"{algo}: warning: by {env_steps:,} env steps its actions in training switch off {off:.0%} of the "
+                f"UAVs (weight < {OFF_WEIGHT}): a policy like this leaves the swarm nearly silent and D near the "
+                f"-30 dB floor (docs/training.md, 'A silent policy'); check it with marl-vaa evaluate")
     return (f"{algo}: warning: at update {update} ({env_steps:,} env steps) the policy's mean action switches off "
             f"{off:.0%} of the UAVs (weight < {OFF_WEIGHT}): evaluated like this the swarm is nearly silent and D "
             f"falls toward the -30 dB floor (docs/training.md, 'A silent policy')")
@@ -522,6 +527,9 @@ def train(tc: TrainConfig, resume_dir: Optional[Path] = None, progress: bool = T
             "train again with --overwrite")
         raise SystemExit(130) from None
     meta = torch.load(path, map_location="cpu", weights_only=True).get("meta", {})
+    silent = [r for r in read_progress(run_dir) if float(r.get("off_fraction") or 0.0) >= SILENT_FRACTION]
+    if silent:
+        log(silence_warning(tc.algo, None, int(silent[0]["env_steps"]), float(silent[0]["off_fraction"])))
     reason = {"env_steps": "env_steps", "wall_time": "wall_time"}.get(meta.get("stopped_by"), "env_steps")
     log(f"{tc.algo}: stopped: {STOP_MESSAGES[reason].format(cap=wall)}; {meta.get('env_steps', 0):,} env steps, "
         f"{meta.get('wall_time_s', 0.0):.0f} s")

@@ -337,3 +337,38 @@ def test_sb3_ppo_progress_rows_carry_the_updates_entropy_and_kl(tmp_path):
     train_sb3("ddpg", cfg, num_envs=4, total_env_steps=2048, seed=0, run_dir=tmp_path / "ddpg",
               hyperparams=SMOKE_HP["ddpg"], max_wall_time_s=120, tb_log=False)
     assert not {"entropy", "approx_kl"} & set(read_progress(tmp_path / "ddpg")[0])
+    # every row: the share of the UAVs its actions switched off in training
+    assert all(0.0 <= r["off_fraction"] <= 1.0 for r in rows + read_progress(tmp_path / "ddpg"))
+
+
+def test_sb3_off_fraction_reads_the_actions_as_the_env_applies_them():
+    """Box actions are clipped to [0, 1] (below 0: off), discrete levels are level / (n_levels - 1)."""
+    from marl_vaa.algos.sb3_baselines import _CapCallback
+
+    box = _CapCallback(100, 60.0, 1)
+    box.locals = {"clipped_actions": np.array([[-0.3, 0.0, 0.005, 0.5], [1.2, 0.02, -1.0, 0.009]])}
+    assert box._off_fraction() == pytest.approx(5 / 8)
+    box.locals = {"actions": np.array([[0.5, 0.5]])}  # the off-policy learners' key
+    assert box._off_fraction() == 0.0
+    box.locals = {}
+    assert box._off_fraction() is None
+    levels = _CapCallback(100, 60.0, 8, n_levels=11)
+    levels.locals = {"actions": np.array([0, 1, 10, 0, 5, 0, 0, 3])}
+    assert levels._off_fraction() == pytest.approx(4 / 8)
+
+
+def test_an_sb3_run_whose_actions_switch_the_swarm_off_is_warned_about(tmp_path, monkeypatch, capsys):
+    import marl_vaa.algos.sb3_baselines as sb3
+    from marl_vaa.runio import write_csv
+    from marl_vaa.train import load_train_config, train
+
+    def fake_train_sb3(algo, cfg, run_dir, **kw):  # the rows a nearly silent run writes
+        write_csv(run_dir / "progress.csv", [{"env_steps": 2000, "off_fraction": 0.5},
+                                             {"env_steps": 4000, "off_fraction": 0.93}])
+        torch.save({"meta": {"env_steps": 4000, "stopped_by": "env_steps"}}, run_dir / "policy.pt")
+        return run_dir / "policy.pt"
+
+    monkeypatch.setattr(sb3, "train_sb3", fake_train_sb3)
+    train(load_train_config("configs/ppo-paper-8.yaml", sets=[f"run_dir={tmp_path / 'r'}"]), progress=False)
+    out = capsys.readouterr().out
+    assert "ppo: warning: by 4,000 env steps its actions in training switch off 93% of the UAVs" in out

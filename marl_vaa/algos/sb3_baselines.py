@@ -33,6 +33,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecMonitor
 from ..config import EnvConfig
 from ..envs.spaces import centralised_action_space, state_space
 from ..envs.vector import SwarmVectorEnv
+from ..physics.beam import OFF_WEIGHT
 from ..runio import atomic_write_bytes, write_csv
 from .policies import Policy, save_policy
 from .registry import SB3_ACTION_MODES, SB3_ALGOS
@@ -213,8 +214,9 @@ class _CapCallback(BaseCallback):
     """
 
     def __init__(self, max_env_steps: int, max_wall_time_s: float, slots_per_env_step: int, progress: bool = False,
-                 label: str = "sb3"):
+                 label: str = "sb3", n_levels: Optional[int] = None):
         super().__init__()
+        self.n_levels = n_levels  # the discrete action mode's levels (weight = level / (n_levels - 1)); None: Box
         self.progress, self.label, self.bar = bool(progress), label, None
         self.max_env_steps, self.max_wall_time_s, self.slots = int(max_env_steps), float(max_wall_time_s), slots_per_env_step
         self.t0 = None
@@ -248,6 +250,17 @@ class _CapCallback(BaseCallback):
         values = getattr(self.logger, "name_to_value", {}) or {}
         return {col: sign * float(values[key]) for key, (col, sign) in self.UPDATE_STATS.items() if key in values}
 
+    def _off_fraction(self) -> Optional[float]:
+        """Share of the UAVs the actions of this step switched off (weight < OFF_WEIGHT): the actions the
+        algorithm sent to the env (PPO's clipped sample, the off-policy learners' noisy or epsilon-greedy
+        action), as the env applies them (clipped to [0, 1], or level / (n_levels - 1))."""
+        a = self.locals.get("clipped_actions", self.locals.get("actions"))
+        if a is None:
+            return None
+        a = np.asarray(a, dtype=float)
+        w = a / (self.n_levels - 1) if self.n_levels is not None else np.clip(a, 0.0, 1.0)
+        return float(np.mean(w < OFF_WEIGHT))
+
     def _on_step(self) -> bool:
         infos = self.locals.get("infos") or []
         for k in ("D_dB", "M_dB", "oracle_D_dB"):
@@ -258,6 +271,10 @@ class _CapCallback(BaseCallback):
         rewards = self.locals.get("rewards")
         if rewards is not None:
             self._acc.setdefault("reward_mean", []).append(float(np.mean(rewards)))
+        off = self._off_fraction()
+        if off is not None:
+            self.logger.record_mean("beam/off_fraction", off)
+            self._acc.setdefault("off_fraction", []).append(off)
         if self.bar is not None and self.env_steps > self.bar.n:
             self.bar.update(min(self.env_steps, self.max_env_steps) - self.bar.n)
         if self.env_steps - self._last_row >= self.log_every:  # one learning-curve row per log_every env steps
@@ -448,7 +465,8 @@ def train_sb3(algo: str, env_config: EnvConfig, *, num_envs: int = 16, total_env
         from stable_baselines3.common.logger import HumanOutputFormat, Logger
 
         model.set_logger(Logger(folder=None, output_formats=[HumanOutputFormat(sys.stdout)] if verbose else []))
-    cap = _CapCallback(total_env_steps, max_wall_time_s, slots, progress=progress, label=f"{algo} {cfg.n_uavs} UAVs")
+    cap = _CapCallback(total_env_steps, max_wall_time_s, slots, progress=progress, label=f"{algo} {cfg.n_uavs} UAVs",
+                       n_levels=cfg.n_levels if cfg.action_mode == "discrete" else None)
     t0 = time.perf_counter()
     model.learn(total_timesteps=total_env_steps * slots, callback=cap, tb_log_name=algo, progress_bar=False)
     wall = time.perf_counter() - t0
