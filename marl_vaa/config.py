@@ -250,7 +250,7 @@ def check_device(device, available: bool = False) -> None:
                          "allowed: cpu")
 
 
-MAX_SEED = 2**63 - 1  #: the largest seed a torch generator takes
+MAX_SEED = 2**63 - 1  #: the largest seed accepted: a signed 64-bit integer (numpy's int64, torch's int64 tensors)
 
 
 def check_seed(seed, what: str = "seed") -> None:

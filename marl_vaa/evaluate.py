@@ -26,7 +26,7 @@ from typing import Optional, Sequence
 import numpy as np
 import torch
 
-from .config import EnvConfig, load_env_config, preset_names
+from .config import MAX_SEED, EnvConfig, load_env_config, preset_names
 from .resources import find_config
 from .physics import FibonacciSampler, RefinedSampler, max_sidelobe_level
 from .artifacts import check_folder, write_csv, write_json
@@ -259,9 +259,13 @@ def scenario_text(cfg: EnvConfig) -> str:
 
 
 def policy_source(spec: str) -> str:
-    """What ``marl-vaa evaluate`` was given as the policy: the absolute path of a run directory or policy file,
-    else the name of a hand-made policy."""
-    return str(Path(spec).resolve()) if Path(spec).exists() else str(spec)
+    """What ``marl-vaa evaluate`` was given as the policy: the absolute path of a run directory or policy file
+    (a run's own RUN_DIR/policy.pt counts as its run directory), else the name of a hand-made policy."""
+    p = Path(spec)
+    if not p.exists():
+        return str(spec)
+    p = p.resolve()
+    return str(p.parent) if p.name == "policy.pt" and (p.parent / "config.yaml").is_file() else str(p)
 
 
 def other_evaluation(out: Path, policy: str, cfg: EnvConfig, episodes: int, seed: int,
@@ -327,7 +331,14 @@ def scenario_sets(sets) -> dict:
         if not isinstance(env, dict):
             raise ValueError("--set env=...: give the scenario's keys one at a time, e.g. --set wind_speed=12 "
                              "(or env.wind_speed=12)")
+        both = sorted(set(env) & set(overrides))
+        if both:
+            raise ValueError(f"--set gives {both[0]} both as {both[0]} and as env.{both[0]}; allowed: one of them")
         overrides = {**env, **overrides}
+    other = [k for k in ("train", "eval", "algo", "seed", "run_dir") if k in overrides]
+    if other:
+        raise ValueError(f"--set {other[0]}...: a training setting, not the scenario's; marl-vaa evaluate takes the "
+                         "scenario's keys (e.g. --set wind_speed=12) and --seed for the held-out episodes")
     if "preset" in overrides:
         raise ValueError(f"--set preset={overrides['preset']}: the scenario's preset is --scenario, e.g. "
                          f"--scenario {overrides['preset']}")
@@ -374,6 +385,8 @@ def main(argv=None) -> None:
     a = p.parse_args(argv)
     if a.episodes < 1:
         raise SystemExit("marl-vaa evaluate: --episodes must be >= 1")
+    if not 0 <= a.seed <= MAX_SEED:
+        raise SystemExit(f"marl-vaa evaluate: --seed must be an integer in [0, {MAX_SEED}], got {a.seed}")
     out = a.out if a.out is not None else default_out(a.policy)
     try:
         out = check_folder(out, "--out")
@@ -384,7 +397,7 @@ def main(argv=None) -> None:
             cfg = EnvConfig.from_dict(meta_env).replace(**overrides) if meta_env else load_env_config("paper-8", **overrides)
         elif Path(a.scenario).exists() or a.scenario.endswith((".yaml", ".yml")):
             try:
-                path = a.scenario if Path(a.scenario).exists() else find_config(a.scenario)  # (or the bundled file)
+                path = a.scenario if Path(a.scenario).exists() else find_config(a.scenario, "training")  # (or the bundled file)
             except FileNotFoundError:
                 raise FileNotFoundError(f"--scenario {a.scenario}: no such file (allowed: a preset, "
                                         f"{', '.join(preset_names())}, an existing env YAML file, a training config "

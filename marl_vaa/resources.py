@@ -32,10 +32,15 @@ def preset_path(name: str) -> Path:
     return Path(str(resources.files("marl_vaa").joinpath(PRESETS, f"{name}.yaml")))
 
 
-def find_config(path: str | Path) -> Path:
+#: the bundled files a "did you mean" for each kind of config may suggest (globs under configs/)
+CONFIG_KINDS = {"training": ("*.yaml",), "experiment": ("experiments/*.yaml",), None: ("*.yaml", "experiments/*.yaml")}
+
+
+def find_config(path: str | Path, kind: str | None = None) -> Path:
     """A config or experiment file given by the user: ``path`` itself if it exists, else the bundled
     file of that name under ``configs/`` (so ``configs/experiments/quick.yaml`` and
-    ``experiments/quick.yaml`` both work from any directory). FileNotFoundError names both places."""
+    ``experiments/quick.yaml`` both work from any directory). FileNotFoundError names both places and the closest
+    bundled file of ``kind`` (``training``: configs/*.yaml, ``experiment``: configs/experiments/*.yaml, None: both)."""
     p = Path(path)
     if p.is_file():
         return p
@@ -48,8 +53,12 @@ def find_config(path: str | Path) -> Path:
     hint = ""
     if rel:  # the bundled file whose name is closest, e.g. configs/experiments/quick.yaml for "quick"
         root = bundled_path(CONFIGS)
-        names = {f.stem: f.relative_to(root) for f in sorted(root.rglob("*.yaml"))}
+        names = {f.stem: f.relative_to(root) for g in CONFIG_KINDS[kind] for f in sorted(root.glob(g))}
         close = difflib.get_close_matches(Path(rel[-1]).stem, list(names), n=1, cutoff=0.6)
         hint = f"; did you mean {CONFIGS}/{names[close[0]].as_posix()}?" if close else ""
+        stem = Path(rel[-1]).stem
+        if kind == "training" and preset_path(stem).is_file():  # an environment preset given as a training config
+            hint = (f"; {stem} is an environment preset: a training config names an algorithm too, e.g. "
+                    f"{CONFIGS}/mappo-{stem}.yaml")
     raise FileNotFoundError(f"no config file at {p}{bundled}{hint} (bundled configs are in "
                             f"{bundled_path(CONFIGS)})")

@@ -25,6 +25,7 @@ import difflib
 import io
 import math
 import shutil
+import shlex
 import string
 import time
 from dataclasses import dataclass, field
@@ -38,7 +39,7 @@ from .algos.ppo import PPOConfig
 from .algos.registry import ALGOS, MODEL_BASED_ALGOS, RECURRENT_ALGOS, SB3_ALGOS
 from .artifacts import (RUN_ARTEFACTS, check_folder, run_meta, note_code_version, read_checkpoint, write_checkpoint,
                         read_progress, write_csv, write_yaml)
-from .config import EnvConfig, load_env_config
+from .config import MAX_SEED, EnvConfig, load_env_config
 from .physics.beam import OFF_WEIGHT, SILENT_FRACTION
 from .resources import CONFIGS, bundled_path, find_config
 from .yaml_input import apply_sets, read_yaml_mapping
@@ -80,8 +81,10 @@ class TrainConfig:
         """Check every field and parse ``env`` and ``train``; ValueError names the bad field and what is allowed."""
         if not isinstance(self.algo, str) or self.algo not in ALGOS:
             raise ValueError(f"unknown algorithm {self.algo!r}; allowed: {', '.join(ALGOS)}")
-        if not isinstance(self.seed, int) or isinstance(self.seed, bool) or self.seed < 0:
-            raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}")
+        top = SB3_MAX_SEED if self.algo in SB3_ALGOS else MAX_SEED  # SB3 seeds numpy's legacy generator
+        if not isinstance(self.seed, int) or isinstance(self.seed, bool) or not 0 <= self.seed <= top:
+            raise ValueError(f"seed must be an integer in [0, {top}]{' (SB3)' if top == SB3_MAX_SEED else ''}, "
+                             f"got {self.seed!r}")
         if not isinstance(self.checkpoint_every, int) or isinstance(self.checkpoint_every, bool) or self.checkpoint_every < 1:
             raise ValueError(f"checkpoint_every must be an integer >= 1 (updates), got {self.checkpoint_every!r}")
         if self.torch_threads is not None and (not isinstance(self.torch_threads, int) or
@@ -186,7 +189,7 @@ def load_train_config(path: Optional[Union[str, Path]] = None, sets: Optional[li
     if data is None:
         if path is None:
             raise ValueError("a training config path is required (--config FILE)")
-        data = read_yaml_mapping(find_config(path), what="training config")
+        data = read_yaml_mapping(find_config(path, "training"), what="training config")
     elif not isinstance(data, dict):
         raise ValueError(f"a training config must be a mapping, got {type(data).__name__}")
     # a run's saved config.yaml also holds the resolved env / train it was derived into: derived, so ignored
@@ -221,6 +224,8 @@ STOP_MESSAGES = {"env_steps": "env-step budget reached", "wall_time": "wall-time
 class RunDirError(ValueError):
     """A run directory that cannot be used as asked (it holds another run, or its checkpoint does not fit)."""
 
+
+SB3_MAX_SEED = 2**32 - 1  #: SB3 seeds numpy's legacy generator, which takes seeds below 2**32
 
 def literal_run_dir(path: str | Path) -> str:
     """``path`` as a run_dir value that names exactly that folder (braces escaped, so no placeholder is filled
@@ -476,9 +481,10 @@ def train(tc: TrainConfig, resume_dir: Optional[Path] = None, progress: bool = T
     run_dir = check_folder(Path(resume_dir) if resume_dir is not None else tc.resolved_run_dir(), "run_dir")
     resume = resume_dir is not None
     if resume and tc.algo not in RECURRENT_ALGOS:
+        again = (f"marl-vaa train --config {shlex.quote(str(run_dir / 'config.yaml'))} --set "
+                 f"{shlex.quote('run_dir=' + literal_run_dir(run_dir))} --overwrite")
         raise RunDirError(f"--resume supports {', '.join(RECURRENT_ALGOS)}; a {tc.algo} run keeps no exact resumable "
-                          f"state (SB3): start it again with marl-vaa train --config {run_dir / 'config.yaml'} "
-                          "--overwrite")
+                          f"state (SB3): start it again with {again}")
     if not resume:
         claim_run_dir(run_dir, overwrite, check_only=True)
     setup = prepare_recurrent(tc, run_dir, resume=resume, log=log) if tc.algo in RECURRENT_ALGOS else None
@@ -551,7 +557,7 @@ Training stops at train.total_env_steps (the budget; mappo and ppo_la finish the
 it, num_envs x rollout_steps env steps each; so does beamgrad) or at train.max_wall_time_s (a safety cap, checked
 between updates) and prints which. Ctrl-C keeps the state after the last finished update,
 so --resume continues exactly as if the run had not stopped (mappo, ppo_la and beamgrad; SB3 runs
-keep no resumable state and restart)."""
+keep no resumable state: --resume refuses them and names the command that trains one again)."""
 
 
 def main(argv=None) -> None:

@@ -794,6 +794,8 @@ def test_a_bad_seed_is_refused_in_one_line_everywhere(seed):
     with pytest.raises(ValueError, match=msg):
         env.reset(seed=seed)
     env.reset(seed=np.int64(3))  # numpy integers are integers
+    with pytest.raises(ValueError, match=msg):
+        gymnasium.make("marl_vaa/VAACentralised-v0").reset(seed=seed)
 
 
 def test_a_bad_device_is_named():

@@ -470,8 +470,11 @@ def test_parallel_actor_acts_in_the_pettingzoo_env_as_the_evaluation_does(tmp_pa
         assert again == d
     with pytest.raises(ValueError, match="continuous action mode"):
         ParallelActor(make_policy("static"), marl_vaa.parallel_env(cfg.replace(action_mode="discrete")))
-    with pytest.raises(ValueError, match=r"needs this project's PettingZoo parallel env .* got OrderEnforcingWrapper"):
+    with pytest.raises(ValueError, match=r"parallel env, got the AEC env OrderEnforcingWrapper, which is stepped one"):
         ParallelActor(make_policy("static"), marl_vaa.env(cfg))
+    with pytest.raises(ValueError, match=r"parallel env \(marl_vaa.parallel_env\(...\), with its .core.* got "
+                                         r"SwarmVectorEnv"):
+        ParallelActor(make_policy("static"), marl_vaa.SwarmVectorEnv(cfg, num_envs=1))
 
 
 def test_parallel_actor_refuses_a_policy_for_another_swarm_and_load_policy_reads_a_run_directory(tmp_path, tiny_train):

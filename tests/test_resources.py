@@ -37,6 +37,13 @@ def test_find_config_prefers_the_given_path_then_the_bundled_file(tmp_path, monk
         find_config("quick")
     with pytest.raises(FileNotFoundError, match=r"did you mean configs/mappo-paper-8\.yaml\?"):
         find_config("mappo-paper8.yaml")
+    # only files of the kind asked for are suggested; a preset name given as a training config is named as one
+    with pytest.raises(FileNotFoundError) as e:
+        find_config("mappo-paper8.yaml", "experiment")
+    assert "did you mean" not in str(e.value)
+    with pytest.raises(FileNotFoundError, match=r"paper-8 is an environment preset: a training config names an "
+                                                r"algorithm too, e\.g\. configs/mappo-paper-8\.yaml"):
+        find_config("paper-8.yaml", "training")
     with pytest.raises(FileNotFoundError) as e:
         find_config("zzz.yaml")
     assert "did you mean" not in str(e.value)

@@ -59,7 +59,7 @@ def command_line(a: argparse.Namespace) -> str:
 def main(argv=None) -> None:
     a = build_parser().parse_args(argv)
     try:
-        exp = load_experiment(find_config(a.config), sets=a.set)
+        exp = load_experiment(find_config(a.config, "experiment"), sets=a.set)
         presets = [p for p in a.presets.split(",") if p] if a.presets else None
         out, doc = Path(a.out), Path(a.doc)
         run_study(exp, out, presets, extend=a.extend)

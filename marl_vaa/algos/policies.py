@@ -387,10 +387,13 @@ class ParallelActor:
     def __init__(self, policy, env):
         from pettingzoo import AECEnv
 
-        if isinstance(env, AECEnv) or not hasattr(env, "core") or not hasattr(env, "possible_agents"):
-            raise ValueError(f"ParallelActor needs this project's PettingZoo parallel env (marl_vaa.parallel_env(...)),"
-                             f" got {type(env).__name__}; the AEC env marl_vaa.env(...) is stepped one agent at a "
-                             "time: use marl_vaa.parallel_env with the same settings")
+        if isinstance(env, AECEnv):
+            raise ValueError(f"ParallelActor needs this project's PettingZoo parallel env, got the AEC env "
+                             f"{type(env).__name__}, which is stepped one agent at a time: use "
+                             "marl_vaa.parallel_env(...) with the same settings")
+        if not all(hasattr(env, k) for k in ("core", "config", "possible_agents", "state")):
+            raise ValueError(f"ParallelActor needs this project's PettingZoo parallel env (marl_vaa.parallel_env(...), "
+                             f"with its .core, .config, .possible_agents and .state()), got {type(env).__name__}")
         if getattr(env.config, "action_mode", "continuous") != "continuous":
             raise ValueError(f"ParallelActor needs an env in the continuous action mode (weights), got action_mode "
                              f"{env.config.action_mode!r}; allowed: continuous")
@@ -412,8 +415,8 @@ class ParallelActor:
         agents, core = self.env.possible_agents, self.env.core
         missing = [a for a in agents if a not in observations]
         if missing:
-            raise ValueError(f"observations lack agent(s) {missing}; the episode is over (call env.reset() and "
-                             "actor.reset()) or the dict is not the env's")
+            raise ValueError(f"observations lack agent(s) {missing}; the episode is over (call env.reset()) or the "
+                             "dict is not the env's")
         if int(core.steps[0]) == 0:  # the episode's first step (env.reset() was called): its memory starts again
             self.reset()
         obs = torch.as_tensor(np.stack([observations[a] for a in agents]), device=core.device).unsqueeze(0)

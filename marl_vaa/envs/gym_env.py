@@ -12,7 +12,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from ..config import EnvConfig, load_env_config
+from ..config import EnvConfig, check_seed, load_env_config
 from ..core import SwarmCore
 from .actions import vector_action
 from .info import metrics_info
@@ -46,6 +46,7 @@ class VAACentralisedEnv(gym.Env):
     @scoped_threads
     def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
         """New episode; returns (state, info)."""
+        check_seed(seed)  # (Gymnasium's own check raises its own error type)
         super().reset(seed=seed)
         if seed is None and not hasattr(self, "_seeded"):
             seed = int(self.np_random.integers(0, 2**31 - 1))

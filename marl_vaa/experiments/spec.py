@@ -537,7 +537,7 @@ def load_experiment(path: Optional[str | Path] = None, sets: Optional[list[str]]
         if path is None:
             raise ValueError("an experiment config is required (--config configs/experiments/<name>.yaml)")
         try:
-            data = read_yaml_mapping(find_config(path), what="experiment config")
+            data = read_yaml_mapping(find_config(path, "experiment"), what="experiment config")
         except FileNotFoundError as e:
             raise ValueError(str(e)) from None
     if not isinstance(data, dict):
