@@ -105,6 +105,7 @@ from ..config import FIELD_NAMES, EnvConfig, load_env_config, preset_names
 from ..evaluate import EVAL_SEED
 from ..motion import MOTION_MODELS
 from ..physics import RefinedSampler
+from ..train import SB3_MAX_SEED as SEED_MAX
 from ..train import ALGOS, TrainConfig, apply_sets, literal_run_dir, load_train_config, read_config_dir
 from ..wind import WIND_MODELS
 from ..resources import find_config
@@ -190,9 +191,10 @@ def _mapping(where: str, value, allowed_keys=None) -> dict:
     return dict(value)
 
 
-def _int(where: str, value, lo: int) -> int:
-    if not isinstance(value, int) or isinstance(value, bool) or value < lo:
-        raise ValueError(f"{where} must be an integer >= {lo}, got {value!r}")
+def _int(where: str, value, lo: int, hi: Optional[int] = None) -> int:
+    if not isinstance(value, int) or isinstance(value, bool) or value < lo or (hi is not None and value > hi):
+        allowed = f">= {lo}" if hi is None else f"in [{lo}, {hi}]"
+        raise ValueError(f"{where} must be an integer {allowed}, got {value!r}")
     return value
 
 
@@ -558,7 +560,7 @@ def _validate(data: dict) -> Experiment:
     presets = _list("presets", data["presets"], preset_names())
     seeds = _list("seeds", data["seeds"])
     for s in seeds:
-        _int("seeds[]", s, 0)
+        _int("seeds[]", s, 0, SEED_MAX)  # (an experiment's seeds also seed its SB3 runs)
     threads = _int("torch_threads", data.get("torch_threads", 1), 1)
     base_configs = Path(data.get("base_configs") or _default_base_configs())
     variants = _variants(data.get("variants"), presets, seeds, base_configs)
