@@ -15,7 +15,7 @@ from typing import Any, Optional
 import torch
 import yaml
 
-__all__ = ["atomic_write_bytes", "atomic_write_text", "atomic_torch_save", "torch_load", "DamagedFileError",
+__all__ = ["run_folder", "atomic_write_bytes", "atomic_write_text", "atomic_torch_save", "torch_load", "DamagedFileError",
            "load_torch_file", "write_checkpoint", "read_checkpoint", "write_yaml", "write_json", "write_csv",
            "read_progress", "code_version", "note_code_version", "rng_state", "restore_rng_state", "RUN_ARTEFACTS",
            "check_folder", "run_meta"]
@@ -54,6 +54,15 @@ def atomic_write_bytes(path: str | Path, data: bytes, keep_previous: Optional[st
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+
+
+def run_folder(path: str | Path) -> Optional[Path]:
+    """The run directory ``path`` names: itself if it is one (it holds a config.yaml), its folder if it is that
+    run's own policy.pt; None otherwise (a policy file elsewhere, a policy name)."""
+    p = Path(path)
+    if p.is_dir():
+        return p if (p / "config.yaml").is_file() else None
+    return p.parent if p.name == "policy.pt" and p.is_file() and (p.parent / "config.yaml").is_file() else None
 
 
 def run_meta(run_dir: str | Path) -> dict:

@@ -29,7 +29,7 @@ import torch
 from .config import MAX_SEED, EnvConfig, load_env_config, preset_names
 from .resources import find_config
 from .physics import FibonacciSampler, RefinedSampler, max_sidelobe_level
-from .artifacts import check_folder, write_csv, write_json
+from .artifacts import check_folder, run_folder, write_csv, write_json
 from .algos.policies import check_policy_fits, policy_dims  # noqa: F401  (re-exported)
 from .physics.beam import MIN_GAP_DB, SILENT_FRACTION, off_fraction, recovery_fraction  # noqa: F401  (the project's one definition)
 from .yaml_input import parse_sets
@@ -264,8 +264,7 @@ def policy_source(spec: str) -> str:
     p = Path(spec)
     if not p.exists():
         return str(spec)
-    p = p.resolve()
-    return str(p.parent) if p.name == "policy.pt" and (p.parent / "config.yaml").is_file() else str(p)
+    return str((run_folder(p) or p).resolve())
 
 
 def other_evaluation(out: Path, policy: str, cfg: EnvConfig, episodes: int, seed: int,
@@ -351,9 +350,8 @@ def default_out(policy: str) -> Path:
     p = Path(policy)
     if p.is_dir():
         return p / "eval"
-    if p.is_file() and p.name == "policy.pt" and (p.parent / "config.yaml").is_file():
-        return p.parent / "eval"
-    return Path("out/eval") / p.stem
+    run = run_folder(p)
+    return run / "eval" if run is not None else Path("out/eval") / p.stem
 
 
 def main(argv=None) -> None:
