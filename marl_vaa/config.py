@@ -251,16 +251,24 @@ def check_device(device, available: bool = False) -> None:
 
 
 MAX_SEED = 2**63 - 1  #: the largest seed accepted: a signed 64-bit integer (numpy's int64, torch's int64 tensors)
+SB3_MAX_SEED = 2**32 - 1  #: the largest seed of an SB3 run: SB3 seeds numpy's legacy generator (below 2**32)
 
 
-def check_seed(seed, what: str = "seed") -> None:
-    """Raise ValueError naming ``what`` unless ``seed`` is None or an integer in [0, 2**63 - 1]."""
+def _bound_text(top: int) -> str:
+    """``top`` as written in a message: 2**k - 1 where it is one, else the number."""
+    k = (top + 1).bit_length() - 1
+    return f"2**{k} - 1" if top + 1 == 1 << k and k > 8 else str(top)
+
+
+def check_seed(seed, what: str = "seed", top: int = MAX_SEED, none_ok: bool = True) -> None:
+    """Raise ValueError naming ``what`` unless ``seed`` is an integer in [0, ``top``] (or None, where ``none_ok``)."""
     import numbers
 
-    if seed is None:
+    if seed is None and none_ok:
         return
-    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or not 0 <= int(seed) <= MAX_SEED:
-        raise ValueError(f"{what} must be an integer in [0, 2**63 - 1] or None, got {seed!r}")
+    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or not 0 <= int(seed) <= top:
+        allowed = f"an integer in [0, {_bound_text(top)}]" + (" or None" if none_ok else "")
+        raise ValueError(f"{what} must be {allowed}, got {seed!r}")
 
 
 def _choice(name: str, value: Any, allowed) -> None:

@@ -26,7 +26,7 @@ from typing import Optional, Sequence
 import numpy as np
 import torch
 
-from .config import MAX_SEED, EnvConfig, load_env_config, preset_names
+from .config import EnvConfig, check_seed, load_env_config, preset_names
 from .resources import find_config
 from .physics import FibonacciSampler, RefinedSampler, max_sidelobe_level
 from .artifacts import check_folder, run_folder, write_csv, write_json
@@ -383,8 +383,10 @@ def main(argv=None) -> None:
     a = p.parse_args(argv)
     if a.episodes < 1:
         raise SystemExit("marl-vaa evaluate: --episodes must be >= 1")
-    if not 0 <= a.seed <= MAX_SEED:
-        raise SystemExit(f"marl-vaa evaluate: --seed must be an integer in [0, {MAX_SEED}], got {a.seed}")
+    try:
+        check_seed(a.seed, "--seed", none_ok=False)
+    except ValueError as e:
+        raise SystemExit(f"marl-vaa evaluate: {e}") from None
     out = a.out if a.out is not None else default_out(a.policy)
     try:
         out = check_folder(out, "--out")

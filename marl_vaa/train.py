@@ -39,7 +39,7 @@ from .algos.ppo import PPOConfig
 from .algos.registry import ALGOS, MODEL_BASED_ALGOS, RECURRENT_ALGOS, SB3_ALGOS
 from .artifacts import (RUN_ARTEFACTS, check_folder, run_meta, note_code_version, read_checkpoint, write_checkpoint,
                         read_progress, write_csv, write_yaml)
-from .config import MAX_SEED, EnvConfig, load_env_config
+from .config import MAX_SEED, SB3_MAX_SEED, EnvConfig, check_seed, load_env_config
 from .physics.beam import OFF_WEIGHT, SILENT_FRACTION
 from .resources import CONFIGS, bundled_path, find_config
 from .yaml_input import apply_sets, read_yaml_mapping
@@ -81,10 +81,10 @@ class TrainConfig:
         """Check every field and parse ``env`` and ``train``; ValueError names the bad field and what is allowed."""
         if not isinstance(self.algo, str) or self.algo not in ALGOS:
             raise ValueError(f"unknown algorithm {self.algo!r}; allowed: {', '.join(ALGOS)}")
-        top = SB3_MAX_SEED if self.algo in SB3_ALGOS else MAX_SEED  # SB3 seeds numpy's legacy generator
-        if not isinstance(self.seed, int) or isinstance(self.seed, bool) or not 0 <= self.seed <= top:
-            raise ValueError(f"seed must be an integer in [0, {top}]{' (SB3)' if top == SB3_MAX_SEED else ''}, "
-                             f"got {self.seed!r}")
+        if self.algo in SB3_ALGOS:
+            check_seed(self.seed, f"seed of an SB3 run ({self.algo})", SB3_MAX_SEED, none_ok=False)
+        else:
+            check_seed(self.seed, "seed", MAX_SEED, none_ok=False)
         if not isinstance(self.checkpoint_every, int) or isinstance(self.checkpoint_every, bool) or self.checkpoint_every < 1:
             raise ValueError(f"checkpoint_every must be an integer >= 1 (updates), got {self.checkpoint_every!r}")
         if self.torch_threads is not None and (not isinstance(self.torch_threads, int) or
@@ -224,8 +224,6 @@ STOP_MESSAGES = {"env_steps": "env-step budget reached", "wall_time": "wall-time
 class RunDirError(ValueError):
     """A run directory that cannot be used as asked (it holds another run, or its checkpoint does not fit)."""
 
-
-SB3_MAX_SEED = 2**32 - 1  #: SB3 seeds numpy's legacy generator, which takes seeds below 2**32
 
 def literal_run_dir(path: str | Path) -> str:
     """``path`` as a run_dir value that names exactly that folder (braces escaped, so no placeholder is filled

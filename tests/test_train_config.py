@@ -58,9 +58,9 @@ def test_broken_files_give_one_line(tmp_path, text, match):
     (["torch_threads=true"], r"torch_threads must be an integer >= 1"),
     (["run_dir=5"], r"run_dir must be a folder path \(a string\) or null.*got 5"),
     (["run_dir=[a]"], r"run_dir must be a folder path"),
-    (["seed=1.5"], r"seed must be an integer in \[0, 9223372036854775807\], got 1.5"),
-    (["algo=ppo", "seed=4294967296"], r"seed must be an integer in \[0, 4294967295\] \(SB3\), got 4294967296"),
-    (["seed=-1"], r"seed must be an integer in \[0, 9223372036854775807\], got -1"),
+    (["seed=1.5"], r"seed must be an integer in \[0, 2\*\*63 - 1\], got 1.5"),
+    (["algo=ppo", "seed=4294967296"], r"seed of an SB3 run \(ppo\) must be an integer in \[0, 2\*\*32 - 1\], got 4294967296"),
+    (["seed=-1"], r"seed must be an integer in \[0, 2\*\*63 - 1\], got -1"),
     (["checkpoint_every=true"], r"checkpoint_every must be an integer >= 1"),
     (["env=3"], r"env must be a mapping of settings, got 3"),
     (["env.agent_id=maybe"], r"agent_id must be true or false, got 'maybe'"),
@@ -232,7 +232,7 @@ def test_evaluate_takes_env_keys_as_in_a_training_config_and_names_a_run_policy_
     assert "--set gives wind_speed both as wind_speed and as env.wind_speed" in refuse(
         evaluate.main, base + ["--set", "env.wind_speed=3", "--set", "wind_speed=5"])
     assert "--set train...: a training setting, not the scenario's" in refuse(evaluate.main, base + ["--set", "train.lr=3"])
-    assert "--seed must be an integer in [0, 9223372036854775807], got -1" in refuse(evaluate.main, base + ["--seed", "-1"])
+    assert "--seed must be an integer in [0, 2**63 - 1], got -1" in refuse(evaluate.main, base + ["--seed", "-1"])
 
 
 def test_evaluate_retarget_runs_a_mappo_policy_on_another_swarm_size(tmp_path, monkeypatch, refuse, capsys, tiny_train):

@@ -101,11 +101,10 @@ from typing import Optional
 
 
 from ..algos.policies import POLICY_NAMES
-from ..config import FIELD_NAMES, EnvConfig, load_env_config, preset_names
+from ..config import FIELD_NAMES, SB3_MAX_SEED, EnvConfig, check_seed, load_env_config, preset_names
 from ..evaluate import EVAL_SEED
 from ..motion import MOTION_MODELS
 from ..physics import RefinedSampler
-from ..train import SB3_MAX_SEED as SEED_MAX
 from ..train import ALGOS, TrainConfig, apply_sets, literal_run_dir, load_train_config, read_config_dir
 from ..wind import WIND_MODELS
 from ..resources import find_config
@@ -560,7 +559,7 @@ def _validate(data: dict) -> Experiment:
     presets = _list("presets", data["presets"], preset_names())
     seeds = _list("seeds", data["seeds"])
     for s in seeds:
-        _int("seeds[]", s, 0, SEED_MAX)  # (an experiment's seeds also seed its SB3 runs)
+        check_seed(s, "seeds[]", SB3_MAX_SEED, none_ok=False)  # (an experiment's seeds also seed its SB3 runs)
     threads = _int("torch_threads", data.get("torch_threads", 1), 1)
     base_configs = Path(data.get("base_configs") or _default_base_configs())
     variants = _variants(data.get("variants"), presets, seeds, base_configs)
