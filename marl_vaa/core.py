@@ -27,7 +27,7 @@ from .config import EnvConfig, check_device, check_seed
 from .estimation import DEFAULT_ACCEL_PSD, SwarmTracker, expected_phasor
 from .motion import deploy_swarm, make_motion, separation_violations
 from .physics import mainlobe_radius, make_sampler, steering_phases
-from .physics.array import wavenumber
+from .physics.array import hold_phase_errors, hold_phasor, wavenumber
 from .physics.beam import D_FLOOR, Beam, BeamMeter, BeamTerms, bs_direction, hold_mean, oracle_weights, sidelobe_points
 from .physics.consensus import average_consensus, comm_graph, is_connected, metropolis_weights
 from .physics.noise import gauss_markov_step
@@ -132,6 +132,10 @@ class SwarmCore:
         self.metrics: Optional[BeamMetrics] = None
         self._warned_disconnected = False
         self._sidelobe_terms = None  # the SidelobeTerms of the current positions, if the last step computed it
+        #: set True by a trainer that learns each UAV's true phasor over the hold as an auxiliary target: each step
+        #: then records it in ``hold_phasor`` [B, N, 2] (Re, Im; rotated by the swarm's phase with shared: phasor)
+        self.record_hold_phasor = False
+        self.hold_phasor: Optional[torch.Tensor] = None
         # observe_filter: each UAV's filters over its estimates, and the features they give (updated with them)
         self.tracker = SwarmTracker(*self.tracker_params()) if cfg.observe_filter else None
         self._filter_features = z(self.B, self.N, len(FILTER_FEATURES))
@@ -363,6 +367,9 @@ class SwarmCore:
         self._track(None)
         reward = beam_reward(self.config, m.D_lin, m.M_lin) - penalty
         self.agent_rewards = self._agent_rewards(reward, start, path)
+        if self.record_hold_phasor:
+            delta = hold_phase_errors(self._scoring_points(start, path), self.phases, self.bs, self.config.wavelength)
+            self.hold_phasor = hold_phasor(delta, self.hold_point_weights(), rotate=self.config.shared == "phasor")
         truncated = self.steps >= self.config.max_cycles
         return reward, truncated
 
@@ -375,10 +382,17 @@ class SwarmCore:
         cfg = self.config
         if cfg.agent_reward == "shared":
             return reward.unsqueeze(-1).expand(self.B, self.N)
-        points = {"decision": start.unsqueeze(1), "end": path[:, -1:]}.get(cfg.beam_timing)
-        points = torch.cat([start.unsqueeze(1), path], 1) if points is None else points  # interval: t, then the hold
+        points = self._scoring_points(start, path)
         d_out = hold_mean(self.meter.hold_leave_one_out(points, self.phases, self.weights).transpose(1, 2))
         return reward.unsqueeze(-1) - 10 * torch.log10(d_out)
+
+    def _scoring_points(self, start: torch.Tensor, path: torch.Tensor) -> torch.Tensor:
+        """True positions (m) [B, K, N, 3] where the step just taken scored the beam (``beam_timing``): the
+        decision instant ``start`` [B, N, 3], the end of the hold, or the instant and the hold ``path`` [B, K, N, 3]."""
+        timing = self.config.beam_timing
+        if timing == "decision":
+            return start.unsqueeze(1)
+        return path[:, -1:] if timing == "end" else torch.cat([start.unsqueeze(1), path], 1)
 
     def _fly_hold(self, wind, motion, generator) -> tuple[torch.Tensor, torch.Tensor]:
         """Fly the hold interval from the current state with the given wind, motion and generator:

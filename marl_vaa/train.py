@@ -413,7 +413,7 @@ def train_recurrent(tc: TrainConfig, run_dir: Path, resume: bool = False, progre
                         if k in st})
             row.update({k[5:]: st[k] for k in ("loss/entropy", "loss/approx_kl", "loss/explained_variance",
                                                "loss/action_std", "loss/model_reward", "loss/grad_norm",
-                                               "loss/weight_std") if k in st})
+                                               "loss/weight_std", "loss/aux_loss", "loss/aux_r2") if k in st})
             snap = _snapshot(trainer, tc, rows + [row], elapsed)  # the commit point of this update
             rows = list(snap.rows)
             if "episodic_return" in st:

@@ -22,7 +22,9 @@ the actor's own row: the UAV's local observation for mappo, its state row for ``
 ``wind_input: zeros`` zeroes the shared wind estimate in the actor's input (an ablation of the wind
 information; the critic still sees it). ``obs_norm: true`` standardises every input feature of actor
 and critic by its running mean and standard deviation (:class:`InputNorm`; e.g. the velocity estimates,
-~0.1 m/s rms, otherwise enter ~5x smaller than the other features).
+~0.1 m/s rms, otherwise enter ~5x smaller than the other features). ``aux_phasor: true`` adds a linear
+head on the actor's features (its LSTM output) that training fits to each UAV's true phasor over the
+coming hold (an auxiliary regression with a privileged target, :mod:`.ppo`); acting never reads it.
 
 Layouts used (:mod:`marl_vaa.core`): a local observation row is ``[per-UAV features (P) | wind
 estimate (3) | agent id (N, optional)]``; the global state is ``[N x P per-UAV features | wind
@@ -198,13 +200,18 @@ class RecurrentNet(nn.Module):
         The hidden state is zeroed *before* processing step t when an episode starts at t.
         Returns (out [T, M, out], new hc).
         """
+        z, hc = self.trunk(x, hc, starts)
+        return self.head(z), hc
+
+    def trunk(self, x: torch.Tensor, hc: tuple, starts: torch.Tensor):
+        """:meth:`forward` up to the head: (features [T, M, hidden], new hc)."""
         x = x if self.norm is None else self.norm(x)
         if self.window:
             w, h = self._windows(x, hc[0], starts)
-            return self.head(self.mlp(self.encoder(w))), (h, hc[1])
+            return self.mlp(self.encoder(w)), (h, hc[1])
         z = self.encoder(x)
         if not self.recurrent:
-            return self.head(self.mlp(z)), hc
+            return self.mlp(z), hc
         h, c = hc
         T = x.shape[0]
         # one LSTM call per stretch of steps in which no row starts an episode (exactly the per-step
@@ -215,7 +222,7 @@ class RecurrentNet(nn.Module):
             keep = (1.0 - starts[a]).view(1, -1, 1)
             y, (h, c) = self.lstm(z[a:b], (h * keep, c * keep))
             outs.append(y)
-        return self.head(outs[0] if len(outs) == 1 else torch.cat(outs, 0)), (h, c)
+        return (outs[0] if len(outs) == 1 else torch.cat(outs, 0)), (h, c)
 
 
 def beta_params(out: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -289,7 +296,7 @@ class ActorCritic(nn.Module):
     def __init__(self, wiring: str, n_agents: int, obs_dim: Optional[int], state_dim: int, hidden: int,
                  actor: str = "flat", critic: str = "centralised", recurrent: bool = True, pool: str = "mean",
                  wind_input: str = "observed", per_uav_dim: Optional[int] = None, obs_norm: bool = False,
-                 window: int = 0, action_margin: float = 0.0):
+                 window: int = 0, action_margin: float = 0.0, aux_phasor: bool = False):
         super().__init__()
         self.wiring, self.n_agents, self.obs_dim, self.state_dim = wiring, n_agents, obs_dim, state_dim
         check_action_margin(action_margin)
@@ -318,6 +325,12 @@ class ActorCritic(nn.Module):
             self.critic_rows, critic_in = 1, state_dim
         self.critic = RecurrentNet(critic_in, 1, hidden, head_std=1.0, recurrent=recurrent, input_norm=obs_norm,
                                    window=window)
+        if aux_phasor and self.rows != n_agents:
+            raise ValueError("aux_phasor predicts one phasor per UAV from that UAV's actor row: allowed: wiring mappo, "
+                             "or ppo_la with actor: shared")
+        #: training only: a linear head on the actor's features predicting (Re, Im) of the UAV's true phasor over
+        #: the coming hold (an auxiliary target; acting never uses it)
+        self.aux_head = _layer(hidden, 2, 1.0) if aux_phasor else None
 
     def ctor_args(self) -> dict:
         """The constructor arguments (what a policy file stores to rebuild this network)."""
@@ -325,7 +338,7 @@ class ActorCritic(nn.Module):
                 "hidden": self.actor.hidden, "actor": self.actor_kind, "critic": self.critic_kind,
                 "recurrent": self.actor.recurrent, "pool": self.pool, "wind_input": self.wind_input,
                 "per_uav_dim": self.per_uav_dim, "obs_norm": self.obs_norm, "window": self.actor.window,
-                "action_margin": self.action_margin}
+                "action_margin": self.action_margin, "aux_phasor": self.aux_head is not None}
 
     def update_input_norms(self, actor_in: torch.Tensor, critic_in: torch.Tensor) -> None:
         """With ``obs_norm``: merge a rollout's actor and critic inputs into their running statistics."""

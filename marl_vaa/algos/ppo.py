@@ -11,7 +11,12 @@ Wirings (the networks are in :mod:`.networks`):
 Ablation switches (``PPOConfig``): ``recurrent: false`` (an MLP of the same width instead of the
 LSTMs), ``critic: local`` (IPPO: a value per UAV over its own row, C = N critic rows, one advantage
 per UAV), ``wind_input: zeros`` (no shared wind estimate in the actor's input), ``obs_norm: true``
-(inputs standardised by running per-feature statistics, updated after each learning phase).
+(inputs standardised by running per-feature statistics, updated after each learning phase),
+``aux_phasor`` > 0 (an auxiliary loss: a head on the actor's features regresses each UAV's true phasor
+over the hold the action is scored on, sum_k a_k exp(j delta_ik) as (Re, Im), rotated by the swarm's
+phase with ``shared: phasor``: a target only the simulator knows, used in training only, as the
+centralised critic is; its conditional mean given the UAV's history is what a filter of the noisy
+estimates computes, and max(0, Re) of the target is the clairvoyant weight, docs/policies.md).
 
 Every PPO detail is here: rollout storage [T, B, R, ...]; Beta policy (weights live in [0, 1]
 with no clipping bias); hidden states reset with the done flag from *before* each step;
@@ -89,6 +94,9 @@ class PPOConfig:
     pool: str = "mean"  #: swarm summary of the shared actor: "mean" or "attention"
     wind_input: str = "observed"  #: the shared wind estimate in the actor's input: "observed" or "zeros"
     obs_norm: bool = False  #: standardise actor and critic inputs by running per-feature statistics
+    #: weight of the auxiliary loss: the actor's features regress each UAV's true phasor over the hold (mean
+    #: squared error of (Re, Im)); 0: no auxiliary head. Needs one actor row per UAV (mappo, ppo_la actor: shared)
+    aux_phasor: float = 0.0
     #: M's weight w in the training reward as [[env_steps, w], ...]: piecewise linear in env steps, constant before
     #: the first and after the last point (e.g. [[100000, 1.0], [200000, 0.0]]: shaped by M, then D alone);
     #: null: the env's ``sidelobe_weight`` throughout. Evaluation always scores w = 1.
@@ -137,7 +145,9 @@ class PPOConfig:
                 raise ValueError(f"{k} must be a finite number > 0, got {v!r}")
         if self.lr > 1.0:
             raise ValueError(f"lr must be in (0, 1], got {self.lr!r}")
-        for k in ("value_clip", "vf_coef", "ent_coef"):
+        if self.aux_phasor and self.wiring == "ppo_la" and self.actor == "flat":
+            raise ValueError("aux_phasor needs one actor row per UAV: allowed: mappo, or ppo_la with actor: shared")
+        for k in ("value_clip", "vf_coef", "ent_coef", "aux_phasor"):
             v = getattr(self, k)
             if not (isinstance(v, (int, float)) and v >= 0 and math.isfinite(v)):
                 raise ValueError(f"{k} must be a finite number >= 0, got {v!r}")
@@ -234,7 +244,8 @@ class RecurrentPPO:
                                critic=cfg.critic, recurrent=cfg.recurrent, pool=cfg.pool, wind_input=cfg.wind_input,
                                per_uav_dim=per_uav_dim(env.core.feature_names()),
                                obs_norm=cfg.obs_norm, window=cfg.window,
-                               action_margin=cfg.action_margin).to(self.device)
+                               action_margin=cfg.action_margin, aux_phasor=cfg.aux_phasor > 0).to(self.device)
+        env.core.record_hold_phasor = cfg.aux_phasor > 0  # the auxiliary target, recorded by every step
         self.per_uav_reward = env.core.config.agent_reward == "difference"  # learn each UAV's own reward
         if self.per_uav_reward and self.net.critic_rows != env.n_agents:
             raise ValueError(f"agent_reward: difference gives each UAV its own reward, which needs one value per UAV: "
@@ -275,6 +286,8 @@ class RecurrentPPO:
             "critic_h": torch.zeros(K, 1, B * C, net.critic.state_size, device=dev),
             "critic_c": torch.zeros(K, 1, B * C, net.critic.state_size, device=dev),
         }
+        if net.aux_head is not None:  # aux_phasor: each UAV's true phasor over the hold its action is scored on
+            s["aux_target"] = torch.zeros(T, B, R, 2, device=dev)
         stats = {"D_dB": [], "M_dB": [], "static_D_dB": [], "oracle_D_dB": [], "oracle_static_D_dB": [],
                  "oracle_policy_D_dB": [], "episode_returns": [], "swarm_reward": [], "off_fraction": []}
         for t in range(T):
@@ -295,6 +308,8 @@ class RecurrentPPO:
             if t % cfg.oracle_every == 0:
                 oracle_db = env.core.oracle_D_dB()
             obs, state, reward, term, trunc, info = env.step(net.to_weights(action))
+            if net.aux_head is not None:
+                s["aux_target"][t] = env.core.hold_phasor.to(dev).float()
             if t % cfg.oracle_every == 0:
                 stats["oracle_D_dB"].append(oracle_db.mean())
                 stats["oracle_policy_D_dB"].append(info["D_dB"].mean())
@@ -374,6 +389,11 @@ class RecurrentPPO:
         n_chunks = K * B
         mb = n_chunks // cfg.minibatches
         log = {"policy_loss": [], "value_loss": [], "entropy": [], "approx_kl": [], "clipfrac": [], "action_std": []}
+        aux = net.aux_head is not None
+        if aux:
+            c_aux = chunks(s["aux_target"])  # [L, K*B, R, 2]
+            aux_var = float(s["aux_target"].var(dim=(0, 1, 2)).sum().clamp_min(1e-12))  # of the targets, (Re, Im)
+            log.update({"aux_loss": [], "aux_r2": []})
         for epoch in range(cfg.epochs):
             perm = torch.randperm(n_chunks, device=self.device)
             for start in range(0, mb * cfg.minibatches, mb):
@@ -383,7 +403,8 @@ class RecurrentPPO:
                 else:  # one minibatch is the whole batch: its order changes nothing, so no gathers (copies)
                     idx = ridx = cidx = slice(None)
                 x = c_actor_in[:, idx].reshape(L, mb * R, -1)
-                out, _ = net.actor(x, (a_h[:, ridx], a_c[:, ridx]), c_starts[:, idx].repeat_interleave(R, dim=1))
+                feats, _ = net.actor.trunk(x, (a_h[:, ridx], a_c[:, ridx]), c_starts[:, idx].repeat_interleave(R, dim=1))
+                out = net.actor.head(feats)
                 alpha, beta = beta_params(out.view(L, mb, R, 2 * A))
                 logp, entropy = beta_log_prob_entropy(alpha, beta, c_actions[:, idx])
                 logp, entropy = logp.sum(-1), entropy.sum(-1)  # [L, mb, R]
@@ -399,6 +420,9 @@ class RecurrentPPO:
                 v_loss = torch.max(huber(v - tgt), huber(v_clip - tgt)).mean() if cfg.value_clip > 0 else huber(v - tgt).mean()
                 ent = entropy.mean()
                 loss = pg + cfg.vf_coef * v_loss - cfg.ent_coef * ent
+                if aux:  # squared error summed over (Re, Im), averaged over steps and UAVs
+                    aux_loss = (net.aux_head(feats).view(L, mb, R, 2) - c_aux[:, idx]).pow(2).sum(-1).mean()
+                    loss = loss + cfg.aux_phasor * aux_loss
                 self.opt.zero_grad()
                 loss.backward()
                 nn.utils.clip_grad_norm_(net.parameters(), cfg.max_grad_norm, foreach=True)
@@ -412,6 +436,9 @@ class RecurrentPPO:
                     log["approx_kl"].append(kl)
                     log["clipfrac"].append(((ratio - 1).abs() > cfg.clip_coef).float().mean())
                     log["action_std"].append(beta_std(alpha, beta).mean())  # mean per-weight Beta std
+                    if aux:  # the head's fit: 1 - its squared error / the targets' variance
+                        log["aux_loss"].append(aux_loss.detach())
+                        log["aux_r2"].append(1.0 - aux_loss.detach() / aux_var)
         if cfg.lr_schedule == "kl_adaptive":
             # KL between the rollout policy and the updated one over the whole batch (one more actor pass)
             with torch.no_grad():

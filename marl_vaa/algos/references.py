@@ -24,21 +24,12 @@ from typing import Optional
 
 import torch
 
+from ..physics.array import hold_phase_errors
 from .policies import Policy
 from .rules import hold_point_weights
 
 __all__ = ["hold_phase_errors", "local_ceiling_weights", "consensus_ceiling_weights", "interval_optimum",
            "ClairvoyantLocalPolicy", "ClairvoyantConsensusPolicy", "ClairvoyantPolicy", "REFERENCE_POLICIES"]
-
-
-def hold_phase_errors(path: torch.Tensor, phases: torch.Tensor, bs: torch.Tensor, wavelength: float) -> torch.Tensor:
-    """True delta_ik (rad) [B, K, N] at positions ``path`` [B, K, N, 3] (m), calibrated ``phases`` [B, N] rad,
-    phase centre the centroid at each point, BS at ``bs`` [3] (m)."""
-    c = path.mean(-2)
-    d = bs - c
-    u0 = d / d.norm(dim=-1, keepdim=True)
-    k = 2 * math.pi / wavelength
-    return phases.unsqueeze(1) + k * torch.einsum("bknc,bkc->bkn", path - c.unsqueeze(-2), u0)
 
 
 def _point_mean(x: torch.Tensor, a: Optional[torch.Tensor]) -> torch.Tensor:

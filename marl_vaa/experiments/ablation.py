@@ -77,6 +77,14 @@ VARIANTS: dict[str, Variant] = {v.name: v for v in (
                                              "train.sidelobe_weight_schedule=[[100000, 1.0], [200000, 0.0]]"),
             "filtering and sharing: mappo-phasor-anneal given the filtered expected phasor (kalman_consensus_rule's "
             "input)"),
+    Variant("mappo-aux", "mappo", ("train.aux_phasor=0.5",
+                                   "train.sidelobe_weight_schedule=[[100000, 1.0], [200000, 0.0]]"),
+            "filtering, learnt: mappo-anneal with an auxiliary loss (weight 0.5) fitting the actor's features to each "
+            "UAV's true phasor over the hold (a training-only target)"),
+    Variant("mappo-phasor-aux", "mappo", ("env.shared=phasor", "train.aux_phasor=0.5",
+                                          "train.sidelobe_weight_schedule=[[100000, 1.0], [200000, 0.0]]"),
+            "filtering, learnt, and sharing: mappo-phasor-anneal with the auxiliary loss (the phasor rotated by the "
+            "swarm's phase)"),
     Variant("beamgrad", "beamgrad", (), "model-based: MAPPO's actor trained by the beam model's gradient"),
     Variant("beamgrad-phasor", "beamgrad", ("env.shared=phasor",), "model-based, with the swarm's mean phasor shared"),
     Variant("beamgrad-d", "beamgrad", ("env.sidelobe_weight=0.0",), "model-based, trained on D alone"),

@@ -19,6 +19,8 @@ __all__ = [
     "array_factor",
     "steering_phases",
     "phase_errors",
+    "hold_phase_errors",
+    "hold_phasor",
     "coupling_matrix",
     "pair_distances",
     "sinc_kd",
@@ -93,6 +95,30 @@ def phase_errors(positions, phases, direction, wavelength: float, reference=None
     rel = positions if reference is None else positions - as_tensor(reference, like=positions).unsqueeze(-2)
     delta = phases + k * torch.einsum("...nc,...c->...n", rel, u0)
     return torch.remainder(delta + math.pi, 2 * math.pi) - math.pi
+
+
+def hold_phase_errors(path: torch.Tensor, phases: torch.Tensor, bs: torch.Tensor, wavelength: float) -> torch.Tensor:
+    """True delta_ik (rad, not wrapped) [B, K, N] at positions ``path`` [B, K, N, 3] (m), calibrated ``phases``
+    [B, N] rad, phase centre the centroid at each point, BS at ``bs`` [3] (m)."""
+    c = path.mean(-2)
+    d = bs - c
+    u0 = d / d.norm(dim=-1, keepdim=True)
+    return phases.unsqueeze(1) + wavenumber(wavelength) * torch.einsum("bknc,bkc->bkn", path - c.unsqueeze(-2), u0)
+
+
+def hold_phasor(delta: torch.Tensor, a: torch.Tensor, rotate: bool = False) -> torch.Tensor:
+    """Each element's phasor over a hold, z_i = sum_k a_k exp(j delta_ik), as (Re, Im) [B, N, 2]: ``delta``
+    [B, K, N] rad, point weights ``a`` [K] (sum 1). ``rotate``: z_i exp(-j psi), psi = arg sum_i z_i (the
+    phase of the swarm's mean phasor over the hold). max(0, Re) is the clairvoyant local (unrotated) or
+    consensus (rotated) weight (docs/policies.md)."""
+    a = a.to(delta.dtype)
+    re = torch.einsum("bkn,k->bn", torch.cos(delta), a)
+    im = torch.einsum("bkn,k->bn", torch.sin(delta), a)
+    if rotate:
+        psi = torch.atan2(im.sum(-1, keepdim=True), re.sum(-1, keepdim=True))
+        c, s = torch.cos(psi), torch.sin(psi)
+        re, im = re * c + im * s, im * c - re * s
+    return torch.stack([re, im], -1)
 
 
 @numpy_in_numpy_out

@@ -1,0 +1,111 @@
+"""The auxiliary phasor target of recurrent PPO (``train.aux_phasor``): the hold phasor the core records,
+the clairvoyant weights it gives, the head and loss that fit it, and policy files that carry the head."""
+
+import math
+
+import pytest
+import torch
+
+import marl_vaa
+from marl_vaa.algos.policies import load_policy, save_policy
+from marl_vaa.algos.ppo import PPOConfig, RecurrentPolicy, RecurrentPPO
+from marl_vaa.algos.references import (ClairvoyantConsensusPolicy, ClairvoyantLocalPolicy, consensus_ceiling_weights,
+                                       local_ceiling_weights)
+from marl_vaa.physics.array import hold_phasor
+
+FAST_ENV = dict(preset="realistic-8", info_oracle=False, sampler_params={"n_points": 256, "antipodal": True},
+                reward="db", beam_substeps=2, max_cycles=8)
+
+
+def test_hold_phasor_gives_the_clairvoyant_weights():
+    g = torch.Generator().manual_seed(0)
+    delta = torch.rand(3, 4, 6, generator=g, dtype=torch.float64) * 2 * math.pi
+    a = torch.tensor([0.125, 0.25, 0.375, 0.25], dtype=torch.float64)
+    z = hold_phasor(delta, a)
+    assert torch.allclose(z[..., 0].clamp_min(0), local_ceiling_weights(delta, a))
+    zr = hold_phasor(delta, a, rotate=True)
+    assert torch.allclose(zr[..., 0].clamp_min(0), consensus_ceiling_weights(delta, a))
+    assert torch.allclose(zr.pow(2).sum(-1), z.pow(2).sum(-1))  # a rotation keeps each magnitude
+    assert torch.allclose(zr[..., 1].sum(-1), torch.zeros(3, dtype=torch.float64), atol=1e-12)  # swarm phase 0
+
+
+@pytest.mark.parametrize("shared, ceiling", [("centroid", ClairvoyantLocalPolicy), ("phasor", ClairvoyantConsensusPolicy)])
+def test_core_records_the_phasor_of_the_hold_it_scored(shared, ceiling):
+    """max(0, Re) of what a step records is the clairvoyant weight computed before it from the peeked hold."""
+    env = marl_vaa.SwarmVectorEnv(num_envs=3, seed=1, shared=shared, **FAST_ENV)
+    obs, state, _ = env.reset(seed=1)
+    assert env.core.hold_phasor is None
+    env.step(torch.ones(3, env.n_agents))
+    assert env.core.hold_phasor is None  # recorded only when asked
+    env.core.record_hold_phasor = True
+    for _ in range(3):
+        w = ceiling().act(obs, state, env.core, torch.zeros(3))
+        obs, state, *_ = env.step(torch.rand(3, env.n_agents))
+        assert env.core.hold_phasor.shape == (3, env.n_agents, 2)
+        assert torch.allclose(env.core.hold_phasor[..., 0].clamp_min(0).to(w.dtype), w, atol=1e-5)
+
+
+def _ppo(aux=0.5, **kw):
+    env = marl_vaa.SwarmVectorEnv(num_envs=4, seed=0, **FAST_ENV)
+    cfg = PPOConfig(wiring="mappo", num_envs=4, rollout_steps=8, bptt_chunk=4, epochs=4, minibatches=2, lr=3e-3,
+                    total_env_steps=10_000, hidden=16, aux_phasor=aux, **kw)
+    return env, RecurrentPPO(env, cfg, seed=0)
+
+
+def test_aux_loss_is_logged_and_learnt():
+    env, ppo = _ppo()
+    stats = [ppo.update() for _ in range(12)]
+    assert all("loss/aux_loss" in s and "loss/aux_r2" in s for s in stats)
+    r2 = [s["loss/aux_r2"] for s in stats]  # the head's fit: 1 - squared error / the targets' variance
+    assert r2[0] < 0.1 and sum(r2[-4:]) / 4 > 0.25, r2
+    _, plain = _ppo(aux=0.0)
+    assert plain.net.aux_head is None and not plain.env.core.record_hold_phasor
+    assert "loss/aux_loss" not in plain.update()
+
+
+def test_policy_file_carries_the_aux_head(tmp_path):
+    env, ppo = _ppo()
+    ppo.update()
+    pol = load_policy(save_policy(ppo.net, tmp_path / "p.pt", meta={"obs_dim": env.obs_dim}))
+    assert pol.net.ctor_args()["aux_phasor"] is True
+    assert torch.equal(pol.net.aux_head.weight, ppo.net.aux_head.weight)
+    obs, state, _ = env.reset(seed=3)
+    ref = RecurrentPolicy(ppo.net)
+    for p in (pol, ref):
+        p.reset(4)
+    assert torch.equal(pol.act(obs, state, env.core, torch.ones(4)), ref.act(obs, state, env.core, torch.ones(4)))
+
+
+@pytest.mark.parametrize("kw, msg", [
+    (dict(wiring="ppo_la"), "aux_phasor needs one actor row per UAV: allowed: mappo, or ppo_la with actor: shared"),
+    (dict(aux_phasor=-1.0), "aux_phasor must be a finite number >= 0, got -1.0"),
+])
+def test_aux_phasor_refused_where_it_cannot_apply(kw, msg):
+    with pytest.raises(ValueError, match=msg):
+        PPOConfig(**{"aux_phasor": 0.5, **kw}).validate()
+
+
+def test_training_run_logs_the_fit_and_resumes_exactly(tmp_path):
+    """``train.aux_phasor`` in a training config: progress.csv gets aux_loss and aux_r2, and an interrupted run
+    resumed from its checkpoint ends with the same network (the aux head included) as the uninterrupted one."""
+    import copy
+
+    from conftest import TINY_TRAIN
+    from marl_vaa.runio import torch_load
+    from marl_vaa.train import load_train_config, train_recurrent
+
+    def cfg(name):
+        data = copy.deepcopy(TINY_TRAIN)
+        data["train"] = {**data.get("train", {}), "aux_phasor": 0.5}
+        return load_train_config(data={**data, "run_dir": str(tmp_path / name)})
+
+    train_recurrent(cfg("full"), tmp_path / "full", progress=False)
+    (tmp_path / "part").mkdir()
+    train_recurrent(cfg("part"), tmp_path / "part", progress=False, stop_after_updates=1)
+    train_recurrent(cfg("part"), tmp_path / "part", resume=True, progress=False)
+    a = torch_load(tmp_path / "full" / "checkpoints" / "latest.pt")["trainer"]["net"]
+    b = torch_load(tmp_path / "part" / "checkpoints" / "latest.pt")["trainer"]["net"]
+    assert any(k.startswith("aux_head.") for k in a)
+    assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+    header = (tmp_path / "full" / "progress.csv").read_text().splitlines()[0].split(",")
+    assert "aux_loss" in header and "aux_r2" in header
