@@ -79,6 +79,8 @@ def test_policy_file_carries_the_aux_head(tmp_path):
 @pytest.mark.parametrize("kw, msg", [
     (dict(wiring="ppo_la"), "aux_phasor needs one actor row per UAV: allowed: mappo, or ppo_la with actor: shared"),
     (dict(aux_phasor=-1.0), "aux_phasor must be a finite number >= 0, got -1.0"),
+    (dict(aux_phasor=True), "aux_phasor must be a finite number >= 0, got True"),  # (YAML's yes / true)
+    (dict(ent_coef=True), "ent_coef must be a finite number >= 0, got True"),
 ])
 def test_aux_phasor_refused_where_it_cannot_apply(kw, msg):
     with pytest.raises(ValueError, match=msg):

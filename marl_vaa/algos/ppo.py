@@ -149,7 +149,7 @@ class PPOConfig:
             raise ValueError("aux_phasor needs one actor row per UAV: allowed: mappo, or ppo_la with actor: shared")
         for k in ("value_clip", "vf_coef", "ent_coef", "aux_phasor"):
             v = getattr(self, k)
-            if not (isinstance(v, (int, float)) and v >= 0 and math.isfinite(v)):
+            if not (isinstance(v, (int, float)) and not isinstance(v, bool) and v >= 0 and math.isfinite(v)):
                 raise ValueError(f"{k} must be a finite number >= 0, got {v!r}")
         if self.sidelobe_weight_schedule is not None:
             check_schedule(self.sidelobe_weight_schedule, "sidelobe_weight_schedule")
