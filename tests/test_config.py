@@ -114,6 +114,7 @@ def test_config_object_plus_overrides():
     [
         ({"wind_sped": 3.0}, r"unknown config key\(s\) \['wind_sped'\].*allowed: .*wind_speed"),
         ({"n_uavs": 1}, r"n_uavs must be an integer >= 2, got 1"),
+        ({"dt": True}, r"dt must be a finite number > 0, got True"),  # (YAML's yes / true is not a number)
         ({"n_uavs": 0}, r"n_uavs must be an integer >= 2"),
         ({"n_uavs": 2.5}, r"n_uavs must be an integer >= 2"),
         ({"n_uavs": True}, r"n_uavs must be an integer >= 2"),
