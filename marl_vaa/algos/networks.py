@@ -48,6 +48,8 @@ CRITICS = ("centralised", "local")  #: value over the global state, or over each
 POOLS = ("mean", "attention")  #: swarm summary of the shared actor
 WIND_INPUTS = ("observed", "zeros")  #: the shared wind estimate in the actor's input, as observed or zeroed
 N_WIND = len(WIND_FEATURES)
+#: why an auxiliary phasor head needs one actor row per UAV (the config check and the network say the same)
+AUX_ROWS_MESSAGE = "aux_phasor needs one actor row per UAV: allowed: mappo, or ppo_la with actor: shared"
 
 __all__ = ["ACTORS", "CRITICS", "POOLS", "WIND_INPUTS", "check_action_margin", "check_window", "InputNorm",
            "RecurrentNet", "SwarmEncoder", "ActorCritic", "beta_dist", "beta_params", "beta_log_prob",
@@ -326,8 +328,7 @@ class ActorCritic(nn.Module):
         self.critic = RecurrentNet(critic_in, 1, hidden, head_std=1.0, recurrent=recurrent, input_norm=obs_norm,
                                    window=window)
         if aux_phasor and self.rows != n_agents:
-            raise ValueError("aux_phasor predicts one phasor per UAV from that UAV's actor row: allowed: wiring mappo, "
-                             "or ppo_la with actor: shared")
+            raise ValueError(AUX_ROWS_MESSAGE)
         #: training only: a linear head on the actor's features predicting (Re, Im) of the UAV's true phasor over
         #: the coming hold (an auxiliary target; acting never uses it)
         self.aux_head = _layer(hidden, 2, 1.0) if aux_phasor else None

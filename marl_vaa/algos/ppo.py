@@ -46,8 +46,8 @@ import torch.nn.functional as F
 
 from ..artifacts import restore_rng_state, rng_state
 from ..physics.beam import off_fraction, recovery_fraction
-from .networks import (ACTORS, CRITICS, POOLS, WIND_INPUTS, ActorCritic, RecurrentNet, beta_dist, beta_log_prob,
-                       beta_log_prob_entropy, beta_params, beta_std, check_action_margin, check_window,
+from .networks import (ACTORS, AUX_ROWS_MESSAGE, CRITICS, POOLS, WIND_INPUTS, ActorCritic, RecurrentNet, beta_dist,
+                       beta_log_prob, beta_log_prob_entropy, beta_params, beta_std, check_action_margin, check_window,
                        per_uav_dim)
 
 __all__ = ["WIRINGS", "LR_SCHEDULES", "PPOConfig", "check_schedule", "schedule_value", "RunningNorm", "compute_gae",
@@ -146,7 +146,7 @@ class PPOConfig:
         if self.lr > 1.0:
             raise ValueError(f"lr must be in (0, 1], got {self.lr!r}")
         if self.aux_phasor and self.wiring == "ppo_la" and self.actor == "flat":
-            raise ValueError("aux_phasor needs one actor row per UAV: allowed: mappo, or ppo_la with actor: shared")
+            raise ValueError(AUX_ROWS_MESSAGE)
         for k in ("value_clip", "vf_coef", "ent_coef", "aux_phasor"):
             v = getattr(self, k)
             if not (isinstance(v, (int, float)) and not isinstance(v, bool) and v >= 0 and math.isfinite(v)):
