@@ -13,7 +13,8 @@
 # and ppo_la_shared_mixed the mixed-motion recipe for it. mappo_mixed_tuned / mappo_phasor_mixed_tuned are the
 # two mixed-motion MAPPO recipes with the settings that trained best on the interval-scored presets (hidden 64,
 # lr 0.001, action_margin 0.1, M's weight annealed from 1 to 0 between 100k and 200k env steps; docs/training.md)
-# at 400k env steps.
+# at 400k env steps; mappo_mixed_aux / mappo_phasor_mixed_aux add the auxiliary phasor target (aux_phasor 0.5,
+# a training-only regression of each UAV's true phasor over the hold; docs/training.md) to those two.
 name: drift
 algos: []
 fixed_policies: [static, phase_rule, kalman_rule, consensus_rule, kalman_consensus_rule, oracle]
@@ -66,6 +67,16 @@ variants:
     algo: mappo
     env: {shared: phasor, motion: mixed, displacement_frame: swarm}
     train: *tuned
+  mappo_mixed_aux:               # mappo_mixed_tuned with the auxiliary phasor target (docs/training.md)
+    algo: mappo
+    env: {motion: mixed, displacement_frame: swarm}
+    train: &aux
+      <<: *tuned
+      aux_phasor: 0.5
+  mappo_phasor_mixed_aux:        # mappo_phasor_mixed_tuned with the auxiliary phasor target
+    algo: mappo
+    env: {shared: phasor, motion: mixed, displacement_frame: swarm}
+    train: *aux
 eval:
   episodes: 20
   winds: [constant, shear, dryden, schedule]

@@ -81,6 +81,9 @@ VARIANTS: dict[str, Variant] = {v.name: v for v in (
                                    "train.sidelobe_weight_schedule=[[100000, 1.0], [200000, 0.0]]"),
             "filtering, learnt: mappo-anneal with an auxiliary loss (weight 0.5) fitting the actor's features to each "
             "UAV's true phasor over the hold (a training-only target)"),
+    Variant("mappo-aux-2", "mappo", ("train.aux_phasor=2.0",
+                                     "train.sidelobe_weight_schedule=[[100000, 1.0], [200000, 0.0]]"),
+            "filtering, learnt: mappo-aux with four times the auxiliary loss's weight (2.0)"),
     Variant("mappo-phasor-aux", "mappo", ("env.shared=phasor", "train.aux_phasor=0.5",
                                           "train.sidelobe_weight_schedule=[[100000, 1.0], [200000, 0.0]]"),
             "filtering, learnt, and sharing: mappo-phasor-anneal with the auxiliary loss (the phasor rotated by the "
