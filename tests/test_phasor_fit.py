@@ -1,6 +1,7 @@
 """The phasor-fit diagnostic (train/phasor_fit.py): how well the raw estimate and the Kalman filter predict each
 UAV's true phasor over the hold (the auxiliary target of ``train.aux_phasor``)."""
 
+import pytest
 import torch
 
 from train import phasor_fit
@@ -13,9 +14,30 @@ def test_the_filter_predicts_the_hold_phasor_better_than_the_raw_estimate():
     assert r["rows"] == 2 * 12 * 8  # envs x steps after the filters' start-up x UAVs
     assert 0.0 < r["target_var"] <= 1.0  # |z_i| <= 1: the variance of (Re, Im) summed is at most 1
     assert r["raw, best scale"] >= r["raw"]  # the least-squares scale can only improve the fit
+    assert r["kalman, best scale"] >= r["kalman"]
     assert r["kalman"] > r["raw, best scale"] > 0.0, r
 
 
 def test_same_arguments_same_numbers():
     a = phasor_fit.fits("configs/mappo-realistic-8.yaml", envs=2, steps=phasor_fit.WARMUP + 2, seed=3)
     assert a == phasor_fit.fits("configs/mappo-realistic-8.yaml", envs=2, steps=phasor_fit.WARMUP + 2, seed=3)
+
+
+def test_the_rotated_target_with_the_shared_phasor():
+    r = phasor_fit.fits("configs/mappo-realistic-8.yaml", envs=2, steps=phasor_fit.WARMUP + 6, seed=1, shared="phasor")
+    c = phasor_fit.fits("configs/mappo-realistic-8.yaml", envs=2, steps=phasor_fit.WARMUP + 6, seed=1)
+    assert r["rows"] == c["rows"] == 2 * 6 * 8
+    assert r["target_var"] != c["target_var"]  # another target: z_i rotated by the swarm's phase over the hold
+    assert all(r[f"{k}, best scale"] >= r[k] for k in ("raw", "kalman"))
+
+
+def test_rotate_multiplies_by_exp_minus_j_psi():
+    x = torch.tensor([[0.3, -0.4], [1.0, 0.0]])
+    psi = torch.tensor([0.7, -2.0])
+    z = torch.complex(x[:, 0], x[:, 1]) * torch.exp(-1j * psi)
+    assert torch.allclose(phasor_fit.rotate(x, psi), torch.stack([z.real, z.imag], -1), atol=1e-6)
+
+
+def test_unknown_sharing_is_refused():
+    with pytest.raises(ValueError, match="shared must be 'centroid' or 'phasor'"):
+        phasor_fit.fits("configs/mappo-realistic-8.yaml", envs=1, steps=1, seed=0, shared="mean")

@@ -1,17 +1,22 @@
 """How well each UAV's phasor over the coming hold can be predicted from what it observes: the fit (R^2) of
 the raw estimate and of the Kalman filter's expected phasor to the true one.
 
-    python train/phasor_fit.py [--config configs/mappo-realistic-16.yaml] [--envs 32] [--steps 400] [--seed 5]
+    python train/phasor_fit.py [--config configs/mappo-realistic-16.yaml] [--shared centroid|phasor]
+                               [--envs 32] [--steps 400] [--seed 5]
 
 The target is what ``train.aux_phasor`` regresses: z_i = sum_k a_k exp(j delta_ik), UAV i's true phasor
 over the points where the step scores the beam (``SwarmCore.hold_phasor``; max(0, Re z_i) is
 clairvoyant_local's weight). Predictors, each (Re, Im) per UAV at the decision instant:
 ``raw``: exp(j delta_hat_i) of its current position estimate (the phase rule's input, max(0, cos delta_hat_i));
-``raw, best scale``: the same times the one scalar that fits best (the hold and the noise shrink the phasor);
 ``kalman``: the expected phasor over the hold from the constant-velocity Kalman filters of its own estimates
-(``env.observe_filter``'s columns, kalman_rule's input, max(0, Re)). R^2 = 1 - (summed squared error) /
+(``env.observe_filter``'s columns, kalman_rule's input, max(0, Re)). With ``--shared phasor`` the target is the
+one ``aux_phasor`` regresses with that sharing, z_i exp(-j psi), psi = arg sum_i z_i (the swarm's true phase over
+the hold; max(0, Re) is clairvoyant_consensus's weight), and every predictor is rotated by the UAV's shared
+estimate psi_hat_i (the consensus value of the phase of the swarm's mean estimated phasor): ``raw`` is then
+consensus_rule's input and ``kalman`` kalman_consensus_rule's. Each predictor also times the one scalar that fits
+it best (``best scale``: the hold and the noise shrink the phasor). R^2 = 1 - (summed squared error) /
 (summed variance of the targets' two components), the definition of ``aux_r2`` in progress.csv. The
-training config's environment (``shared: centroid``), weights all 1 (they do not move the UAVs), steps
+training config's environment (with ``shared`` set as asked), weights all 1 (they do not move the UAVs), steps
 after each env's first 20 (the filters' start-up) only. Seeded: same arguments, same numbers.
 """
 
@@ -31,9 +36,18 @@ from marl_vaa.train import load_train_config  # noqa: E402
 WARMUP = 20  #: steps of each episode left out (the filters start from one estimate)
 
 
-def fits(config: str, envs: int, steps: int, seed: int) -> dict:
-    """{predictor: R^2} and the target's variance, over ``envs`` swarms x ``steps`` steps of ``config``'s env."""
-    cfg = load_train_config(config).env_config().replace(observe_filter=True, shared="centroid")
+def rotate(x: torch.Tensor, psi: torch.Tensor) -> torch.Tensor:
+    """(Re, Im) [..., 2] times exp(-j psi) (psi [...] rad)."""
+    c, s = torch.cos(psi), torch.sin(psi)
+    return torch.stack([x[..., 0] * c + x[..., 1] * s, x[..., 1] * c - x[..., 0] * s], -1)
+
+
+def fits(config: str, envs: int, steps: int, seed: int, shared: str = "centroid") -> dict:
+    """{predictor: R^2} and the target's variance, over ``envs`` swarms x ``steps`` steps of ``config``'s env
+    with ``shared`` (centroid: the unrotated target and predictors; phasor: all rotated, see the module doc)."""
+    if shared not in ("centroid", "phasor"):
+        raise ValueError(f"shared must be 'centroid' or 'phasor', got {shared!r}")
+    cfg = load_train_config(config).env_config().replace(observe_filter=True, shared=shared)
     core = SwarmCore(cfg, envs, seed=seed)
     core.reset()
     core.record_hold_phasor = True
@@ -44,6 +58,10 @@ def fits(config: str, envs: int, steps: int, seed: int) -> dict:
         d = core.phase_error_estimates()
         raw = torch.stack([torch.cos(d), torch.sin(d)], -1)
         kf = core.filter_features()
+        if shared == "phasor":  # rotated by each UAV's shared estimate psi_hat_i
+            ph = core.shared_phasor()
+            psi_hat = torch.atan2(ph[..., 1], ph[..., 0])
+            raw, kf = rotate(raw, psi_hat), rotate(kf, psi_hat)
         core.step(torch.ones(envs, core.N))
         if bool((core.steps >= cfg.max_cycles).any()):
             core.reset(core.steps >= cfg.max_cycles)
@@ -56,25 +74,26 @@ def fits(config: str, envs: int, steps: int, seed: int) -> dict:
     for name, p in preds.items():
         x = torch.cat(p).reshape(-1, 2)
         out[name] = 1.0 - float(((x - y) ** 2).sum()) / sst
-        if name == "raw":
-            c = float((x * y).sum() / (x * x).sum())  # the least-squares scale
-            out["raw, best scale"] = 1.0 - float(((c * x - y) ** 2).sum()) / sst
-            out["raw scale"] = c
+        c = float((x * y).sum() / (x * x).sum())  # the least-squares scale
+        out[f"{name}, best scale"] = 1.0 - float(((c * x - y) ** 2).sum()) / sst
+        out[f"{name} scale"] = c
     return out
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python train/phasor_fit.py", description=__doc__.split("\n\n")[0])
     p.add_argument("--config", default="configs/mappo-realistic-16.yaml", help="training config whose env is used")
+    p.add_argument("--shared", default="centroid", choices=("centroid", "phasor"),
+                   help="the sharing whose target is fitted (phasor: rotated by the swarm's phase)")
     p.add_argument("--envs", type=int, default=32, help="swarms stepped at once")
     p.add_argument("--steps", type=int, default=400, help="steps of every swarm (episodes restart at max_cycles)")
     p.add_argument("--seed", type=int, default=5)
     a = p.parse_args(argv)
     torch.set_num_threads(1)
-    r = fits(a.config, a.envs, a.steps, a.seed)
-    print(f"{a.config}: {r['rows']} UAV-steps, target variance {r['target_var']:.3f} (Re + Im)")
-    print(f"R^2 raw estimate {r['raw']:.3f}; raw, best scale ({r['raw scale']:.3f}) {r['raw, best scale']:.3f}; "
-          f"kalman {r['kalman']:.3f}")
+    r = fits(a.config, a.envs, a.steps, a.seed, a.shared)
+    print(f"{a.config}, shared {a.shared}: {r['rows']} UAV-steps, target variance {r['target_var']:.3f} (Re + Im)")
+    print("; ".join(f"R^2 {k} {r[k]:.3f}, best scale ({r[k + ' scale']:.3f}) {r[k + ', best scale']:.3f}"
+                    for k in ("raw", "kalman")))
     return 0
 
 
