@@ -27,7 +27,7 @@ from .config import EnvConfig, check_device, check_seed
 from .estimation import DEFAULT_ACCEL_PSD, SwarmTracker, expected_phasor
 from .motion import deploy_swarm, make_motion, separation_violations
 from .physics import mainlobe_radius, make_sampler, steering_phases
-from .physics.array import hold_phase_errors, hold_phasor, wavenumber
+from .physics.array import hold_phase_errors, hold_phasor, rotate_phasor, wavenumber
 from .physics.beam import D_FLOOR, Beam, BeamMeter, BeamTerms, bs_direction, hold_mean, oracle_weights, sidelobe_points
 from .physics.consensus import average_consensus, comm_graph, is_connected, metropolis_weights
 from .physics.noise import gauss_markov_step
@@ -40,7 +40,9 @@ PHASOR_FEATURES = ("cos_psi", "sin_psi", "phasor_magnitude")  #: with shared="ph
 FILTER_FEATURES = ("kf_re", "kf_im")  #: with observe_filter: the filtered expected phasor over the hold
 WIND_FEATURES = ("wind_speed", "cos_wind_dir", "sin_wind_dir")
 PAPER_FEATURES = ("x", "y", "z", "weight")
-__all__ = ["SwarmCore", "BeamMetrics", "beam_reward", "D_FLOOR", "LOCAL_FEATURES", "VELOCITY_FEATURES", "PHASOR_FEATURES",
+#: frames of the recorded hold phasor with shared: phasor (``SwarmCore.hold_phasor_frame``)
+HOLD_PHASOR_FRAMES = ("swarm", "estimate")
+__all__ = ["SwarmCore", "BeamMetrics", "beam_reward", "D_FLOOR", "HOLD_PHASOR_FRAMES", "LOCAL_FEATURES", "VELOCITY_FEATURES", "PHASOR_FEATURES",
            "FILTER_FEATURES", "WIND_FEATURES", "PAPER_FEATURES"]
 
 
@@ -133,8 +135,11 @@ class SwarmCore:
         self._warned_disconnected = False
         self._sidelobe_terms = None  # the SidelobeTerms of the current positions, if the last step computed it
         #: set True by a trainer that learns each UAV's true phasor over the hold as an auxiliary target: each step
-        #: then records it in ``hold_phasor`` [B, N, 2] (Re, Im; rotated by the swarm's phase with shared: phasor)
+        #: then records it in ``hold_phasor`` [B, N, 2] (Re, Im; with shared: phasor rotated into the frame
+        #: ``hold_phasor_frame``: "swarm", by the swarm's true phase over the hold; "estimate", by each UAV's shared
+        #: estimate psi_hat_i at the decision instant, the phase it observed)
         self.record_hold_phasor = False
+        self.hold_phasor_frame = "swarm"
         self.hold_phasor: Optional[torch.Tensor] = None
         # observe_filter: each UAV's filters over its estimates, and the features they give (updated with them)
         self.tracker = SwarmTracker(*self.tracker_params()) if cfg.observe_filter else None
@@ -352,6 +357,7 @@ class SwarmCore:
             raise ValueError(f"non-finite action for env {bad[0]}, UAV {bad[1]} (uav_{bad[1]}); actions must be finite")
         weights, penalty = self.actions_to_weights(actions)
         self.weights = weights
+        psi_hat = self._observed_shared_phase() if self.record_hold_phasor else None
         timing = self.config.beam_timing
         m, at_t = self._measure_instant(self.positions, self.weights, penalty, want_oracle=timing != "decision")
         start = self.positions
@@ -369,9 +375,22 @@ class SwarmCore:
         self.agent_rewards = self._agent_rewards(reward, start, path)
         if self.record_hold_phasor:
             delta = hold_phase_errors(self._scoring_points(start, path), self.phases, self.bs, self.config.wavelength)
-            self.hold_phasor = hold_phasor(delta, self.hold_point_weights(), rotate=self.config.shared == "phasor")
+            z = hold_phasor(delta, self.hold_point_weights(), rotate=psi_hat is None and self.config.shared == "phasor")
+            self.hold_phasor = z if psi_hat is None else rotate_phasor(z, psi_hat.to(z.dtype))
         truncated = self.steps >= self.config.max_cycles
         return reward, truncated
+
+    def _observed_shared_phase(self) -> Optional[torch.Tensor]:
+        """psi_hat_i [B, N] rad, the phase of each UAV's shared estimate of the swarm's mean phasor as it observes
+        it now, where the recorded hold phasor is to be rotated by it (``hold_phasor_frame: estimate`` with
+        shared: phasor); otherwise None."""
+        if self.hold_phasor_frame not in HOLD_PHASOR_FRAMES:
+            raise ValueError(f"unknown hold_phasor_frame {self.hold_phasor_frame!r}; allowed: "
+                             f"{', '.join(HOLD_PHASOR_FRAMES)}")
+        if self.hold_phasor_frame != "estimate" or self.config.shared != "phasor":
+            return None
+        ph = self.shared_phasor()
+        return torch.atan2(ph[..., 1], ph[..., 0])
 
     def _agent_rewards(self, reward: torch.Tensor, start: torch.Tensor, path: torch.Tensor) -> torch.Tensor:
         """Each UAV's reward [B, N] of the step just scored: ``shared``: the swarm's ``reward`` [B];

@@ -35,7 +35,7 @@ from typing import Any, Optional, Union
 import torch
 import yaml
 
-from .algos.ppo import PPOConfig
+from .algos.ppo import PPOConfig, check_aux_frame
 from .algos.registry import ALGOS, MODEL_BASED_ALGOS, RECURRENT_ALGOS, SB3_ALGOS
 from .artifacts import (RUN_ARTEFACTS, check_folder, run_meta, note_code_version, read_checkpoint, write_checkpoint,
                         read_progress, write_csv, write_yaml)
@@ -109,6 +109,8 @@ class TrainConfig:
         env = dict(self.env)
         self._env = load_env_config(env.pop("preset", None), **env)
         self._hyper = self._parse_ppo() if self.algo in RECURRENT_ALGOS else self._parse_sb3()
+        if isinstance(self._hyper, PPOConfig):
+            check_aux_frame(self._hyper, self._env)
         return self
 
     def _parse_ppo(self):

@@ -9,9 +9,9 @@ import torch
 import marl_vaa
 from marl_vaa.algos.policies import load_policy, save_policy
 from marl_vaa.algos.ppo import PPOConfig, RecurrentPolicy, RecurrentPPO
-from marl_vaa.algos.references import (ClairvoyantConsensusPolicy, ClairvoyantLocalPolicy, consensus_ceiling_weights,
-                                       local_ceiling_weights)
-from marl_vaa.physics.array import hold_phasor
+from marl_vaa.algos.references import (ClairvoyantConsensusPolicy, ClairvoyantLocalPolicy, _hold,
+                                       consensus_ceiling_weights, local_ceiling_weights)
+from marl_vaa.physics.array import hold_phasor, rotate_phasor
 
 FAST_ENV = dict(preset="realistic-8", info_oracle=False, sampler_params={"n_points": 256, "antipodal": True},
                 reward="db", beam_substeps=2, max_cycles=8)
@@ -43,6 +43,53 @@ def test_core_records_the_phasor_of_the_hold_it_scored(shared, ceiling):
         obs, state, *_ = env.step(torch.rand(3, env.n_agents))
         assert env.core.hold_phasor.shape == (3, env.n_agents, 2)
         assert torch.allclose(env.core.hold_phasor[..., 0].clamp_min(0).to(w.dtype), w, atol=1e-5)
+
+
+def test_estimate_frame_rotates_by_the_shared_phase_each_uav_observed():
+    """``hold_phasor_frame: estimate``: the recorded phasor is z_i exp(-j psi_hat_i), psi_hat_i the phase of the
+    shared phasor in UAV i's observation at the decision instant (its cos_psi, sin_psi columns)."""
+    env = marl_vaa.SwarmVectorEnv(num_envs=3, seed=2, shared="phasor", **FAST_ENV)
+    obs, state, _ = env.reset(seed=2)
+    env.core.record_hold_phasor, env.core.hold_phasor_frame = True, "estimate"
+    names = env.core.feature_names()
+    for _ in range(3):
+        _, delta, a = _hold(env.core)
+        psi_hat = torch.atan2(obs[..., names.index("sin_psi")], obs[..., names.index("cos_psi")]).double()
+        expected = rotate_phasor(hold_phasor(delta, a), psi_hat)
+        obs, state, *_ = env.step(torch.rand(3, env.n_agents))
+        assert torch.allclose(env.core.hold_phasor.double(), expected, atol=1e-5)
+        # not the swarm frame: rotating by the true phase of the swarm's sum gives another target
+        assert not torch.allclose(env.core.hold_phasor.double(), hold_phasor(delta, a, rotate=True).double(), atol=1e-3)
+    env.core.hold_phasor_frame = "observed"
+    with pytest.raises(ValueError, match="unknown hold_phasor_frame 'observed'; allowed: swarm, estimate"):
+        env.step(torch.rand(3, env.n_agents))
+
+
+def test_rotate_phasor_is_multiplication_by_exp_minus_j_psi():
+    z = torch.tensor([[0.3, -0.4], [1.0, 0.0]], dtype=torch.float64)
+    psi = torch.tensor([0.7, -2.0], dtype=torch.float64)
+    c = torch.complex(z[:, 0], z[:, 1]) * torch.exp(-1j * psi)
+    assert torch.allclose(rotate_phasor(z, psi), torch.stack([c.real, c.imag], -1))
+
+
+def test_estimate_frame_needs_the_shared_phasor(tmp_path):
+    import copy
+
+    from conftest import TINY_TRAIN
+    from marl_vaa.train import load_train_config
+
+    msg = "aux_phasor_frame 'estimate' rotates the target by the shared phasor's phase, which shared='centroid'"
+    data = copy.deepcopy(TINY_TRAIN)
+    data["train"] = {**data.get("train", {}), "aux_phasor": 0.5, "aux_phasor_frame": "estimate"}
+    data["env"] = {**data.get("env", {}), "shared": "centroid"}
+    with pytest.raises(ValueError, match=msg):
+        load_train_config(data=data)
+    with pytest.raises(ValueError, match=msg):
+        _ppo(aux_phasor_frame="estimate")
+    with pytest.raises(ValueError, match="unknown aux_phasor_frame 'true'; allowed: swarm, estimate"):
+        PPOConfig(aux_phasor_frame="true").validate()
+    data["env"]["shared"] = "phasor"
+    assert load_train_config(data=data).ppo_config().aux_phasor_frame == "estimate"
 
 
 def _ppo(aux=0.5, **kw):

@@ -31,13 +31,6 @@ def test_the_rotated_target_with_the_shared_phasor():
     assert all(r[f"{k}, best scale"] >= r[k] for k in ("raw", "kalman"))
 
 
-def test_rotate_multiplies_by_exp_minus_j_psi():
-    x = torch.tensor([[0.3, -0.4], [1.0, 0.0]])
-    psi = torch.tensor([0.7, -2.0])
-    z = torch.complex(x[:, 0], x[:, 1]) * torch.exp(-1j * psi)
-    assert torch.allclose(phasor_fit.rotate(x, psi), torch.stack([z.real, z.imag], -1), atol=1e-6)
-
-
 def test_unknown_sharing_is_refused():
     with pytest.raises(ValueError, match="shared must be 'centroid' or 'phasor'"):
         phasor_fit.fits("configs/mappo-realistic-8.yaml", envs=1, steps=1, seed=0, shared="mean")

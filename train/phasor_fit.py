@@ -31,15 +31,10 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from marl_vaa.core import SwarmCore  # noqa: E402
+from marl_vaa.physics.array import rotate_phasor  # noqa: E402
 from marl_vaa.train import load_train_config  # noqa: E402
 
 WARMUP = 20  #: steps of each episode left out (the filters start from one estimate)
-
-
-def rotate(x: torch.Tensor, psi: torch.Tensor) -> torch.Tensor:
-    """(Re, Im) [..., 2] times exp(-j psi) (psi [...] rad)."""
-    c, s = torch.cos(psi), torch.sin(psi)
-    return torch.stack([x[..., 0] * c + x[..., 1] * s, x[..., 1] * c - x[..., 0] * s], -1)
 
 
 def fits(config: str, envs: int, steps: int, seed: int, shared: str = "centroid") -> dict:
@@ -61,7 +56,7 @@ def fits(config: str, envs: int, steps: int, seed: int, shared: str = "centroid"
         if shared == "phasor":  # rotated by each UAV's shared estimate psi_hat_i
             ph = core.shared_phasor()
             psi_hat = torch.atan2(ph[..., 1], ph[..., 0])
-            raw, kf = rotate(raw, psi_hat), rotate(kf, psi_hat)
+            raw, kf = rotate_phasor(raw, psi_hat), rotate_phasor(kf, psi_hat)
         core.step(torch.ones(envs, core.N))
         if bool((core.steps >= cfg.max_cycles).any()):
             core.reset(core.steps >= cfg.max_cycles)

@@ -13,8 +13,8 @@ LSTMs), ``critic: local`` (IPPO: a value per UAV over its own row, C = N critic 
 per UAV), ``wind_input: zeros`` (no shared wind estimate in the actor's input), ``obs_norm: true``
 (inputs standardised by running per-feature statistics, updated after each learning phase),
 ``aux_phasor`` > 0 (an auxiliary loss: a head on the actor's features regresses each UAV's true phasor
-over the hold the action is scored on, sum_k a_k exp(j delta_ik) as (Re, Im), rotated by the swarm's
-phase with ``shared: phasor``: a target only the simulator knows, used in training only, as the
+over the hold the action is scored on, sum_k a_k exp(j delta_ik) as (Re, Im), rotated with ``shared: phasor``
+by the swarm's true phase or, ``aux_phasor_frame: estimate``, by the UAV's shared estimate of it: a target only the simulator knows, used in training only, as the
 centralised critic is; its conditional mean given the UAV's history is what a filter of the noisy
 estimates computes, and max(0, Re) of the target is the clairvoyant weight, docs/policies.md).
 
@@ -45,12 +45,13 @@ import torch.nn as nn
 import torch.nn.functional as F
 
 from ..artifacts import restore_rng_state, rng_state
+from ..core import HOLD_PHASOR_FRAMES
 from ..physics.beam import off_fraction, recovery_fraction
 from .networks import (ACTORS, AUX_ROWS_MESSAGE, CRITICS, POOLS, WIND_INPUTS, ActorCritic, RecurrentNet, beta_dist,
                        beta_log_prob, beta_log_prob_entropy, beta_params, beta_std, check_action_margin, check_window,
                        per_uav_dim)
 
-__all__ = ["WIRINGS", "LR_SCHEDULES", "PPOConfig", "check_schedule", "schedule_value", "RunningNorm", "compute_gae",
+__all__ = ["WIRINGS", "LR_SCHEDULES", "PPOConfig", "check_aux_frame", "check_schedule", "schedule_value", "RunningNorm", "compute_gae",
            "RecurrentPPO", "RecurrentPolicy", "ActorCritic", "RecurrentNet", "beta_dist"]  # the networks live in .networks, re-exported here
 
 WIRINGS = ("mappo", "ppo_la")  #: the recurrent algorithms (``train.RECURRENT_ALGOS`` reads this registry)
@@ -97,6 +98,10 @@ class PPOConfig:
     #: weight of the auxiliary loss: the actor's features regress each UAV's true phasor over the hold (mean
     #: squared error of (Re, Im)); 0: no auxiliary head. Needs one actor row per UAV (mappo, ppo_la actor: shared)
     aux_phasor: float = 0.0
+    #: with shared: phasor, the frame of that target: "swarm" (rotated by the swarm's true phase over the hold, so
+    #: max(0, Re) is clairvoyant_consensus's weight) or "estimate" (rotated by the UAV's shared estimate psi_hat_i
+    #: it observes, so the filtered expectation's max(0, Re) is kalman_consensus_rule's weight)
+    aux_phasor_frame: str = "swarm"
     #: M's weight w in the training reward as [[env_steps, w], ...]: piecewise linear in env steps, constant before
     #: the first and after the last point (e.g. [[100000, 1.0], [200000, 0.0]]: shaped by M, then D alone);
     #: null: the env's ``sidelobe_weight`` throughout. Evaluation always scores w = 1.
@@ -106,7 +111,8 @@ class PPOConfig:
         """Raise ValueError naming the bad hyperparameter and its allowed range."""
         if self.wiring not in WIRINGS:
             raise ValueError(f"unknown wiring {self.wiring!r}; allowed: {', '.join(WIRINGS)}")
-        for k, allowed in (("actor", ACTORS), ("critic", CRITICS), ("pool", POOLS), ("wind_input", WIND_INPUTS)):
+        for k, allowed in (("actor", ACTORS), ("critic", CRITICS), ("pool", POOLS), ("wind_input", WIND_INPUTS),
+                           ("aux_phasor_frame", HOLD_PHASOR_FRAMES)):
             if getattr(self, k) not in allowed:
                 raise ValueError(f"unknown {k} {getattr(self, k)!r}; allowed: {', '.join(allowed)}")
         if self.wiring == "mappo" and self.actor != "flat":
@@ -154,6 +160,15 @@ class PPOConfig:
         if self.sidelobe_weight_schedule is not None:
             check_schedule(self.sidelobe_weight_schedule, "sidelobe_weight_schedule")
         return self
+
+
+def check_aux_frame(cfg: PPOConfig, env_config) -> None:
+    """Raise ValueError where ``aux_phasor_frame: estimate`` meets an env without the shared phasor (there is no
+    psi_hat to rotate by)."""
+    if cfg.aux_phasor_frame == "estimate" and env_config.shared != "phasor":
+        raise ValueError(f"aux_phasor_frame 'estimate' rotates the target by the shared phasor's phase, which "
+                         f"shared={env_config.shared!r} does not give the UAVs; allowed with it: swarm (the default), "
+                         f"or set env shared: phasor")
 
 
 def check_schedule(points, name: str) -> None:
@@ -245,7 +260,9 @@ class RecurrentPPO:
                                per_uav_dim=per_uav_dim(env.core.feature_names()),
                                obs_norm=cfg.obs_norm, window=cfg.window,
                                action_margin=cfg.action_margin, aux_phasor=cfg.aux_phasor > 0).to(self.device)
+        check_aux_frame(cfg, env.core.config)
         env.core.record_hold_phasor = cfg.aux_phasor > 0  # the auxiliary target, recorded by every step
+        env.core.hold_phasor_frame = cfg.aux_phasor_frame
         self.per_uav_reward = env.core.config.agent_reward == "difference"  # learn each UAV's own reward
         if self.per_uav_reward and self.net.critic_rows != env.n_agents:
             raise ValueError(f"agent_reward: difference gives each UAV its own reward, which needs one value per UAV: "

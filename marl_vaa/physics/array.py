@@ -21,6 +21,7 @@ __all__ = [
     "phase_errors",
     "hold_phase_errors",
     "hold_phasor",
+    "rotate_phasor",
     "coupling_matrix",
     "pair_distances",
     "sinc_kd",
@@ -114,11 +115,16 @@ def hold_phasor(delta: torch.Tensor, a: torch.Tensor, rotate: bool = False) -> t
     a = a.to(delta.dtype)
     re = torch.einsum("bkn,k->bn", torch.cos(delta), a)
     im = torch.einsum("bkn,k->bn", torch.sin(delta), a)
+    z = torch.stack([re, im], -1)
     if rotate:
-        psi = torch.atan2(im.sum(-1, keepdim=True), re.sum(-1, keepdim=True))
-        c, s = torch.cos(psi), torch.sin(psi)
-        re, im = re * c + im * s, im * c - re * s
-    return torch.stack([re, im], -1)
+        z = rotate_phasor(z, torch.atan2(im.sum(-1), re.sum(-1)).unsqueeze(-1))
+    return z
+
+
+def rotate_phasor(z: torch.Tensor, psi: torch.Tensor) -> torch.Tensor:
+    """z exp(-j psi) as (Re, Im) [..., 2] for z as (Re, Im) [..., 2] and psi [...] rad (broadcast)."""
+    c, s = torch.cos(psi), torch.sin(psi)
+    return torch.stack([z[..., 0] * c + z[..., 1] * s, z[..., 1] * c - z[..., 0] * s], -1)
 
 
 @numpy_in_numpy_out
