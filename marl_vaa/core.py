@@ -163,6 +163,9 @@ class SwarmCore:
         if "_filter_features" not in d:
             self._filter_features = torch.zeros(self.B, self.N, len(FILTER_FEATURES), device=self.device,
                                                 dtype=self.dtype)
+        # nor one pickled before the hold phasor could be recorded (a trainer that records it sets these again)
+        for k, v in (("record_hold_phasor", False), ("hold_phasor", None), ("hold_phasor_frame", "swarm")):
+            self.__dict__.setdefault(k, v)
 
     # ------------------------------------------------------------------ geometry helpers
     def set_sidelobe_weight(self, w: float) -> None:

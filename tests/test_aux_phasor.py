@@ -110,6 +110,28 @@ def test_aux_loss_is_logged_and_learnt():
     assert "loss/aux_loss" not in plain.update()
 
 
+def test_a_checkpoint_whose_core_predates_the_target_resumes():
+    """A checkpoint's pickled core from before the hold phasor was recorded (no record_hold_phasor, hold_phasor or
+    hold_phasor_frame) loads and the resumed trainer records the target again."""
+    from marl_vaa.core import SwarmCore
+
+    _, ppo = _ppo()
+    ppo.update()
+    d = ppo.state_dict()
+    st = d["env"].core.__getstate__()
+    for k in ("record_hold_phasor", "hold_phasor", "hold_phasor_frame"):
+        st.pop(k)
+    old = SwarmCore.__new__(SwarmCore)
+    old.__setstate__(st)
+    assert old.record_hold_phasor is False and old.hold_phasor_frame == "swarm"
+    old.step(torch.rand(old.B, old.N))  # a plain core steps
+    d["env"].core = old
+    _, resumed = _ppo()
+    resumed.load_state_dict(d)
+    assert resumed.env.core is old and old.record_hold_phasor
+    assert "loss/aux_r2" in resumed.update() and old.hold_phasor is not None
+
+
 def test_policy_file_carries_the_aux_head(tmp_path):
     env, ppo = _ppo()
     ppo.update()

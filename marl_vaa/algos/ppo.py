@@ -261,8 +261,7 @@ class RecurrentPPO:
                                obs_norm=cfg.obs_norm, window=cfg.window,
                                action_margin=cfg.action_margin, aux_phasor=cfg.aux_phasor > 0).to(self.device)
         check_aux_frame(cfg, env.core.config)
-        env.core.record_hold_phasor = cfg.aux_phasor > 0  # the auxiliary target, recorded by every step
-        env.core.hold_phasor_frame = cfg.aux_phasor_frame
+        self._record_target(env.core)
         self.per_uav_reward = env.core.config.agent_reward == "difference"  # learn each UAV's own reward
         if self.per_uav_reward and self.net.critic_rows != env.n_agents:
             raise ValueError(f"agent_reward: difference gives each UAV its own reward, which needs one value per UAV: "
@@ -520,11 +519,17 @@ class RecurrentPPO:
             "updates": self.updates, "lr": self.lr, "episode_returns": self.episode_returns, **rng_state(),
         }
 
+    def _record_target(self, core) -> None:
+        """Ask ``core`` to record the auxiliary target (``aux_phasor`` > 0) in the configured frame every step."""
+        core.record_hold_phasor = self.cfg.aux_phasor > 0
+        core.hold_phasor_frame = self.cfg.aux_phasor_frame
+
     def load_state_dict(self, d: dict) -> None:
         self.net.load_state_dict(d["net"])
         self.opt.load_state_dict(d["opt"])
         self.value_norm.load_state_dict(d["value_norm"])
         self.env = d["env"]
+        self._record_target(self.env.core)  # the checkpoint's core may predate these settings
         for k in ("obs", "state", "starts", "actor_hc", "critic_hc", "global_step", "updates", "lr", "episode_returns"):
             setattr(self, k, d[k])
         restore_rng_state(d)
