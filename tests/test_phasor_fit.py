@@ -29,8 +29,14 @@ def test_the_rotated_target_with_the_shared_phasor():
     assert r["rows"] == c["rows"] == 2 * 6 * 8
     assert r["target_var"] != c["target_var"]  # another target: z_i rotated by the swarm's phase over the hold
     assert all(r[f"{k}, best scale"] >= r[k] for k in ("raw", "kalman"))
+    e = phasor_fit.fits("configs/mappo-realistic-8.yaml", envs=2, steps=phasor_fit.WARMUP + 6, seed=1, shared="phasor",
+                        frame="estimate")
+    # rotating target and prediction by the same psi_hat_i keeps every error: only the targets' variance differs
+    assert 1 - e["kalman"] == pytest.approx((1 - c["kalman"]) * c["target_var"] / e["target_var"], rel=1e-6)
 
 
 def test_unknown_sharing_is_refused():
     with pytest.raises(ValueError, match="shared must be 'centroid' or 'phasor'"):
         phasor_fit.fits("configs/mappo-realistic-8.yaml", envs=1, steps=1, seed=0, shared="mean")
+    with pytest.raises(ValueError, match="frame must be one of swarm, estimate"):
+        phasor_fit.fits("configs/mappo-realistic-8.yaml", envs=1, steps=1, seed=0, shared="phasor", frame="true")

@@ -2,7 +2,7 @@
 the raw estimate and of the Kalman filter's expected phasor to the true one.
 
     python train/phasor_fit.py [--config configs/mappo-realistic-16.yaml] [--shared centroid|phasor]
-                               [--envs 32] [--steps 400] [--seed 5]
+                               [--frame swarm|estimate] [--envs 32] [--steps 400] [--seed 5]
 
 The target is what ``train.aux_phasor`` regresses: z_i = sum_k a_k exp(j delta_ik), UAV i's true phasor
 over the points where the step scores the beam (``SwarmCore.hold_phasor``; max(0, Re z_i) is
@@ -13,7 +13,8 @@ clairvoyant_local's weight). Predictors, each (Re, Im) per UAV at the decision i
 one ``aux_phasor`` regresses with that sharing, z_i exp(-j psi), psi = arg sum_i z_i (the swarm's true phase over
 the hold; max(0, Re) is clairvoyant_consensus's weight), and every predictor is rotated by the UAV's shared
 estimate psi_hat_i (the consensus value of the phase of the swarm's mean estimated phasor): ``raw`` is then
-consensus_rule's input and ``kalman`` kalman_consensus_rule's. Each predictor also times the one scalar that fits
+consensus_rule's input and ``kalman`` kalman_consensus_rule's; ``--frame estimate`` rotates the target by psi_hat_i
+as well (``train.aux_phasor_frame: estimate``). Each predictor also times the one scalar that fits
 it best (``best scale``: the hold and the noise shrink the phasor). R^2 = 1 - (summed squared error) /
 (summed variance of the targets' two components), the definition of ``aux_r2`` in progress.csv. The
 training config's environment (with ``shared`` set as asked), weights all 1 (they do not move the UAVs), steps
@@ -30,22 +31,25 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from marl_vaa.core import SwarmCore  # noqa: E402
+from marl_vaa.core import HOLD_PHASOR_FRAMES, SwarmCore  # noqa: E402
 from marl_vaa.physics.array import rotate_phasor  # noqa: E402
 from marl_vaa.train import load_train_config  # noqa: E402
 
 WARMUP = 20  #: steps of each episode left out (the filters start from one estimate)
 
 
-def fits(config: str, envs: int, steps: int, seed: int, shared: str = "centroid") -> dict:
+def fits(config: str, envs: int, steps: int, seed: int, shared: str = "centroid", frame: str = "swarm") -> dict:
     """{predictor: R^2} and the target's variance, over ``envs`` swarms x ``steps`` steps of ``config``'s env
-    with ``shared`` (centroid: the unrotated target and predictors; phasor: all rotated, see the module doc)."""
+    with ``shared`` (centroid: the unrotated target and predictors; phasor: all rotated, the target into
+    ``frame``, see the module doc)."""
     if shared not in ("centroid", "phasor"):
         raise ValueError(f"shared must be 'centroid' or 'phasor', got {shared!r}")
+    if frame not in HOLD_PHASOR_FRAMES:
+        raise ValueError(f"frame must be one of {', '.join(HOLD_PHASOR_FRAMES)}, got {frame!r}")
     cfg = load_train_config(config).env_config().replace(observe_filter=True, shared=shared)
     core = SwarmCore(cfg, envs, seed=seed)
     core.reset()
-    core.record_hold_phasor = True
+    core.record_hold_phasor, core.hold_phasor_frame = True, frame
     preds = {"raw": [], "kalman": []}
     targets = []
     for _ in range(steps):
@@ -80,13 +84,15 @@ def main(argv=None) -> int:
     p.add_argument("--config", default="configs/mappo-realistic-16.yaml", help="training config whose env is used")
     p.add_argument("--shared", default="centroid", choices=("centroid", "phasor"),
                    help="the sharing whose target is fitted (phasor: rotated by the swarm's phase)")
+    p.add_argument("--frame", default="swarm", choices=HOLD_PHASOR_FRAMES,
+                   help="with --shared phasor: rotate the target by the swarm's true phase or by psi_hat_i")
     p.add_argument("--envs", type=int, default=32, help="swarms stepped at once")
     p.add_argument("--steps", type=int, default=400, help="steps of every swarm (episodes restart at max_cycles)")
     p.add_argument("--seed", type=int, default=5)
     a = p.parse_args(argv)
     torch.set_num_threads(1)
-    r = fits(a.config, a.envs, a.steps, a.seed, a.shared)
-    print(f"{a.config}, shared {a.shared}: {r['rows']} UAV-steps, target variance {r['target_var']:.3f} (Re + Im)")
+    r = fits(a.config, a.envs, a.steps, a.seed, a.shared, a.frame)
+    print(f"{a.config}, shared {a.shared}, frame {a.frame}: {r['rows']} UAV-steps, target variance {r['target_var']:.3f} (Re + Im)")
     print("; ".join(f"R^2 {k} {r[k]:.3f}, best scale ({r[k + ' scale']:.3f}) {r[k + ', best scale']:.3f}"
                     for k in ("raw", "kalman")))
     return 0
