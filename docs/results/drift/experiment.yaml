@@ -86,7 +86,7 @@ variants:
       hidden: 64
       lr: 0.001
       action_margin: 0.1
-      sidelobe_weight_schedule:
+      sidelobe_weight_schedule: &id002
       - - 100000
         - 1.0
       - - 200000
@@ -98,6 +98,26 @@ variants:
       motion: mixed
       displacement_frame: swarm
     train: *id001
+  mappo_mixed_aux:
+    algo: mappo
+    env:
+      motion: mixed
+      displacement_frame: swarm
+    train: &id003
+      total_env_steps: 400000
+      max_wall_time_s: 7200
+      hidden: 64
+      lr: 0.001
+      action_margin: 0.1
+      sidelobe_weight_schedule: *id002
+      aux_phasor: 0.5
+  mappo_phasor_mixed_aux:
+    algo: mappo
+    env:
+      shared: phasor
+      motion: mixed
+      displacement_frame: swarm
+    train: *id003
 eval:
   episodes: 20
   winds:
