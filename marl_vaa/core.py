@@ -42,8 +42,8 @@ WIND_FEATURES = ("wind_speed", "cos_wind_dir", "sin_wind_dir")
 PAPER_FEATURES = ("x", "y", "z", "weight")
 #: frames of the recorded hold phasor with shared: phasor (``SwarmCore.hold_phasor_frame``)
 HOLD_PHASOR_FRAMES = ("swarm", "estimate")
-__all__ = ["SwarmCore", "BeamMetrics", "beam_reward", "D_FLOOR", "HOLD_PHASOR_FRAMES", "LOCAL_FEATURES", "VELOCITY_FEATURES", "PHASOR_FEATURES",
-           "FILTER_FEATURES", "WIND_FEATURES", "PAPER_FEATURES"]
+__all__ = ["SwarmCore", "BeamMetrics", "beam_reward", "D_FLOOR", "HOLD_PHASOR_FRAMES", "LOCAL_FEATURES",
+           "VELOCITY_FEATURES", "PHASOR_FEATURES", "FILTER_FEATURES", "WIND_FEATURES", "PAPER_FEATURES"]
 
 
 @dataclass

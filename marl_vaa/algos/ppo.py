@@ -14,9 +14,10 @@ per UAV), ``wind_input: zeros`` (no shared wind estimate in the actor's input), 
 (inputs standardised by running per-feature statistics, updated after each learning phase),
 ``aux_phasor`` > 0 (an auxiliary loss: a head on the actor's features regresses each UAV's true phasor
 over the hold the action is scored on, sum_k a_k exp(j delta_ik) as (Re, Im), rotated with ``shared: phasor``
-by the swarm's true phase or, ``aux_phasor_frame: estimate``, by the UAV's shared estimate of it: a target only the simulator knows, used in training only, as the
-centralised critic is; its conditional mean given the UAV's history is what a filter of the noisy
-estimates computes, and max(0, Re) of the target is the clairvoyant weight, docs/policies.md).
+by the swarm's true phase or, ``aux_phasor_frame: estimate``, by the UAV's shared estimate of it: a target
+only the simulator knows, used in training only, as the centralised critic is; its conditional mean given
+the UAV's history is what a filter of the noisy estimates computes, and max(0, Re) of the target is the
+clairvoyant weight, docs/policies.md).
 
 Every PPO detail is here: rollout storage [T, B, R, ...]; Beta policy (weights live in [0, 1]
 with no clipping bias); hidden states reset with the done flag from *before* each step;
@@ -51,8 +52,8 @@ from .networks import (ACTORS, AUX_ROWS_MESSAGE, CRITICS, POOLS, WIND_INPUTS, Ac
                        beta_log_prob, beta_log_prob_entropy, beta_params, beta_std, check_action_margin, check_window,
                        per_uav_dim)
 
-__all__ = ["WIRINGS", "LR_SCHEDULES", "PPOConfig", "check_aux_frame", "check_schedule", "schedule_value", "RunningNorm", "compute_gae",
-           "RecurrentPPO", "RecurrentPolicy", "ActorCritic", "RecurrentNet", "beta_dist"]  # the networks live in .networks, re-exported here
+__all__ = ["WIRINGS", "LR_SCHEDULES", "PPOConfig", "check_aux_frame", "check_schedule", "schedule_value", "RunningNorm",
+           "compute_gae", "RecurrentPPO", "RecurrentPolicy", "ActorCritic", "RecurrentNet", "beta_dist"]  # the networks live in .networks, re-exported here
 
 WIRINGS = ("mappo", "ppo_la")  #: the recurrent algorithms (``train.RECURRENT_ALGOS`` reads this registry)
 LR_SCHEDULES = ("constant", "linear", "kl_adaptive")
