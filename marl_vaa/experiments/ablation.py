@@ -93,6 +93,11 @@ VARIANTS: dict[str, Variant] = {v.name: v for v in (
                                                    "train.sidelobe_weight_schedule=[[100000, 1.0], [200000, 0.0]]"),
             "filtering, learnt, and sharing: mappo-phasor-aux with the target rotated by the UAV's shared estimate "
             "psi_hat_i (the phase it observes) instead of the swarm's true phase"),
+    Variant("mappo-phasor-aux-estimate-2", "mappo", ("env.shared=phasor", "train.aux_phasor=2.0",
+                                                     "train.aux_phasor_frame=estimate",
+                                                     "train.sidelobe_weight_schedule=[[100000, 1.0], [200000, 0.0]]"),
+            "filtering, learnt, and sharing: mappo-phasor-aux-estimate with four times the auxiliary loss's weight "
+            "(2.0)"),
     Variant("beamgrad", "beamgrad", (), "model-based: MAPPO's actor trained by the beam model's gradient"),
     Variant("beamgrad-phasor", "beamgrad", ("env.shared=phasor",), "model-based, with the swarm's mean phasor shared"),
     Variant("beamgrad-d", "beamgrad", ("env.sidelobe_weight=0.0",), "model-based, trained on D alone"),
