@@ -392,8 +392,7 @@ class SwarmCore:
                              f"{', '.join(HOLD_PHASOR_FRAMES)}")
         if self.hold_phasor_frame != "estimate" or self.config.shared != "phasor":
             return None
-        ph = self.shared_phasor()
-        return torch.atan2(ph[..., 1], ph[..., 0])
+        return self.shared_phase()
 
     def _agent_rewards(self, reward: torch.Tensor, start: torch.Tensor, path: torch.Tensor) -> torch.Tensor:
         """Each UAV's reward [B, N] of the step just scored: ``shared``: the swarm's ``reward`` [B];
@@ -578,6 +577,12 @@ class SwarmCore:
         """delta_hat_i (rad, not wrapped) [B, N]: each UAV's phase error from its own position estimate,
         relative to the shared phase centre (the centroid of the estimates)."""
         return self.phase_offsets(self.estimates)
+
+    def shared_phase(self) -> torch.Tensor:
+        """psi_hat_i [B, N] rad: the phase of each UAV's shared estimate of the swarm's mean phasor
+        (:meth:`shared_phasor`; the same in every row with ``consensus_rounds: null``)."""
+        ph = self.shared_phasor()
+        return torch.atan2(ph[..., 1], ph[..., 0])
 
     def shared_phasor(self) -> torch.Tensor:
         """[B, N, 3]: (cos psi_hat, sin psi_hat, |z_hat|) per UAV, z_hat its consensus estimate of the swarm's

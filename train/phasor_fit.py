@@ -36,13 +36,14 @@ from marl_vaa.physics.array import rotate_phasor  # noqa: E402
 from marl_vaa.train import load_train_config  # noqa: E402
 
 WARMUP = 20  #: steps of each episode left out (the filters start from one estimate)
+SHARINGS = ("centroid", "phasor")  #: the sharings whose target can be fitted
 
 
 def fits(config: str, envs: int, steps: int, seed: int, shared: str = "centroid", frame: str = "swarm") -> dict:
     """{predictor: R^2} and the target's variance, over ``envs`` swarms x ``steps`` steps of ``config``'s env
     with ``shared`` (centroid: the unrotated target and predictors; phasor: all rotated, the target into
     ``frame``, see the module doc)."""
-    if shared not in ("centroid", "phasor"):
+    if shared not in SHARINGS:
         raise ValueError(f"shared must be 'centroid' or 'phasor', got {shared!r}")
     if frame not in HOLD_PHASOR_FRAMES:
         raise ValueError(f"frame must be one of {', '.join(HOLD_PHASOR_FRAMES)}, got {frame!r}")
@@ -58,8 +59,7 @@ def fits(config: str, envs: int, steps: int, seed: int, shared: str = "centroid"
         raw = torch.stack([torch.cos(d), torch.sin(d)], -1)
         kf = core.filter_features()
         if shared == "phasor":  # rotated by each UAV's shared estimate psi_hat_i
-            ph = core.shared_phasor()
-            psi_hat = torch.atan2(ph[..., 1], ph[..., 0])
+            psi_hat = core.shared_phase()
             raw, kf = rotate_phasor(raw, psi_hat), rotate_phasor(kf, psi_hat)
         core.step(torch.ones(envs, core.N))
         if bool((core.steps >= cfg.max_cycles).any()):
@@ -82,7 +82,7 @@ def fits(config: str, envs: int, steps: int, seed: int, shared: str = "centroid"
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python train/phasor_fit.py", description=__doc__.split("\n\n")[0])
     p.add_argument("--config", default="configs/mappo-realistic-16.yaml", help="training config whose env is used")
-    p.add_argument("--shared", default="centroid", choices=("centroid", "phasor"),
+    p.add_argument("--shared", default="centroid", choices=SHARINGS,
                    help="the sharing whose target is fitted (phasor: rotated by the swarm's phase)")
     p.add_argument("--frame", default="swarm", choices=HOLD_PHASOR_FRAMES,
                    help="with --shared phasor: rotate the target by the swarm's true phase or by psi_hat_i")
@@ -92,7 +92,8 @@ def main(argv=None) -> int:
     a = p.parse_args(argv)
     torch.set_num_threads(1)
     r = fits(a.config, a.envs, a.steps, a.seed, a.shared, a.frame)
-    print(f"{a.config}, shared {a.shared}, frame {a.frame}: {r['rows']} UAV-steps, target variance {r['target_var']:.3f} (Re + Im)")
+    print(f"{a.config}, shared {a.shared}, frame {a.frame}: {r['rows']} UAV-steps, "
+          f"target variance {r['target_var']:.3f} (Re + Im)")
     print("; ".join(f"R^2 {k} {r[k]:.3f}, best scale ({r[k + ' scale']:.3f}) {r[k + ', best scale']:.3f}"
                     for k in ("raw", "kalman")))
     return 0

@@ -71,8 +71,7 @@ def own_estimates(core) -> tuple[torch.Tensor, torch.Tensor]:
 def shared_psi(core) -> torch.Tensor:
     """psi_hat [B, N] rad: each UAV's consensus value of the phase of the swarm's mean phasor of the
     estimated phase errors (the same in every row with ``consensus_rounds: null``)."""
-    ph = core.shared_phasor()  # [B, N, 3]: cos, sin, magnitude
-    return torch.atan2(ph[..., 1], ph[..., 0])
+    return core.shared_phase()
 
 
 def warn_unless_shared(policy, core) -> None:
