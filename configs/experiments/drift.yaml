@@ -14,7 +14,9 @@
 # two mixed-motion MAPPO recipes with the settings that trained best on the interval-scored presets (hidden 64,
 # lr 0.001, action_margin 0.1, M's weight annealed from 1 to 0 between 100k and 200k env steps; docs/training.md)
 # at 400k env steps; mappo_mixed_aux / mappo_phasor_mixed_aux add the auxiliary phasor target (aux_phasor 0.5,
-# a training-only regression of each UAV's true phasor over the hold; docs/training.md) to those two.
+# a training-only regression of each UAV's true phasor over the hold; docs/training.md) to those two, and
+# mappo_phasor_mixed_aux_estimate rotates that target by each UAV's own shared estimate of the swarm's phase
+# (aux_phasor_frame: estimate, the frame it observes) instead of the swarm's true phase.
 name: drift
 algos: []
 fixed_policies: [static, phase_rule, kalman_rule, consensus_rule, kalman_consensus_rule, oracle]
@@ -77,6 +79,12 @@ variants:
     algo: mappo
     env: {shared: phasor, motion: mixed, displacement_frame: swarm}
     train: *aux
+  mappo_phasor_mixed_aux_estimate:  # mappo_phasor_mixed_aux with the target in the frame each UAV observes
+    algo: mappo
+    env: {shared: phasor, motion: mixed, displacement_frame: swarm}
+    train:
+      <<: *aux
+      aux_phasor_frame: estimate
 eval:
   episodes: 20
   winds: [constant, shear, dryden, schedule]
