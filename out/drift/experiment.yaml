@@ -118,6 +118,21 @@ variants:
       motion: mixed
       displacement_frame: swarm
     train: *id003
+  mappo_phasor_mixed_aux_estimate:
+    algo: mappo
+    env:
+      shared: phasor
+      motion: mixed
+      displacement_frame: swarm
+    train:
+      total_env_steps: 400000
+      max_wall_time_s: 7200
+      hidden: 64
+      lr: 0.001
+      action_margin: 0.1
+      sidelobe_weight_schedule: *id002
+      aux_phasor: 0.5
+      aux_phasor_frame: estimate
 eval:
   episodes: 20
   winds:
