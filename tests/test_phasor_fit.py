@@ -40,3 +40,13 @@ def test_unknown_sharing_is_refused():
         phasor_fit.fits("configs/mappo-realistic-8.yaml", envs=1, steps=1, seed=0, shared="mean")
     with pytest.raises(ValueError, match="frame must be one of swarm, estimate"):
         phasor_fit.fits("configs/mappo-realistic-8.yaml", envs=1, steps=1, seed=0, shared="phasor", frame="true")
+
+
+def test_config_overrides_reach_the_env():
+    """--set overrides the config's env like marl-vaa train --set; a bad value is one line naming it."""
+    hold = phasor_fit.fits("configs/mappo-realistic-8.yaml", envs=2, steps=phasor_fit.WARMUP + 2, seed=3)
+    drift = phasor_fit.fits("configs/mappo-realistic-8.yaml", envs=2, steps=phasor_fit.WARMUP + 2, seed=3,
+                            sets=("env.motion=drift", "env.wind=shear", "env.wind_params={}"))
+    assert drift["rows"] == hold["rows"] and drift["target_var"] != hold["target_var"]
+    with pytest.raises(SystemExit, match=r"phasor_fit.py: .*motion"):
+        phasor_fit.main(["--config", "configs/mappo-realistic-8.yaml", "--steps", "1", "--set", "env.motion=nope"])

@@ -2,7 +2,7 @@
 the raw estimate and of the Kalman filter's expected phasor to the true one.
 
     python train/phasor_fit.py [--config configs/mappo-realistic-16.yaml] [--shared centroid|phasor]
-                               [--frame swarm|estimate] [--envs 32] [--steps 400] [--seed 5]
+                               [--frame swarm|estimate] [--envs 32] [--steps 400] [--seed 5] [--set KEY=VALUE]
 
 The target is what ``train.aux_phasor`` regresses: z_i = sum_k a_k exp(j delta_ik), UAV i's true phasor
 over the points where the step scores the beam (``SwarmCore.hold_phasor``; max(0, Re z_i) is
@@ -39,15 +39,17 @@ WARMUP = 20  #: steps of each episode left out (the filters start from one estim
 SHARINGS = ("centroid", "phasor")  #: the sharings whose target can be fitted
 
 
-def fits(config: str, envs: int, steps: int, seed: int, shared: str = "centroid", frame: str = "swarm") -> dict:
+def fits(config: str, envs: int, steps: int, seed: int, shared: str = "centroid", frame: str = "swarm",
+         sets: tuple = ()) -> dict:
     """{predictor: R^2} and the target's variance, over ``envs`` swarms x ``steps`` steps of ``config``'s env
     with ``shared`` (centroid: the unrotated target and predictors; phasor: all rotated, the target into
-    ``frame``, see the module doc)."""
+    ``frame``, see the module doc); ``sets``: ``KEY=VALUE`` overrides of the config, as ``marl-vaa train --set``
+    (for example ``env.motion=drift``)."""
     if shared not in SHARINGS:
         raise ValueError(f"shared must be 'centroid' or 'phasor', got {shared!r}")
     if frame not in HOLD_PHASOR_FRAMES:
         raise ValueError(f"frame must be one of {', '.join(HOLD_PHASOR_FRAMES)}, got {frame!r}")
-    cfg = load_train_config(config).env_config().replace(observe_filter=True, shared=shared)
+    cfg = load_train_config(config, list(sets)).env_config().replace(observe_filter=True, shared=shared)
     core = SwarmCore(cfg, envs, seed=seed)
     core.reset()
     core.record_hold_phasor, core.hold_phasor_frame = True, frame
@@ -89,10 +91,16 @@ def main(argv=None) -> int:
     p.add_argument("--envs", type=int, default=32, help="swarms stepped at once")
     p.add_argument("--steps", type=int, default=400, help="steps of every swarm (episodes restart at max_cycles)")
     p.add_argument("--seed", type=int, default=5)
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a config key, dotted keys, YAML values, repeatable, e.g. --set env.motion=drift")
     a = p.parse_args(argv)
     torch.set_num_threads(1)
-    r = fits(a.config, a.envs, a.steps, a.seed, a.shared, a.frame)
-    print(f"{a.config}, shared {a.shared}, frame {a.frame}: {r['rows']} UAV-steps, "
+    try:
+        r = fits(a.config, a.envs, a.steps, a.seed, a.shared, a.frame, a.set)
+    except (ValueError, FileNotFoundError) as e:
+        raise SystemExit(f"{p.prog}: {e}") from None
+    sets = "".join(f" --set {s}" for s in a.set)
+    print(f"{a.config}{sets}, shared {a.shared}, frame {a.frame}: {r['rows']} UAV-steps, "
           f"target variance {r['target_var']:.3f} (Re + Im)")
     print("; ".join(f"R^2 {k} {r[k]:.3f}, best scale ({r[k + ' scale']:.3f}) {r[k + ', best scale']:.3f}"
                     for k in ("raw", "kalman")))
