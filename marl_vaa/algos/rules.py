@@ -68,12 +68,6 @@ def own_estimates(core) -> tuple[torch.Tensor, torch.Tensor]:
     return core.position_estimates(), core.velocity_estimates()
 
 
-def shared_psi(core) -> torch.Tensor:
-    """psi_hat [B, N] rad: each UAV's consensus value of the phase of the swarm's mean phasor of the
-    estimated phase errors (the same in every row with ``consensus_rounds: null``)."""
-    return core.shared_phase()
-
-
 def warn_unless_shared(policy, core) -> None:
     """Warn (once per policy object) that the swarm does not share its mean phasor (``shared`` is not
     ``phasor``): then no UAV has psi_hat, and the policy's result is what it would reach with sharing."""
@@ -94,7 +88,7 @@ class ConsensusRulePolicy(Policy):
 
     def act(self, obs, state, core, starts):
         warn_unless_shared(self, core)
-        return torch.cos(core.phase_error_estimates() - shared_psi(core)).clamp_min(0.0).to(core.dtype)
+        return torch.cos(core.phase_error_estimates() - core.shared_phase()).clamp_min(0.0).to(core.dtype)
 
 
 class _CentroidMemory:
@@ -166,7 +160,7 @@ class KalmanRulePolicy(Policy):
         delta, var = self.tracker.phase_moments(core.phases, core.bs, cfg.wavelength, hold_horizons(core))
         if self.consensus:  # each UAV rotates by its own consensus value psi_hat_i [B, N]
             warn_unless_shared(self, core)
-            delta = delta - shared_psi(core).double().unsqueeze(1)
+            delta = delta - core.shared_phase().double().unsqueeze(1)
         return expected_cos_weights(delta, var, point_weights=hold_point_weights(core)).to(core.dtype)
 
 
