@@ -50,3 +50,20 @@ def test_config_overrides_reach_the_env():
     assert drift["rows"] == hold["rows"] and drift["target_var"] != hold["target_var"]
     with pytest.raises(SystemExit, match=r"phasor_fit.py: .*motion"):
         phasor_fit.main(["--config", "configs/mappo-realistic-8.yaml", "--steps", "1", "--set", "env.motion=nope"])
+
+
+def test_the_actor_network_learns_the_target_by_regression():
+    """--learn: the actor's network trained on the target alone fits held-out swarms better than predicting its
+    mean (R^2 > 0) and better with more epochs; the filter's fit is scored on the same held-out swarms."""
+    kw = dict(envs=4, steps=phasor_fit.WARMUP + 30, seed=2)
+    r = phasor_fit.learned_fit("configs/mappo-realistic-8.yaml", epochs=(1, 15), hidden=16, **kw)
+    assert set(r) == {1, 15, "kalman"}
+    assert r[15] > max(r[1], 0.0), r
+    held_out = phasor_fit.fits("configs/mappo-realistic-8.yaml", envs=4, steps=phasor_fit.WARMUP + 30, seed=3)
+    assert r["kalman"] == pytest.approx(held_out["kalman"], rel=1e-9)
+    assert r == phasor_fit.learned_fit("configs/mappo-realistic-8.yaml", epochs=(1, 15), hidden=16, **kw)
+
+
+def test_bad_epochs_are_one_line():
+    with pytest.raises(SystemExit, match=r"--epochs must be comma-separated positive integers, got '0,x'"):
+        phasor_fit.main(["--learn", "--epochs", "0,x"])

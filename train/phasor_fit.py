@@ -19,6 +19,14 @@ it best (``best scale``: the hold and the noise shrink the phasor). R^2 = 1 - (s
 (summed variance of the targets' two components), the definition of ``aux_r2`` in progress.csv. The
 training config's environment (with ``shared`` set as asked), weights all 1 (they do not move the UAVs), steps
 after each env's first 20 (the filters' start-up) only. Seeded: same arguments, same numbers.
+
+``--learn``: what the actor's own network can learn of the target with the target given. The actor's network
+(:class:`~marl_vaa.algos.networks.RecurrentNet`: the two-layer tanh encoder, an LSTM of ``--hidden``, a linear
+head; inputs standardised as ``obs_norm: true``) is trained by regression alone (squared error of (Re, Im),
+Adam, truncated BPTT over ``--chunk`` steps, the state carried between chunks) on the UAVs' observation rows
+of ``--envs`` swarms (the actor's input, without the filter's columns), and scored on as many other swarms
+(another seed) after each of ``--epochs``: the fit an auxiliary head could reach if nothing else shaped the
+features, against the filter's.
 """
 
 from __future__ import annotations
@@ -31,7 +39,8 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from marl_vaa.core import HOLD_PHASOR_FRAMES, SwarmCore  # noqa: E402
+from marl_vaa.algos.networks import RecurrentNet  # noqa: E402
+from marl_vaa.core import FILTER_FEATURES, HOLD_PHASOR_FRAMES, SwarmCore  # noqa: E402
 from marl_vaa.physics.array import rotate_phasor  # noqa: E402
 from marl_vaa.train import load_train_config  # noqa: E402
 
@@ -39,12 +48,12 @@ WARMUP = 20  #: steps of each episode left out (the filters start from one estim
 SHARINGS = ("centroid", "phasor")  #: the sharings whose target can be fitted
 
 
-def fits(config: str, envs: int, steps: int, seed: int, shared: str = "centroid", frame: str = "swarm",
-         sets: tuple = ()) -> dict:
-    """{predictor: R^2} and the target's variance, over ``envs`` swarms x ``steps`` steps of ``config``'s env
-    with ``shared`` (centroid: the unrotated target and predictors; phasor: all rotated, the target into
-    ``frame``, see the module doc); ``sets``: ``KEY=VALUE`` overrides of the config, as ``marl-vaa train --set``
-    (for example ``env.motion=drift``)."""
+def rollout(config: str, envs: int, steps: int, seed: int, shared: str = "centroid", frame: str = "swarm",
+            sets: tuple = ()) -> dict:
+    """``steps`` steps of ``envs`` swarms of ``config``'s env (weights all 1; episodes restart at max_cycles):
+    per step, the target, the raw and Kalman predictors (each [T, B, N, 2]), the UAVs' observation rows without
+    the filter's columns (``obs`` [T, B, N, F], the actor's input), ``starts`` [T, B] (an episode's first step)
+    and ``keep`` [T, B] (after the filters' start-up). Arguments as :func:`fits`."""
     if shared not in SHARINGS:
         raise ValueError(f"shared must be 'centroid' or 'phasor', got {shared!r}")
     if frame not in HOLD_PHASOR_FRAMES:
@@ -53,10 +62,13 @@ def fits(config: str, envs: int, steps: int, seed: int, shared: str = "centroid"
     core = SwarmCore(cfg, envs, seed=seed)
     core.reset()
     core.record_hold_phasor, core.hold_phasor_frame = True, frame
-    preds = {"raw": [], "kalman": []}
-    targets = []
+    cols = [i for i, n in enumerate(core.feature_names()) if n not in FILTER_FEATURES]
+    cols += list(range(len(core.feature_names()), core.obs_dim))  # the wind estimate and any agent id
+    out = {k: [] for k in ("target", "raw", "kalman", "obs", "starts", "keep")}
     for _ in range(steps):
-        keep = core.steps >= WARMUP
+        out["keep"].append(core.steps >= WARMUP)
+        out["starts"].append(core.steps == 0)
+        out["obs"].append(core.observe()[..., cols])
         d = core.phase_error_estimates()
         raw = torch.stack([torch.cos(d), torch.sin(d)], -1)
         kf = core.filter_features()
@@ -66,18 +78,76 @@ def fits(config: str, envs: int, steps: int, seed: int, shared: str = "centroid"
         core.step(torch.ones(envs, core.N))
         if bool((core.steps >= cfg.max_cycles).any()):
             core.reset(core.steps >= cfg.max_cycles)
-        targets.append(core.hold_phasor[keep].double())
-        preds["raw"].append(raw[keep].double())
-        preds["kalman"].append(kf[keep].double())
-    y = torch.cat(targets).reshape(-1, 2)
+        out["target"].append(core.hold_phasor.clone())
+        out["raw"].append(raw)
+        out["kalman"].append(kf)
+    return {k: torch.stack(v) for k, v in out.items()}
+
+
+def fits(config: str, envs: int, steps: int, seed: int, shared: str = "centroid", frame: str = "swarm",
+         sets: tuple = ()) -> dict:
+    """{predictor: R^2} and the target's variance, over ``envs`` swarms x ``steps`` steps of ``config``'s env
+    with ``shared`` (centroid: the unrotated target and predictors; phasor: all rotated, the target into
+    ``frame``, see the module doc); ``sets``: ``KEY=VALUE`` overrides of the config, as ``marl-vaa train --set``
+    (for example ``env.motion=drift``)."""
+    d = rollout(config, envs, steps, seed, shared, frame, sets)
+    keep = d["keep"]
+    y = d["target"][keep].double().reshape(-1, 2)
     sst = float(((y - y.mean(0)) ** 2).sum())
     out = {"rows": y.shape[0], "target_var": sst / y.shape[0]}
-    for name, p in preds.items():
-        x = torch.cat(p).reshape(-1, 2)
+    for name in ("raw", "kalman"):
+        x = d[name][keep].double().reshape(-1, 2)
         out[name] = 1.0 - float(((x - y) ** 2).sum()) / sst
         c = float((x * y).sum() / (x * x).sum())  # the least-squares scale
         out[f"{name}, best scale"] = 1.0 - float(((c * x - y) ** 2).sum()) / sst
         out[f"{name} scale"] = c
+    return out
+
+
+def learned_fit(config: str, envs: int, steps: int, seed: int, shared: str = "centroid", frame: str = "swarm",
+                sets: tuple = (), hidden: int = 64, chunk: int = 10, epochs: tuple = (10, 50, 100), lr: float = 1e-3,
+                minibatches: int = 4) -> dict:
+    """The held-out R^2 of the actor's network trained by regression on the target (module doc, ``--learn``):
+    {epoch: R^2} after each of ``epochs``, and ``"kalman"``: the filter's R^2 on the same held-out swarms.
+    Trained on ``envs`` swarms of ``seed``, scored on ``envs`` swarms of ``seed + 1``; ``minibatches`` splits
+    the rows (UAVs) per chunk; other arguments as :func:`fits`."""
+    torch.manual_seed(seed)
+    train, test = (rollout(config, envs, steps, s, shared, frame, sets) for s in (seed, seed + 1))
+    F = train["obs"].shape[-1]
+    net = RecurrentNet(F, 2, hidden, head_std=1.0, input_norm=True)
+    net.norm.update(train["obs"][train["keep"]].float())
+    opt = torch.optim.Adam(net.parameters(), lr=lr)
+
+    def rows(d):  # [T, B, N, ...] -> [T, B*N, ...]; per-env masks repeated per UAV
+        T, B, N = d["obs"].shape[:3]
+        rep = lambda m: m.unsqueeze(-1).expand(T, B, N).reshape(T, B * N)  # noqa: E731
+        return (d["obs"].reshape(T, B * N, F).float(), d["target"].reshape(T, B * N, 2).float(),
+                rep(d["starts"]).float(), rep(d["keep"]))
+
+    x, y, st, kp = rows(train)
+    xt, yt, stt, kpt = rows(test)
+    y_keep = yt[kpt].double()
+    sst = float(((y_keep - y_keep.mean(0)) ** 2).sum())
+    out = {"kalman": 1.0 - float(((test["kalman"][test["keep"]].double() - test["target"][test["keep"]].double())
+                                  ** 2).sum()) / sst}
+    T, M = x.shape[:2]
+    for ep in range(1, max(epochs) + 1):
+        for part in torch.randperm(M).chunk(minibatches):
+            hc = net.initial_state(len(part), x.device)
+            for a in range(0, T, chunk):
+                b = min(a + chunk, T)
+                pred, hc = net(x[a:b, part], hc, st[a:b, part])
+                hc = (hc[0].detach(), hc[1].detach())
+                m = kp[a:b, part]
+                if bool(m.any()):
+                    loss = (pred[m] - y[a:b, part][m]).pow(2).sum(-1).mean()
+                    opt.zero_grad()
+                    loss.backward()
+                    opt.step()
+        if ep in epochs:
+            with torch.no_grad():
+                pred, _ = net(xt, net.initial_state(xt.shape[1], xt.device), stt)
+            out[ep] = 1.0 - float(((pred[kpt].double() - y_keep) ** 2).sum()) / sst
     return out
 
 
@@ -93,10 +163,23 @@ def main(argv=None) -> int:
     p.add_argument("--seed", type=int, default=5)
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a config key, dotted keys, YAML values, repeatable, e.g. --set env.motion=drift")
+    p.add_argument("--learn", action="store_true",
+                   help="also train the actor's network by regression on the target and report its held-out fit")
+    p.add_argument("--hidden", type=int, default=64, help="with --learn: the network's width")
+    p.add_argument("--chunk", type=int, default=10, help="with --learn: BPTT steps per update")
+    p.add_argument("--epochs", default="10,50,100", help="with --learn: the epochs after which the fit is reported")
     a = p.parse_args(argv)
     torch.set_num_threads(1)
     try:
+        epochs = tuple(sorted({int(e) for e in a.epochs.split(",")}))
+        if min(epochs) < 1:
+            raise ValueError
+    except ValueError:
+        raise SystemExit(f"{p.prog}: --epochs must be comma-separated positive integers, got {a.epochs!r}") from None
+    try:
         r = fits(a.config, a.envs, a.steps, a.seed, a.shared, a.frame, a.set)
+        learned = (learned_fit(a.config, a.envs, a.steps, a.seed, a.shared, a.frame, a.set, a.hidden, a.chunk, epochs)
+                   if a.learn else None)
     except (ValueError, FileNotFoundError) as e:
         raise SystemExit(f"{p.prog}: {e}") from None
     sets = "".join(f" --set {s}" for s in a.set)
@@ -104,6 +187,10 @@ def main(argv=None) -> int:
           f"target variance {r['target_var']:.3f} (Re + Im)")
     print("; ".join(f"R^2 {k} {r[k]:.3f}, best scale ({r[k + ' scale']:.3f}) {r[k + ', best scale']:.3f}"
                     for k in ("raw", "kalman")))
+    if learned is not None:
+        print(f"learned (width {a.hidden}, BPTT {a.chunk}, held-out swarms of seed {a.seed + 1}): "
+              + "; ".join(f"epoch {e}: R^2 {learned[e]:.3f}" for e in epochs)
+              + f"; the filter on the same swarms: R^2 {learned['kalman']:.3f}")
     return 0
 
 
