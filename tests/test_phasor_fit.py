@@ -49,7 +49,7 @@ def test_config_overrides_reach_the_env():
                             sets=("env.motion=drift", "env.wind=shear", "env.wind_params={}"))
     assert drift["rows"] == hold["rows"] and drift["target_var"] != hold["target_var"]
     with pytest.raises(SystemExit, match=r"phasor_fit.py: .*motion"):
-        phasor_fit.main(["--config", "configs/mappo-realistic-8.yaml", "--steps", "1", "--set", "env.motion=nope"])
+        phasor_fit.main(["--config", "configs/mappo-realistic-8.yaml", "--steps", "21", "--set", "env.motion=nope"])
 
 
 def test_the_actor_network_learns_the_target_by_regression():
@@ -67,3 +67,16 @@ def test_the_actor_network_learns_the_target_by_regression():
 def test_bad_epochs_are_one_line():
     with pytest.raises(SystemExit, match=r"--epochs must be comma-separated positive integers, got '0,x'"):
         phasor_fit.main(["--learn", "--epochs", "0,x"])
+
+
+def test_window_and_steps_are_checked_before_any_rollout():
+    with pytest.raises(SystemExit, match=r"phasor_fit.py: window must be 0 .* got 1"):
+        phasor_fit.main(["--learn", "--window", "1"])
+    with pytest.raises(SystemExit, match=r"phasor_fit.py: steps must exceed the 20 start-up steps left out, got 20"):
+        phasor_fit.main(["--steps", "20"])
+
+
+def test_the_windowed_network_learns_too():
+    r = phasor_fit.learned_fit("configs/mappo-realistic-8.yaml", envs=4, steps=phasor_fit.WARMUP + 30, seed=2,
+                               epochs=(1, 15), hidden=16, window=3)
+    assert r[15] > max(r[1], 0.0), r

@@ -39,7 +39,7 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from marl_vaa.algos.networks import RecurrentNet  # noqa: E402
+from marl_vaa.algos.networks import RecurrentNet, check_window  # noqa: E402
 from marl_vaa.core import FILTER_FEATURES, HOLD_PHASOR_FRAMES, SwarmCore  # noqa: E402
 from marl_vaa.physics.array import rotate_phasor  # noqa: E402
 from marl_vaa.train import load_train_config  # noqa: E402
@@ -58,6 +58,8 @@ def rollout(config: str, envs: int, steps: int, seed: int, shared: str = "centro
         raise ValueError(f"shared must be 'centroid' or 'phasor', got {shared!r}")
     if frame not in HOLD_PHASOR_FRAMES:
         raise ValueError(f"frame must be one of {', '.join(HOLD_PHASOR_FRAMES)}, got {frame!r}")
+    if steps <= WARMUP:
+        raise ValueError(f"steps must exceed the {WARMUP} start-up steps left out, got {steps}")
     cfg = load_train_config(config, list(sets)).env_config().replace(observe_filter=True, shared=shared)
     core = SwarmCore(cfg, envs, seed=seed)
     core.reset()
@@ -106,15 +108,16 @@ def fits(config: str, envs: int, steps: int, seed: int, shared: str = "centroid"
 
 def learned_fit(config: str, envs: int, steps: int, seed: int, shared: str = "centroid", frame: str = "swarm",
                 sets: tuple = (), hidden: int = 64, chunk: int = 10, epochs: tuple = (10, 50, 100), lr: float = 1e-3,
-                minibatches: int = 4) -> dict:
+                minibatches: int = 4, window: int = 0) -> dict:
     """The held-out R^2 of the actor's network trained by regression on the target (module doc, ``--learn``):
     {epoch: R^2} after each of ``epochs``, and ``"kalman"``: the filter's R^2 on the same held-out swarms.
     Trained on ``envs`` swarms of ``seed``, scored on ``envs`` swarms of ``seed + 1``; ``minibatches`` splits
-    the rows (UAVs) per chunk; other arguments as :func:`fits`."""
+    the rows (UAVs) per chunk; ``window`` K >= 2: the windowed MLP over the last K rows in place of the LSTM
+    (``train.window``); other arguments as :func:`fits`."""
     torch.manual_seed(seed)
     train, test = (rollout(config, envs, steps, s, shared, frame, sets) for s in (seed, seed + 1))
     F = train["obs"].shape[-1]
-    net = RecurrentNet(F, 2, hidden, head_std=1.0, input_norm=True)
+    net = RecurrentNet(F, 2, hidden, head_std=1.0, input_norm=True, window=window)
     net.norm.update(train["obs"][train["keep"]].float())
     opt = torch.optim.Adam(net.parameters(), lr=lr)
 
@@ -168,6 +171,8 @@ def main(argv=None) -> int:
     p.add_argument("--hidden", type=int, default=64, help="with --learn: the network's width")
     p.add_argument("--chunk", type=int, default=10, help="with --learn: BPTT steps per update")
     p.add_argument("--epochs", default="10,50,100", help="with --learn: the epochs after which the fit is reported")
+    p.add_argument("--window", type=int, default=0,
+                   help="with --learn: K >= 2 reads the last K rows with an MLP in place of the LSTM (train.window)")
     a = p.parse_args(argv)
     torch.set_num_threads(1)
     try:
@@ -177,8 +182,10 @@ def main(argv=None) -> int:
     except ValueError:
         raise SystemExit(f"{p.prog}: --epochs must be comma-separated positive integers, got {a.epochs!r}") from None
     try:
+        check_window(a.window)
         r = fits(a.config, a.envs, a.steps, a.seed, a.shared, a.frame, a.set)
-        learned = (learned_fit(a.config, a.envs, a.steps, a.seed, a.shared, a.frame, a.set, a.hidden, a.chunk, epochs)
+        learned = (learned_fit(a.config, a.envs, a.steps, a.seed, a.shared, a.frame, a.set, a.hidden, a.chunk, epochs,
+                               window=a.window)
                    if a.learn else None)
     except (ValueError, FileNotFoundError) as e:
         raise SystemExit(f"{p.prog}: {e}") from None
@@ -188,7 +195,8 @@ def main(argv=None) -> int:
     print("; ".join(f"R^2 {k} {r[k]:.3f}, best scale ({r[k + ' scale']:.3f}) {r[k + ', best scale']:.3f}"
                     for k in ("raw", "kalman")))
     if learned is not None:
-        print(f"learned (width {a.hidden}, BPTT {a.chunk}, held-out swarms of seed {a.seed + 1}): "
+        memory = f"window {a.window}" if a.window else f"LSTM, BPTT {a.chunk}"
+        print(f"learned (width {a.hidden}, {memory}, held-out swarms of seed {a.seed + 1}): "
               + "; ".join(f"epoch {e}: R^2 {learned[e]:.3f}" for e in epochs)
               + f"; the filter on the same swarms: R^2 {learned['kalman']:.3f}")
     return 0
