@@ -52,7 +52,19 @@ def test_probe_table_and_cli_errors(tmp_path, capsys):
     assert "memory: a window of its last 3 inputs) with standardised inputs" in ip.markdown(win, "cmd")
     for argv, msg in ((["--rules", "nope"], "allowed: phase_rule"), (["--iters", "0"], "--iters must be >= 1"),
                       (["--hidden", "0"], "--hidden must be >= 1"), (["--window", "1"], "--window must be 0"),
-                      (["--action-margin", "0.7"], "--action-margin must be a number in [0, 0.5]")):
+                      (["--action-margin", "0.7"], "--action-margin must be a number in [0, 0.5]"),
+                      (["--set", "env.motion=nope"], "--set: unknown motion 'nope'; allowed: drift, hold, mixed")):
         with pytest.raises(SystemExit):
             ip.main(argv)
         assert msg in capsys.readouterr().err
+
+
+def test_config_overrides_reach_the_rules_scenario():
+    """--set changes the env the rule is rolled out and scored in (here: drift in shear with the filter's columns)."""
+    sets = ("env.motion=drift", "env.wind=shear", "env.wind_params={}", "env.observe_filter=true")
+    res = ip.probe("realistic-8", ["phase_rule"], None, envs=1, data_episodes=1, iters=1, batch=2, lr=3e-3,
+                   episodes=1, hidden=8, sets=sets, log=lambda m: None)
+    hold = ip.probe("realistic-8", ["phase_rule"], None, envs=1, data_episodes=1, iters=1, batch=2, lr=3e-3,
+                    episodes=1, hidden=8, log=lambda m: None)
+    assert res["sets"] == list(sets)
+    assert res["rules"]["phase_rule"]["rule"]["D_dB"] != hold["rules"]["phase_rule"]["rule"]["D_dB"]

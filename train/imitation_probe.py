@@ -100,20 +100,21 @@ def clone(net: ActorCritic, x: torch.Tensor, starts: torch.Tensor, w: torch.Tens
 
 def probe(preset: str, rules: list[str], shared: str | None, envs: int, data_episodes: int, iters: int,
           batch: int, lr: float, episodes: int, hidden: int | None = None, eval_curve: bool = False,
-          obs_norm: bool = False, window: int = 0, action_margin: float = 0.0, log=print) -> dict:
+          obs_norm: bool = False, window: int = 0, action_margin: float = 0.0, sets: tuple = (), log=print) -> dict:
     """Clone each rule into a fresh MAPPO actor and evaluate clone and rule on the same held-out episodes
     (``eval_curve``: the clone also at every tenth of the fit; ``hidden``: the actor's width, default the
     config's; ``obs_norm``: the actor standardises its inputs by the per-feature mean and std of the
     rule's training data, fixed before the fit, as ``train.obs_norm`` does with running statistics;
     ``window``: the actor's memory is its last ``window`` inputs through an MLP, as ``train.window``;
-    ``action_margin``: the weight is the clipped, stretched Beta mean, as ``train.action_margin``)."""
-    sets = [f"env.shared={shared}"] if shared else []
+    ``action_margin``: the weight is the clipped, stretched Beta mean, as ``train.action_margin``; ``sets``:
+    ``KEY=VALUE`` overrides of the config, as ``marl-vaa train --set``, e.g. ``env.motion=drift``)."""
+    sets = list(sets) + ([f"env.shared={shared}"] if shared else [])
     tc = load_train_config(read_config_dir() / f"mappo-{preset}.yaml", sets=sets)
     env_cfg, hidden = tc.env_config(), hidden or tc.ppo_config().hidden
     probe_env = SwarmVectorEnv(env_cfg, num_envs=1, seed=0)
     out = {"preset": preset, "shared": env_cfg.shared, "hidden": hidden, "envs": envs, "data_episodes": data_episodes,
            "iters": iters, "batch": batch, "lr": lr, "episodes": episodes, "eval_seed": EVAL_SEED,
-           "obs_norm": obs_norm, "window": window, "action_margin": action_margin, "rules": {}}
+           "obs_norm": obs_norm, "window": window, "action_margin": action_margin, "sets": list(sets), "rules": {}}
     for rule in rules:
         t0 = time.perf_counter()
         x, s, w = rule_data(rule, env_cfg, envs, data_episodes)
@@ -196,6 +197,8 @@ def main(argv=None) -> None:
     p.add_argument("--lr", type=float, default=3e-3, help="Adam step size (default: 0.003)")
     p.add_argument("--episodes", type=int, default=16, help="held-out evaluation episodes (default: 16)")
     p.add_argument("--threads", type=int, default=1, help="torch threads (default: 1)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a config key, dotted keys, YAML values, repeatable, e.g. --set env.motion=drift")
     p.add_argument("--json", default=None, metavar="FILE", help="write the results as JSON (default: none)")
     p.add_argument("--markdown", default=None, metavar="FILE", help="write the table as Markdown (default: none)")
     a = p.parse_args(argv)
@@ -216,10 +219,14 @@ def main(argv=None) -> None:
     bad = [r for r in rules if r not in allowed]
     if bad or not rules:
         p.error(f"--rules: unknown or empty {bad or a.rules!r}; allowed: {', '.join(allowed)}")
+    try:  # a bad --set is one line before any rollout
+        load_train_config(read_config_dir() / f"mappo-{a.preset}.yaml", sets=list(a.set)).env_config()
+    except (ValueError, FileNotFoundError) as e:
+        p.error(f"--set: {e}")
     torch.set_num_threads(a.threads)
     res = probe(a.preset, rules, a.shared, a.envs, a.data_episodes, a.iters, a.batch, a.lr, a.episodes,
                 hidden=a.hidden, eval_curve=a.eval_curve, obs_norm=a.obs_norm, window=a.window,
-                action_margin=a.action_margin)
+                action_margin=a.action_margin, sets=tuple(a.set))
     command = "python train/imitation_probe.py " + " ".join(argv if argv is not None else sys.argv[1:])
     table = markdown(res, command)
     print(table)
