@@ -61,9 +61,10 @@ def test_probe_table_and_cli_errors(tmp_path, capsys):
 
 def test_config_overrides_reach_the_rules_scenario():
     """--set changes the env the rule is rolled out and scored in (here: drift in shear with the filter's columns)."""
-    sets = ("env.motion=drift", "env.wind=shear", "env.wind_params={}", "env.observe_filter=true")
-    res = ip.probe("realistic-8", ["phase_rule"], None, envs=1, data_episodes=1, iters=1, batch=2, lr=3e-3,
-                   episodes=1, hidden=8, sets=sets, log=lambda m: None)
+    sets = ("env.motion=drift", "env.wind=shear", "env.wind_params={}", "env.observe_filter=true",
+            "env.displacement_frame=swarm")  # the clone is scored in the frame its data were recorded in
+    res = ip.probe("realistic-8", ["phase_rule"], None, envs=1, data_episodes=1, iters=2, batch=2, lr=3e-3,
+                   episodes=1, hidden=8, sets=sets, eval_curve=True, log=lambda m: None)
     hold = ip.probe("realistic-8", ["phase_rule"], None, envs=1, data_episodes=1, iters=1, batch=2, lr=3e-3,
                     episodes=1, hidden=8, log=lambda m: None)
     assert res["sets"] == list(sets)

@@ -98,6 +98,14 @@ def clone(net: ActorCritic, x: torch.Tensor, starts: torch.Tensor, w: torch.Tens
     return curve
 
 
+def clone_policy(net: ActorCritic, env_cfg) -> RecurrentPolicy:
+    """The clone as an evaluable policy (Beta mean), marked as reading ``env_cfg``'s displacement frame (the
+    frame its data were recorded in)."""
+    pol = RecurrentPolicy(net)
+    pol.meta = {"env": {"displacement_frame": env_cfg.displacement_frame}}
+    return pol
+
+
 def probe(preset: str, rules: list[str], shared: str | None, envs: int, data_episodes: int, iters: int,
           batch: int, lr: float, episodes: int, hidden: int | None = None, eval_curve: bool = False,
           obs_norm: bool = False, window: int = 0, action_margin: float = 0.0, sets: tuple = (), log=print) -> dict:
@@ -128,7 +136,7 @@ def probe(preset: str, rules: list[str], shared: str | None, envs: int, data_epi
         d_curve = []
 
         def at_mark(it):
-            d = evaluate_policy(RecurrentPolicy(net), env_cfg, episodes=episodes, refined_episodes=0,
+            d = evaluate_policy(clone_policy(net, env_cfg), env_cfg, episodes=episodes, refined_episodes=0,
                                 keep_steps=False)["summary"]["D_dB"]
             net.train()  # RecurrentPolicy sets eval mode (the actor has no dropout or batch norm: no effect)
             d_curve.append([it, d])
@@ -138,7 +146,7 @@ def probe(preset: str, rules: list[str], shared: str | None, envs: int, data_epi
         curve = clone(net, x, s, w, iters, batch, lr, log=log, at_mark=at_mark if eval_curve else None)
         fit_s = time.perf_counter() - t0
         ev_rule = evaluate_policy(make_policy(rule), env_cfg, episodes=episodes, refined_episodes=0, keep_steps=False)
-        ev_clone = evaluate_policy(RecurrentPolicy(net), env_cfg, episodes=episodes, refined_episodes=0,
+        ev_clone = evaluate_policy(clone_policy(net, env_cfg), env_cfg, episodes=episodes, refined_episodes=0,
                                    keep_steps=False)
         row = {"rule": {k: ev_rule["summary"][k] for k in ("D_dB", "M_dB", "reward")},
                "clone": {k: ev_clone["summary"][k] for k in ("D_dB", "M_dB", "reward")},
