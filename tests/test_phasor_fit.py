@@ -74,6 +74,8 @@ def test_window_and_steps_are_checked_before_any_rollout():
         phasor_fit.main(["--learn", "--window", "1"])
     with pytest.raises(SystemExit, match=r"phasor_fit.py: steps must exceed the 20 start-up steps left out, got 20"):
         phasor_fit.main(["--steps", "20"])
+    with pytest.raises(SystemExit, match=r"phasor_fit.py: --chunk must be an integer >= 1, got 0"):
+        phasor_fit.main(["--learn", "--chunk", "0"])
 
 
 def test_the_windowed_network_learns_too():

@@ -181,6 +181,9 @@ def main(argv=None) -> int:
             raise ValueError
     except ValueError:
         raise SystemExit(f"{p.prog}: --epochs must be comma-separated positive integers, got {a.epochs!r}") from None
+    for k in ("hidden", "chunk", "envs"):
+        if getattr(a, k) < 1:
+            raise SystemExit(f"{p.prog}: --{k} must be an integer >= 1, got {getattr(a, k)}")
     try:
         check_window(a.window)
         r = fits(a.config, a.envs, a.steps, a.seed, a.shared, a.frame, a.set)
