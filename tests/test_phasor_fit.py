@@ -62,6 +62,9 @@ def test_the_actor_network_learns_the_target_by_regression():
     held_out = phasor_fit.fits("configs/mappo-realistic-8.yaml", envs=4, steps=phasor_fit.WARMUP + 30, seed=3)
     assert r["kalman"] == pytest.approx(held_out["kalman"], rel=1e-9)
     assert r == phasor_fit.learned_fit("configs/mappo-realistic-8.yaml", epochs=(1, 15), hidden=16, **kw)
+    d = phasor_fit.rollout("configs/mappo-realistic-8.yaml", 4, phasor_fit.WARMUP + 30, 2)  # the CLI's one rollout
+    assert r == phasor_fit.learned_fit("configs/mappo-realistic-8.yaml", epochs=(1, 15), hidden=16, train=d, **kw)
+    assert phasor_fit.fits_of(d) == phasor_fit.fits("configs/mappo-realistic-8.yaml", **kw)
 
 
 def test_bad_epochs_are_one_line():

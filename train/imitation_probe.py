@@ -98,6 +98,13 @@ def clone(net: ActorCritic, x: torch.Tensor, starts: torch.Tensor, w: torch.Tens
     return curve
 
 
+def probe_config(preset: str, shared: str | None = None, sets: tuple = ()):
+    """The training config the probe rolls out and scores in: ``configs/mappo-<preset>.yaml`` with ``sets``
+    (``KEY=VALUE``, as ``marl-vaa train --set``) and, if given, ``env.shared``; ValueError on a bad override."""
+    return load_train_config(read_config_dir() / f"mappo-{preset}.yaml",
+                             sets=list(sets) + ([f"env.shared={shared}"] if shared else []))
+
+
 def clone_policy(net: ActorCritic, env_cfg) -> RecurrentPolicy:
     """The clone as an evaluable policy (Beta mean), marked as reading ``env_cfg``'s displacement frame (the
     frame its data were recorded in)."""
@@ -116,8 +123,7 @@ def probe(preset: str, rules: list[str], shared: str | None, envs: int, data_epi
     ``window``: the actor's memory is its last ``window`` inputs through an MLP, as ``train.window``;
     ``action_margin``: the weight is the clipped, stretched Beta mean, as ``train.action_margin``; ``sets``:
     ``KEY=VALUE`` overrides of the config, as ``marl-vaa train --set``, e.g. ``env.motion=drift``)."""
-    sets = list(sets) + ([f"env.shared={shared}"] if shared else [])
-    tc = load_train_config(read_config_dir() / f"mappo-{preset}.yaml", sets=sets)
+    tc = probe_config(preset, shared, sets)
     env_cfg, hidden = tc.env_config(), hidden or tc.ppo_config().hidden
     probe_env = SwarmVectorEnv(env_cfg, num_envs=1, seed=0)
     out = {"preset": preset, "shared": env_cfg.shared, "hidden": hidden, "envs": envs, "data_episodes": data_episodes,
@@ -228,7 +234,7 @@ def main(argv=None) -> None:
     if bad or not rules:
         p.error(f"--rules: unknown or empty {bad or a.rules!r}; allowed: {', '.join(allowed)}")
     try:  # a bad --set is one line before any rollout
-        load_train_config(read_config_dir() / f"mappo-{a.preset}.yaml", sets=list(a.set)).env_config()
+        probe_config(a.preset, a.shared, a.set).env_config()
     except (ValueError, FileNotFoundError) as e:
         p.error(f"--set: {e}")
     torch.set_num_threads(a.threads)

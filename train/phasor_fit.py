@@ -92,7 +92,11 @@ def fits(config: str, envs: int, steps: int, seed: int, shared: str = "centroid"
     with ``shared`` (centroid: the unrotated target and predictors; phasor: all rotated, the target into
     ``frame``, see the module doc); ``sets``: ``KEY=VALUE`` overrides of the config, as ``marl-vaa train --set``
     (for example ``env.motion=drift``)."""
-    d = rollout(config, envs, steps, seed, shared, frame, sets)
+    return fits_of(rollout(config, envs, steps, seed, shared, frame, sets))
+
+
+def fits_of(d: dict) -> dict:
+    """:func:`fits` of one :func:`rollout`'s output ``d``."""
     keep = d["keep"]
     y = d["target"][keep].double().reshape(-1, 2)
     sst = float(((y - y.mean(0)) ** 2).sum())
@@ -108,14 +112,16 @@ def fits(config: str, envs: int, steps: int, seed: int, shared: str = "centroid"
 
 def learned_fit(config: str, envs: int, steps: int, seed: int, shared: str = "centroid", frame: str = "swarm",
                 sets: tuple = (), hidden: int = 64, chunk: int = 10, epochs: tuple = (10, 50, 100), lr: float = 1e-3,
-                minibatches: int = 4, window: int = 0) -> dict:
+                minibatches: int = 4, window: int = 0, train: dict = None) -> dict:
     """The held-out R^2 of the actor's network trained by regression on the target (module doc, ``--learn``):
     {epoch: R^2} after each of ``epochs``, and ``"kalman"``: the filter's R^2 on the same held-out swarms.
     Trained on ``envs`` swarms of ``seed``, scored on ``envs`` swarms of ``seed + 1``; ``minibatches`` splits
     the rows (UAVs) per chunk; ``window`` K >= 2: the windowed MLP over the last K rows in place of the LSTM
-    (``train.window``); other arguments as :func:`fits`."""
+    (``train.window``); ``train``: the training swarms' :func:`rollout` if the caller has it (not rolled out
+    again); other arguments as :func:`fits`."""
     torch.manual_seed(seed)
-    train, test = (rollout(config, envs, steps, s, shared, frame, sets) for s in (seed, seed + 1))
+    train = train if train is not None else rollout(config, envs, steps, seed, shared, frame, sets)
+    test = rollout(config, envs, steps, seed + 1, shared, frame, sets)
     F = train["obs"].shape[-1]
     net = RecurrentNet(F, 2, hidden, head_std=1.0, input_norm=True, window=window)
     net.norm.update(train["obs"][train["keep"]].float())
@@ -131,8 +137,7 @@ def learned_fit(config: str, envs: int, steps: int, seed: int, shared: str = "ce
     xt, yt, stt, kpt = rows(test)
     y_keep = yt[kpt].double()
     sst = float(((y_keep - y_keep.mean(0)) ** 2).sum())
-    out = {"kalman": 1.0 - float(((test["kalman"][test["keep"]].double() - test["target"][test["keep"]].double())
-                                  ** 2).sum()) / sst}
+    out = {"kalman": fits_of(test)["kalman"]}
     T, M = x.shape[:2]
     for ep in range(1, max(epochs) + 1):
         for part in torch.randperm(M).chunk(minibatches):
@@ -186,9 +191,10 @@ def main(argv=None) -> int:
             raise SystemExit(f"{p.prog}: --{k} must be an integer >= 1, got {getattr(a, k)}")
     try:
         check_window(a.window)
-        r = fits(a.config, a.envs, a.steps, a.seed, a.shared, a.frame, a.set)
+        d = rollout(a.config, a.envs, a.steps, a.seed, a.shared, a.frame, a.set)
+        r = fits_of(d)
         learned = (learned_fit(a.config, a.envs, a.steps, a.seed, a.shared, a.frame, a.set, a.hidden, a.chunk, epochs,
-                               window=a.window)
+                               window=a.window, train=d)
                    if a.learn else None)
     except (ValueError, FileNotFoundError) as e:
         raise SystemExit(f"{p.prog}: {e}") from None
