@@ -616,9 +616,13 @@ class SwarmCore:
         estimates, the shared phase centre, the shared wind estimate and, with ``shared="phasor"``, its
         consensus estimate of the swarm's mean phasor). With ``displacement_frame="swarm"`` the displacement
         (m) and velocity (m/s) columns are taken relative to the swarm means (the shared phase centre's
-        displacement and velocity), so a swarm carried away by the wind reads as one that stays. Feature
-        names: :meth:`feature_names`."""
+        displacement and velocity), so a swarm carried away by the wind reads as one that stays. With
+        ``phase_frame="shared"`` the UAV's own phase columns (cos / sin delta_hat_i, and kf_re / kf_im) are
+        rotated by -psi_hat_i, the phase of its shared estimate of the swarm's mean phasor: read in the frame
+        of the common rotation that leaves D unchanged. Feature names: :meth:`feature_names`."""
         cfg = self.config
+        shared = self.shared_phasor() if cfg.shared == "phasor" else None
+        psi = torch.atan2(shared[..., 1], shared[..., 0]) if cfg.phase_frame == "shared" else None
         ws, wd = self.wind_estimate[:, 0], self.wind_estimate[:, 1]
         wind = torch.stack([ws / 10.0, torch.cos(wd), torch.sin(wd)], -1).unsqueeze(1).expand(-1, self.N, -1)
         if cfg.observation == "paper":
@@ -631,15 +635,17 @@ class SwarmCore:
             zhalf = 0.5 * (cfg.z_range[1] - cfg.z_range[0])
             alt = ((self.estimates[..., 2] - zmid) / zhalf).unsqueeze(-1)
             delta = self.phase_offsets(self.estimates)
+            if psi is not None:
+                delta = delta - psi
             parts = [disp, alt, self.weights.unsqueeze(-1), torch.cos(delta).unsqueeze(-1),
                      torch.sin(delta).unsqueeze(-1)]
         if cfg.observe_velocity:
             v = self._velocity_estimates
             parts.append(v - v.mean(1, keepdim=True) if cfg.displacement_frame == "swarm" else v)
         if cfg.observe_filter:
-            parts.append(self._filter_features)
-        if cfg.shared == "phasor":
-            parts.append(self.shared_phasor())
+            parts.append(self._filter_features if psi is None else rotate_phasor(self._filter_features, psi))
+        if shared is not None:
+            parts.append(shared)
         obs = torch.cat(parts + [wind], -1)
         if cfg.agent_id:
             eye = torch.eye(self.N, device=self.device, dtype=self.dtype).expand(self.B, -1, -1)

@@ -107,7 +107,7 @@ def evaluate_policy(policy, env_config: EnvConfig, episodes: int = 20, seed: int
     refined_steps = sorted(set([T - 1] if refined_steps is None else refined_steps))
     refined_sampler = refined_sampler or RefinedSampler()
     venv = SwarmVectorEnv(cfg, num_envs=episodes, seed=seed)
-    check_policy_fits(policy, cfg.n_uavs, venv.obs_dim, venv.state_dim, cfg.displacement_frame)
+    check_policy_fits(policy, cfg.n_uavs, venv.obs_dim, venv.state_dim, cfg.displacement_frame, cfg.phase_frame)
     obs, state, info = venv.reset(seed=seed)
     core = venv.core
     policy.reset(episodes, device=core.device)

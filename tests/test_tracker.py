@@ -109,3 +109,45 @@ def test_tracker_start_touches_only_the_masked_envs():
 def test_bad_observe_filter_is_named():
     with pytest.raises(ValueError, match="observe_filter must be true or false"):
         load_env_config("realistic-8", observe_filter="yes")
+
+
+def test_shared_phase_frame_rotates_the_phase_columns_only():
+    """phase_frame: shared reads cos/sin delta_hat_i and kf_re/kf_im rotated by -psi_hat_i (so max(0, kf_re) is then
+    kalman_consensus_rule's weight and max(0, cos_delta) consensus_rule's), every other column as in the centre
+    frame; phase_rule still acts on the unrotated phase errors."""
+    envs = {f: _venv(observe_filter=True, motion="drift", phase_frame=f, consensus_rounds=2) for f in ("centre", "shared")}
+    rules = {(n, f): make_policy(n) for n in ("phase_rule", "consensus_rule", "kalman_consensus_rule") for f in envs}
+    for p in rules.values():
+        p.reset(3)
+    obs = {f: e.reset(seed=1)[0] for f, e in envs.items()}
+    names = envs["centre"].core.feature_names()
+    assert names == envs["shared"].core.feature_names()
+    col = {n: names.index(n) for n in ("cos_delta", "sin_delta", "kf_re", "kf_im", "cos_psi", "sin_psi")}
+    starts = torch.ones(3)
+    for _ in range(4):
+        c, s = obs["centre"], obs["shared"]
+        cp, sp = c[..., col["cos_psi"]], c[..., col["sin_psi"]]
+        for re, im in (("cos_delta", "sin_delta"), ("kf_re", "kf_im")):
+            torch.testing.assert_close(s[..., col[re]], c[..., col[re]] * cp + c[..., col[im]] * sp, atol=1e-5, rtol=0)
+            torch.testing.assert_close(s[..., col[im]], c[..., col[im]] * cp - c[..., col[re]] * sp, atol=1e-5, rtol=0)
+        rest = [i for i in range(c.shape[-1]) if i not in (col["cos_delta"], col["sin_delta"], col["kf_re"], col["kf_im"])]
+        assert torch.equal(s[..., rest], c[..., rest])
+        assert float((s[..., col["cos_delta"]] - c[..., col["cos_delta"]]).abs().max()) > 1e-2  # it does rotate
+        w = {key: p.act(obs[key[1]], None, envs[key[1]].core, starts) for key, p in rules.items()}
+        for n in ("phase_rule", "consensus_rule", "kalman_consensus_rule"):
+            torch.testing.assert_close(w[n, "shared"], w[n, "centre"], atol=1e-6, rtol=0)
+        torch.testing.assert_close(s[..., col["kf_re"]].clamp_min(0.0), w["kalman_consensus_rule", "centre"],
+                                   atol=1e-5, rtol=1e-4)
+        torch.testing.assert_close(s[..., col["cos_delta"]].clamp_min(0.0), w["consensus_rule", "centre"],
+                                   atol=1e-5, rtol=0)
+        obs = {f: e.step(w["phase_rule", "centre"])[0] for f, e in envs.items()}
+        starts = torch.zeros(3)
+
+
+def test_shared_phase_frame_needs_the_shared_phasor_and_is_checked_on_load():
+    with pytest.raises(ValueError, match="phase_frame: shared .*shared: centroid.*allowed: shared: phasor"):
+        load_env_config("realistic-8", phase_frame="shared")
+    with pytest.raises(ValueError, match="phase_frame.*centre.*shared"):
+        load_env_config("realistic-8", shared="phasor", phase_frame="swarm")
+    with pytest.raises(ValueError, match="phase_frame: shared .*observation: paper"):
+        load_env_config("realistic-8", shared="phasor", phase_frame="shared", observation="paper")

@@ -98,6 +98,14 @@ def test_a_policy_is_not_evaluated_in_another_input_frame(tmp_path, capsys):
         evaluate_policy(policy, cfg, episodes=1, refined_episodes=0)
     s = evaluate_policy(policy, cfg.replace(displacement_frame="swarm"), episodes=1, refined_episodes=0)["summary"]
     assert math.isfinite(s["D_dB"])
+    recurrent_ppo.main(["--algo", "mappo", "--preset", "paper-8", "--run-dir", str(tmp_path / "shared"),
+                        "--no-progress", "--set", "env.shared=phasor", "--set", "env.phase_frame=shared"] + TINY)
+    policy = resolve_policy(str(tmp_path / "shared"))
+    cfg = cfg.replace(shared="phasor")
+    with pytest.raises(ValueError, match="reads phase_frame shared, the scenario has centre: .*--set phase_frame=shared"):
+        evaluate_policy(policy, cfg, episodes=1, refined_episodes=0)
+    s = evaluate_policy(policy, cfg.replace(phase_frame="shared"), episodes=1, refined_episodes=0)["summary"]
+    assert math.isfinite(s["D_dB"])
 
 
 def test_curve_marks_averages_the_updates_up_to_each_mark(tmp_path, capsys):

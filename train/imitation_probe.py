@@ -106,10 +106,10 @@ def probe_config(preset: str, shared: str | None = None, sets: tuple = ()):
 
 
 def clone_policy(net: ActorCritic, env_cfg) -> RecurrentPolicy:
-    """The clone as an evaluable policy (Beta mean), marked as reading ``env_cfg``'s displacement frame (the
-    frame its data were recorded in)."""
+    """The clone as an evaluable policy (Beta mean), marked as reading ``env_cfg``'s displacement and phase
+    frames (those its data were recorded in)."""
     pol = RecurrentPolicy(net)
-    pol.meta = {"env": {"displacement_frame": env_cfg.displacement_frame}}
+    pol.meta = {"env": {"displacement_frame": env_cfg.displacement_frame, "phase_frame": env_cfg.phase_frame}}
     return pol
 
 

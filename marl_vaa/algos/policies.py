@@ -87,7 +87,8 @@ class PhaseRulePolicy(Policy):
     UAV i's local observation holds (observation="local"), so the rule reads it from ``obs`` and is
     decentralised: UAV i's weight depends on its own estimate, its calibrated phase and the shared
     phase centre (the centroid of the estimates) only. With observation="paper" the feature is not
-    in the observation and the rule computes it from ``core.estimates`` (same values).
+    in the observation, and with phase_frame="shared" it is rotated by the shared phase: then the rule
+    computes delta_hat_i from ``core.estimates`` (same values as the unrotated column).
 
     Kept literal: if every cos delta_hat_i of an env is < 0 all weights are 0; the core floors D at
     D_FLOOR (-30 dB) in that case rather than this policy inventing a fallback. No training.
@@ -99,7 +100,7 @@ class PhaseRulePolicy(Policy):
     def act(self, obs, state, core, starts):
         from ..core import LOCAL_FEATURES
 
-        if core is None or core.config.observation == "local":
+        if core is None or (core.config.observation == "local" and core.config.phase_frame == "centre"):
             cos_d = obs[..., LOCAL_FEATURES.index("cos_delta")]
         else:
             cos_d = torch.cos(core.phase_offsets(core.estimates))
@@ -344,19 +345,21 @@ def policy_dims(policy) -> Optional[dict]:
 
 
 def check_policy_fits(policy, n_uavs: int, obs_dim: int, state_dim: int,
-                      displacement_frame: Optional[str] = None) -> None:
+                      displacement_frame: Optional[str] = None, phase_frame: Optional[str] = None) -> None:
     """Raise ValueError ("trained for 8 UAVs / obs_dim 10, scenario has 16 UAVs / obs_dim 10") when a
     learned policy cannot act in a scenario of ``n_uavs`` UAVs with these observation sizes, or (given
-    ``displacement_frame``) when its displacement inputs were measured in another frame (same sizes,
-    other meaning: a silent misreading otherwise)."""
+    ``displacement_frame`` / ``phase_frame``) when its displacement or phase inputs were measured in another
+    frame (same sizes, other meaning: a silent misreading otherwise)."""
     dims = policy_dims(policy)
     if dims is None:
         return
     trained_env = (getattr(policy, "meta", None) or {}).get("env") or {}
-    frame = trained_env.get("displacement_frame", "start")
-    if displacement_frame is not None and frame != displacement_frame:
-        raise ValueError(f"policy {getattr(policy, 'name', policy)!s} reads displacement_frame {frame}, the scenario "
-                         f"has {displacement_frame}: evaluate it with --set displacement_frame={frame}")
+    for name, have_frame, default in (("displacement_frame", displacement_frame, "start"),
+                                      ("phase_frame", phase_frame, "centre")):
+        frame = trained_env.get(name, default)
+        if have_frame is not None and frame != have_frame:
+            raise ValueError(f"policy {getattr(policy, 'name', policy)!s} reads {name} {frame}, the scenario "
+                             f"has {have_frame}: evaluate it with --set {name}={frame}")
     key = "obs_dim" if "obs_dim" in dims else "state_dim"
     have = {"n_uavs": int(n_uavs), "obs_dim": int(obs_dim), "state_dim": int(state_dim)}
     if dims["n_uavs"] != have["n_uavs"] or dims[key] != have[key]:
@@ -382,7 +385,7 @@ class ParallelActor:
 
     Each action is the agent's weight in [0, 1], a float32 array of shape (1,). The env must be in the
     continuous action mode (the mode every policy here is evaluated in), and a learned policy must fit it
-    (:func:`check_policy_fits`: swarm size, observation, displacement frame)."""
+    (:func:`check_policy_fits`: swarm size, observation, displacement and phase frames)."""
 
     def __init__(self, policy, env):
         from pettingzoo import AECEnv
@@ -398,7 +401,8 @@ class ParallelActor:
             raise ValueError(f"ParallelActor needs an env in the continuous action mode (weights), got action_mode "
                              f"{env.config.action_mode!r}; allowed: continuous")
         cfg = env.config
-        check_policy_fits(policy, cfg.n_uavs, env.core.obs_dim, env.core.state_dim, cfg.displacement_frame)
+        check_policy_fits(policy, cfg.n_uavs, env.core.obs_dim, env.core.state_dim, cfg.displacement_frame,
+                          cfg.phase_frame)
         self.policy, self.env = policy, env
         self.reset()
 

@@ -98,6 +98,16 @@ VARIANTS: dict[str, Variant] = {v.name: v for v in (
                                                      "train.sidelobe_weight_schedule=[[100000, 1.0], [200000, 0.0]]"),
             "filtering, learnt, and sharing: mappo-phasor-aux-estimate with four times the auxiliary loss's weight "
             "(2.0)"),
+    Variant("mappo-phasor-aux-frame", "mappo", ("env.shared=phasor", "env.phase_frame=shared", "train.aux_phasor=0.5",
+                                                "train.aux_phasor_frame=estimate",
+                                                "train.sidelobe_weight_schedule=[[100000, 1.0], [200000, 0.0]]"),
+            "input frame: mappo-phasor-aux-estimate with the UAV's own phase inputs rotated by its shared phase "
+            "psi_hat_i (phase_frame: shared)"),
+    Variant("mappo-phasor-filter-frame", "mappo", ("env.shared=phasor", "env.observe_filter=true",
+                                                   "env.phase_frame=shared",
+                                                   "train.sidelobe_weight_schedule=[[100000, 1.0], [200000, 0.0]]"),
+            "input frame: mappo-phasor-filter with the phase and filter inputs rotated by the shared phase psi_hat_i "
+            "(phase_frame: shared; max(0, kf_re) is then kalman_consensus_rule's weight)"),
     Variant("beamgrad", "beamgrad", (), "model-based: MAPPO's actor trained by the beam model's gradient"),
     Variant("beamgrad-phasor", "beamgrad", ("env.shared=phasor",), "model-based, with the swarm's mean phasor shared"),
     Variant("beamgrad-d", "beamgrad", ("env.sidelobe_weight=0.0",), "model-based, trained on D alone"),

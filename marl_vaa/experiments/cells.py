@@ -61,7 +61,7 @@ def reference_config(cfg: EnvConfig) -> EnvConfig:
     what the UAVs observe, never the physics or a random draw) at their defaults, so every sharing mode and
     consensus round count of a scenario shares one reference (evaluate checks its static directivity)."""
     default = EnvConfig()
-    observe_only = SHARING_FIELDS + ("displacement_frame",)  # the frame of the inputs, never the physics
+    observe_only = SHARING_FIELDS + ("displacement_frame", "phase_frame")  # the frames of the inputs, never the physics
     return cfg.replace(**{k: getattr(default, k) for k in observe_only})
 
 

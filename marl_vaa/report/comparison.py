@@ -64,7 +64,8 @@ SETTING_MEANINGS = {"env.shared": "what the one shared number carries",
                     "train.actor": "the form of the centralised actor",
                     "train.total_env_steps": "the training budget (env steps)",
                     "env.motion": "the motion model the policy is trained under",
-                    "env.displacement_frame": "the frame of the displacement and velocity inputs"}
+                    "env.displacement_frame": "the frame of the displacement and velocity inputs",
+                    "env.phase_frame": "the frame of the UAV's own phase inputs"}
 #: the roles of the policies, in the order the comparison tables list them
 KINDS = ("decentralised, learned", "centralised, learned", "decentralised rule", "no recovery",
          "reference (knows the true state)")
