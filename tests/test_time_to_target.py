@@ -58,11 +58,13 @@ def test_sb3_ppo_over_supersuit_logs_a_curve():
     assert all(-30.0 <= r["D_dB"] <= 20.0 for r in rows)
 
 
-def test_mappo_curve_evaluates_at_the_marks():
+@pytest.mark.parametrize("frames", [[], ["env.displacement_frame=swarm", "env.shared=phasor", "env.phase_frame=shared"]])
+def test_mappo_curve_evaluates_at_the_marks(frames):
+    """The curve's policy is evaluated in the scenario it trains in, input frames included."""
     from marl_vaa.train import load_train_config
 
     tc = load_train_config("configs/mappo-paper-8.yaml", sets=["train.num_envs=2", "train.rollout_steps=10",
-                                                               "train.bptt_chunk=5", "env.max_cycles=10"])
+                                                               "train.bptt_chunk=5", "env.max_cycles=10"] + frames)
     rows = ttt.mappo_curve(tc, env_steps=60, eval_every=40, eval_episodes=2)
     assert [r["env_steps"] for r in rows] == [40, 60] and rows[0]["wall_time_s"] < rows[1]["wall_time_s"]
 

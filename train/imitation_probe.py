@@ -108,9 +108,7 @@ def probe_config(preset: str, shared: str | None = None, sets: tuple = ()):
 def clone_policy(net: ActorCritic, env_cfg) -> RecurrentPolicy:
     """The clone as an evaluable policy (Beta mean), marked as reading ``env_cfg``'s displacement and phase
     frames (those its data were recorded in)."""
-    pol = RecurrentPolicy(net)
-    pol.meta = {"env": {"displacement_frame": env_cfg.displacement_frame, "phase_frame": env_cfg.phase_frame}}
-    return pol
+    return RecurrentPolicy(net, env_config=env_cfg)
 
 
 def probe(preset: str, rules: list[str], shared: str | None, envs: int, data_episodes: int, iters: int,

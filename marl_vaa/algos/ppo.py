@@ -538,10 +538,14 @@ class RecurrentPPO:
 
 # ---------------------------------------------------------------------- policy for evaluation
 class RecurrentPolicy:
-    """A trained actor for evaluation: deterministic (Beta mean) or sampled weights, one hidden state per env."""
+    """A trained actor for evaluation: deterministic (Beta mean) or sampled weights, one hidden state per env.
+    ``env_config``: the EnvConfig it was trained on, kept as ``meta["env"]`` (as a loaded policy's) so that
+    evaluation checks its input frames against the scenario's."""
 
-    def __init__(self, net: ActorCritic, deterministic: bool = True):
+    def __init__(self, net: ActorCritic, deterministic: bool = True, env_config=None):
         self.net = net.eval()
+        if env_config is not None:
+            self.meta = {"env": env_config.to_dict()}
         self.name = net.wiring
         self.decentralised = net.wiring == "mappo"
         self.deterministic = deterministic

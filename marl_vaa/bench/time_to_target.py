@@ -71,7 +71,7 @@ def mappo_curve(tc, env_steps: int, eval_every: int, eval_episodes: int) -> list
         train_s += time.perf_counter() - t0
         if trainer.global_step >= next_eval or trainer.global_step >= env_steps:
             next_eval += eval_every * max(1, (trainer.global_step - next_eval) // eval_every + 1)
-            d = evaluated_D(RecurrentPolicy(trainer.net), env_cfg, eval_episodes)
+            d = evaluated_D(RecurrentPolicy(trainer.net, env_config=env_cfg), env_cfg, eval_episodes)
             trainer.net.train()
             rows.append({"env_steps": trainer.global_step, "D_dB": d, "wall_time_s": train_s})
     print(f"mappo: {rows[-1]['env_steps']} env steps, {train_s:.0f} s of training, last D {rows[-1]['D_dB']:.2f} dB",
