@@ -29,7 +29,7 @@ PRESET_DIR = bundled_path(PRESETS)
 
 OBSERVATION_NAMES = ("local", "paper")
 DISPLACEMENT_FRAMES = ("start", "swarm")
-PHASE_FRAMES = ("centre", "shared")
+PHASE_FRAMES = ("centre", "shared", "both")
 REWARD_NAMES = ("ratio", "db")
 AGENT_REWARD_NAMES = ("shared", "difference")
 ACTION_NAMES = ("continuous", "discrete")
@@ -86,7 +86,7 @@ class EnvConfig:
     observe_velocity: bool = False  #: add the UAV's own velocity estimate (m/s) to its local observation
     observe_filter: bool = False  #: add the UAV's Kalman-filtered expected phasor over the hold (kalman_rule's input)
     displacement_frame: str = "start"  #: "start": dx (m) from the start, v (m/s) as estimated; "swarm": both minus the swarm mean
-    phase_frame: str = "centre"  #: "centre": the UAV's own phase columns as measured from the phase centre; "shared": rotated by -psi_hat_i (needs shared: phasor)
+    phase_frame: str = "centre"  #: "centre": the UAV's own phase columns as measured from the phase centre; "shared": rotated by -psi_hat_i; "both": the centre columns and the rotated ones (shared / both need shared: phasor)
     velocity_noise: float = 0.0  #: std of each UAV's own velocity estimate, white (m/s)
     position_bias_sigma: float = 0.0  #: std of each UAV's Gauss-Markov position-estimate bias (m)
     position_bias_tau: float = 30.0  #: correlation time of that bias (s)
@@ -187,13 +187,16 @@ class EnvConfig:
         if self.displacement_frame == "swarm" and self.observation == "paper" and not self.observe_velocity:
             raise ValueError("displacement_frame: swarm changes the displacement and velocity columns; observation: "
                              "paper has neither (its x, y, z stay absolute): use observation: local or observe_velocity: true")
-        if self.phase_frame == "shared" and self.shared != "phasor":
-            raise ValueError(f"phase_frame: shared rotates the UAV's phase columns by the phase of the shared mean "
-                             f"phasor, which shared: {self.shared} does not give the UAVs; allowed: shared: phasor, "
-                             f"or phase_frame: centre")
+        if self.phase_frame != "centre" and self.shared != "phasor":
+            raise ValueError(f"phase_frame: {self.phase_frame} rotates the UAV's phase columns by the phase of the "
+                             f"shared mean phasor, which shared: {self.shared} does not give the UAVs; allowed: shared: "
+                             f"phasor, or phase_frame: centre")
         if self.phase_frame == "shared" and self.observation == "paper" and not self.observe_filter:
             raise ValueError("phase_frame: shared rotates the cos_delta / sin_delta and kf_re / kf_im columns; "
                              "observation: paper has none of them: use observation: local or observe_filter: true")
+        if self.phase_frame == "both" and self.observation == "paper":
+            raise ValueError("phase_frame: both adds the rotated cos_delta / sin_delta columns beside the local "
+                             "observation's own; observation: paper has none: use observation: local")
         for name in ("velocity_noise", "position_bias_sigma", "wind_speed_bias_sigma", "wind_direction_bias_sigma"):
             v = getattr(self, name)
             if isinstance(v, bool) or not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):

@@ -38,12 +38,16 @@ LOCAL_FEATURES = ("dx", "dy", "dz", "altitude", "weight", "cos_delta", "sin_delt
 VELOCITY_FEATURES = ("vx", "vy", "vz")  #: with observe_velocity: the UAV's own velocity estimate (m/s)
 PHASOR_FEATURES = ("cos_psi", "sin_psi", "phasor_magnitude")  #: with shared="phasor"
 FILTER_FEATURES = ("kf_re", "kf_im")  #: with observe_filter: the filtered expected phasor over the hold
+#: with phase_frame="both": the phase columns (and with observe_filter the filter's) rotated by -psi_hat_i as well
+ROTATED_FEATURES = ("cos_delta_psi", "sin_delta_psi")
+ROTATED_FILTER_FEATURES = ("kf_re_psi", "kf_im_psi")
 WIND_FEATURES = ("wind_speed", "cos_wind_dir", "sin_wind_dir")
 PAPER_FEATURES = ("x", "y", "z", "weight")
 #: frames of the recorded hold phasor with shared: phasor (``SwarmCore.hold_phasor_frame``)
 HOLD_PHASOR_FRAMES = ("swarm", "estimate")
 __all__ = ["SwarmCore", "BeamMetrics", "beam_reward", "D_FLOOR", "HOLD_PHASOR_FRAMES", "LOCAL_FEATURES",
-           "VELOCITY_FEATURES", "PHASOR_FEATURES", "FILTER_FEATURES", "WIND_FEATURES", "PAPER_FEATURES"]
+           "VELOCITY_FEATURES", "PHASOR_FEATURES", "FILTER_FEATURES", "ROTATED_FEATURES", "ROTATED_FILTER_FEATURES",
+           "WIND_FEATURES", "PAPER_FEATURES"]
 
 
 @dataclass
@@ -619,10 +623,13 @@ class SwarmCore:
         displacement and velocity), so a swarm carried away by the wind reads as one that stays. With
         ``phase_frame="shared"`` the UAV's own phase columns (cos / sin delta_hat_i, and kf_re / kf_im) are
         rotated by -psi_hat_i, the phase of its shared estimate of the swarm's mean phasor: read in the frame
-        of the common rotation that leaves D unchanged. Feature names: :meth:`feature_names`."""
+        of the common rotation that leaves D unchanged; ``phase_frame="both"`` keeps them and appends the rotated
+        ones (``cos_delta_psi``, ``sin_delta_psi``, ``kf_re_psi``, ``kf_im_psi``). Feature names:
+        :meth:`feature_names`."""
         cfg = self.config
         shared = self.shared_phasor() if cfg.shared == "phasor" else None
-        psi = torch.atan2(shared[..., 1], shared[..., 0]) if cfg.phase_frame == "shared" else None
+        psi = torch.atan2(shared[..., 1], shared[..., 0]) if cfg.phase_frame != "centre" else None
+        rotate = cfg.phase_frame == "shared"  # the phase columns themselves; "both": appended
         ws, wd = self.wind_estimate[:, 0], self.wind_estimate[:, 1]
         wind = torch.stack([ws / 10.0, torch.cos(wd), torch.sin(wd)], -1).unsqueeze(1).expand(-1, self.N, -1)
         if cfg.observation == "paper":
@@ -635,7 +642,7 @@ class SwarmCore:
             zhalf = 0.5 * (cfg.z_range[1] - cfg.z_range[0])
             alt = ((self.estimates[..., 2] - zmid) / zhalf).unsqueeze(-1)
             delta = self.phase_offsets(self.estimates)
-            if psi is not None:
+            if rotate:
                 delta = delta - psi
             parts = [disp, alt, self.weights.unsqueeze(-1), torch.cos(delta).unsqueeze(-1),
                      torch.sin(delta).unsqueeze(-1)]
@@ -643,9 +650,14 @@ class SwarmCore:
             v = self._velocity_estimates
             parts.append(v - v.mean(1, keepdim=True) if cfg.displacement_frame == "swarm" else v)
         if cfg.observe_filter:
-            parts.append(self._filter_features if psi is None else rotate_phasor(self._filter_features, psi))
+            parts.append(rotate_phasor(self._filter_features, psi) if rotate else self._filter_features)
         if shared is not None:
             parts.append(shared)
+        if cfg.phase_frame == "both":
+            d = self.phase_offsets(self.estimates) - psi
+            parts += [torch.cos(d).unsqueeze(-1), torch.sin(d).unsqueeze(-1)]
+            if cfg.observe_filter:
+                parts.append(rotate_phasor(self._filter_features, psi))
         obs = torch.cat(parts + [wind], -1)
         if cfg.agent_id:
             eye = torch.eye(self.N, device=self.device, dtype=self.dtype).expand(self.B, -1, -1)
@@ -659,6 +671,7 @@ class SwarmCore:
         names += VELOCITY_FEATURES if cfg.observe_velocity else ()
         names += FILTER_FEATURES if cfg.observe_filter else ()
         names += PHASOR_FEATURES if cfg.shared == "phasor" else ()
+        names += self._rotated_names()
         return names + WIND_FEATURES + (tuple(f"id_{i}" for i in range(self.N)) if cfg.agent_id else ())
 
     def _per_uav_dim(self) -> int:
@@ -666,7 +679,13 @@ class SwarmCore:
         base = len(PAPER_FEATURES) if cfg.observation == "paper" else len(LOCAL_FEATURES)
         return (base + (len(VELOCITY_FEATURES) if cfg.observe_velocity else 0)
                 + (len(FILTER_FEATURES) if cfg.observe_filter else 0)
-                + (len(PHASOR_FEATURES) if cfg.shared == "phasor" else 0))
+                + (len(PHASOR_FEATURES) if cfg.shared == "phasor" else 0) + len(self._rotated_names()))
+
+    def _rotated_names(self) -> tuple[str, ...]:
+        """The appended rotated columns of ``phase_frame="both"`` (none otherwise)."""
+        if self.config.phase_frame != "both":
+            return ()
+        return ROTATED_FEATURES + (ROTATED_FILTER_FEATURES if self.config.observe_filter else ())
 
     @property
     def obs_dim(self) -> int:

@@ -151,3 +151,21 @@ def test_shared_phase_frame_needs_the_shared_phasor_and_is_checked_on_load():
         load_env_config("realistic-8", shared="phasor", phase_frame="swarm")
     with pytest.raises(ValueError, match="phase_frame: shared .*observation: paper"):
         load_env_config("realistic-8", shared="phasor", phase_frame="shared", observation="paper")
+    with pytest.raises(ValueError, match="phase_frame: both .*observation: paper"):
+        load_env_config("realistic-8", shared="phasor", phase_frame="both", observation="paper")
+
+
+def test_both_phase_frames_append_the_rotated_columns():
+    """phase_frame: both: the centre frame's row unchanged, then the shared frame's phase and filter columns."""
+    envs = {f: _venv(observe_filter=True, phase_frame=f) for f in ("centre", "shared", "both")}
+    obs = {f: e.reset(seed=1)[0] for f, e in envs.items()}
+    names = {f: e.core.feature_names() for f, e in envs.items()}
+    extra = ("cos_delta_psi", "sin_delta_psi", "kf_re_psi", "kf_im_psi")
+    assert names["both"][-len(extra) - 3:-3] == extra and len(names["both"]) == envs["both"].core.obs_dim
+    assert envs["both"].state_dim == envs["centre"].state_dim + 8 * len(extra)
+    keep = [names["both"].index(n) for n in names["centre"]]
+    torch.testing.assert_close(obs["both"][..., keep], obs["centre"], atol=0, rtol=0)
+    for n, rotated in zip(extra, ("cos_delta", "sin_delta", "kf_re", "kf_im")):
+        torch.testing.assert_close(obs["both"][..., names["both"].index(n)],
+                                   obs["shared"][..., names["shared"].index(rotated)], atol=1e-6, rtol=0)
+

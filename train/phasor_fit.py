@@ -40,7 +40,7 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from marl_vaa.algos.networks import RecurrentNet, check_window  # noqa: E402
-from marl_vaa.core import FILTER_FEATURES, HOLD_PHASOR_FRAMES, SwarmCore  # noqa: E402
+from marl_vaa.core import FILTER_FEATURES, HOLD_PHASOR_FRAMES, ROTATED_FILTER_FEATURES, SwarmCore  # noqa: E402
 from marl_vaa.physics.array import rotate_phasor  # noqa: E402
 from marl_vaa.train import load_train_config  # noqa: E402
 
@@ -64,7 +64,7 @@ def rollout(config: str, envs: int, steps: int, seed: int, shared: str = "centro
     core = SwarmCore(cfg, envs, seed=seed)
     core.reset()
     core.record_hold_phasor, core.hold_phasor_frame = True, frame
-    cols = [i for i, n in enumerate(core.feature_names()) if n not in FILTER_FEATURES]
+    cols = [i for i, n in enumerate(core.feature_names()) if n not in FILTER_FEATURES + ROTATED_FILTER_FEATURES]
     cols += list(range(len(core.feature_names()), core.obs_dim))  # the wind estimate and any agent id
     out = {k: [] for k in ("target", "raw", "kalman", "obs", "starts", "keep")}
     for _ in range(steps):

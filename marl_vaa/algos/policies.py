@@ -100,7 +100,7 @@ class PhaseRulePolicy(Policy):
     def act(self, obs, state, core, starts):
         from ..core import LOCAL_FEATURES
 
-        if core is None or (core.config.observation == "local" and core.config.phase_frame == "centre"):
+        if core is None or (core.config.observation == "local" and core.config.phase_frame != "shared"):
             cos_d = obs[..., LOCAL_FEATURES.index("cos_delta")]
         else:
             cos_d = torch.cos(core.phase_offsets(core.estimates))

@@ -103,6 +103,11 @@ VARIANTS: dict[str, Variant] = {v.name: v for v in (
                                                 "train.sidelobe_weight_schedule=[[100000, 1.0], [200000, 0.0]]"),
             "input frame: mappo-phasor-aux-estimate with the UAV's own phase inputs rotated by its shared phase "
             "psi_hat_i (phase_frame: shared)"),
+    Variant("mappo-phasor-aux-both", "mappo", ("env.shared=phasor", "env.phase_frame=both", "train.aux_phasor=0.5",
+                                               "train.aux_phasor_frame=estimate",
+                                               "train.sidelobe_weight_schedule=[[100000, 1.0], [200000, 0.0]]"),
+            "input frame: mappo-phasor-aux-estimate with the phase inputs in both frames, the phase centre's and "
+            "rotated by the shared phase psi_hat_i (phase_frame: both)"),
     Variant("mappo-phasor-filter-frame", "mappo", ("env.shared=phasor", "env.observe_filter=true",
                                                    "env.phase_frame=shared",
                                                    "train.sidelobe_weight_schedule=[[100000, 1.0], [200000, 0.0]]"),
