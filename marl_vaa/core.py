@@ -630,6 +630,7 @@ class SwarmCore:
         shared = self.shared_phasor() if cfg.shared == "phasor" else None
         psi = torch.atan2(shared[..., 1], shared[..., 0]) if cfg.phase_frame != "centre" else None
         rotate = cfg.phase_frame == "shared"  # the phase columns themselves; "both": appended
+        delta = self.phase_offsets(self.estimates) if cfg.observation == "local" or cfg.phase_frame == "both" else None
         ws, wd = self.wind_estimate[:, 0], self.wind_estimate[:, 1]
         wind = torch.stack([ws / 10.0, torch.cos(wd), torch.sin(wd)], -1).unsqueeze(1).expand(-1, self.N, -1)
         if cfg.observation == "paper":
@@ -641,11 +642,8 @@ class SwarmCore:
             zmid = 0.5 * (cfg.z_range[0] + cfg.z_range[1])
             zhalf = 0.5 * (cfg.z_range[1] - cfg.z_range[0])
             alt = ((self.estimates[..., 2] - zmid) / zhalf).unsqueeze(-1)
-            delta = self.phase_offsets(self.estimates)
-            if rotate:
-                delta = delta - psi
-            parts = [disp, alt, self.weights.unsqueeze(-1), torch.cos(delta).unsqueeze(-1),
-                     torch.sin(delta).unsqueeze(-1)]
+            own = delta - psi if rotate else delta
+            parts = [disp, alt, self.weights.unsqueeze(-1), torch.cos(own).unsqueeze(-1), torch.sin(own).unsqueeze(-1)]
         if cfg.observe_velocity:
             v = self._velocity_estimates
             parts.append(v - v.mean(1, keepdim=True) if cfg.displacement_frame == "swarm" else v)
@@ -654,8 +652,7 @@ class SwarmCore:
         if shared is not None:
             parts.append(shared)
         if cfg.phase_frame == "both":
-            d = self.phase_offsets(self.estimates) - psi
-            parts += [torch.cos(d).unsqueeze(-1), torch.sin(d).unsqueeze(-1)]
+            parts += [torch.cos(delta - psi).unsqueeze(-1), torch.sin(delta - psi).unsqueeze(-1)]
             if cfg.observe_filter:
                 parts.append(rotate_phasor(self._filter_features, psi))
         obs = torch.cat(parts + [wind], -1)

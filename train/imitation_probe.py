@@ -105,12 +105,6 @@ def probe_config(preset: str, shared: str | None = None, sets: tuple = ()):
                              sets=list(sets) + ([f"env.shared={shared}"] if shared else []))
 
 
-def clone_policy(net: ActorCritic, env_cfg) -> RecurrentPolicy:
-    """The clone as an evaluable policy (Beta mean), marked as reading ``env_cfg``'s displacement and phase
-    frames (those its data were recorded in)."""
-    return RecurrentPolicy(net, env_config=env_cfg)
-
-
 def probe(preset: str, rules: list[str], shared: str | None, envs: int, data_episodes: int, iters: int,
           batch: int, lr: float, episodes: int, hidden: int | None = None, eval_curve: bool = False,
           obs_norm: bool = False, window: int = 0, action_margin: float = 0.0, sets: tuple = (), log=print) -> dict:
@@ -140,8 +134,8 @@ def probe(preset: str, rules: list[str], shared: str | None, envs: int, data_epi
         d_curve = []
 
         def at_mark(it):
-            d = evaluate_policy(clone_policy(net, env_cfg), env_cfg, episodes=episodes, refined_episodes=0,
-                                keep_steps=False)["summary"]["D_dB"]
+            d = evaluate_policy(RecurrentPolicy(net, env_config=env_cfg), env_cfg, episodes=episodes,
+                                refined_episodes=0, keep_steps=False)["summary"]["D_dB"]
             net.train()  # RecurrentPolicy sets eval mode (the actor has no dropout or batch norm: no effect)
             d_curve.append([it, d])
             log(f"  iter {it}: held-out D {d:.2f} dB")
@@ -150,7 +144,7 @@ def probe(preset: str, rules: list[str], shared: str | None, envs: int, data_epi
         curve = clone(net, x, s, w, iters, batch, lr, log=log, at_mark=at_mark if eval_curve else None)
         fit_s = time.perf_counter() - t0
         ev_rule = evaluate_policy(make_policy(rule), env_cfg, episodes=episodes, refined_episodes=0, keep_steps=False)
-        ev_clone = evaluate_policy(clone_policy(net, env_cfg), env_cfg, episodes=episodes, refined_episodes=0,
+        ev_clone = evaluate_policy(RecurrentPolicy(net, env_config=env_cfg), env_cfg, episodes=episodes, refined_episodes=0,
                                    keep_steps=False)
         row = {"rule": {k: ev_rule["summary"][k] for k in ("D_dB", "M_dB", "reward")},
                "clone": {k: ev_clone["summary"][k] for k in ("D_dB", "M_dB", "reward")},
