@@ -1,5 +1,6 @@
 """The auxiliary phasor target of recurrent PPO (``train.aux_phasor``): the hold phasor the core records,
-the clairvoyant weights it gives, the head and loss that fit it, and policy files that carry the head."""
+the clairvoyant weights it gives, the head (or separate predictor) and loss that fit it, and policy files that carry
+them."""
 
 import math
 
@@ -156,7 +157,86 @@ def test_aux_phasor_refused_where_it_cannot_apply(kw, msg):
         PPOConfig(**{"aux_phasor": 0.5, **kw}).validate()
 
 
-def test_training_run_logs_the_fit_and_resumes_exactly(tmp_path):
+@pytest.mark.parametrize("recurrent, window", [(True, 0), (False, 0), (False, 3)])
+def test_predicted_actor_steps_as_it_runs_over_a_sequence(recurrent, window):
+    """PredictedActor keeps the predictor's and the policy's states side by side: stepping one step at a time
+    (as acting does) gives the outputs of one call over the sequence (as learning does), an episode start included."""
+    from marl_vaa.algos.networks import PredictedActor
+
+    torch.manual_seed(0)
+    net = PredictedActor(5, 2, 8, head_std=0.5, recurrent=recurrent, input_norm=True, window=window)
+    net.norm.update(torch.randn(100, 5) * 3 + 1)
+    T, M = 7, 3
+    x, starts = torch.randn(T, M, 5), torch.zeros(T, M)
+    starts[0], starts[4, 1] = 1.0, 1.0
+    whole, hc_whole = net(x, net.initial_state(M, "cpu"), starts)
+    hc, steps = net.initial_state(M, "cpu"), []
+    for t in range(T):
+        out, hc = net(x[t:t + 1], hc, starts[t:t + 1])
+        steps.append(out)
+    assert torch.allclose(torch.cat(steps), whole, atol=1e-6)
+    assert all(torch.allclose(a, b, atol=1e-6) for a, b in zip(hc, hc_whole))
+    assert hc[0].shape[-1] == net.state_size == net.predictor.state_size + net.policy.state_size
+
+
+def test_the_policy_gradient_stops_at_the_prediction_which_the_actor_reads():
+    from marl_vaa.algos.networks import ActorCritic
+
+    torch.manual_seed(0)
+    net = ActorCritic("mappo", 4, 6, 30, 8, per_uav_dim=3, aux_phasor=True, aux_net="predictor")
+    assert net.aux_head is None and net.has_aux and net.actor.policy.in_dim == 6 + 2
+    x, starts = torch.randn(5, 4, 6), torch.ones(5, 4)
+    feats, _, pred = net.actor_trunk(x, net.actor.initial_state(4, "cpu"), starts)
+    net.actor.head(feats).sum().backward()
+    predictor = list(net.actor.predictor.parameters())
+    assert all(p.grad is None for p in predictor)  # the actor's loss leaves the predictor alone
+    assert any(p.grad is not None and p.grad.abs().sum() > 0 for p in net.actor.policy.parameters())
+    pred.pow(2).sum().backward()
+    assert all(p.grad is not None for p in predictor)
+    with torch.no_grad():  # the actor reads the prediction: another predictor gives other actions
+        before, _ = net.actor(x, net.actor.initial_state(4, "cpu"), starts)
+        net.actor.predictor.head.bias.add_(1.0)
+        after, _ = net.actor(x, net.actor.initial_state(4, "cpu"), starts)
+    assert not torch.allclose(before, after)
+    groups = net.grad_groups()  # clipped apart: the predictor's gradient does not shrink the policy's step
+    assert [len(g) for g in groups] == [len(list(net.parameters())) - len(predictor), len(predictor)]
+
+
+def test_the_predictor_learns_and_its_policy_file_acts_the_same(tmp_path):
+    env, ppo = _ppo(aux_phasor_net="predictor")
+    stats = [ppo.update() for _ in range(12)]
+    r2 = [s["loss/aux_r2"] for s in stats]  # the predictor's fit
+    assert r2[0] < 0.1 and sum(r2[-4:]) / 4 > 0.25, r2
+    pol = load_policy(save_policy(ppo.net, tmp_path / "p.pt", meta={"obs_dim": env.obs_dim}))
+    assert pol.net.ctor_args()["aux_net"] == "predictor"
+    obs, state, _ = env.reset(seed=3)
+    ref = RecurrentPolicy(ppo.net)
+    for p in (pol, ref):
+        p.reset(4)
+    for _ in range(3):  # the predictor's state is carried between steps
+        w = pol.act(obs, state, env.core, torch.zeros(4))
+        assert torch.equal(w, ref.act(obs, state, env.core, torch.zeros(4)))
+        obs, state, *_ = env.step(w)
+    from marl_vaa.algos.networks import ActorCritic
+    old = ppo.net.ctor_args()
+    del old["aux_net"]  # a file from before the predictor: its actor is the plain one with the head
+    assert ActorCritic(**old).aux_net == "head"
+
+
+@pytest.mark.parametrize("kw, msg", [
+    (dict(aux_phasor=0.0), "aux_phasor_net 'predictor' is trained by the auxiliary loss and read by mappo's actor: "
+                           "allowed with wiring mappo and aux_phasor > 0, got wiring mappo with aux_phasor 0.0"),
+    (dict(wiring="ppo_la", actor="shared"), "aux_phasor_net 'predictor' is trained by the auxiliary loss and read "
+                                            "by mappo's actor: allowed with wiring mappo and aux_phasor > 0"),
+    (dict(aux_phasor_net="lstm"), "unknown aux_phasor_net 'lstm'; allowed: head, predictor"),
+])
+def test_predictor_refused_where_it_cannot_apply(kw, msg):
+    with pytest.raises(ValueError, match=msg.replace("(", r"\(").replace(")", r"\)")):
+        PPOConfig(**{"aux_phasor": 0.5, "aux_phasor_net": "predictor", **kw}).validate()
+
+
+@pytest.mark.parametrize("aux_net", ["head", "predictor"])
+def test_training_run_logs_the_fit_and_resumes_exactly(tmp_path, aux_net):
     """``train.aux_phasor`` in a training config: progress.csv gets aux_loss and aux_r2, and an interrupted run
     resumed from its checkpoint ends with the same network (the aux head included) as the uninterrupted one."""
     import copy
@@ -167,7 +247,7 @@ def test_training_run_logs_the_fit_and_resumes_exactly(tmp_path):
 
     def cfg(name):
         data = copy.deepcopy(TINY_TRAIN)
-        data["train"] = {**data.get("train", {}), "aux_phasor": 0.5}
+        data["train"] = {**data.get("train", {}), "aux_phasor": 0.5, "aux_phasor_net": aux_net}
         return load_train_config(data={**data, "run_dir": str(tmp_path / name)})
 
     train_recurrent(cfg("full"), tmp_path / "full", progress=False)
@@ -176,7 +256,7 @@ def test_training_run_logs_the_fit_and_resumes_exactly(tmp_path):
     train_recurrent(cfg("part"), tmp_path / "part", resume=True, progress=False)
     a = torch_load(tmp_path / "full" / "checkpoints" / "latest.pt")["trainer"]["net"]
     b = torch_load(tmp_path / "part" / "checkpoints" / "latest.pt")["trainer"]["net"]
-    assert any(k.startswith("aux_head.") for k in a)
+    assert any(k.startswith("aux_head." if aux_net == "head" else "actor.predictor.") for k in a)
     assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
     header = (tmp_path / "full" / "progress.csv").read_text().splitlines()[0].split(",")
     assert "aux_loss" in header and "aux_r2" in header

@@ -24,7 +24,10 @@ information; the critic still sees it). ``obs_norm: true`` standardises every in
 and critic by its running mean and standard deviation (:class:`InputNorm`; e.g. the velocity estimates,
 ~0.1 m/s rms, otherwise enter ~5x smaller than the other features). ``aux_phasor: true`` adds a linear
 head on the actor's features (its LSTM output) that training fits to each UAV's true phasor over the
-coming hold (an auxiliary regression with a privileged target, :mod:`.ppo`); acting never reads it.
+coming hold (an auxiliary regression with a privileged target, :mod:`.ppo`); acting never reads it. With
+``aux_net: predictor`` the regression has a network of its own instead (:class:`PredictedActor`): a second
+memory of the same kind and width over the same input, whose (Re, Im) prediction joins the actor's input; the
+policy's gradient stops at the prediction, so the policy's features and the phasor's fit do not compete.
 
 Layouts used (:mod:`marl_vaa.core`): a local observation row is ``[per-UAV features (P) | wind
 estimate (3) | agent id (N, optional)]``; the global state is ``[N x P per-UAV features | wind
@@ -50,9 +53,12 @@ WIND_INPUTS = ("observed", "zeros")  #: the shared wind estimate in the actor's 
 N_WIND = len(WIND_FEATURES)
 #: why an auxiliary phasor head needs one actor row per UAV (the config check and the network say the same)
 AUX_ROWS_MESSAGE = "aux_phasor needs one actor row per UAV: allowed: mappo, or ppo_la with actor: shared"
+#: where the auxiliary phasor regression lives: a linear head on the actor's features, or a separate predictor
+#: network whose output the actor reads
+AUX_NETS = ("head", "predictor")
 
-__all__ = ["ACTORS", "CRITICS", "POOLS", "WIND_INPUTS", "check_action_margin", "check_window", "InputNorm",
-           "RecurrentNet", "SwarmEncoder", "ActorCritic", "beta_dist", "beta_params", "beta_log_prob",
+__all__ = ["ACTORS", "AUX_NETS", "CRITICS", "POOLS", "WIND_INPUTS", "check_action_margin", "check_window", "InputNorm",
+           "PredictedActor", "RecurrentNet", "SwarmEncoder", "ActorCritic", "beta_dist", "beta_params", "beta_log_prob",
            "beta_log_prob_entropy", "beta_std", "margin_weights", "per_uav_dim"]
 
 
@@ -227,6 +233,52 @@ class RecurrentNet(nn.Module):
         return (outs[0] if len(outs) == 1 else torch.cat(outs, 0)), (h, c)
 
 
+class PredictedActor(nn.Module):
+    """An actor reading a predictor's output: rows [T, M, in] -> [T, M, out], the interface of
+    :class:`RecurrentNet` (``in_dim``, ``hidden``, ``state_size``, ``initial_state``, ``trunk``, ``head``,
+    ``norm``, forward).
+
+    The predictor is a :class:`RecurrentNet` over the (standardised) input with a linear head of
+    ``n_pred`` outputs (trained by a regression of its own, :mod:`.ppo`); the policy is a second one over
+    the input joined by the prediction, detached: no policy gradient reaches the predictor. Their states
+    are stored side by side, (predictor | policy), in one (h, c) of width ``state_size``."""
+
+    def __init__(self, in_dim: int, out_dim: int, hidden: int, head_std: float, recurrent: bool = True,
+                 input_norm: bool = False, window: int = 0, n_pred: int = 2):
+        super().__init__()
+        self.norm = InputNorm(in_dim) if input_norm else None  #: shared by predictor and policy
+        self.predictor = RecurrentNet(in_dim, n_pred, hidden, head_std=1.0, recurrent=recurrent, window=window)
+        self.policy = RecurrentNet(in_dim + n_pred, out_dim, hidden, head_std, recurrent=recurrent, window=window)
+        self.in_dim, self.hidden, self.window = in_dim, hidden, window
+        self.recurrent = self.policy.recurrent
+        self.head = self.policy.head
+        self._split = self.predictor.state_size
+        self.state_size = self.predictor.state_size + self.policy.state_size
+
+    def initial_state(self, m: int, device) -> tuple[torch.Tensor, torch.Tensor]:
+        """Zero (h, c), each [1, M, state_size]."""
+        z = torch.zeros(1, m, self.state_size, device=device)
+        return z, z.clone()
+
+    def trunk_and_prediction(self, x: torch.Tensor, hc: tuple, starts: torch.Tensor):
+        """x [T, M, in] -> (policy features [T, M, hidden], new hc, prediction [T, M, n_pred])."""
+        x = x if self.norm is None else self.norm(x)
+        k = self._split
+        pred, (hp, cp) = self.predictor(x, (hc[0][..., :k], hc[1][..., :k]), starts)
+        z, (ha, ca) = self.policy.trunk(torch.cat([x, pred.detach()], -1), (hc[0][..., k:], hc[1][..., k:]), starts)
+        return z, (torch.cat([hp, ha], -1), torch.cat([cp, ca], -1)), pred
+
+    def trunk(self, x: torch.Tensor, hc: tuple, starts: torch.Tensor):
+        """:meth:`forward` up to the head: (features [T, M, hidden], new hc)."""
+        z, hc, _ = self.trunk_and_prediction(x, hc, starts)
+        return z, hc
+
+    def forward(self, x: torch.Tensor, hc: tuple, starts: torch.Tensor):
+        """As :meth:`RecurrentNet.forward`: (out [T, M, out], new hc)."""
+        z, hc = self.trunk(x, hc, starts)
+        return self.head(z), hc
+
+
 def beta_params(out: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """(alpha, beta) = 1 + softplus(.) (both > 1: a unimodal Beta) from a head output [..., 2A], each [..., A]."""
     a, b = out.chunk(2, dim=-1)
@@ -298,8 +350,13 @@ class ActorCritic(nn.Module):
     def __init__(self, wiring: str, n_agents: int, obs_dim: Optional[int], state_dim: int, hidden: int,
                  actor: str = "flat", critic: str = "centralised", recurrent: bool = True, pool: str = "mean",
                  wind_input: str = "observed", per_uav_dim: Optional[int] = None, obs_norm: bool = False,
-                 window: int = 0, action_margin: float = 0.0, aux_phasor: bool = False):
+                 window: int = 0, action_margin: float = 0.0, aux_phasor: bool = False, aux_net: str = "head"):
         super().__init__()
+        if aux_net not in AUX_NETS:
+            raise ValueError(f"unknown aux_net {aux_net!r}; allowed: {', '.join(AUX_NETS)}")
+        if aux_net == "predictor" and not aux_phasor:
+            raise ValueError("aux_net 'predictor' is trained by the auxiliary phasor loss: allowed with aux_phasor "
+                             "only")
         self.wiring, self.n_agents, self.obs_dim, self.state_dim = wiring, n_agents, obs_dim, state_dim
         check_action_margin(action_margin)
         self.obs_norm, self.action_margin = obs_norm, float(action_margin)
@@ -319,8 +376,16 @@ class ActorCritic(nn.Module):
         else:
             self.rows, self.act_dim, actor_in = 1, n_agents, state_dim
         enc = (lambda i: SwarmEncoder(i, hidden, n_agents, pool)) if self.shared else None
-        self.actor = RecurrentNet(actor_in, 2 * self.act_dim, hidden, head_std=0.01, recurrent=recurrent,
-                                  encoder_factory=enc, input_norm=obs_norm, window=window)
+        self.aux_net = aux_net
+        if aux_net == "predictor":
+            if self.shared:
+                raise ValueError("aux_net 'predictor' reads the actor's rows directly: allowed with mappo; "
+                                 "for ppo_la with actor: shared use aux_net: head")
+            self.actor = PredictedActor(actor_in, 2 * self.act_dim, hidden, head_std=0.01, recurrent=recurrent,
+                                        input_norm=obs_norm, window=window)
+        else:
+            self.actor = RecurrentNet(actor_in, 2 * self.act_dim, hidden, head_std=0.01, recurrent=recurrent,
+                                      encoder_factory=enc, input_norm=obs_norm, window=window)
         if critic == "local":
             self.critic_rows, critic_in = n_agents, (obs_dim if wiring == "mappo" else row_dim)
         else:
@@ -330,8 +395,10 @@ class ActorCritic(nn.Module):
         if aux_phasor and self.rows != n_agents:
             raise ValueError(AUX_ROWS_MESSAGE)
         #: training only: a linear head on the actor's features predicting (Re, Im) of the UAV's true phasor over
-        #: the coming hold (an auxiliary target; acting never uses it)
-        self.aux_head = _layer(hidden, 2, 1.0) if aux_phasor else None
+        #: the coming hold (an auxiliary target; acting never uses it); with aux_net: predictor the actor's own
+        #: predictor does that instead
+        self.aux_head = _layer(hidden, 2, 1.0) if aux_phasor and aux_net == "head" else None
+        self.has_aux = bool(aux_phasor)  #: a phasor prediction is trained (head or predictor)
 
     def ctor_args(self) -> dict:
         """The constructor arguments (what a policy file stores to rebuild this network)."""
@@ -339,7 +406,23 @@ class ActorCritic(nn.Module):
                 "hidden": self.actor.hidden, "actor": self.actor_kind, "critic": self.critic_kind,
                 "recurrent": self.actor.recurrent, "pool": self.pool, "wind_input": self.wind_input,
                 "per_uav_dim": self.per_uav_dim, "obs_norm": self.obs_norm, "window": self.actor.window,
-                "action_margin": self.action_margin, "aux_phasor": self.aux_head is not None}
+                "action_margin": self.action_margin, "aux_phasor": self.has_aux, "aux_net": self.aux_net}
+
+    def actor_trunk(self, x: torch.Tensor, hc: tuple, starts: torch.Tensor):
+        """The actor up to its head over rows x [T, M, in]: (features [T, M, hidden], new hc, the phasor
+        prediction [T, M, 2] of the auxiliary head or predictor, or None without ``aux_phasor``)."""
+        if self.aux_net == "predictor":
+            return self.actor.trunk_and_prediction(x, hc, starts)
+        feats, hc = self.actor.trunk(x, hc, starts)
+        return feats, hc, (self.aux_head(feats) if self.aux_head is not None else None)
+
+    def grad_groups(self) -> list[list[nn.Parameter]]:
+        """The parameter groups whose gradients are clipped separately: all of them together, or with a
+        predictor, the predictor's apart from the rest (its regression does not shrink the policy's step)."""
+        if self.aux_net != "predictor":
+            return [list(self.parameters())]
+        pred = {id(p) for p in self.actor.predictor.parameters()}
+        return [[p for p in self.parameters() if id(p) not in pred], list(self.actor.predictor.parameters())]
 
     def update_input_norms(self, actor_in: torch.Tensor, critic_in: torch.Tensor) -> None:
         """With ``obs_norm``: merge a rollout's actor and critic inputs into their running statistics."""

@@ -17,7 +17,9 @@ over the hold the action is scored on, sum_k a_k exp(j delta_ik) as (Re, Im), ro
 by the swarm's true phase or, ``aux_phasor_frame: estimate``, by the UAV's shared estimate of it: a target
 only the simulator knows, used in training only, as the centralised critic is; its conditional mean given
 the UAV's history is what a filter of the noisy estimates computes, and max(0, Re) of the target is the
-clairvoyant weight, docs/policies.md).
+clairvoyant weight, docs/policies.md); ``aux_phasor_net: predictor`` fits that target with a separate recurrent
+predictor whose prediction the actor reads as two more inputs (the policy's gradient stops at the prediction, and the
+predictor's gradient is clipped apart from the rest), instead of a head on the actor's own features.
 
 Every PPO detail is here: rollout storage [T, B, R, ...]; Beta policy (weights live in [0, 1]
 with no clipping bias); hidden states reset with the done flag from *before* each step;
@@ -48,7 +50,7 @@ import torch.nn.functional as F
 from ..artifacts import restore_rng_state, rng_state
 from ..core import HOLD_PHASOR_FRAMES
 from ..physics.beam import off_fraction, recovery_fraction
-from .networks import (ACTORS, AUX_ROWS_MESSAGE, CRITICS, POOLS, WIND_INPUTS, ActorCritic, RecurrentNet, beta_dist,
+from .networks import (ACTORS, AUX_NETS, AUX_ROWS_MESSAGE, CRITICS, POOLS, WIND_INPUTS, ActorCritic, RecurrentNet, beta_dist,
                        beta_log_prob, beta_log_prob_entropy, beta_params, beta_std, check_action_margin, check_window,
                        per_uav_dim)
 
@@ -103,6 +105,10 @@ class PPOConfig:
     #: max(0, Re) is clairvoyant_consensus's weight) or "estimate" (rotated by the UAV's shared estimate psi_hat_i
     #: it observes, so the filtered expectation's max(0, Re) is kalman_consensus_rule's weight)
     aux_phasor_frame: str = "swarm"
+    #: where that regression lives: "head" (a linear head on the actor's features, which the regression shapes) or
+    #: "predictor" (a separate recurrent network of the same width over the actor's input, its (Re, Im) prediction
+    #: joined to the actor's input, detached; mappo only)
+    aux_phasor_net: str = "head"
     #: M's weight w in the training reward as [[env_steps, w], ...]: piecewise linear in env steps, constant before
     #: the first and after the last point (e.g. [[100000, 1.0], [200000, 0.0]]: shaped by M, then D alone);
     #: null: the env's ``sidelobe_weight`` throughout. Evaluation always scores w = 1.
@@ -113,7 +119,7 @@ class PPOConfig:
         if self.wiring not in WIRINGS:
             raise ValueError(f"unknown wiring {self.wiring!r}; allowed: {', '.join(WIRINGS)}")
         for k, allowed in (("actor", ACTORS), ("critic", CRITICS), ("pool", POOLS), ("wind_input", WIND_INPUTS),
-                           ("aux_phasor_frame", HOLD_PHASOR_FRAMES)):
+                           ("aux_phasor_frame", HOLD_PHASOR_FRAMES), ("aux_phasor_net", AUX_NETS)):
             if getattr(self, k) not in allowed:
                 raise ValueError(f"unknown {k} {getattr(self, k)!r}; allowed: {', '.join(allowed)}")
         if self.wiring == "mappo" and self.actor != "flat":
@@ -158,6 +164,10 @@ class PPOConfig:
             v = getattr(self, k)
             if not (isinstance(v, (int, float)) and not isinstance(v, bool) and v >= 0 and math.isfinite(v)):
                 raise ValueError(f"{k} must be a finite number >= 0, got {v!r}")
+        if self.aux_phasor_net == "predictor" and not (self.aux_phasor > 0 and self.wiring == "mappo"):
+            raise ValueError(f"aux_phasor_net 'predictor' is trained by the auxiliary loss and read by mappo's actor: "
+                             f"allowed with wiring mappo and aux_phasor > 0, got wiring {self.wiring} with aux_phasor "
+                             f"{self.aux_phasor}")
         if self.sidelobe_weight_schedule is not None:
             check_schedule(self.sidelobe_weight_schedule, "sidelobe_weight_schedule")
         return self
@@ -260,7 +270,8 @@ class RecurrentPPO:
                                critic=cfg.critic, recurrent=cfg.recurrent, pool=cfg.pool, wind_input=cfg.wind_input,
                                per_uav_dim=per_uav_dim(env.core.feature_names()),
                                obs_norm=cfg.obs_norm, window=cfg.window,
-                               action_margin=cfg.action_margin, aux_phasor=cfg.aux_phasor > 0).to(self.device)
+                               action_margin=cfg.action_margin, aux_phasor=cfg.aux_phasor > 0,
+                               aux_net=cfg.aux_phasor_net).to(self.device)
         check_aux_frame(cfg, env.core.config)
         self._record_target(env.core)
         self.per_uav_reward = env.core.config.agent_reward == "difference"  # learn each UAV's own reward
@@ -303,7 +314,7 @@ class RecurrentPPO:
             "critic_h": torch.zeros(K, 1, B * C, net.critic.state_size, device=dev),
             "critic_c": torch.zeros(K, 1, B * C, net.critic.state_size, device=dev),
         }
-        if net.aux_head is not None:  # aux_phasor: each UAV's true phasor over the hold its action is scored on
+        if net.has_aux:  # aux_phasor: each UAV's true phasor over the hold its action is scored on
             s["aux_target"] = torch.zeros(T, B, R, 2, device=dev)
         stats = {"D_dB": [], "M_dB": [], "static_D_dB": [], "oracle_D_dB": [], "oracle_static_D_dB": [],
                  "oracle_policy_D_dB": [], "episode_returns": [], "swarm_reward": [], "off_fraction": []}
@@ -325,7 +336,7 @@ class RecurrentPPO:
             if t % cfg.oracle_every == 0:
                 oracle_db = env.core.oracle_D_dB()
             obs, state, reward, term, trunc, info = env.step(net.to_weights(action))
-            if net.aux_head is not None:
+            if net.has_aux:
                 s["aux_target"][t] = env.core.hold_phasor.to(dev).float()
             if t % cfg.oracle_every == 0:
                 stats["oracle_D_dB"].append(oracle_db.mean())
@@ -406,7 +417,7 @@ class RecurrentPPO:
         n_chunks = K * B
         mb = n_chunks // cfg.minibatches
         log = {"policy_loss": [], "value_loss": [], "entropy": [], "approx_kl": [], "clipfrac": [], "action_std": []}
-        aux = net.aux_head is not None
+        aux = net.has_aux
         if aux:
             c_aux = chunks(s["aux_target"])  # [L, K*B, R, 2]
             aux_var = float(s["aux_target"].var(dim=(0, 1, 2)).sum().clamp_min(1e-12))  # of the targets, (Re, Im)
@@ -420,7 +431,8 @@ class RecurrentPPO:
                 else:  # one minibatch is the whole batch: its order changes nothing, so no gathers (copies)
                     idx = ridx = cidx = slice(None)
                 x = c_actor_in[:, idx].reshape(L, mb * R, -1)
-                feats, _ = net.actor.trunk(x, (a_h[:, ridx], a_c[:, ridx]), c_starts[:, idx].repeat_interleave(R, dim=1))
+                feats, _, aux_out = net.actor_trunk(x, (a_h[:, ridx], a_c[:, ridx]),
+                                                    c_starts[:, idx].repeat_interleave(R, dim=1))
                 out = net.actor.head(feats)
                 alpha, beta = beta_params(out.view(L, mb, R, 2 * A))
                 logp, entropy = beta_log_prob_entropy(alpha, beta, c_actions[:, idx])
@@ -438,11 +450,12 @@ class RecurrentPPO:
                 ent = entropy.mean()
                 loss = pg + cfg.vf_coef * v_loss - cfg.ent_coef * ent
                 if aux:  # squared error summed over (Re, Im), averaged over steps and UAVs
-                    aux_loss = (net.aux_head(feats).view(L, mb, R, 2) - c_aux[:, idx]).pow(2).sum(-1).mean()
+                    aux_loss = (aux_out.view(L, mb, R, 2) - c_aux[:, idx]).pow(2).sum(-1).mean()
                     loss = loss + cfg.aux_phasor * aux_loss
                 self.opt.zero_grad()
                 loss.backward()
-                nn.utils.clip_grad_norm_(net.parameters(), cfg.max_grad_norm, foreach=True)
+                for group in net.grad_groups():
+                    nn.utils.clip_grad_norm_(group, cfg.max_grad_norm, foreach=True)
                 self.opt.step()
                 with torch.no_grad():
                     logr = logp - c_logp[:, idx]
@@ -453,7 +466,7 @@ class RecurrentPPO:
                     log["approx_kl"].append(kl)
                     log["clipfrac"].append(((ratio - 1).abs() > cfg.clip_coef).float().mean())
                     log["action_std"].append(beta_std(alpha, beta).mean())  # mean per-weight Beta std
-                    if aux:  # the head's fit: 1 - its squared error / the targets' variance
+                    if aux:  # the head's (or predictor's) fit: 1 - its squared error / the targets' variance
                         log["aux_loss"].append(aux_loss.detach())
                         log["aux_r2"].append(1.0 - aux_loss.detach() / aux_var)
         if cfg.lr_schedule == "kl_adaptive":
