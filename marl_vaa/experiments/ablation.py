@@ -113,6 +113,10 @@ VARIANTS: dict[str, Variant] = {v.name: v for v in (
                                                    "train.sidelobe_weight_schedule=[[100000, 1.0], [200000, 0.0]]"),
             "input frame: mappo-phasor-filter with the phase and filter inputs rotated by the shared phase psi_hat_i "
             "(phase_frame: shared; max(0, kf_re) is then kalman_consensus_rule's weight)"),
+    Variant("mappo-predictor", "mappo", ("train.aux_phasor=0.5", "train.aux_phasor_net=predictor",
+                                         "train.sidelobe_weight_schedule=[[100000, 1.0], [200000, 0.0]]"),
+            "filtering, learnt apart: mappo-aux with the phasor regression in a separate recurrent predictor whose "
+            "prediction the actor reads, no policy gradient reaching it"),
     Variant("mappo-phasor-predictor", "mappo", ("env.shared=phasor", "env.phase_frame=both", "train.aux_phasor=0.5",
                                                 "train.aux_phasor_frame=estimate", "train.aux_phasor_net=predictor",
                                                 "train.sidelobe_weight_schedule=[[100000, 1.0], [200000, 0.0]]"),
