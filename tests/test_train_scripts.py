@@ -194,3 +194,35 @@ def test_compare_extend_continues_finished_runs_as_if_trained_with_the_larger_bu
     logs.clear()
     Runner(exp(80), tmp_path / "ext", log=logs.append, extend=True).train_all()  # nothing left to extend
     assert any("finished run reused" in line for line in logs)
+
+
+def test_predictor_rule_acts_on_the_predictors_real_part_and_refuses_a_policy_without_one(tmp_path, capsys):
+    from marl_vaa.config import load_env_config
+    from marl_vaa.evaluate import resolve_policy
+    from train import predictor_rule
+
+    recurrent_ppo.main(["--algo", "mappo", "--preset", "paper-8", "--run-dir", str(tmp_path / "pred"), "--no-progress",
+                        "--set", "train.aux_phasor=0.5", "--set", "train.aux_phasor_net=predictor"] + TINY)
+    policy = resolve_policy(str(tmp_path / "pred"))
+    rule = predictor_rule.PredictionRule(policy)
+    cfg = load_env_config("paper-8", max_cycles=3, sampler_params={"n_points": 256, "antipodal": True})
+    import marl_vaa
+    env = marl_vaa.SwarmVectorEnv(cfg, num_envs=2, seed=5)
+    obs, state, _ = env.reset(seed=5)
+    net, hc = policy.net, policy.net.actor.initial_state(2 * 8, "cpu")
+    for t in range(3):  # max(0, Re) of the prediction, clipped to 1, with the predictor's state carried
+        starts = torch.full((2,), float(t == 0))
+        w = rule.act(obs, state, env.core, starts)
+        x = net.actor_input(obs.float(), state.float()).reshape(1, 16, -1)
+        with torch.no_grad():
+            _, hc, pred = net.actor.trunk_and_prediction(x, hc, starts.repeat_interleave(8).view(1, -1))
+        assert torch.equal(w, pred[0, :, 0].clamp(0, 1).view(2, 8))
+        obs, state, *_ = env.step(w)
+    predictor_rule.main([str(tmp_path / "pred"), "--episodes", "1"])
+    row = capsys.readouterr().out.strip().splitlines()[-1].split("|")
+    assert row[1].strip() == "pred" and all(math.isfinite(float(c)) for c in row[2:6])
+    recurrent_ppo.main(["--algo", "mappo", "--preset", "paper-8", "--run-dir", str(tmp_path / "head"), "--no-progress",
+                        "--set", "train.aux_phasor=0.5"] + TINY)
+    with pytest.raises(SystemExit, match="head: the policy has no separate predictor .*allowed: policies trained with "
+                                         "train.aux_phasor_net: predictor"):
+        predictor_rule.main([str(tmp_path / "head"), "--episodes", "1"])

@@ -1,0 +1,84 @@
+"""Is a trained predictor's phasor good enough to act on? Its prediction used as the rules use theirs.
+
+    python train/predictor_rule.py out/abl8-drift-shear-obsnorm-predictor-diff/runs/* --episodes 16
+
+For each run directory of a MAPPO learner trained with ``train.aux_phasor_net: predictor`` (its policy.pt and
+config.yaml): evaluate, on the held-out episodes of the ablation tables (seed 1000003, ``--episodes``) of the run's own
+scenario, the weight max(0, Re z_hat_i) (clipped to 1) of the predictor's (Re, Im) prediction z_hat_i of each UAV's
+phasor over the hold, beside the trained policy itself. With the target in the frame of the UAV's shared estimate
+(``aux_phasor_frame: estimate``) this is kalman_consensus_rule's form with the learned filter in place of the Kalman
+filters; with ``shared: centroid`` (``aux_phasor_frame: swarm``, unrotated) it is kalman_rule's form.
+
+What it tells: the policy reads the prediction; if the rule built on the prediction beats the policy, the policy does
+not use all of it; if the rule built on the prediction is where the policy is, the prediction is what holds it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from marl_vaa.algos.policies import load_policy  # noqa: E402
+from marl_vaa.evaluate import EVAL_SEED, evaluate_policy, training_scenario  # noqa: E402
+
+
+class PredictionRule:
+    """Weights max(0, Re) of a predictor policy's phasor prediction, clipped to 1 (one predictor state per env)."""
+
+    def __init__(self, policy):
+        net = policy.net
+        if getattr(net, "aux_net", "head") != "predictor":
+            raise ValueError("the policy has no separate predictor (trained with aux_phasor_net: head or without "
+                             "aux_phasor); allowed: policies trained with train.aux_phasor_net: predictor")
+        self.net, self.meta, self.name = net.eval(), getattr(policy, "meta", None), "prediction_rule"
+        self.hc = None
+
+    def reset(self, n_envs: int, device="cpu") -> None:
+        self.hc = self.net.actor.initial_state(n_envs * self.net.rows, device)
+
+    @torch.no_grad()
+    def act(self, obs: torch.Tensor, state: torch.Tensor, core, starts: torch.Tensor) -> torch.Tensor:
+        """Weights [B, N] in [0, 1] from local observations [B, N, D]."""
+        x = self.net.actor_input(obs.float(), state.float())
+        B, R = x.shape[0], self.net.rows
+        if self.hc is None or self.hc[0].shape[1] != B * R:
+            self.reset(B, x.device)
+        st = starts.float().repeat_interleave(R).view(1, -1)
+        _, self.hc, pred = self.net.actor.trunk_and_prediction(x.reshape(1, B * R, -1), self.hc, st)
+        return pred[0, :, 0].clamp(0.0, 1.0).view(B, R)
+
+
+def main(argv=None) -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("runs", nargs="+", help="run directories (policy.pt and config.yaml) of predictor learners")
+    p.add_argument("--episodes", type=int, default=16, help="held-out episodes (default: %(default)s)")
+    a = p.parse_args(argv)
+    torch.set_num_threads(1)
+    if a.episodes < 1:
+        raise SystemExit(f"{p.prog}: --episodes must be >= 1, got {a.episodes}")
+    print(f"$ python train/predictor_rule.py {' '.join(a.runs)} --episodes {a.episodes}")
+    print("| run | policy D (dB) | policy M (dB) | prediction rule D (dB) | prediction rule M (dB) |")
+    print("|---|---|---|---|---|")
+    for run in a.runs:
+        d = Path(run)
+        if not (d / "policy.pt").is_file():
+            raise SystemExit(f"{p.prog}: {d} has no policy.pt (allowed: the run directory of a finished training)")
+        try:
+            cfg = training_scenario(d)
+            policy = load_policy(d / "policy.pt")
+            rule = PredictionRule(policy)
+        except (ValueError, FileNotFoundError) as e:
+            raise SystemExit(f"{p.prog}: {d}: {e}") from None
+        out = [evaluate_policy(pol, cfg, episodes=a.episodes, seed=EVAL_SEED, refined_episodes=0,
+                               keep_steps=False)["summary"] for pol in (policy, rule)]
+        print(f"| {d.name} | {out[0]['D_dB']:.3f} | {out[0]['M_dB']:.2f} | {out[1]['D_dB']:.3f} | {out[1]['M_dB']:.2f} |",
+              flush=True)
+
+
+if __name__ == "__main__":
+    main()
