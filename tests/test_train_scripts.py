@@ -220,7 +220,7 @@ def test_predictor_rule_acts_on_the_predictors_real_part_and_refuses_a_policy_wi
         obs, state, *_ = env.step(w)
     predictor_rule.main([str(tmp_path / "pred"), "--episodes", "1"])
     row = capsys.readouterr().out.strip().splitlines()[-1].split("|")
-    assert row[1].strip() == "pred" and all(math.isfinite(float(c)) for c in row[2:6])
+    assert row[1].strip() == "pred" and all(math.isfinite(float(c)) for c in row[2:8])
     recurrent_ppo.main(["--algo", "mappo", "--preset", "paper-8", "--run-dir", str(tmp_path / "head"), "--no-progress",
                         "--set", "train.aux_phasor=0.5"] + TINY)
     with pytest.raises(SystemExit, match="head: the policy has no separate predictor .*allowed: policies trained with "

@@ -62,8 +62,9 @@ def main(argv=None) -> None:
     if a.episodes < 1:
         raise SystemExit(f"{p.prog}: --episodes must be >= 1, got {a.episodes}")
     print(f"$ python train/predictor_rule.py {' '.join(a.runs)} --episodes {a.episodes}")
-    print("| run | policy D (dB) | policy M (dB) | prediction rule D (dB) | prediction rule M (dB) |")
-    print("|---|---|---|---|---|")
+    print("| run | policy D (dB) | policy M (dB) | policy reward | prediction rule D (dB) | prediction rule M (dB) | "
+          "prediction rule reward |")
+    print("|---|---|---|---|---|---|---|")
     for run in a.runs:
         d = Path(run)
         if not (d / "policy.pt").is_file():
@@ -76,8 +77,8 @@ def main(argv=None) -> None:
             raise SystemExit(f"{p.prog}: {d}: {e}") from None
         out = [evaluate_policy(pol, cfg, episodes=a.episodes, seed=EVAL_SEED, refined_episodes=0,
                                keep_steps=False)["summary"] for pol in (policy, rule)]
-        print(f"| {d.name} | {out[0]['D_dB']:.3f} | {out[0]['M_dB']:.2f} | {out[1]['D_dB']:.3f} | {out[1]['M_dB']:.2f} |",
-              flush=True)
+        cells = " | ".join(f"{o['D_dB']:.3f} | {o['M_dB']:.2f} | {o['reward']:.3f}" for o in out)
+        print(f"| {d.name} | {cells} |", flush=True)
 
 
 if __name__ == "__main__":
