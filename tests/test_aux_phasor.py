@@ -186,8 +186,8 @@ def test_the_policy_gradient_stops_at_the_prediction_which_the_actor_reads():
     net = ActorCritic("mappo", 4, 6, 30, 8, per_uav_dim=3, aux_phasor=True, aux_net="predictor")
     assert net.aux_head is None and net.has_aux and net.actor.policy.in_dim == 6 + 2
     x, starts = torch.randn(5, 4, 6), torch.ones(5, 4)
-    feats, _, pred = net.actor_trunk(x, net.actor.initial_state(4, "cpu"), starts)
-    net.actor.head(feats).sum().backward()
+    out, _, pred = net.actor_forward(x, net.actor.initial_state(4, "cpu"), starts)
+    out.sum().backward()
     predictor = list(net.actor.predictor.parameters())
     assert all(p.grad is None for p in predictor)  # the actor's loss leaves the predictor alone
     assert any(p.grad is not None and p.grad.abs().sum() > 0 for p in net.actor.policy.parameters())
@@ -221,6 +221,60 @@ def test_the_predictor_learns_and_its_policy_file_acts_the_same(tmp_path):
     old = ppo.net.ctor_args()
     del old["aux_net"]  # a file from before the predictor: its actor is the plain one with the head
     assert ActorCritic(**old).aux_net == "head"
+
+
+def test_the_prediction_prior_starts_the_actor_at_the_rule_on_its_prediction():
+    """``actor_prior: prediction``: with the head's outputs at 0 the Beta mean's weight is min(1, max(0, Re z_hat))
+    of the prediction (margin included), alpha and beta stay > 1, the head moves the mean, and the gradient of the
+    log-probability stops at the prediction."""
+    from marl_vaa.algos.networks import ActorCritic, beta_params, margin_weights
+
+    torch.manual_seed(0)
+    net = ActorCritic("mappo", 4, 6, 30, 8, per_uav_dim=3, aux_phasor=True, aux_net="predictor",
+                      actor_prior="prediction", action_margin=0.1)
+    x, starts = torch.randn(5, 4, 6), torch.ones(5, 4)
+    with torch.no_grad():
+        net.actor.predictor.head.weight.mul_(10.0)  # predictions on both sides of 0 and above 1
+        net.actor.head.weight.zero_()
+        net.actor.head.bias.zero_()
+        out, _, pred = net.actor_forward(x, net.actor.initial_state(4, "cpu"), starts)
+        a, b = beta_params(out)
+        assert (a > 1).all() and (b > 1).all()
+        w = margin_weights(a / (a + b), 0.1)
+        assert (pred[..., 0] < 0).any() and (pred[..., 0] > 1).any()
+        assert torch.allclose(w[..., 0], pred[..., 0].clamp(0, 1), atol=2e-3)
+        net.actor.head.bias.copy_(torch.tensor([1.0, 0.0]))  # u > 0: the mean moves up from the rule's
+        a2, b2 = beta_params(net.actor_forward(x, net.actor.initial_state(4, "cpu"), starts)[0])
+        assert (a2 / (a2 + b2) > a / (a + b)).all()
+    out, _, pred = net.actor_forward(x, net.actor.initial_state(4, "cpu"), starts)
+    a, b = beta_params(out)
+    torch.distributions.Beta(a, b).log_prob(torch.full_like(a, 0.3)).sum().backward()
+    assert all(p.grad is None for p in net.actor.predictor.parameters())
+    assert net.actor.head.weight.grad.abs().sum() > 0
+    assert net.ctor_args()["actor_prior"] == "prediction"
+    with pytest.raises(ValueError, match="actor_prior 'prediction' centres the actor on the predictor's weight: "
+                                         "allowed with aux_net: predictor only"):
+        ActorCritic("mappo", 4, 6, 30, 8, per_uav_dim=3, aux_phasor=True, actor_prior="prediction")
+    with pytest.raises(ValueError, match="actor_prior 'prediction' centres the actor on the predictor's weight: "
+                                         "allowed with aux_phasor_net: predictor, got aux_phasor_net head"):
+        PPOConfig(aux_phasor=0.5, actor_prior="prediction").validate()
+    with pytest.raises(ValueError, match="unknown actor_prior 'rule'; allowed: none, prediction"):
+        PPOConfig(actor_prior="rule").validate()
+
+
+def test_a_prior_learner_trains_and_starts_at_its_rule():
+    env, ppo = _ppo(aux_phasor_net="predictor", actor_prior="prediction", action_margin=0.1)
+    obs, state, _ = env.reset(seed=4)
+    pol = RecurrentPolicy(ppo.net)
+    pol.reset(4)
+    w = pol.act(obs, state, env.core, torch.ones(4))
+    x = ppo.net.actor_input(obs.float(), state.float()).reshape(1, 4 * env.n_agents, -1)
+    with torch.no_grad():
+        _, _, pred = ppo.net.actor.trunk_and_prediction(x, ppo.net.actor.initial_state(x.shape[1], "cpu"),
+                                                        torch.ones(1, x.shape[1]))
+    assert torch.allclose(w.float(), pred[0, :, 0].clamp(0, 1).view(4, -1), atol=0.02)  # the head starts near 0
+    stats = [ppo.update() for _ in range(3)]
+    assert all(math.isfinite(s["loss/policy_loss"]) and math.isfinite(s["loss/aux_r2"]) for s in stats)
 
 
 @pytest.mark.parametrize("kw, msg", [

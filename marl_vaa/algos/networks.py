@@ -28,6 +28,9 @@ coming hold (an auxiliary regression with a privileged target, :mod:`.ppo`); act
 ``aux_net: predictor`` the regression has a network of its own instead (:class:`PredictedActor`): a second
 memory of the same kind and width over the same input, whose (Re, Im) prediction joins the actor's input; the
 policy's gradient stops at the prediction, so the policy's features and the phasor's fit do not compete.
+``actor_prior: prediction`` (with the predictor) centres the actor's Beta on the prediction's own weight,
+max(0, Re) of the predicted phasor (the form of the rules and of the clairvoyant weight): the head's outputs move
+the mean's logit away from it and set the concentration, so an untrained actor acts as that rule.
 
 Layouts used (:mod:`marl_vaa.core`): a local observation row is ``[per-UAV features (P) | wind
 estimate (3) | agent id (N, optional)]``; the global state is ``[N x P per-UAV features | wind
@@ -56,8 +59,10 @@ AUX_ROWS_MESSAGE = "aux_phasor needs one actor row per UAV: allowed: mappo, or p
 #: where the auxiliary phasor regression lives: a linear head on the actor's features, or a separate predictor
 #: network whose output the actor reads
 AUX_NETS = ("head", "predictor")
+#: where the actor's Beta is centred: nowhere (the head alone), or on the predictor's weight max(0, Re z_hat)
+ACTOR_PRIORS = ("none", "prediction")
 
-__all__ = ["ACTORS", "AUX_NETS", "CRITICS", "POOLS", "WIND_INPUTS", "check_action_margin", "check_window", "InputNorm",
+__all__ = ["ACTORS", "ACTOR_PRIORS", "AUX_NETS", "CRITICS", "POOLS", "WIND_INPUTS", "check_action_margin", "check_window", "InputNorm",
            "PredictedActor", "RecurrentNet", "SwarmEncoder", "ActorCritic", "beta_dist", "beta_params", "beta_log_prob",
            "beta_log_prob_entropy", "beta_std", "margin_weights", "per_uav_dim"]
 
@@ -244,8 +249,14 @@ class PredictedActor(nn.Module):
     are stored side by side, (predictor | policy), in one (h, c) of width ``state_size``."""
 
     def __init__(self, in_dim: int, out_dim: int, hidden: int, head_std: float, recurrent: bool = True,
-                 input_norm: bool = False, window: int = 0, n_pred: int = 2):
+                 input_norm: bool = False, window: int = 0, n_pred: int = 2, prior: bool = False,
+                 action_margin: float = 0.0):
         super().__init__()
+        if prior and out_dim != 2:
+            raise ValueError(f"the prediction prior centres one weight per row: out_dim 2 (a Beta's two "
+                             f"parameters), got {out_dim}")
+        #: centre the Beta on the action whose weight (after ``action_margin``) is max(0, Re) of the prediction
+        self.prior, self.action_margin = prior, float(action_margin)
         self.norm = InputNorm(in_dim) if input_norm else None  #: shared by predictor and policy
         self.predictor = RecurrentNet(in_dim, n_pred, hidden, head_std=1.0, recurrent=recurrent, window=window)
         self.policy = RecurrentNet(in_dim + n_pred, out_dim, hidden, head_std, recurrent=recurrent, window=window)
@@ -273,10 +284,33 @@ class PredictedActor(nn.Module):
         z, hc, _ = self.trunk_and_prediction(x, hc, starts)
         return z, hc
 
+    def prior_mean(self, pred: torch.Tensor) -> torch.Tensor:
+        """[..., n_pred] prediction -> [..., 1] Beta mean m0 in (0, 1) whose weight (margin_weights) is
+        min(1, max(0, Re)): m0 = (w + m) / (1 + 2 m) for the action margin m, kept 1e-3 inside (0, 1)."""
+        w = pred[..., :1].clamp(0.0, 1.0)
+        m = self.action_margin
+        return ((w + m) / (1.0 + 2.0 * m)).clamp(1e-3, 1.0 - 1e-3)
+
+    def _centred(self, out: torch.Tensor, pred: torch.Tensor) -> torch.Tensor:
+        """The head's (u, v) -> the head output whose :func:`beta_params` are alpha = k mu, beta = k (1 - mu),
+        mu = sigmoid(logit(m0) + u) and k = (1 + softplus(v)) / min(mu, 1 - mu) (so alpha, beta > 1 and the mean
+        is mu: m0 where u = 0)."""
+        u, v = out[..., :1], out[..., 1:]
+        mu = torch.sigmoid(torch.logit(self.prior_mean(pred.detach())) + u)
+        k = (1.0 + F.softplus(v)) / torch.minimum(mu, 1.0 - mu)
+        a, b = (k * mu - 1.0).clamp_min(1e-6), (k * (1.0 - mu) - 1.0).clamp_min(1e-6)
+        return torch.cat([a + torch.log(-torch.expm1(-a)), b + torch.log(-torch.expm1(-b))], -1)  # softplus^-1
+
+    def forward_with_prediction(self, x: torch.Tensor, hc: tuple, starts: torch.Tensor):
+        """x [T, M, in] -> (out [T, M, out] (centred on the prediction with ``prior``), new hc, prediction)."""
+        z, hc, pred = self.trunk_and_prediction(x, hc, starts)
+        out = self.head(z)
+        return (self._centred(out, pred) if self.prior else out), hc, pred
+
     def forward(self, x: torch.Tensor, hc: tuple, starts: torch.Tensor):
         """As :meth:`RecurrentNet.forward`: (out [T, M, out], new hc)."""
-        z, hc = self.trunk(x, hc, starts)
-        return self.head(z), hc
+        out, hc, _ = self.forward_with_prediction(x, hc, starts)
+        return out, hc
 
 
 def beta_params(out: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -350,8 +384,14 @@ class ActorCritic(nn.Module):
     def __init__(self, wiring: str, n_agents: int, obs_dim: Optional[int], state_dim: int, hidden: int,
                  actor: str = "flat", critic: str = "centralised", recurrent: bool = True, pool: str = "mean",
                  wind_input: str = "observed", per_uav_dim: Optional[int] = None, obs_norm: bool = False,
-                 window: int = 0, action_margin: float = 0.0, aux_phasor: bool = False, aux_net: str = "head"):
+                 window: int = 0, action_margin: float = 0.0, aux_phasor: bool = False, aux_net: str = "head",
+                 actor_prior: str = "none"):
         super().__init__()
+        if actor_prior not in ACTOR_PRIORS:
+            raise ValueError(f"unknown actor_prior {actor_prior!r}; allowed: {', '.join(ACTOR_PRIORS)}")
+        if actor_prior == "prediction" and aux_net != "predictor":
+            raise ValueError("actor_prior 'prediction' centres the actor on the predictor's weight: allowed with "
+                             "aux_net: predictor only")
         if aux_net not in AUX_NETS:
             raise ValueError(f"unknown aux_net {aux_net!r}; allowed: {', '.join(AUX_NETS)}")
         if aux_net == "predictor" and not aux_phasor:
@@ -376,13 +416,14 @@ class ActorCritic(nn.Module):
         else:
             self.rows, self.act_dim, actor_in = 1, n_agents, state_dim
         enc = (lambda i: SwarmEncoder(i, hidden, n_agents, pool)) if self.shared else None
-        self.aux_net = aux_net
+        self.aux_net, self.actor_prior = aux_net, actor_prior
         if aux_net == "predictor":
             if self.shared:
                 raise ValueError("aux_net 'predictor' reads the actor's rows directly: allowed with mappo; "
                                  "for ppo_la with actor: shared use aux_net: head")
             self.actor = PredictedActor(actor_in, 2 * self.act_dim, hidden, head_std=0.01, recurrent=recurrent,
-                                        input_norm=obs_norm, window=window)
+                                        input_norm=obs_norm, window=window, prior=actor_prior == "prediction",
+                                        action_margin=action_margin)
         else:
             self.actor = RecurrentNet(actor_in, 2 * self.act_dim, hidden, head_std=0.01, recurrent=recurrent,
                                       encoder_factory=enc, input_norm=obs_norm, window=window)
@@ -406,15 +447,16 @@ class ActorCritic(nn.Module):
                 "hidden": self.actor.hidden, "actor": self.actor_kind, "critic": self.critic_kind,
                 "recurrent": self.actor.recurrent, "pool": self.pool, "wind_input": self.wind_input,
                 "per_uav_dim": self.per_uav_dim, "obs_norm": self.obs_norm, "window": self.actor.window,
-                "action_margin": self.action_margin, "aux_phasor": self.has_aux, "aux_net": self.aux_net}
+                "action_margin": self.action_margin, "aux_phasor": self.has_aux, "aux_net": self.aux_net,
+                "actor_prior": self.actor_prior}
 
-    def actor_trunk(self, x: torch.Tensor, hc: tuple, starts: torch.Tensor):
-        """The actor up to its head over rows x [T, M, in]: (features [T, M, hidden], new hc, the phasor
-        prediction [T, M, 2] of the auxiliary head or predictor, or None without ``aux_phasor``)."""
+    def actor_forward(self, x: torch.Tensor, hc: tuple, starts: torch.Tensor):
+        """The actor over rows x [T, M, in]: (head output [T, M, 2A], new hc, the phasor prediction [T, M, 2]
+        of the auxiliary head or predictor, or None without ``aux_phasor``)."""
         if self.aux_net == "predictor":
-            return self.actor.trunk_and_prediction(x, hc, starts)
+            return self.actor.forward_with_prediction(x, hc, starts)
         feats, hc = self.actor.trunk(x, hc, starts)
-        return feats, hc, (self.aux_head(feats) if self.aux_head is not None else None)
+        return self.actor.head(feats), hc, (self.aux_head(feats) if self.aux_head is not None else None)
 
     def grad_groups(self) -> list[list[nn.Parameter]]:
         """The parameter groups whose gradients are clipped separately: all of them together, or with a

@@ -19,7 +19,9 @@ only the simulator knows, used in training only, as the centralised critic is; i
 the UAV's history is what a filter of the noisy estimates computes, and max(0, Re) of the target is the
 clairvoyant weight, docs/policies.md); ``aux_phasor_net: predictor`` fits that target with a separate recurrent
 predictor whose prediction the actor reads as two more inputs (the policy's gradient stops at the prediction, and the
-predictor's gradient is clipped apart from the rest), instead of a head on the actor's own features.
+predictor's gradient is clipped apart from the rest), instead of a head on the actor's own features; with it,
+``actor_prior: prediction`` centres the actor's Beta on the prediction's weight max(0, Re), the rules' form, which the
+policy gradient then corrects.
 
 Every PPO detail is here: rollout storage [T, B, R, ...]; Beta policy (weights live in [0, 1]
 with no clipping bias); hidden states reset with the done flag from *before* each step;
@@ -50,7 +52,7 @@ import torch.nn.functional as F
 from ..artifacts import restore_rng_state, rng_state
 from ..core import HOLD_PHASOR_FRAMES
 from ..physics.beam import off_fraction, recovery_fraction
-from .networks import (ACTORS, AUX_NETS, AUX_ROWS_MESSAGE, CRITICS, POOLS, WIND_INPUTS, ActorCritic, RecurrentNet, beta_dist,
+from .networks import (ACTOR_PRIORS, ACTORS, AUX_NETS, AUX_ROWS_MESSAGE, CRITICS, POOLS, WIND_INPUTS, ActorCritic, RecurrentNet, beta_dist,
                        beta_log_prob, beta_log_prob_entropy, beta_params, beta_std, check_action_margin, check_window,
                        per_uav_dim)
 
@@ -109,6 +111,9 @@ class PPOConfig:
     #: "predictor" (a separate recurrent network of the same width over the actor's input, its (Re, Im) prediction
     #: joined to the actor's input, detached; mappo only)
     aux_phasor_net: str = "head"
+    #: with aux_phasor_net: predictor, "prediction" centres the actor's Beta on the predictor's weight max(0, Re z_hat)
+    #: (an untrained actor acts as that rule; the head moves the mean's logit away from it); "none": the head alone
+    actor_prior: str = "none"
     #: M's weight w in the training reward as [[env_steps, w], ...]: piecewise linear in env steps, constant before
     #: the first and after the last point (e.g. [[100000, 1.0], [200000, 0.0]]: shaped by M, then D alone);
     #: null: the env's ``sidelobe_weight`` throughout. Evaluation always scores w = 1.
@@ -119,7 +124,8 @@ class PPOConfig:
         if self.wiring not in WIRINGS:
             raise ValueError(f"unknown wiring {self.wiring!r}; allowed: {', '.join(WIRINGS)}")
         for k, allowed in (("actor", ACTORS), ("critic", CRITICS), ("pool", POOLS), ("wind_input", WIND_INPUTS),
-                           ("aux_phasor_frame", HOLD_PHASOR_FRAMES), ("aux_phasor_net", AUX_NETS)):
+                           ("aux_phasor_frame", HOLD_PHASOR_FRAMES), ("aux_phasor_net", AUX_NETS),
+                           ("actor_prior", ACTOR_PRIORS)):
             if getattr(self, k) not in allowed:
                 raise ValueError(f"unknown {k} {getattr(self, k)!r}; allowed: {', '.join(allowed)}")
         if self.wiring == "mappo" and self.actor != "flat":
@@ -168,6 +174,9 @@ class PPOConfig:
             raise ValueError(f"aux_phasor_net 'predictor' is trained by the auxiliary loss and read by mappo's actor: "
                              f"allowed with wiring mappo and aux_phasor > 0, got wiring {self.wiring} with aux_phasor "
                              f"{self.aux_phasor}")
+        if self.actor_prior == "prediction" and self.aux_phasor_net != "predictor":
+            raise ValueError("actor_prior 'prediction' centres the actor on the predictor's weight: allowed with "
+                             f"aux_phasor_net: predictor, got aux_phasor_net {self.aux_phasor_net}")
         if self.sidelobe_weight_schedule is not None:
             check_schedule(self.sidelobe_weight_schedule, "sidelobe_weight_schedule")
         return self
@@ -271,7 +280,7 @@ class RecurrentPPO:
                                per_uav_dim=per_uav_dim(env.core.feature_names()),
                                obs_norm=cfg.obs_norm, window=cfg.window,
                                action_margin=cfg.action_margin, aux_phasor=cfg.aux_phasor > 0,
-                               aux_net=cfg.aux_phasor_net).to(self.device)
+                               aux_net=cfg.aux_phasor_net, actor_prior=cfg.actor_prior).to(self.device)
         check_aux_frame(cfg, env.core.config)
         self._record_target(env.core)
         self.per_uav_reward = env.core.config.agent_reward == "difference"  # learn each UAV's own reward
@@ -431,9 +440,8 @@ class RecurrentPPO:
                 else:  # one minibatch is the whole batch: its order changes nothing, so no gathers (copies)
                     idx = ridx = cidx = slice(None)
                 x = c_actor_in[:, idx].reshape(L, mb * R, -1)
-                feats, _, aux_out = net.actor_trunk(x, (a_h[:, ridx], a_c[:, ridx]),
+                out, _, aux_out = net.actor_forward(x, (a_h[:, ridx], a_c[:, ridx]),
                                                     c_starts[:, idx].repeat_interleave(R, dim=1))
-                out = net.actor.head(feats)
                 alpha, beta = beta_params(out.view(L, mb, R, 2 * A))
                 logp, entropy = beta_log_prob_entropy(alpha, beta, c_actions[:, idx])
                 logp, entropy = logp.sum(-1), entropy.sum(-1)  # [L, mb, R]

@@ -122,6 +122,12 @@ VARIANTS: dict[str, Variant] = {v.name: v for v in (
                                                 "train.sidelobe_weight_schedule=[[100000, 1.0], [200000, 0.0]]"),
             "filtering, learnt apart: mappo-phasor-aux-both with the phasor regression in a separate recurrent "
             "predictor whose prediction (rotated by psi_hat_i) the actor reads, no policy gradient reaching it"),
+    Variant("mappo-phasor-prior", "mappo", ("env.shared=phasor", "env.phase_frame=both", "train.aux_phasor=0.5",
+                                            "train.aux_phasor_frame=estimate", "train.aux_phasor_net=predictor",
+                                            "train.actor_prior=prediction",
+                                            "train.sidelobe_weight_schedule=[[100000, 1.0], [200000, 0.0]]"),
+            "filtering, learnt apart, acted on as the rules do: mappo-phasor-predictor with the actor's Beta centred on "
+            "the predictor's weight max(0, Re) (an untrained actor is that rule), corrected by the policy gradient"),
     Variant("beamgrad", "beamgrad", (), "model-based: MAPPO's actor trained by the beam model's gradient"),
     Variant("beamgrad-phasor", "beamgrad", ("env.shared=phasor",), "model-based, with the swarm's mean phasor shared"),
     Variant("beamgrad-d", "beamgrad", ("env.sidelobe_weight=0.0",), "model-based, trained on D alone"),
