@@ -24,10 +24,11 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from marl_vaa.algos.policies import load_policy  # noqa: E402
+from marl_vaa.algos.ppo import RecurrentPolicy  # noqa: E402
 from marl_vaa.evaluate import EVAL_SEED, evaluate_policy, training_scenario  # noqa: E402
 
 
-class PredictionRule:
+class PredictionRule(RecurrentPolicy):
     """Weights max(0, Re) of a predictor policy's phasor prediction, clipped to 1 (one predictor state per env)."""
 
     def __init__(self, policy):
@@ -35,21 +36,14 @@ class PredictionRule:
         if getattr(net, "aux_net", "head") != "predictor":
             raise ValueError("the policy has no separate predictor (trained with aux_phasor_net: head or without "
                              "aux_phasor); allowed: policies trained with train.aux_phasor_net: predictor")
-        self.net, self.meta, self.name = net.eval(), getattr(policy, "meta", None), "prediction_rule"
-        self.hc = None
-
-    def reset(self, n_envs: int, device="cpu") -> None:
-        self.hc = self.net.actor.initial_state(n_envs * self.net.rows, device)
+        super().__init__(net)
+        self.meta, self.name = getattr(policy, "meta", None), "prediction_rule"
 
     @torch.no_grad()
     def act(self, obs: torch.Tensor, state: torch.Tensor, core, starts: torch.Tensor) -> torch.Tensor:
         """Weights [B, N] in [0, 1] from local observations [B, N, D]."""
-        x = self.net.actor_input(obs.float(), state.float())
-        B, R = x.shape[0], self.net.rows
-        if self.hc is None or self.hc[0].shape[1] != B * R:
-            self.reset(B, x.device)
-        st = starts.float().repeat_interleave(R).view(1, -1)
-        _, self.hc, pred = self.net.actor.trunk_and_prediction(x.reshape(1, B * R, -1), self.hc, st)
+        x, st, B, R = self.step_rows(obs, state, starts)
+        _, self.hc, pred = self.net.actor.trunk_and_prediction(x, self.hc, st)
         return pred[0, :, 0].clamp(0.0, 1.0).view(B, R)
 
 

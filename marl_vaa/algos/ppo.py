@@ -576,15 +576,19 @@ class RecurrentPolicy:
         self.hc = self.net.actor.initial_state(n_envs * self.net.rows, device)
         self.device = device
 
-    @torch.no_grad()
-    def act(self, obs: torch.Tensor, state: torch.Tensor, core, starts: torch.Tensor) -> torch.Tensor:
-        """Weights [B, N] from local observations [B, N, D] / global state [B, S]."""
+    def step_rows(self, obs: torch.Tensor, state: torch.Tensor, starts: torch.Tensor):
+        """The actor's rows for one step: (x [1, B*R, in], starts [1, B*R], B, R); (re)sizes the hidden state."""
         x = self.net.actor_input(obs.float(), state.float())
         B, R = x.shape[0], self.net.rows
         if self.hc is None or self.hc[0].shape[1] != B * R:
             self.reset(B, x.device)
-        st = starts.float().repeat_interleave(R).view(1, -1)
-        out, self.hc = self.net.actor(x.reshape(1, B * R, -1), self.hc, st)
+        return x.reshape(1, B * R, -1), starts.float().repeat_interleave(R).view(1, -1), B, R
+
+    @torch.no_grad()
+    def act(self, obs: torch.Tensor, state: torch.Tensor, core, starts: torch.Tensor) -> torch.Tensor:
+        """Weights [B, N] from local observations [B, N, D] / global state [B, S]."""
+        x, st, B, R = self.step_rows(obs, state, starts)
+        out, self.hc = self.net.actor(x, self.hc, st)
         dist = beta_dist(out[0].view(B, R, -1))
         a = dist.mean if self.deterministic else dist.sample()
         return self.net.to_weights(a)
