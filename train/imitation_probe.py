@@ -144,8 +144,8 @@ def probe(preset: str, rules: list[str], shared: str | None, envs: int, data_epi
         curve = clone(net, x, s, w, iters, batch, lr, log=log, at_mark=at_mark if eval_curve else None)
         fit_s = time.perf_counter() - t0
         ev_rule = evaluate_policy(make_policy(rule), env_cfg, episodes=episodes, refined_episodes=0, keep_steps=False)
-        ev_clone = evaluate_policy(RecurrentPolicy(net, env_config=env_cfg), env_cfg, episodes=episodes, refined_episodes=0,
-                                   keep_steps=False)
+        ev_clone = evaluate_policy(RecurrentPolicy(net, env_config=env_cfg), env_cfg, episodes=episodes,
+                                   refined_episodes=0, keep_steps=False)
         row = {"rule": {k: ev_rule["summary"][k] for k in ("D_dB", "M_dB", "reward")},
                "clone": {k: ev_clone["summary"][k] for k in ("D_dB", "M_dB", "reward")},
                "mse_curve": curve, "weight_var": float(w.var()), "fit_s": round(fit_s, 1), "D_curve": d_curve}

@@ -240,8 +240,8 @@ class RecurrentNet(nn.Module):
 
 class PredictedActor(nn.Module):
     """An actor reading a predictor's output: rows [T, M, in] -> [T, M, out], the interface of
-    :class:`RecurrentNet` (``in_dim``, ``hidden``, ``state_size``, ``initial_state``, ``trunk``, ``head``,
-    ``norm``, forward).
+    :class:`RecurrentNet` that acting and the input statistics use (``in_dim``, ``hidden``, ``state_size``,
+    ``initial_state``, ``head``, ``norm``, forward); learning reads :meth:`forward_with_prediction`.
 
     The predictor is a :class:`RecurrentNet` over the (standardised) input with a linear head of
     ``n_pred`` outputs (trained by a regression of its own, :mod:`.ppo`); the policy is a second one over
@@ -278,11 +278,6 @@ class PredictedActor(nn.Module):
         pred, (hp, cp) = self.predictor(x, (hc[0][..., :k], hc[1][..., :k]), starts)
         z, (ha, ca) = self.policy.trunk(torch.cat([x, pred.detach()], -1), (hc[0][..., k:], hc[1][..., k:]), starts)
         return z, (torch.cat([hp, ha], -1), torch.cat([cp, ca], -1)), pred
-
-    def trunk(self, x: torch.Tensor, hc: tuple, starts: torch.Tensor):
-        """:meth:`forward` up to the head: (features [T, M, hidden], new hc)."""
-        z, hc, _ = self.trunk_and_prediction(x, hc, starts)
-        return z, hc
 
     def prior_mean(self, pred: torch.Tensor) -> torch.Tensor:
         """[..., n_pred] prediction -> [..., 1] Beta mean m0 in (0, 1) whose weight (margin_weights) is

@@ -431,6 +431,7 @@ class RecurrentPPO:
             c_aux = chunks(s["aux_target"])  # [L, K*B, R, 2]
             aux_var = float(s["aux_target"].var(dim=(0, 1, 2)).sum().clamp_min(1e-12))  # of the targets, (Re, Im)
             log.update({"aux_loss": [], "aux_r2": []})
+        groups = net.grad_groups()  # clipped apart (the predictor's from the rest)
         for epoch in range(cfg.epochs):
             perm = torch.randperm(n_chunks, device=self.device)
             for start in range(0, mb * cfg.minibatches, mb):
@@ -462,7 +463,7 @@ class RecurrentPPO:
                     loss = loss + cfg.aux_phasor * aux_loss
                 self.opt.zero_grad()
                 loss.backward()
-                for group in net.grad_groups():
+                for group in groups:
                     nn.utils.clip_grad_norm_(group, cfg.max_grad_norm, foreach=True)
                 self.opt.step()
                 with torch.no_grad():
