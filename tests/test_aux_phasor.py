@@ -314,3 +314,36 @@ def test_training_run_logs_the_fit_and_resumes_exactly(tmp_path, aux_net):
     assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
     header = (tmp_path / "full" / "progress.csv").read_text().splitlines()[0].split(",")
     assert "aux_loss" in header and "aux_r2" in header
+
+
+@pytest.mark.parametrize("aux_net", ["head", "predictor"])
+def test_aux_regression_stops_after_aux_phasor_until(aux_net):
+    """``aux_phasor_until``: learning phases whose rollout ends past it leave the regression out: the predictor's
+    parameters (or the head's) stay exactly where they were while the policy keeps learning, and the fit is still
+    logged; before it, they move."""
+    env, ppo = _ppo(aux_phasor_net=aux_net, aux_phasor_until=64)  # 4 envs x 8 steps: two phases fit it
+    net = ppo.net
+    fitted = net.actor.predictor if aux_net == "predictor" else net.aux_head
+    snap = lambda m: [p.detach().clone() for p in m.parameters()]
+    moved = lambda a, b: any(not torch.equal(x, y) for x, y in zip(a, b))
+    before = snap(fitted)
+    ppo.update()
+    ppo.update()  # global_step 64: still fitted
+    assert moved(before, snap(fitted))
+    frozen, policy = snap(fitted), snap(net.actor.policy if aux_net == "predictor" else net.actor)
+    stats = [ppo.update() for _ in range(2)]
+    assert not moved(frozen, snap(fitted))
+    assert moved(policy, snap(net.actor.policy if aux_net == "predictor" else net.actor))
+    assert all(math.isfinite(s["loss/aux_r2"]) for s in stats)
+
+
+@pytest.mark.parametrize("kw, msg", [
+    (dict(aux_phasor=0.0, aux_phasor_until=10), "aux_phasor_until stops the auxiliary regression after that many env "
+                                                 "steps: allowed null or an integer >= 0 with aux_phasor > 0, got 10 "
+                                                 "with aux_phasor 0.0"),
+    (dict(aux_phasor=0.5, aux_phasor_until=-1), "got -1 with aux_phasor 0.5"),
+    (dict(aux_phasor=0.5, aux_phasor_until=1.5), "got 1.5 with aux_phasor 0.5"),
+])
+def test_aux_phasor_until_refused_where_it_cannot_apply(kw, msg):
+    with pytest.raises(ValueError, match=msg):
+        PPOConfig(**kw).validate()

@@ -21,7 +21,8 @@ clairvoyant weight, docs/policies.md); ``aux_phasor_net: predictor`` fits that t
 predictor whose prediction the actor reads as two more inputs (the policy's gradient stops at the prediction, and the
 predictor's gradient is clipped apart from the rest), instead of a head on the actor's own features; with it,
 ``actor_prior: prediction`` centres the actor's Beta on the prediction's weight max(0, Re), the rules' form, which the
-policy gradient then corrects.
+policy gradient then corrects; ``aux_phasor_until`` stops the regression after that many env steps (a predictor is
+then frozen).
 
 Every PPO detail is here: rollout storage [T, B, R, ...]; Beta policy (weights live in [0, 1]
 with no clipping bias); hidden states reset with the done flag from *before* each step;
@@ -114,6 +115,10 @@ class PPOConfig:
     #: with aux_phasor_net: predictor, "prediction" centres the actor's Beta on the predictor's weight max(0, Re z_hat)
     #: (an untrained actor acts as that rule; the head moves the mean's logit away from it); "none": the head alone
     actor_prior: str = "none"
+    #: env steps after which the auxiliary regression stops: its loss leaves the update, so a predictor's parameters
+    #: are frozen from then on (the actor, centred on it or reading it, then learns against a fixed filter) and a
+    #: head's trunk is shaped by the policy and value losses alone; null: the regression runs throughout
+    aux_phasor_until: Optional[int] = None
     #: M's weight w in the training reward as [[env_steps, w], ...]: piecewise linear in env steps, constant before
     #: the first and after the last point (e.g. [[100000, 1.0], [200000, 0.0]]: shaped by M, then D alone);
     #: null: the env's ``sidelobe_weight`` throughout. Evaluation always scores w = 1.
@@ -177,6 +182,10 @@ class PPOConfig:
         if self.actor_prior == "prediction" and self.aux_phasor_net != "predictor":
             raise ValueError("actor_prior 'prediction' centres the actor on the predictor's weight: allowed with "
                              f"aux_phasor_net: predictor, got aux_phasor_net {self.aux_phasor_net}")
+        u = self.aux_phasor_until
+        if u is not None and (not isinstance(u, int) or isinstance(u, bool) or u < 0 or not self.aux_phasor):
+            raise ValueError(f"aux_phasor_until stops the auxiliary regression after that many env steps: allowed "
+                             f"null or an integer >= 0 with aux_phasor > 0, got {u!r} with aux_phasor {self.aux_phasor}")
         if self.sidelobe_weight_schedule is not None:
             check_schedule(self.sidelobe_weight_schedule, "sidelobe_weight_schedule")
         return self
@@ -427,6 +436,9 @@ class RecurrentPPO:
         mb = n_chunks // cfg.minibatches
         log = {"policy_loss": [], "value_loss": [], "entropy": [], "approx_kl": [], "clipfrac": [], "action_std": []}
         aux = net.has_aux
+        # aux_phasor_until: past it the regression is measured (aux_r2) but leaves the loss, so no gradient reaches
+        # a predictor (Adam skips parameters without one: frozen, not decaying on its moments)
+        fit_aux = aux and (cfg.aux_phasor_until is None or self.global_step <= cfg.aux_phasor_until)
         if aux:
             c_aux = chunks(s["aux_target"])  # [L, K*B, R, 2]
             aux_var = float(s["aux_target"].var(dim=(0, 1, 2)).sum().clamp_min(1e-12))  # of the targets, (Re, Im)
@@ -460,8 +472,9 @@ class RecurrentPPO:
                 loss = pg + cfg.vf_coef * v_loss - cfg.ent_coef * ent
                 if aux:  # squared error summed over (Re, Im), averaged over steps and UAVs
                     aux_loss = (aux_out.view(L, mb, R, 2) - c_aux[:, idx]).pow(2).sum(-1).mean()
-                    loss = loss + cfg.aux_phasor * aux_loss
-                self.opt.zero_grad()
+                    if fit_aux:
+                        loss = loss + cfg.aux_phasor * aux_loss
+                self.opt.zero_grad(set_to_none=True)
                 loss.backward()
                 for group in groups:
                     nn.utils.clip_grad_norm_(group, cfg.max_grad_norm, foreach=True)
