@@ -253,7 +253,7 @@ def test_the_prediction_prior_starts_the_actor_at_the_rule_on_its_prediction():
     assert net.actor.head.weight.grad.abs().sum() > 0
     assert net.ctor_args()["actor_prior"] == "prediction"
     with pytest.raises(ValueError, match="actor_prior 'prediction' centres the actor on the predictor's weight: "
-                                         "allowed with aux_net: predictor only"):
+                                         "allowed with aux_phasor_net: predictor, got aux_phasor_net head"):
         ActorCritic("mappo", 4, 6, 30, 8, per_uav_dim=3, aux_phasor=True, actor_prior="prediction")
     with pytest.raises(ValueError, match="actor_prior 'prediction' centres the actor on the predictor's weight: "
                                          "allowed with aux_phasor_net: predictor, got aux_phasor_net head"):
@@ -287,6 +287,21 @@ def test_a_prior_learner_trains_and_starts_at_its_rule():
 def test_predictor_refused_where_it_cannot_apply(kw, msg):
     with pytest.raises(ValueError, match=msg.replace("(", r"\(").replace(")", r"\)")):
         PPOConfig(**{"aux_phasor": 0.5, "aux_phasor_net": "predictor", **kw}).validate()
+
+
+@pytest.mark.parametrize("kw, got", [
+    (dict(wiring="mappo", aux_phasor=False), "got no auxiliary phasor loss"),
+    (dict(wiring="ppo_la", actor="shared", aux_phasor=True), "got ppo_la with actor: shared (use aux_phasor_net: head)"),
+])
+def test_a_network_built_directly_refuses_the_predictor_as_the_config_does(kw, got):
+    """The network's refusal starts with the config check's message (one wording), then names what it was given."""
+    import re
+
+    from marl_vaa.algos.networks import ActorCritic
+    msg = ("aux_phasor_net 'predictor' is trained by the auxiliary loss and read by mappo's actor: allowed with wiring "
+           "mappo and aux_phasor > 0, " + got)
+    with pytest.raises(ValueError, match=re.escape(msg)):
+        ActorCritic(kw.pop("wiring"), 4, 6, 30, 8, per_uav_dim=3, aux_net="predictor", **kw)
 
 
 @pytest.mark.parametrize("aux_net", ["head", "predictor"])

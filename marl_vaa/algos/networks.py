@@ -61,8 +61,14 @@ AUX_ROWS_MESSAGE = "aux_phasor needs one actor row per UAV: allowed: mappo, or p
 AUX_NETS = ("head", "predictor")
 #: where the actor's Beta is centred: nowhere (the head alone), or on the predictor's weight max(0, Re z_hat)
 ACTOR_PRIORS = ("none", "prediction")
+#: where the separate predictor and the prior on it apply (the config check and the network say the same)
+PREDICTOR_MESSAGE = ("aux_phasor_net 'predictor' is trained by the auxiliary loss and read by mappo's actor: allowed "
+                     "with wiring mappo and aux_phasor > 0")
+PRIOR_MESSAGE = ("actor_prior 'prediction' centres the actor on the predictor's weight: allowed with aux_phasor_net: "
+                 "predictor")
 
-__all__ = ["ACTORS", "ACTOR_PRIORS", "AUX_NETS", "CRITICS", "POOLS", "WIND_INPUTS", "check_action_margin", "check_window", "InputNorm",
+__all__ = ["ACTORS", "ACTOR_PRIORS", "AUX_NETS", "PREDICTOR_MESSAGE", "PRIOR_MESSAGE",
+           "CRITICS", "POOLS", "WIND_INPUTS", "check_action_margin", "check_window", "InputNorm",
            "PredictedActor", "RecurrentNet", "SwarmEncoder", "ActorCritic", "beta_dist", "beta_params", "beta_log_prob",
            "beta_log_prob_entropy", "beta_std", "margin_weights", "per_uav_dim"]
 
@@ -385,13 +391,11 @@ class ActorCritic(nn.Module):
         if actor_prior not in ACTOR_PRIORS:
             raise ValueError(f"unknown actor_prior {actor_prior!r}; allowed: {', '.join(ACTOR_PRIORS)}")
         if actor_prior == "prediction" and aux_net != "predictor":
-            raise ValueError("actor_prior 'prediction' centres the actor on the predictor's weight: allowed with "
-                             "aux_net: predictor only")
+            raise ValueError(f"{PRIOR_MESSAGE}, got aux_phasor_net {aux_net}")
         if aux_net not in AUX_NETS:
             raise ValueError(f"unknown aux_net {aux_net!r}; allowed: {', '.join(AUX_NETS)}")
         if aux_net == "predictor" and not aux_phasor:
-            raise ValueError("aux_net 'predictor' is trained by the auxiliary phasor loss: allowed with aux_phasor "
-                             "only")
+            raise ValueError(f"{PREDICTOR_MESSAGE}, got no auxiliary phasor loss")
         self.wiring, self.n_agents, self.obs_dim, self.state_dim = wiring, n_agents, obs_dim, state_dim
         check_action_margin(action_margin)
         self.obs_norm, self.action_margin = obs_norm, float(action_margin)
@@ -414,8 +418,7 @@ class ActorCritic(nn.Module):
         self.aux_net, self.actor_prior = aux_net, actor_prior
         if aux_net == "predictor":
             if self.shared:
-                raise ValueError("aux_net 'predictor' reads the actor's rows directly: allowed with mappo; "
-                                 "for ppo_la with actor: shared use aux_net: head")
+                raise ValueError(f"{PREDICTOR_MESSAGE}, got ppo_la with actor: shared (use aux_phasor_net: head)")
             self.actor = PredictedActor(actor_in, 2 * self.act_dim, hidden, head_std=0.01, recurrent=recurrent,
                                         input_norm=obs_norm, window=window, prior=actor_prior == "prediction",
                                         action_margin=action_margin)

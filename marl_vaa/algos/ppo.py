@@ -53,7 +53,8 @@ import torch.nn.functional as F
 from ..artifacts import restore_rng_state, rng_state
 from ..core import HOLD_PHASOR_FRAMES
 from ..physics.beam import off_fraction, recovery_fraction
-from .networks import (ACTOR_PRIORS, ACTORS, AUX_NETS, AUX_ROWS_MESSAGE, CRITICS, POOLS, WIND_INPUTS, ActorCritic,
+from .networks import (ACTOR_PRIORS, ACTORS, AUX_NETS, AUX_ROWS_MESSAGE, CRITICS, POOLS, PREDICTOR_MESSAGE,
+                       PRIOR_MESSAGE, WIND_INPUTS, ActorCritic,
                        RecurrentNet, beta_dist, beta_log_prob, beta_log_prob_entropy, beta_params, beta_std,
                        check_action_margin, check_window, per_uav_dim)
 
@@ -176,12 +177,9 @@ class PPOConfig:
             if not (isinstance(v, (int, float)) and not isinstance(v, bool) and v >= 0 and math.isfinite(v)):
                 raise ValueError(f"{k} must be a finite number >= 0, got {v!r}")
         if self.aux_phasor_net == "predictor" and not (self.aux_phasor > 0 and self.wiring == "mappo"):
-            raise ValueError(f"aux_phasor_net 'predictor' is trained by the auxiliary loss and read by mappo's actor: "
-                             f"allowed with wiring mappo and aux_phasor > 0, got wiring {self.wiring} with aux_phasor "
-                             f"{self.aux_phasor}")
+            raise ValueError(f"{PREDICTOR_MESSAGE}, got wiring {self.wiring} with aux_phasor {self.aux_phasor}")
         if self.actor_prior == "prediction" and self.aux_phasor_net != "predictor":
-            raise ValueError("actor_prior 'prediction' centres the actor on the predictor's weight: allowed with "
-                             f"aux_phasor_net: predictor, got aux_phasor_net {self.aux_phasor_net}")
+            raise ValueError(f"{PRIOR_MESSAGE}, got aux_phasor_net {self.aux_phasor_net}")
         u = self.aux_phasor_until
         if u is not None and (not isinstance(u, int) or isinstance(u, bool) or u < 0 or not self.aux_phasor):
             raise ValueError(f"aux_phasor_until stops the auxiliary regression after that many env steps: allowed "
