@@ -24,7 +24,7 @@ from typing import Optional
 
 import torch
 
-from ..physics.array import hold_phase_errors
+from ..physics.array import hold_phase_errors, hold_phasor
 from .policies import Policy
 from .rules import hold_point_weights
 
@@ -32,22 +32,17 @@ __all__ = ["hold_phase_errors", "local_ceiling_weights", "consensus_ceiling_weig
            "ClairvoyantLocalPolicy", "ClairvoyantConsensusPolicy", "ClairvoyantPolicy", "REFERENCE_POLICIES"]
 
 
-def _point_mean(x: torch.Tensor, a: Optional[torch.Tensor]) -> torch.Tensor:
-    """sum_k a_k x[:, k] over the points axis 1 of x [B, K, ...] (a None: the plain mean)."""
-    return x.mean(1) if a is None else torch.einsum("bk...,k->b...", x, a.to(x.dtype))
-
-
 def local_ceiling_weights(delta: torch.Tensor, a: Optional[torch.Tensor] = None) -> torch.Tensor:
-    """w_i = max(0, sum_k a_k cos delta_ik): delta [B, K, N] rad, point weights a [K] (sum 1; None: 1/K)
-    -> [B, N]."""
-    return _point_mean(torch.cos(delta), a).clamp_min(0.0)
+    """w_i = max(0, sum_k a_k cos delta_ik) = max(0, Re z_i) of :func:`~marl_vaa.physics.array.hold_phasor`:
+    delta [B, K, N] rad, point weights a [K] (sum 1; None: 1/K) -> [B, N]."""
+    return hold_phasor(delta, a)[..., 0].clamp_min(0.0)
 
 
 def consensus_ceiling_weights(delta: torch.Tensor, a: Optional[torch.Tensor] = None) -> torch.Tensor:
-    """w_i = max(0, sum_k a_k cos(delta_ik - psi)), psi = arg sum_k a_k sum_i exp(j delta_ik): delta [B, K, N]
-    rad, point weights a [K] (sum 1; None: 1/K) -> [B, N]."""
-    psi = torch.atan2(_point_mean(torch.sin(delta), a).sum(-1), _point_mean(torch.cos(delta), a).sum(-1))
-    return _point_mean(torch.cos(delta - psi[:, None, None]), a).clamp_min(0.0)
+    """w_i = max(0, sum_k a_k cos(delta_ik - psi)), psi = arg sum_k a_k sum_i exp(j delta_ik): max(0, Re) of the
+    rotated :func:`~marl_vaa.physics.array.hold_phasor`; delta [B, K, N] rad, point weights a [K] (sum 1; None:
+    1/K) -> [B, N]."""
+    return hold_phasor(delta, a, rotate=True)[..., 0].clamp_min(0.0)
 
 
 def interval_optimum(score, starts: torch.Tensor, iters: int = 100, lr: float = 0.05) -> torch.Tensor:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import functools
 import math
+from typing import Optional
 
 import torch
 
@@ -107,14 +108,17 @@ def hold_phase_errors(path: torch.Tensor, phases: torch.Tensor, bs: torch.Tensor
     return phases.unsqueeze(1) + wavenumber(wavelength) * torch.einsum("bknc,bkc->bkn", path - c.unsqueeze(-2), u0)
 
 
-def hold_phasor(delta: torch.Tensor, a: torch.Tensor, rotate: bool = False) -> torch.Tensor:
+def hold_phasor(delta: torch.Tensor, a: Optional[torch.Tensor] = None, rotate: bool = False) -> torch.Tensor:
     """Each element's phasor over a hold, z_i = sum_k a_k exp(j delta_ik), as (Re, Im) [B, N, 2]: ``delta``
-    [B, K, N] rad, point weights ``a`` [K] (sum 1). ``rotate``: z_i exp(-j psi), psi = arg sum_i z_i (the
-    phase of the swarm's mean phasor over the hold). max(0, Re) is the clairvoyant local (unrotated) or
+    [B, K, N] rad, point weights ``a`` [K] (sum 1; None: 1/K). ``rotate``: z_i exp(-j psi), psi = arg sum_i z_i
+    (the phase of the swarm's mean phasor over the hold). max(0, Re) is the clairvoyant local (unrotated) or
     consensus (rotated) weight (docs/policies.md)."""
-    a = a.to(delta.dtype)
-    re = torch.einsum("bkn,k->bn", torch.cos(delta), a)
-    im = torch.einsum("bkn,k->bn", torch.sin(delta), a)
+    if a is None:
+        re, im = torch.cos(delta).mean(1), torch.sin(delta).mean(1)
+    else:
+        a = a.to(delta.dtype)
+        re = torch.einsum("bkn,k->bn", torch.cos(delta), a)
+        im = torch.einsum("bkn,k->bn", torch.sin(delta), a)
     z = torch.stack([re, im], -1)
     if rotate:
         z = rotate_phasor(z, torch.atan2(im.sum(-1), re.sum(-1)).unsqueeze(-1))
