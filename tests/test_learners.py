@@ -490,3 +490,17 @@ def test_parallel_actor_refuses_a_policy_for_another_swarm_and_load_policy_reads
     with pytest.raises(ValueError, match=r"sb3_ppo.zip is the Stable-Baselines3 model of its run .* pass it or the "
                                          r"run directory"):
         load_policy(tmp_path / "run" / "sb3_ppo.zip")
+
+
+def test_references_read_the_base_env_whatever_the_train_sets(tmp_path):
+    """The references' scenario takes the env sets and leaves the train sets to the variants: a train set valid
+    only for some variants (aux_phasor_until needs aux_phasor > 0, which the plain recipe lacks) does not stop it,
+    and the env it gives is the one without train sets."""
+    from marl_vaa.experiments import ablation
+
+    env = ablation.reference_env("realistic-8", 1000, tmp_path, ("train.aux_phasor_until=200", "env.wind_speed=7.0"))
+    assert env == ablation.reference_env("realistic-8", 1000, tmp_path, ("env.wind_speed=7.0",))
+    assert env.wind_speed == 7.0
+    with pytest.raises(ValueError, match="aux_phasor_until"):  # the variant itself still validates the set
+        ablation.variant_config(ablation.VARIANTS["mappo"], "realistic-8", 0, 1000, tmp_path / "r",
+                                ("train.aux_phasor_until=200",))

@@ -164,6 +164,16 @@ def variant_config(variant: Variant, preset: str, seed: int, env_steps: int, run
         f"seed={seed}", f"train.total_env_steps={env_steps}", "train.max_wall_time_s=1000000000.0", f"run_dir={literal_run_dir(run_dir)}"])
 
 
+def reference_env(preset: str, env_steps: int, out: Path, sets: tuple[str, ...] = (),
+                  configs: Optional[Path] = None) -> EnvConfig:
+    """The base scenario the references are evaluated on: the ``mappo-<preset>.yaml`` env with ``sets`` applied,
+    its ``train.`` keys left out (they shape the variants' learners, and one valid for a variant, such as
+    ``train.aux_phasor_until``, may not be for the plain recipe this env is read from)."""
+    env_sets = tuple(x for x in sets if not x.strip().startswith("train."))
+    return variant_config(VARIANTS["mappo"], preset, 0, env_steps, Path(out) / "runs" / "unused", env_sets,
+                          configs).env_config()
+
+
 def ensure_run(tc, log: Callable[[str], None] = print, trainer: Trainer = train, extend: bool = False) -> Path:
     """Train ``tc`` into its run directory unless a finished run with the same config is there (an
     unfinished run with a checkpoint is resumed; one whose checkpoint holds another config is refused). With
@@ -240,7 +250,7 @@ def run_ablation(preset: str, variants: list[str], seeds: list[int], env_steps: 
                                                   for k in CURVE_KEYS if tail and all(math.isfinite(r.get(k, math.nan)) for r in tail)}})
             entry["seeds"][s] = _evaluate_cached(_label(v, preset, s), policy, tc.env_config(), episodes,
                                                  out / "evals" / f"{_label(v, preset, s)}.json", log, evaluate)
-    base = variant_config(VARIANTS["mappo"], preset, 0, env_steps, out / "runs" / "unused", sets, configs).env_config()
+    base = reference_env(preset, env_steps, out, sets, configs)
     for r in references:
         res["references"][r] = _evaluate_cached(r, r, base, episodes, out / "evals" / f"{r}-{preset}.json", log, evaluate)
     return res
