@@ -238,6 +238,7 @@ def run_ablation(preset: str, variants: list[str], seeds: list[int], env_steps: 
     res: dict = {"variants": {}, "references": {}}
     tcs = {(v, s): variant_config(VARIANTS[v], preset, s, env_steps, out / "runs" / _label(v, preset, s), sets, configs)
            for v in variants for s in seeds}  # validate every config before training anything
+    base = reference_env(preset, env_steps, out, sets, configs)  # the references' scenario, checked up front too
     for v in variants:
         entry = res["variants"].setdefault(v, {"seeds": {}, "train": []})
         for s in seeds:
@@ -250,7 +251,6 @@ def run_ablation(preset: str, variants: list[str], seeds: list[int], env_steps: 
                                                   for k in CURVE_KEYS if tail and all(math.isfinite(r.get(k, math.nan)) for r in tail)}})
             entry["seeds"][s] = _evaluate_cached(_label(v, preset, s), policy, tc.env_config(), episodes,
                                                  out / "evals" / f"{_label(v, preset, s)}.json", log, evaluate)
-    base = reference_env(preset, env_steps, out, sets, configs)
     for r in references:
         res["references"][r] = _evaluate_cached(r, r, base, episodes, out / "evals" / f"{r}-{preset}.json", log, evaluate)
     return res
