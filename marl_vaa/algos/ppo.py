@@ -54,9 +54,8 @@ from ..artifacts import restore_rng_state, rng_state
 from ..core import HOLD_PHASOR_FRAMES
 from ..physics.beam import off_fraction, recovery_fraction
 from .networks import (ACTOR_PRIORS, ACTORS, AUX_NETS, AUX_ROWS_MESSAGE, CRITICS, POOLS, PREDICTOR_MESSAGE,
-                       PRIOR_MESSAGE, WIND_INPUTS, ActorCritic,
-                       RecurrentNet, beta_dist, beta_log_prob, beta_log_prob_entropy, beta_params, beta_std,
-                       check_action_margin, check_window, per_uav_dim)
+                       PRIOR_MESSAGE, WIND_INPUTS, ActorCritic, RecurrentNet, beta_dist, beta_log_prob,
+                       beta_log_prob_entropy, beta_params, beta_std, check_action_margin, check_window, per_uav_dim)
 
 __all__ = ["WIRINGS", "LR_SCHEDULES", "PPOConfig", "check_aux_frame", "check_schedule", "schedule_value", "RunningNorm",
            "compute_gae", "RecurrentPPO", "RecurrentPolicy", "ActorCritic", "RecurrentNet", "beta_dist"]  # the networks live in .networks, re-exported here
