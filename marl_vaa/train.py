@@ -9,11 +9,14 @@ hyperparameters), ``checkpoint_every`` (updates) and ``torch_threads`` (default 
 directory (``run_dir``, relative to the current directory) holds the resolved config, the code
 version, TensorBoard logs (``tb/``), ``progress.csv`` (the learning curve),
 ``checkpoints/latest.pt`` and ``checkpoints/previous.pt`` (the one before it, the fallback when the
-latest is damaged) and the final policy ``policy.pt``. A directory that already holds a run is
-refused unless ``--overwrite``. Checkpoints hold the trainer at an update boundary only (Ctrl-C
+latest is damaged), with ``checkpoint_keep_every: n`` (env steps) also ``checkpoints/step-<env steps>.pt`` at the
+first update boundary at or past every multiple of n, and the final policy ``policy.pt``. A directory that already
+holds a run is refused unless ``--overwrite``. Checkpoints hold the trainer at an update boundary only (Ctrl-C
 discards the unfinished update), so ``--resume RUN_DIR`` continues a recurrent-PPO run exactly as if
-it had never stopped (same tensors at the end on CPU). Everything is validated before anything is
-written.
+it had never stopped (same tensors at the end on CPU), and ``--branch CHECKPOINT --set run_dir=DIR`` starts a new
+run in DIR from any checkpoint file (a kept one, or latest.pt), with the settings of ``BRANCH_CHANGEABLE`` free to
+change (with none changed it continues exactly as the run it came from). Everything is validated before anything
+is written.
 """
 
 from __future__ import annotations
@@ -37,15 +40,16 @@ import yaml
 
 from .algos.ppo import PPOConfig, check_aux_frame
 from .algos.registry import ALGOS, MODEL_BASED_ALGOS, RECURRENT_ALGOS, SB3_ALGOS
-from .artifacts import (RUN_ARTEFACTS, check_folder, run_meta, note_code_version, read_checkpoint, write_checkpoint,
-                        read_progress, write_csv, write_yaml)
+from .artifacts import (RUN_ARTEFACTS, DamagedFileError, atomic_write_bytes, check_folder, load_torch_file, run_meta,
+                        note_code_version, read_checkpoint, write_checkpoint, read_progress, write_csv, write_yaml)
 from .config import MAX_SEED, SB3_MAX_SEED, EnvConfig, check_seed, load_env_config
 from .physics.beam import OFF_WEIGHT, SILENT_FRACTION
 from .resources import CONFIGS, bundled_path, find_config
 from .yaml_input import apply_sets, read_yaml_mapping
 
-TOP_KEYS = ("algo", "seed", "run_dir", "env", "train", "checkpoint_every", "torch_threads")
-RESOLVED_KEYS = ("env_resolved", "train_resolved")  #: what a run's saved config.yaml adds (derived from env / train)
+TOP_KEYS = ("algo", "seed", "run_dir", "env", "train", "checkpoint_every", "checkpoint_keep_every", "torch_threads")
+#: what a run's saved config.yaml adds: derived from env / train, or where a branch started (ignored when read back)
+RESOLVED_KEYS = ("env_resolved", "train_resolved", "branched_from")
 
 
 @dataclass
@@ -73,6 +77,7 @@ class TrainConfig:
     env: dict = field(default_factory=lambda: {"preset": "paper-8"})
     train: dict = field(default_factory=dict)
     checkpoint_every: int = 10
+    checkpoint_keep_every: Optional[int] = None  #: env steps; also keep checkpoints/step-<env steps>.pt each time
     torch_threads: Optional[int] = None
     _env: Optional[EnvConfig] = field(default=None, init=False, repr=False, compare=False)
     _hyper: Any = field(default=None, init=False, repr=False, compare=False)
@@ -87,6 +92,10 @@ class TrainConfig:
             check_seed(self.seed, "seed", MAX_SEED, none_ok=False)
         if not isinstance(self.checkpoint_every, int) or isinstance(self.checkpoint_every, bool) or self.checkpoint_every < 1:
             raise ValueError(f"checkpoint_every must be an integer >= 1 (updates), got {self.checkpoint_every!r}")
+        keep = self.checkpoint_keep_every
+        if keep is not None and (not isinstance(keep, int) or isinstance(keep, bool) or keep < 1):
+            raise ValueError(f"checkpoint_keep_every must be an integer >= 1 (env steps) or null (keep only latest.pt "
+                             f"and previous.pt), got {keep!r}")
         if self.torch_threads is not None and (not isinstance(self.torch_threads, int) or
                                                isinstance(self.torch_threads, bool) or self.torch_threads < 1):
             raise ValueError(f"torch_threads must be an integer >= 1 or null (torch's default), got {self.torch_threads!r}")
@@ -214,7 +223,13 @@ HYPER_ALIASES = {"learning_rate": "lr", "n_epochs": "epochs", "update_epochs": "
 #: placeholders a config's run_dir may hold, filled in by TrainConfig.resolved_run_dir
 RUN_DIR_FIELDS = ("algo", "preset", "seed")
 #: what ``--resume`` may change (everything else is held by the checkpoint: env state, networks, optimiser)
-RESUME_CHANGEABLE = ("train.total_env_steps", "train.max_wall_time_s", "checkpoint_every", "torch_threads", "run_dir")
+RESUME_CHANGEABLE = ("train.total_env_steps", "train.max_wall_time_s", "checkpoint_every", "checkpoint_keep_every",
+                     "torch_threads", "run_dir")
+#: what ``--branch`` may change besides: settings the trainer reads afresh at every update (the env, the networks'
+#: shapes, the optimiser's learning rate and the sidelobe schedule are held by the checkpoint)
+BRANCH_CHANGEABLE = RESUME_CHANGEABLE[:-1] + tuple(
+    f"train.{k}" for k in ("aux_phasor_until", "ent_coef", "vf_coef", "clip_coef", "value_clip", "max_grad_norm",
+                           "target_kl", "epochs", "minibatches", "gamma", "gae_lambda")) + ("run_dir",)
 #: torch threads per training process when the config sets none: at the quickstart's sizes one thread
 #: is faster than two on a 2-core machine (docs/reliability.md), and several workers never oversubscribe
 DEFAULT_TORCH_THREADS = 1
@@ -264,11 +279,12 @@ def _flat(d: dict, prefix: str = "") -> dict:
     return out
 
 
-def resume_changes(saved: dict, tc: TrainConfig) -> list[str]:
-    """Dotted keys where ``tc`` differs from the saved run config ``saved`` and ``--resume`` cannot follow."""
+def resume_changes(saved: dict, tc: TrainConfig, allowed: tuple = RESUME_CHANGEABLE) -> list[str]:
+    """Dotted keys where ``tc`` differs from the saved run config ``saved`` and ``--resume`` (or, with
+    ``allowed=BRANCH_CHANGEABLE``, ``--branch``) cannot follow."""
     a, b = _flat({k: saved.get(k) for k in TOP_KEYS}), _flat({k: v for k, v in tc.to_dict().items() if k in TOP_KEYS})
     keys = sorted(set(a) | set(b))
-    return [k for k in keys if a.get(k) != b.get(k) and not any(k == c or k.startswith(c + ".") for c in RESUME_CHANGEABLE)]
+    return [k for k in keys if a.get(k) != b.get(k) and not any(k == c or k.startswith(c + ".") for c in allowed)]
 
 
 def check_resume(saved: dict, tc: TrainConfig) -> None:
@@ -278,6 +294,44 @@ def check_resume(saved: dict, tc: TrainConfig) -> None:
         raise RunDirError(f"--resume cannot change {', '.join(bad)} (the checkpoint holds the swarm, networks and "
                           f"optimiser of the saved config); allowed on resume: {', '.join(RESUME_CHANGEABLE[:-1])}. "
                           "Start a new run instead (--config ... --set run_dir=DIR)")
+
+
+def check_branch(saved: dict, tc: TrainConfig) -> None:
+    """Raise RunDirError when ``--branch`` is asked to change what the checkpoint holds."""
+    bad = resume_changes(saved, tc, BRANCH_CHANGEABLE)
+    if bad:
+        raise RunDirError(f"--branch cannot change {', '.join(bad)} (the checkpoint holds the swarm, networks and "
+                          f"optimiser of the saved config); allowed on a branch: {', '.join(BRANCH_CHANGEABLE)}")
+
+
+def kept_checkpoint_name(env_steps: int) -> str:
+    """The file name of the checkpoint kept at ``env_steps`` (``checkpoint_keep_every``): step-<9 digits>.pt."""
+    return f"step-{int(env_steps):09d}.pt"
+
+
+def kept_checkpoints(run_dir: str | Path) -> list[Path]:
+    """The kept checkpoints of a run (``checkpoints/step-*.pt``), oldest first."""
+    return sorted((Path(run_dir) / "checkpoints").glob("step-*.pt"))
+
+
+def read_branch_checkpoint(path: str | Path, map_location="cpu") -> dict:
+    """The checkpoint file ``--branch`` starts from; ValueError (one line) for a folder, a missing or damaged file,
+    or one without the saved config a branch needs."""
+    path = Path(path)
+    if path.is_dir():
+        run = path.parent if path.name == "checkpoints" else path
+        kept = [p.name for p in kept_checkpoints(run)]
+        raise ValueError(f"--branch {path}: a folder; allowed: a checkpoint file, e.g. {run / 'checkpoints' / 'latest.pt'}"
+                         + (f" or a kept one ({', '.join(kept)})" if kept else " (this run keeps no others: "
+                            "checkpoint_keep_every)"))
+    if not path.is_file():
+        raise FileNotFoundError(f"--branch {path}: no such checkpoint file")
+    ck = load_torch_file(path, "checkpoint", map_location=map_location)
+    if not isinstance(ck, dict) or "trainer" not in ck:
+        raise DamagedFileError(f"{path} is not a marl-vaa training checkpoint (no trainer state)")
+    if not isinstance(ck.get("config"), dict):
+        raise ValueError(f"{path} holds no saved training config, which a branch starts from")
+    return ck
 
 
 # ---------------------------------------------------------------------- recurrent PPO
@@ -319,9 +373,11 @@ class RecurrentSetup:
     checkpoint: Optional[Path] = None
 
 
-def prepare_recurrent(tc: TrainConfig, run_dir: Path, resume: bool = False, log=print) -> RecurrentSetup:
+def prepare_recurrent(tc: TrainConfig, run_dir: Path, resume: bool = False, log=print,
+                      branch: Optional[Path] = None) -> RecurrentSetup:
     """Build the env and trainer; on resume load the newest readable checkpoint (falling back to
-    ``previous.pt`` when ``latest.pt`` is damaged) and check it fits ``tc``. Writes nothing."""
+    ``previous.pt`` when ``latest.pt`` is damaged), with ``branch`` the checkpoint file a branch starts from, and
+    check it fits ``tc``. Writes nothing."""
     from .algos.beam_gradient import BeamGradient
     from .algos.ppo import RecurrentPPO
     from .envs.vector import SwarmVectorEnv
@@ -331,6 +387,9 @@ def prepare_recurrent(tc: TrainConfig, run_dir: Path, resume: bool = False, log=
     env = SwarmVectorEnv(env_cfg, num_envs=cfg.num_envs, seed=tc.seed)
     trainer = (BeamGradient if tc.algo in MODEL_BASED_ALGOS else RecurrentPPO)(env, cfg, seed=tc.seed)
     setup = RecurrentSetup(cfg, env_cfg, env, trainer)
+    if branch is not None:
+        ck, path = read_branch_checkpoint(branch, map_location=env.device), Path(branch)
+        check_branch(ck["config"], tc)
     if resume:
         try:
             ck, path = read_checkpoint(Path(run_dir) / "checkpoints", map_location=env.device, log=log)
@@ -338,6 +397,7 @@ def prepare_recurrent(tc: TrainConfig, run_dir: Path, resume: bool = False, log=
             raise FileNotFoundError(f"--resume {run_dir}: no checkpoint at {Path(run_dir) / 'checkpoints' / 'latest.pt'}") from None
         if isinstance(ck.get("config"), dict):
             check_resume(ck["config"], tc)
+    if resume or branch is not None:
         try:
             trainer.load_state_dict(ck["trainer"])
         except (RuntimeError, KeyError, ValueError) as e:
@@ -438,9 +498,12 @@ def train_recurrent(tc: TrainConfig, run_dir: Path, resume: bool = False, progre
                     writer.add_scalar(f"beam/{k}", st[k], step)
             bar.update(min(step, cfg.total_env_steps) - min(before, cfg.total_env_steps))
             bar.set_postfix_str(f"{sps:.0f} env-steps/s, D {st['D_dB']:.2f} dB, M {st['M_dB']:.2f} dB")
-            if trainer.updates % tc.checkpoint_every == 0:
-                write(snap)
+            keep = tc.checkpoint_keep_every
+            if trainer.updates % tc.checkpoint_every == 0 or (keep and step // keep > before // keep):
+                write(snap)  # latest.pt first: a kept checkpoint is never ahead of the one --resume reads
                 on_disk = snap.updates
+                if keep and step // keep > before // keep:
+                    atomic_write_bytes(ck_dir / kept_checkpoint_name(step), snap.data)
     except KeyboardInterrupt:
         reason = "interrupted"
     finally:
@@ -471,15 +534,26 @@ def train_recurrent(tc: TrainConfig, run_dir: Path, resume: bool = False, progre
 
 
 def train(tc: TrainConfig, resume_dir: Optional[Path] = None, progress: bool = True, overwrite: bool = False,
-          log=print) -> Path:
-    """Train per ``tc`` (or resume ``resume_dir``); returns the final policy file.
+          log=print, branch: Optional[Path] = None) -> Path:
+    """Train per ``tc`` (or resume ``resume_dir``, or start a new run from the checkpoint file ``branch``, whose
+    saved config ``tc`` must match outside ``BRANCH_CHANGEABLE``); returns the final policy file.
 
     Everything is checked before anything is written: a run directory that already holds a run is
-    refused unless ``overwrite`` (which removes that run's artefacts first); on resume the checkpoint
+    refused unless ``overwrite`` (which removes that run's artefacts first); on resume or a branch the checkpoint
     must be readable and fit ``tc``. ``tc.torch_threads`` (default 1) threads per process."""
     torch.set_num_threads(int(tc.torch_threads or DEFAULT_TORCH_THREADS))
     run_dir = check_folder(Path(resume_dir) if resume_dir is not None else tc.resolved_run_dir(), "run_dir")
     resume = resume_dir is not None
+    if branch is not None:
+        if resume:
+            raise ValueError("give either --resume RUN_DIR or --branch CHECKPOINT, not both")
+        if tc.algo not in RECURRENT_ALGOS:
+            raise RunDirError(f"--branch supports {', '.join(RECURRENT_ALGOS)}; a {tc.algo} run keeps no checkpoint (SB3)")
+        source = Path(branch).resolve().parent
+        source = source.parent if source.name == "checkpoints" else source
+        if run_dir.resolve() == source:
+            raise RunDirError(f"--branch writes a new run, and run_dir is the folder of the run it branches from "
+                              f"({run_dir}): give it its own, --set run_dir=DIR")
     if resume and tc.algo not in RECURRENT_ALGOS:
         again = (f"marl-vaa train --config {shlex.quote(str(run_dir / 'config.yaml'))} --set "
                  f"{shlex.quote('run_dir=' + literal_run_dir(run_dir))} --overwrite")
@@ -487,7 +561,7 @@ def train(tc: TrainConfig, resume_dir: Optional[Path] = None, progress: bool = T
                           f"state (SB3): start it again with {again}")
     if not resume:
         claim_run_dir(run_dir, overwrite, check_only=True)
-    setup = prepare_recurrent(tc, run_dir, resume=resume, log=log) if tc.algo in RECURRENT_ALGOS else None
+    setup = prepare_recurrent(tc, run_dir, resume=resume, log=log, branch=branch) if tc.algo in RECURRENT_ALGOS else None
     meta = run_meta(run_dir) if resume else {}
     if (resume and setup.trainer.global_step >= setup.cfg.total_env_steps and meta.get("finished")
             and meta.get("env_steps") == setup.trainer.global_step):  # (policy.pt is written after the last checkpoint)
@@ -500,6 +574,13 @@ def train(tc: TrainConfig, resume_dir: Optional[Path] = None, progress: bool = T
     if tc.algo in RECURRENT_ALGOS:
         resolved["train_resolved"] = dataclasses.asdict(tc.ppo_config())
     resolved["run_dir"] = literal_run_dir(run_dir)
+    if branch is not None:
+        resolved["branched_from"] = {"checkpoint": str(Path(branch).resolve()), "update": setup.trainer.updates,
+                                     "env_steps": setup.trainer.global_step}
+    elif resume and (run_dir / "config.yaml").is_file():
+        saved = read_yaml_mapping(run_dir / "config.yaml", what="run config")
+        if "branched_from" in saved:
+            resolved["branched_from"] = saved["branched_from"]  # a resumed branch stays one
     if not resume:
         if overwrite and existing_artefacts(run_dir):
             kept = sorted(p.name for p in run_dir.iterdir() if p.name not in RUN_ARTEFACTS)
@@ -547,17 +628,25 @@ examples:
   marl-vaa train --config configs/mappo-paper-8.yaml
   marl-vaa train --config configs/mappo-paper-8.yaml --set train.lr=0.001 --set run_dir=runs/lr1e-3
   marl-vaa train --resume runs/mappo-paper-8-s0 --set train.total_env_steps=4000000
+  marl-vaa train --config configs/mappo-realistic-16.yaml --set checkpoint_keep_every=200000
+  marl-vaa train --branch runs/mappo-realistic-16-s0/checkpoints/step-000600000.pt \
+      --set run_dir=runs/branch-600k --set train.ent_coef=0.0
 
 The run directory is run_dir from the config (configs/*.yaml: runs/<algo>-<preset>-s<seed>, its
 placeholders {algo}, {preset} and {seed} filled in after --set, so --set seed=1 writes runs/...-s1),
 relative to the current directory. It holds config.yaml, code_version.txt (the package's git commit,
 the torch and Python versions; one line more for each version a resumed run ran under), progress.csv (the
-learning curve), tb/ (TensorBoard), checkpoints/latest.pt and previous.pt, and policy.pt.
+learning curve), tb/ (TensorBoard), checkpoints/latest.pt and previous.pt (with checkpoint_keep_every: n
+env steps, also checkpoints/step-<env steps>.pt at every multiple of n), and policy.pt.
 Training stops at train.total_env_steps (the budget; mappo and ppo_la finish the update that reaches
 it, num_envs x rollout_steps env steps each; so does beamgrad) or at train.max_wall_time_s (a safety cap, checked
 between updates) and prints which. Ctrl-C keeps the state after the last finished update,
 so --resume continues exactly as if the run had not stopped (mappo, ppo_la and beamgrad; SB3 runs
-keep no resumable state: --resume refuses them and names the command that trains one again)."""
+keep no resumable state: --resume refuses them and names the command that trains one again).
+--branch CHECKPOINT starts a new run (its own run_dir) from a checkpoint file of mappo, ppo_la or beamgrad: its
+progress.csv holds the run's history up to that point, config.yaml records branched_from, and only the
+settings the trainer reads afresh at every update may change (with none changed it continues exactly as the
+run it came from)."""
 
 
 def main(argv=None) -> None:
@@ -571,13 +660,23 @@ def main(argv=None) -> None:
                         "--set env.wind=gust (default: none)")
     p.add_argument("--resume", metavar="RUN_DIR", help="continue the run in RUN_DIR from its last checkpoint; with "
                    f"--set only {', '.join(RESUME_CHANGEABLE[:-1])} may change (default: start a new run)")
+    p.add_argument("--branch", metavar="CHECKPOINT", help="start a new run (give it --set run_dir=DIR) from this "
+                   "checkpoint file, e.g. RUN_DIR/checkpoints/step-000400000.pt; with --set only "
+                   f"{', '.join(BRANCH_CHANGEABLE[:-1])} may change (default: none)")
     p.add_argument("--overwrite", action="store_true", help="replace the run already in the run directory "
                    "(default: refuse to write into a directory that holds a run)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar, only the final stop line "
                    "(default: a progress bar on the terminal)")
     a = p.parse_args(argv)
     try:
-        if a.resume:
+        if a.branch:
+            if a.config or a.resume:
+                raise ValueError("give --branch CHECKPOINT alone (a new run from its saved config, changed with --set), "
+                                 "not with --config or --resume")
+            data = {k: v for k, v in read_branch_checkpoint(a.branch)["config"].items() if k in TOP_KEYS}
+            tc = load_train_config(data=data, sets=a.set)
+            check_branch(data, tc)
+        elif a.resume:
             if a.config:
                 raise ValueError("give either --config (a new run) or --resume RUN_DIR (its saved config), not both")
             if a.overwrite:
@@ -596,7 +695,8 @@ def main(argv=None) -> None:
             tc = load_train_config(a.config, a.set)
         old = Path(a.resume) / "policy.pt" if a.resume else None
         before = old.stat().st_mtime_ns if old is not None and old.is_file() else None
-        policy = train(tc, Path(a.resume) if a.resume else None, progress=not a.no_progress, overwrite=a.overwrite)
+        policy = train(tc, Path(a.resume) if a.resume else None, progress=not a.no_progress, overwrite=a.overwrite,
+                       branch=Path(a.branch) if a.branch else None)
     except (ValueError, FileNotFoundError, yaml.YAMLError) as e:
         raise SystemExit(f"marl-vaa train: {e}")
     except KeyboardInterrupt:

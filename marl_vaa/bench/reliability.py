@@ -193,7 +193,8 @@ def resume_exactness(work: Path, delays=(0.0, 0.1, 0.25, 0.5, 0.8, 1.2), log=pri
 
 # ---------------------------------------------------------------------- faults on disk
 def disk_faults(work: Path, log=print) -> list[dict]:
-    """Damaged checkpoints, re-running into a run directory, failed ``--resume --set``, file permissions."""
+    """Damaged checkpoints, re-running into a run directory, failed ``--resume --set`` and ``--branch``, file
+    permissions."""
     import hashlib
 
     from ..artifacts import atomic_write_text
@@ -202,7 +203,7 @@ def disk_faults(work: Path, log=print) -> list[dict]:
     rows = []
     cfg = work / "faults.yaml"
     run = work / "faults-run"
-    cfg.write_text(yaml.safe_dump({**RESUME_RUN, "run_dir": str(run), "checkpoint_every": 1,
+    cfg.write_text(yaml.safe_dump({**RESUME_RUN, "run_dir": str(run), "checkpoint_every": 1, "checkpoint_keep_every": 80,
                                    "train": {**RESUME_RUN["train"], "total_env_steps": 160}}))
     train_main(["--config", str(cfg), "--no-progress"])
 
@@ -215,9 +216,17 @@ def disk_faults(work: Path, log=print) -> list[dict]:
                        ("--resume --set env.n_uavs=16", ["--resume", str(run), "--set", "env.n_uavs=16"]),
                        ("--resume --set env.wind_params.intensity=extreme",
                         ["--resume", str(run), "--set", "env.wind_params.intensity=extreme"]),
-                       ("--resume --set train.hidden=32", ["--resume", str(run), "--set", "train.hidden=32"])):
+                       ("--resume --set train.hidden=32", ["--resume", str(run), "--set", "train.hidden=32"]),
+                       ("--branch a kept checkpoint without its own run_dir",
+                        ["--branch", str(run / "checkpoints" / "step-000000080.pt")]),
+                       ("--branch --set env.n_uavs=16", ["--branch", str(run / "checkpoints" / "step-000000080.pt"),
+                                                         "--set", f"run_dir={work / 'faults-branch'}",
+                                                         "--set", "env.n_uavs=16"]),
+                       ("--branch RUN_DIR (a folder)", ["--branch", str(run), "--set",
+                                                        f"run_dir={work / 'faults-branch'}"])):
         kind, line, clear = _try(lambda: train_main(args))
-        rows.append({"fault": what, "error": line, "clear": clear, "wrote_nothing": digest() == before})
+        rows.append({"fault": what, "error": line, "clear": clear,
+                     "wrote_nothing": digest() == before and not (work / "faults-branch").exists()})
     ck = run / "checkpoints"
     data = (ck / "latest.pt").read_bytes()
     (ck / "latest.pt").write_bytes(data[: len(data) // 3])

@@ -1,0 +1,104 @@
+"""Kept checkpoints (``checkpoint_keep_every``) and new runs branched from them (``marl-vaa train --branch``)."""
+
+import copy
+import csv
+
+import pytest
+import torch
+import yaml
+
+from conftest import TINY_TRAIN
+from marl_vaa.runio import torch_load
+from marl_vaa.train import BRANCH_CHANGEABLE, load_train_config, main, train
+
+torch.set_num_threads(1)
+
+STEPS = 20  # env steps per update of TINY_TRAIN (2 envs x 10 steps); 4 updates in all
+
+
+def _run(tmp_path, name, **over):
+    data = {**copy.deepcopy(TINY_TRAIN), "run_dir": str(tmp_path / name), "checkpoint_every": 10,
+            "checkpoint_keep_every": 2 * STEPS, **over}
+    train(load_train_config(data=data), progress=False)
+    return tmp_path / name
+
+
+def _rows(run):
+    with open(run / "progress.csv") as f:
+        return [{k: v for k, v in r.items() if k not in ("wall_time_s", "SPS")} for r in csv.DictReader(f)]
+
+
+def _net(run):
+    return torch_load(run / "checkpoints" / "latest.pt")["trainer"]["net"]
+
+
+def test_kept_checkpoints_are_written_at_each_multiple_and_hold_that_update(tmp_path):
+    run = _run(tmp_path, "src")
+    kept = sorted(p.name for p in (run / "checkpoints").glob("step-*.pt"))
+    assert kept == ["step-000000040.pt", "step-000000080.pt"]
+    ck = torch_load(run / "checkpoints" / "step-000000040.pt")
+    assert ck["trainer"]["updates"] == 2 and ck["trainer"]["global_step"] == 2 * STEPS
+    assert len(ck["progress"]) == 2
+    # without the setting only latest.pt and previous.pt are kept
+    plain = _run(tmp_path, "plain", checkpoint_keep_every=None)
+    assert not list((plain / "checkpoints").glob("step-*.pt"))
+
+
+def test_a_branch_with_nothing_changed_continues_exactly_as_its_run(tmp_path, capsys):
+    src = _run(tmp_path, "src")
+    new = tmp_path / "branch"
+    main(["--branch", str(src / "checkpoints" / "step-000000040.pt"), "--set", f"run_dir={new}", "--no-progress"])
+    assert _rows(new) == _rows(src)  # the history up to the branch, then the same updates again
+    a, b = _net(src), _net(new)
+    assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+    saved = yaml.safe_load((new / "config.yaml").read_text())
+    assert saved["branched_from"]["env_steps"] == 2 * STEPS and saved["branched_from"]["update"] == 2
+    assert saved["branched_from"]["checkpoint"].endswith("step-000000040.pt")
+    # the branch's own saved config trains and resumes like any run's
+    again = load_train_config(new / "config.yaml", sets=[f"run_dir={tmp_path / 'again'}"])
+    assert again.train == load_train_config(src / "config.yaml").train
+
+
+def test_a_branch_changes_what_the_trainer_reads_each_update(tmp_path):
+    src = _run(tmp_path, "src")
+    new = tmp_path / "branch"
+    main(["--branch", str(src / "checkpoints" / "step-000000040.pt"), "--set", f"run_dir={new}",
+          "--set", "train.ent_coef=0.5", "--set", "train.epochs=1", "--no-progress"])
+    rows, before = _rows(new), _rows(src)
+    assert rows[:2] == before[:2] and rows[2:] != before[2:]  # same history, a different continuation
+    saved = yaml.safe_load((new / "config.yaml").read_text())
+    assert saved["train"]["ent_coef"] == 0.5 and saved["train_resolved"]["epochs"] == 1
+    # resuming the branch keeps its record of where it started
+    main(["--resume", str(new), "--set", f"train.total_env_steps={6 * STEPS}", "--no-progress"])
+    saved = yaml.safe_load((new / "config.yaml").read_text())
+    assert len(_rows(new)) == 6 and saved["branched_from"]["update"] == 2
+
+
+def test_branch_refusals_are_one_line(tmp_path, refuse):
+    src = _run(tmp_path, "src")
+    ck = str(src / "checkpoints" / "step-000000040.pt")
+    msg = refuse(main, ["--branch", ck, "--set", f"run_dir={tmp_path / 'b'}", "--set", "env.motion=drift"])
+    assert "--branch cannot change env.motion" in msg and "allowed on a branch: train.total_env_steps" in msg
+    msg = refuse(main, ["--branch", ck, "--set", f"run_dir={tmp_path / 'b'}", "--set", "train.hidden=16"])
+    assert "--branch cannot change train.hidden" in msg
+    msg = refuse(main, ["--branch", ck])  # run_dir would be the source run's own folder
+    assert "give it its own, --set run_dir=DIR" in msg and not (tmp_path / "b").exists()
+    msg = refuse(main, ["--branch", ck, "--set", f"run_dir={src}", "--overwrite"])
+    assert "give it its own" in msg and (src / "checkpoints" / "step-000000040.pt").is_file()
+    msg = refuse(main, ["--branch", str(src), "--set", f"run_dir={tmp_path / 'b'}"])
+    assert "a folder; allowed: a checkpoint file" in msg and "step-000000040.pt, step-000000080.pt" in msg
+    msg = refuse(main, ["--branch", str(src / "checkpoints" / "nope.pt"), "--set", f"run_dir={tmp_path / 'b'}"])
+    assert "no such checkpoint file" in msg
+    (tmp_path / "junk.pt").write_bytes(b"not a checkpoint")
+    msg = refuse(main, ["--branch", str(tmp_path / "junk.pt"), "--set", f"run_dir={tmp_path / 'b'}"])
+    assert "is not a readable checkpoint" in msg
+    msg = refuse(main, ["--branch", ck, "--resume", str(src)])
+    assert "give --branch CHECKPOINT alone" in msg
+    assert not (tmp_path / "b").exists()
+    assert all(k.startswith(("train.", "checkpoint", "torch_threads", "run_dir")) for k in BRANCH_CHANGEABLE)
+
+
+@pytest.mark.parametrize("bad", [0, -5, 1.5, True, "10k"])
+def test_checkpoint_keep_every_is_validated(bad):
+    with pytest.raises(ValueError, match=r"checkpoint_keep_every must be an integer >= 1 \(env steps\) or null"):
+        load_train_config(data={**TINY_TRAIN, "checkpoint_keep_every": bad})
