@@ -83,6 +83,18 @@ variants:
     env: {shared: phasor}
     presets: [realistic-8, realistic-16]
     train: *tuned
+  # the best phasor learner of docs/training.md: a separate recurrent predictor of the mean phasor (the auxiliary
+  # regression), the actor's Beta centred on the rule's weight from that prediction, both phase frames, the
+  # predictor frozen at half the budget; 400k env steps at 8 UAVs, 800k at 16 (its own aux weight and standardised
+  # inputs there, as trained in docs/training.md); realistic presets, seeds 0-2
+  mappo_phasor_prior:
+    algo: mappo
+    env: {shared: phasor, phase_frame: both}
+    presets: [realistic-8, realistic-16]
+    train: {total_env_steps: 400000, max_wall_time_s: 36000, hidden: 64, lr: 0.001, action_margin: 0.1,
+            sidelobe_weight_schedule: [[100000, 1.0], [200000, 0.0]], aux_phasor: 0.5, aux_phasor_frame: estimate,
+            aux_phasor_net: predictor, actor_prior: prediction, aux_phasor_until: 200000}
+    preset_train: {realistic-16: {total_env_steps: 800000, aux_phasor: 2.0, obs_norm: true, aux_phasor_until: 400000}}
   # SB3 baselines: short, stated budgets (undertrained; see the report's training table)
   sb3_ppo:
     algo: ppo
@@ -133,7 +145,7 @@ generalisation:
   consensus:                     # the decentralisation trade-off
     rounds: [0, 1, 2, 5, exact]
     comm_range: [25.0, 40.0]     # m: at 25 m the graph of realistic-8 is connected in ~60% of swarms, at 40 m in ~99%
-    policies: [mappo_phasor, consensus_rule, kalman_consensus_rule]
+    policies: [mappo_phasor, mappo_phasor_prior, consensus_rule, kalman_consensus_rule]
     references: [ppo_la_flat, ppo_la_shared, oracle, clairvoyant]
     presets: [realistic-8, realistic-16]
 paper_values: {swarms: 20, seed: 2025}

@@ -115,6 +115,36 @@ variants:
     - realistic-8
     - realistic-16
     train: *id005
+  mappo_phasor_prior:
+    algo: mappo
+    env:
+      shared: phasor
+      phase_frame: both
+    presets:
+    - realistic-8
+    - realistic-16
+    train:
+      total_env_steps: 400000
+      max_wall_time_s: 36000
+      hidden: 64
+      lr: 0.001
+      action_margin: 0.1
+      sidelobe_weight_schedule:
+      - - 100000
+        - 1.0
+      - - 200000
+        - 0.0
+      aux_phasor: 0.5
+      aux_phasor_frame: estimate
+      aux_phasor_net: predictor
+      actor_prior: prediction
+      aux_phasor_until: 200000
+    preset_train:
+      realistic-16:
+        total_env_steps: 800000
+        aux_phasor: 2.0
+        obs_norm: true
+        aux_phasor_until: 400000
   sb3_ppo:
     algo: ppo
     config:
@@ -252,6 +282,7 @@ generalisation:
     - 40.0
     policies:
     - mappo_phasor
+    - mappo_phasor_prior
     - consensus_rule
     - kalman_consensus_rule
     references:
