@@ -20,12 +20,13 @@
 # To carry the progress to a later sitting or another machine, only the files listed by
 #   marl-vaa compare --config configs/experiments/comparison.yaml --out out/comparison --resumable-files
 # are needed (pipe them to `tar -T -`, or to `git add -f --pathspec-from-file=-` to keep them in a repository).
-# `marl-vaa compare --config configs/experiments/comparison.yaml --plan` lists the 134 runs and the cells.
+# `marl-vaa compare --config configs/experiments/comparison.yaml --plan` lists the 140 runs and the cells.
 #
 # Cost, measured by the published run (docs/results.md; the report's first paragraph and its training-budgets
-# table) on this 2-core machine with 2-4 processes at once: 134 training runs, 31082 s of process time (MAPPO and
-# PPO-LA 47-565 s per run, SB3 70-185 s); 4360 evaluation cells, 27400 s (most cells 3-6 s, the clairvoyant's at
-# realistic-16 about 2.5 min each, as the worker logs print); the final pass 591 s. About 16 process-hours,
+# table) on this 2-core machine with 2-5 processes at once: 140 training runs, 43857 s of process time (MAPPO and
+# PPO-LA 47-565 s per run, mappo_phasor_prior 1273-1594 s at 8 UAVs and 2245-3131 s at 16, SB3 70-185 s); 4552
+# evaluation cells, 28667 s (most cells 3-11 s, the clairvoyant's at realistic-16 about 2.5 min each, as the worker
+# logs print); the final pass 591 s. About 20 process-hours,
 # spread over several sittings that resumed one another.
 # With a cluster (marl-vaa compare --executor ray --address auto), raise the realistic headline budgets
 # (train.total_env_steps, toward the 2M of configs/mappo-realistic-8.yaml), the SB3 budgets (undertrained
