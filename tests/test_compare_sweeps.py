@@ -300,12 +300,17 @@ def test_comparison_experiment_validates_and_plans_both_settings():
                                                                                   ["realistic-8", "realistic-16"]]
     # the realistic headline learners get the longest budgets (the ablations the same, so that only the ablated
     # part differs); the SB3 baselines and the paper setting's learners shorter ones; the two tuned MAPPO
-    # recipes, on the realistic presets only, a longer one still
+    # recipes and the centred phasor learner, on the realistic presets only, a longer one still (that learner
+    # twice as long at 16 UAVs, its predictor frozen at half the budget on both)
     steps = lambda n, p: exp.train_config(exp.run_spec(n, p, 0), Path("o")).train["total_env_steps"]  # noqa: E731
-    tuned = ("mappo_centroid_tuned", "mappo_phasor_tuned")
+    tuned = ("mappo_centroid_tuned", "mappo_phasor_tuned", "mappo_phasor_prior")
     for n in tuned:
         assert [p for p in exp.presets if exp.on_preset(n, p)] == ["realistic-8", "realistic-16"]
         assert steps(n, "realistic-8") > steps("mappo_centroid", "realistic-8") and len(exp.seeds_of(n, "realistic-8")) >= 3
+    prior = {p: exp.train_config(exp.run_spec("mappo_phasor_prior", p, 0), Path("o")).train
+             for p in ("realistic-8", "realistic-16")}
+    assert [prior[p]["total_env_steps"] for p in prior] == [400000, 800000]
+    assert all(t["aux_phasor_until"] * 2 == t["total_env_steps"] and t["actor_prior"] == "prediction" for t in prior.values())
     headline = [steps(n, p) for n in ("mappo_centroid", "mappo_phasor", "ppo_la_flat", "ppo_la_shared")
                 for p in ("realistic-8", "realistic-16")]
     others = [steps(n, p) for n in exp.learned() if n not in tuned for p in exp.presets

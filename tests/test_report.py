@@ -158,7 +158,8 @@ def test_variants_are_set_beside_the_plain_policy_with_what_differs():
     pairs = {(b, v): ps for b, v, ps in variant_pairs(exp)}
     assert set(pairs) == {("mappo_centroid", "mappo_phasor"), ("mappo_centroid", "mappo_mlp"),
                           ("mappo_centroid", "mappo_no_wind"), ("ppo_la_flat", "ppo_la_shared"),
-                          ("mappo_centroid", "mappo_centroid_tuned"), ("mappo_centroid_tuned", "mappo_phasor_tuned")}
+                          ("mappo_centroid", "mappo_centroid_tuned"), ("mappo_centroid_tuned", "mappo_phasor_tuned"),
+                          ("mappo_phasor_tuned", "mappo_phasor_prior")}
     assert pairs[("mappo_centroid", "mappo_centroid_tuned")] == ["realistic-8", "realistic-16"]
     tuned = {k for k, _, _ in setting_changes(exp, "mappo_centroid", "mappo_centroid_tuned", "realistic-8")}
     assert "train.total_env_steps" in tuned and "env.shared" not in tuned   # the budget is named with the change
