@@ -22,7 +22,7 @@ def usage() -> str:
              "training and evaluation.", "", "commands:"]
     lines += [f"  {name:<11} {help_}" for name, (_, help_) in COMMANDS.items()]
     lines += ["", "Run 'marl-vaa COMMAND --help' for a command's options and their defaults.",
-              "Start with 'marl-vaa quickstart' (10-20 minutes on 2 cores) or 'marl-vaa demo' (seconds)."]
+              "Start with 'marl-vaa quickstart' (10-20 minutes on 2 cores) or 'marl-vaa demo' (under a minute)."]
     return "\n".join(lines)
 
 

@@ -13,6 +13,7 @@ The names a field accepts come from the registries beside what they name: wind m
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -356,7 +357,9 @@ def merge_fields(base: dict, updates: dict, *, source: str) -> dict:
     """Merge ``updates`` into ``base`` after checking every key is a known EnvConfig field."""
     unknown = sorted(set(updates) - set(FIELD_NAMES))
     if unknown:
-        raise ValueError(f"unknown config key(s) {unknown} in {source}; allowed: {', '.join(FIELD_NAMES)}")
+        close = {k: difflib.get_close_matches(k, FIELD_NAMES, n=1) for k in unknown}
+        hint = "".join(f" (did you mean {c[0]!r} for {k!r}?)" for k, c in close.items() if c)
+        raise ValueError(f"unknown config key(s) {unknown} in {source}{hint}; allowed: {', '.join(FIELD_NAMES)}")
     out = dict(base)
     out.update(updates)
     return out

@@ -11,6 +11,8 @@ import argparse
 from pathlib import Path
 
 import numpy as np
+import torch
+
 from .artifacts import check_folder
 from .config import load_env_config, preset_names
 from .core import SwarmCore
@@ -146,9 +148,16 @@ def main(argv=None) -> None:
     p.add_argument("--every", type=int, default=20, help="print every k-th control step (default: 20, i.e. 10 s)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="scenario override (YAML value), repeatable, e.g. --set wind=dryden (default: none)")
+    from .train import DEFAULT_TORCH_THREADS
+
+    p.add_argument("--threads", type=int, default=DEFAULT_TORCH_THREADS,
+                   help=f"torch threads (default: {DEFAULT_TORCH_THREADS}; one swarm's tensors are small, and a second "
+                        "thread on a busy 2-core machine made the demo about 8x slower)")
     a = p.parse_args(argv)
-    if a.every < 1:
-        raise SystemExit(f"marl-vaa demo: --every must be >= 1, got {a.every}")
+    for name, v in (("--every", a.every), ("--threads", a.threads)):
+        if v < 1:
+            raise SystemExit(f"marl-vaa demo: {name} must be >= 1, got {v}")
+    torch.set_num_threads(a.threads)
     try:
         run_demo(a.preset, a.out, a.seed, every=a.every, **parse_overrides(a.set))
     except (ValueError, FileNotFoundError) as e:

@@ -344,6 +344,16 @@ def scenario_sets(sets) -> dict:
     return overrides
 
 
+def check_fits(policy, env_config: EnvConfig) -> None:
+    """ValueError (one line) when the learned ``policy`` cannot act in ``env_config`` (swarm size, observation
+    sizes, displacement and phase frames: :func:`check_policy_fits` on one swarm of the evaluation scenario)."""
+    from .envs.vector import SwarmVectorEnv
+
+    cfg = env_config.for_evaluation(info_oracle=False)
+    venv = SwarmVectorEnv(cfg, num_envs=1, seed=0)
+    check_policy_fits(policy, cfg.n_uavs, venv.obs_dim, venv.state_dim, cfg.displacement_frame, cfg.phase_frame)
+
+
 def default_out(policy: str) -> Path:
     """Where ``marl-vaa evaluate POLICY`` writes without ``--out``: RUN_DIR/eval for a run directory or a
     run's own policy file (RUN_DIR/policy.pt), else out/eval/<name> (the file's stem or the policy's name)."""
@@ -380,9 +390,17 @@ def main(argv=None) -> None:
                    help="replace an evaluation in --out of another scenario, episode count or seed (default: refuse; "
                         "the same evaluation again is rewritten with the same numbers)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar (default: a progress bar)")
+    from .train import DEFAULT_TORCH_THREADS
+
+    p.add_argument("--threads", type=int, default=DEFAULT_TORCH_THREADS,
+                   help=f"torch threads (default: {DEFAULT_TORCH_THREADS}; more threads do not speed up these tensor "
+                        "sizes on a shared 2-core machine and slow them down when it is busy)")
     a = p.parse_args(argv)
     if a.episodes < 1:
         raise SystemExit("marl-vaa evaluate: --episodes must be >= 1")
+    if a.threads < 1:
+        raise SystemExit(f"marl-vaa evaluate: --threads must be >= 1, got {a.threads}")
+    torch.set_num_threads(a.threads)
     try:
         check_seed(a.seed, "--seed", none_ok=False)
     except ValueError as e:
@@ -395,7 +413,7 @@ def main(argv=None) -> None:
         if a.scenario is None:
             meta_env = getattr(policy, "meta", {}).get("env") if hasattr(policy, "meta") else None
             cfg = EnvConfig.from_dict(meta_env).replace(**overrides) if meta_env else load_env_config("paper-8", **overrides)
-        elif Path(a.scenario).exists() or a.scenario.endswith((".yaml", ".yml")):
+        elif Path(a.scenario).exists() or a.scenario.endswith((".yaml", ".yml")) or "/" in a.scenario:
             try:
                 path = a.scenario if Path(a.scenario).exists() else find_config(a.scenario, "training")  # (or the bundled file)
             except FileNotFoundError:
@@ -410,6 +428,8 @@ def main(argv=None) -> None:
             from .algos.policies import retarget
 
             policy = retarget(policy, cfg.n_uavs)
+        if policy_dims(policy) is not None:  # a policy that cannot act here is named before the output folder
+            check_fits(policy, cfg)
         source = policy_source(a.policy)
         other = other_evaluation(out, getattr(policy, "name", str(policy)), cfg, a.episodes, a.seed, source)
         if other and not a.overwrite:

@@ -96,6 +96,9 @@ class TrainConfig:
         if keep is not None and (not isinstance(keep, int) or isinstance(keep, bool) or keep < 1):
             raise ValueError(f"checkpoint_keep_every must be an integer >= 1 (env steps) or null (keep only latest.pt "
                              f"and previous.pt), got {keep!r}")
+        if keep is not None and self.algo not in RECURRENT_ALGOS:
+            raise ValueError(f"checkpoint_keep_every keeps checkpoints of {', '.join(RECURRENT_ALGOS)}; a {self.algo} "
+                             f"run (SB3) keeps none: leave it null")
         if self.torch_threads is not None and (not isinstance(self.torch_threads, int) or
                                                isinstance(self.torch_threads, bool) or self.torch_threads < 1):
             raise ValueError(f"torch_threads must be an integer >= 1 or null (torch's default), got {self.torch_threads!r}")
@@ -279,15 +282,17 @@ def _flat(d: dict, prefix: str = "") -> dict:
     return out
 
 
-def resume_changes(saved: dict, tc: TrainConfig, allowed: tuple = RESUME_CHANGEABLE) -> list[str]:
-    """Dotted keys where ``tc`` differs from the saved run config ``saved`` and ``--resume`` (or, with
+def resume_changes(saved: dict, tc: Union[TrainConfig, dict], allowed: tuple = RESUME_CHANGEABLE) -> list[str]:
+    """Dotted keys where ``tc`` (a config, or the saved mapping with the ``--set`` overrides applied, checked before
+    the changed values are validated) differs from the saved run config ``saved`` and ``--resume`` (or, with
     ``allowed=BRANCH_CHANGEABLE``, ``--branch``) cannot follow."""
-    a, b = _flat({k: saved.get(k) for k in TOP_KEYS}), _flat({k: v for k, v in tc.to_dict().items() if k in TOP_KEYS})
+    new = tc.to_dict() if isinstance(tc, TrainConfig) else tc
+    a, b = _flat({k: saved.get(k) for k in TOP_KEYS}), _flat({k: v for k, v in new.items() if k in TOP_KEYS})
     keys = sorted(set(a) | set(b))
     return [k for k in keys if a.get(k) != b.get(k) and not any(k == c or k.startswith(c + ".") for c in allowed)]
 
 
-def check_resume(saved: dict, tc: TrainConfig) -> None:
+def check_resume(saved: dict, tc: Union[TrainConfig, dict]) -> None:
     """Raise RunDirError when ``--resume`` is asked to change what the checkpoint holds."""
     bad = resume_changes(saved, tc)
     if bad:
@@ -296,7 +301,7 @@ def check_resume(saved: dict, tc: TrainConfig) -> None:
                           "Start a new run instead (--config ... --set run_dir=DIR)")
 
 
-def check_branch(saved: dict, tc: TrainConfig) -> None:
+def check_branch(saved: dict, tc: Union[TrainConfig, dict]) -> None:
     """Raise RunDirError when ``--branch`` is asked to change what the checkpoint holds."""
     bad = resume_changes(saved, tc, BRANCH_CHANGEABLE)
     if bad:
@@ -562,6 +567,10 @@ def train(tc: TrainConfig, resume_dir: Optional[Path] = None, progress: bool = T
     if not resume:
         claim_run_dir(run_dir, overwrite, check_only=True)
     setup = prepare_recurrent(tc, run_dir, resume=resume, log=log, branch=branch) if tc.algo in RECURRENT_ALGOS else None
+    if branch is not None and setup.trainer.global_step >= setup.cfg.total_env_steps:
+        raise RunDirError(f"--branch {branch}: the checkpoint is at {setup.trainer.global_step:,} env steps, the budget "
+                          f"train.total_env_steps is {setup.cfg.total_env_steps:,}; nothing written (to train on from "
+                          f"there: --set train.total_env_steps=N with N > {setup.trainer.global_step:,})")
     meta = run_meta(run_dir) if resume else {}
     if (resume and setup.trainer.global_step >= setup.cfg.total_env_steps and meta.get("finished")
             and meta.get("env_steps") == setup.trainer.global_step):  # (policy.pt is written after the last checkpoint)
@@ -674,6 +683,7 @@ def main(argv=None) -> None:
                 raise ValueError("give --branch CHECKPOINT alone (a new run from its saved config, changed with --set), "
                                  "not with --config or --resume")
             data = {k: v for k, v in read_branch_checkpoint(a.branch)["config"].items() if k in TOP_KEYS}
+            check_branch(data, apply_sets(data, a.set))  # a held key refused before its new value is validated
             tc = load_train_config(data=data, sets=a.set)
             check_branch(data, tc)
         elif a.resume:
@@ -689,6 +699,7 @@ def main(argv=None) -> None:
                 raise FileNotFoundError(f"--resume {a.resume}: no run there (no {cfg_file})")
             saved = read_yaml_mapping(cfg_file, what="run config")
             data = {k: saved[k] for k in TOP_KEYS if k in saved}
+            check_resume(data, apply_sets(data, a.set))
             tc = load_train_config(data=data, sets=a.set)
             check_resume(data, tc)
         else:

@@ -94,6 +94,12 @@ def test_branch_refusals_are_one_line(tmp_path, refuse):
     assert "is not a readable checkpoint" in msg
     msg = refuse(main, ["--branch", ck, "--resume", str(src)])
     assert "give --branch CHECKPOINT alone" in msg
+    # a held key whose new value would be invalid with the saved ones is refused as held, not as that value
+    msg = refuse(main, ["--branch", ck, "--set", f"run_dir={tmp_path / 'b'}", "--set", "env.wind=constant"])
+    assert "--branch cannot change env.wind" in msg
+    # a budget the checkpoint has already passed writes nothing
+    msg = refuse(main, ["--branch", ck, "--set", f"run_dir={tmp_path / 'b'}", "--set", f"train.total_env_steps={STEPS}"])
+    assert "the checkpoint is at 40 env steps" in msg and "N > 40" in msg
     assert not (tmp_path / "b").exists()
     assert all(k.startswith(("train.", "checkpoint", "torch_threads", "run_dir")) for k in BRANCH_CHANGEABLE)
 
@@ -102,3 +108,14 @@ def test_branch_refusals_are_one_line(tmp_path, refuse):
 def test_checkpoint_keep_every_is_validated(bad):
     with pytest.raises(ValueError, match=r"checkpoint_keep_every must be an integer >= 1 \(env steps\) or null"):
         load_train_config(data={**TINY_TRAIN, "checkpoint_keep_every": bad})
+
+
+def test_resume_refuses_a_held_key_before_validating_its_new_value(tmp_path, refuse):
+    src = _run(tmp_path, "src")
+    msg = refuse(main, ["--resume", str(src), "--set", "env.wind=constant"])
+    assert "--resume cannot change env.wind" in msg
+
+
+def test_checkpoint_keep_every_is_refused_for_sb3_runs():
+    with pytest.raises(ValueError, match="checkpoint_keep_every keeps checkpoints of mappo.*a ppo run \\(SB3\\) keeps none"):
+        load_train_config(data={"algo": "ppo", "env": {"preset": "paper-8"}, "checkpoint_keep_every": 1000})

@@ -228,3 +228,18 @@ def test_packing_bound_is_tight_at_the_reported_limit():
     load_env_config("paper-8", n_uavs=1000, d_min=0.999 * d)  # accepted
     with pytest.raises(ValueError, match="d_min"):
         load_env_config("paper-8", n_uavs=1000, d_min=1.001 * d)
+
+
+def test_a_wind_model_change_names_where_the_other_models_parameters_came_from():
+    with pytest.raises(ValueError, match=r"has no parameter\(s\) 'intensity'.*\(wind_params \{'intensity': 'moderate'\} "
+                                         r"came with the scenario or config: .*wind_params=\{\} for its defaults"):
+        load_env_config("realistic-8", wind="constant")  # the preset's Dryden intensity stays behind
+    with pytest.raises(ValueError) as e:
+        load_env_config("paper-8", wind="gust", wind_params={"gust_amplitude": -3.0})  # not a model change: no hint
+    assert "came with the scenario" not in str(e.value)
+
+
+def test_a_misspelled_scenario_key_gets_the_closest_field():
+    with pytest.raises(ValueError, match=r"unknown config key\(s\) \['wind_sped'\] in keyword overrides "
+                                         r"\(did you mean 'wind_speed' for 'wind_sped'\?\); allowed: n_uavs"):
+        load_env_config("paper-8", wind_sped=8.0)

@@ -322,3 +322,27 @@ def test_resume_of_an_sb3_run_says_how_to_start_it_again(tmp_path, refuse):
     assert "a ppo run keeps no exact resumable state (SB3)" in msg
     assert (f"start it again with marl-vaa train --config {run / 'config.yaml'} --set run_dir={run} --overwrite"
             in msg)  # the run's own folder (its saved run_dir may be relative to another directory)
+
+
+def test_evaluate_names_a_policy_that_cannot_act_before_the_output_folder(tmp_path, monkeypatch, refuse):
+    from conftest import TINY_TRAIN
+    from marl_vaa import evaluate
+    from marl_vaa.train import train
+
+    monkeypatch.chdir(tmp_path)
+    train(load_train_config(data={**TINY_TRAIN, "run_dir": "run"}), progress=False)
+    evaluate.main(["run", "--episodes", "1", "--no-progress", "--set", "max_cycles=3"])  # writes run/eval
+    # another swarm size: the policy's misfit is named, not the folder holding the first evaluation
+    msg = refuse(evaluate.main, ["run", "--episodes", "1", "--no-progress", "--scenario", "paper-16"])
+    assert "policy mappo was trained for 8 UAVs / obs_dim" in msg and "already holds" not in msg
+    # a path that does not exist is named as one, not as an unknown preset
+    msg = refuse(evaluate.main, ["phase_rule", "--episodes", "1", "--scenario", "runs/nope", "--out", "ev"])
+    assert msg.startswith("marl-vaa evaluate: --scenario runs/nope: no such file (allowed: a preset, paper-16")
+    assert "run directory" in msg and not (tmp_path / "ev").exists()
+
+
+def test_demo_and_evaluate_take_a_thread_count(refuse):
+    from marl_vaa import demo, evaluate
+
+    assert "--threads must be >= 1, got 0" in refuse(demo.main, ["--threads", "0"])
+    assert "--threads must be >= 1, got 0" in refuse(evaluate.main, ["phase_rule", "--threads", "0"])

@@ -60,7 +60,8 @@ key and the allowed values)::
         policies: [mappo_phasor, consensus_rule]  # policies that read the shared phasor (shared: phasor)
         references: [ppo_la, oracle]              # horizontal lines (default: the learned policies of a
                                                   #   centralised algorithm, then oracle / clairvoyant)
-    paper_values: {swarms: 20, seed: 2025}        # initial calibrated swarms for the paper comparison; 0 = skip
+    paper_values: {swarms: 20, seed: 2025}        # initial calibrated swarms for the paper comparison; swarms: 0
+                                                  #   skips it (null or absent: these defaults, as every section)
 
 Training configs: ``<base_configs>/<algo>-<preset>.yaml`` gives the hyperparameters; its env is
 replaced by ``{preset} + train_env`` (only the algorithm-bound env keys action_mode, n_levels and

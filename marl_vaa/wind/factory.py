@@ -72,4 +72,7 @@ def check_wind(name: str, n_uavs: int, *, speed: float = 5.0, direction: float =
     try:
         make_wind(name, 1, n_uavs, speed=speed, direction=direction, **params)
     except (TypeError, ValueError) as e:
-        raise ValueError(f"wind_params for wind {name!r}: {e}") from None
+        hint = (f" (wind_params {params} came with the scenario or config: with another wind model give its own "
+                f"parameters too, wind_params={{}} for its defaults, env.wind_params={{}} in a training config)"
+                if params and "has no parameter" in str(e) else "")
+        raise ValueError(f"wind_params for wind {name!r}: {e}{hint}") from None
