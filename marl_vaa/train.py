@@ -567,10 +567,11 @@ def train(tc: TrainConfig, resume_dir: Optional[Path] = None, progress: bool = T
     if not resume:
         claim_run_dir(run_dir, overwrite, check_only=True)
     setup = prepare_recurrent(tc, run_dir, resume=resume, log=log, branch=branch) if tc.algo in RECURRENT_ALGOS else None
-    if branch is not None and setup.trainer.global_step >= setup.cfg.total_env_steps:
-        raise RunDirError(f"--branch {branch}: the checkpoint is at {setup.trainer.global_step:,} env steps, the budget "
-                          f"train.total_env_steps is {setup.cfg.total_env_steps:,}; nothing written (to train on from "
-                          f"there: --set train.total_env_steps=N with N > {setup.trainer.global_step:,})")
+    if branch is not None and setup.trainer.global_step > setup.cfg.total_env_steps:
+        raise RunDirError(f"--branch {branch}: the checkpoint is at {setup.trainer.global_step:,} env steps, past the "
+                          f"budget train.total_env_steps {setup.cfg.total_env_steps:,}; nothing written (to train on "
+                          f"from there: --set train.total_env_steps=N with N > {setup.trainer.global_step:,}; N = "
+                          f"{setup.trainer.global_step:,} writes the checkpoint's policy as a run of its own)")
     meta = run_meta(run_dir) if resume else {}
     if (resume and setup.trainer.global_step >= setup.cfg.total_env_steps and meta.get("finished")
             and meta.get("env_steps") == setup.trainer.global_step):  # (policy.pt is written after the last checkpoint)

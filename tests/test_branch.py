@@ -99,8 +99,23 @@ def test_branch_refusals_are_one_line(tmp_path, refuse):
     assert "--branch cannot change env.wind" in msg
     # a budget the checkpoint has already passed writes nothing
     msg = refuse(main, ["--branch", ck, "--set", f"run_dir={tmp_path / 'b'}", "--set", f"train.total_env_steps={STEPS}"])
-    assert "the checkpoint is at 40 env steps" in msg and "N > 40" in msg
+    assert "the checkpoint is at 40 env steps, past the budget" in msg and "N > 40" in msg
     assert not (tmp_path / "b").exists()
+
+
+def test_a_branch_at_its_checkpoints_budget_writes_that_policy(tmp_path):
+    """A kept checkpoint's policy, as a run to evaluate: --branch with the budget at the checkpoint's env steps."""
+    from marl_vaa.algos.policies import load_policy
+
+    src = _run(tmp_path, "src")
+    new = tmp_path / "at40"
+    main(["--branch", str(src / "checkpoints" / "step-000000040.pt"), "--set", f"run_dir={new}",
+          "--set", f"train.total_env_steps={2 * STEPS}", "--no-progress"])
+    assert len(_rows(new)) == 2
+    net = load_policy(new).net.state_dict()
+    kept = torch_load(src / "checkpoints" / "step-000000040.pt")["trainer"]["net"]
+    assert all(torch.equal(net[k], kept[k]) for k in net)
+    assert any(not torch.equal(net[k], _net(src)[k]) for k in net)  # not the source's final networks
     assert all(k.startswith(("train.", "checkpoint", "torch_threads", "run_dir")) for k in BRANCH_CHANGEABLE)
 
 
