@@ -2,8 +2,10 @@
 
     marl-vaa evaluate RUN_DIR_OR_POLICY [--scenario PRESET_OR_YAML] [--set key=value] [--episodes K] [--out DIR]
 
-RUN_DIR_OR_POLICY is a run directory (its ``policy.pt``), a policy file, or a non-learning policy
-name (static, phase_rule, oracle, gradient_oracle). Every policy sees exactly the same swarms,
+RUN_DIR_OR_POLICY is a run directory (its ``policy.pt``), a policy file, a training checkpoint of a
+recurrent run (``RUN_DIR/checkpoints/step-<env steps>.pt`` kept with ``checkpoint_keep_every``, or
+``latest.pt``: the policy at that point of training), or a non-learning policy name (static, phase_rule,
+oracle, gradient_oracle). Every policy sees exactly the same swarms,
 winds and noise for a given seed: all episodes run in parallel on the batched core, and the
 core's random stream does not depend on the actions.
 
@@ -68,7 +70,8 @@ def _t975(dof: int) -> float:
 
 
 def resolve_policy(spec: str | object, **kw):
-    """A Policy from a run directory, a policy file, a non-learning name, or a Policy object."""
+    """A Policy from a run directory, a policy file, a recurrent run's training checkpoint (its policy at that
+    point: :func:`marl_vaa.train.checkpoint_policy`), a non-learning name, or a Policy object."""
     from .algos.policies import load_policy, make_policy
 
     if not isinstance(spec, (str, Path)):
@@ -79,7 +82,15 @@ def resolve_policy(spec: str | object, **kw):
             raise FileNotFoundError(f"{p} has no policy.pt (is the training finished?)")
         return load_policy(p / "policy.pt")
     if p.suffix == ".pt" or p.exists():
-        return load_policy(p)
+        try:
+            return load_policy(p)
+        except ValueError as not_policy:  # (a damaged or foreign file, or a training checkpoint)
+            from .train import checkpoint_policy
+
+            try:
+                return checkpoint_policy(p)
+            except (ValueError, FileNotFoundError):
+                raise not_policy from None
     return make_policy(str(spec), **kw)
 
 
@@ -309,6 +320,7 @@ examples:
   marl-vaa evaluate runs/mappo-paper-8-s0
   marl-vaa evaluate runs/mappo-paper-8-s0 --scenario realistic-8 --set env.wind=dryden
   marl-vaa evaluate runs/mappo-paper-8-s0 --set wind_speed=12 --episodes 50 --out runs/mappo-paper-8-s0/eval-wind12
+  marl-vaa evaluate runs/mappo-paper-8-s0/checkpoints/step-000200000.pt   (a kept checkpoint: writes RUN_DIR/eval-step-000200000)
   marl-vaa evaluate phase_rule --scenario paper-16
 
 Every policy sees the same swarms, winds and noise for a given --seed and --episodes: the episodes are
@@ -356,10 +368,14 @@ def check_fits(policy, env_config: EnvConfig) -> None:
 
 def default_out(policy: str) -> Path:
     """Where ``marl-vaa evaluate POLICY`` writes without ``--out``: RUN_DIR/eval for a run directory or a
-    run's own policy file (RUN_DIR/policy.pt), else out/eval/<name> (the file's stem or the policy's name)."""
+    run's own policy file (RUN_DIR/policy.pt), RUN_DIR/eval-<stem> for one of its training checkpoints
+    (RUN_DIR/checkpoints/step-000200000.pt -> RUN_DIR/eval-step-000200000), else out/eval/<name> (the file's
+    stem or the policy's name)."""
     p = Path(policy)
     if p.is_dir():
         return p / "eval"
+    if p.is_file() and p.parent.name == "checkpoints" and (p.parent.parent / "config.yaml").is_file():
+        return p.parent.parent / f"eval-{p.stem}"
     run = run_folder(p)
     return run / "eval" if run is not None else Path("out/eval") / p.stem
 
@@ -370,7 +386,8 @@ def main(argv=None) -> None:
                                             "per-step metrics (JSON + CSV).", epilog=HELP_EPILOG)
     from .algos.policies import POLICY_NAMES
 
-    p.add_argument("policy", help=f"a run directory (its policy.pt), a policy file, or one of {', '.join(POLICY_NAMES)}")
+    p.add_argument("policy", help="a run directory (its policy.pt), a policy file, a training checkpoint of a recurrent "
+                                  f"run (RUN_DIR/checkpoints/*.pt), or one of {', '.join(POLICY_NAMES)}")
     p.add_argument("--scenario", default=None, metavar="PRESET_OR_YAML",
                    help=f"preset name ({', '.join(preset_names())}), env YAML, or a run directory / training config "
                         "(its env: e.g. a hand-made policy on a run's training scenario) (default: the policy's training "
@@ -380,8 +397,8 @@ def main(argv=None) -> None:
     p.add_argument("--episodes", type=int, default=20, help="held-out episodes, run in parallel (default: 20)")
     p.add_argument("--seed", type=int, default=EVAL_SEED, help=f"seed of the held-out episodes (default: {EVAL_SEED})")
     p.add_argument("--out", default=None, metavar="DIR",
-                   help="output folder (default: RUN_DIR/eval for a run directory or its policy.pt, else "
-                        "out/eval/<policy>)")
+                   help="output folder (default: RUN_DIR/eval for a run directory or its policy.pt, "
+                        "RUN_DIR/eval-<checkpoint> for one of its checkpoints, else out/eval/<policy>)")
     p.add_argument("--retarget", action="store_true",
                    help="run a MAPPO policy (one shared per-UAV actor) on the scenario's swarm size, e.g. a paper-8 "
                         "run with --set n_uavs=16 (its training scenario at 16 UAVs; --scenario paper-16 is the bare "

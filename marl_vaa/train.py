@@ -319,24 +319,51 @@ def kept_checkpoints(run_dir: str | Path) -> list[Path]:
     return sorted((Path(run_dir) / "checkpoints").glob("step-*.pt"))
 
 
-def read_branch_checkpoint(path: str | Path, map_location="cpu") -> dict:
-    """The checkpoint file ``--branch`` starts from; ValueError (one line) for a folder, a missing or damaged file,
-    or one without the saved config a branch needs."""
+def read_branch_checkpoint(path: str | Path, map_location="cpu", what: str = "--branch") -> dict:
+    """The checkpoint file ``--branch`` starts from (``what`` names the option in messages); ValueError (one line)
+    for a folder, a missing or damaged file, or one without the saved config a branch needs."""
     path = Path(path)
     if path.is_dir():
         run = path.parent if path.name == "checkpoints" else path
         kept = [p.name for p in kept_checkpoints(run)]
-        raise ValueError(f"--branch {path}: a folder; allowed: a checkpoint file, e.g. {run / 'checkpoints' / 'latest.pt'}"
+        raise ValueError(f"{what} {path}: a folder; allowed: a checkpoint file, e.g. {run / 'checkpoints' / 'latest.pt'}"
                          + (f" or a kept one ({', '.join(kept)})" if kept else " (this run keeps no others: "
                             "checkpoint_keep_every)"))
     if not path.is_file():
-        raise FileNotFoundError(f"--branch {path}: no such checkpoint file")
+        raise FileNotFoundError(f"{what} {path}: no such checkpoint file")
     ck = load_torch_file(path, "checkpoint", map_location=map_location)
     if not isinstance(ck, dict) or "trainer" not in ck:
         raise DamagedFileError(f"{path} is not a marl-vaa training checkpoint (no trainer state)")
     if not isinstance(ck.get("config"), dict):
-        raise ValueError(f"{path} holds no saved training config, which a branch starts from")
+        raise ValueError(f"{path} holds no saved training config, which {what} needs")
     return ck
+
+
+def checkpoint_policy(path: str | Path, device="cpu", deterministic: bool = True):
+    """The evaluation policy of a training checkpoint file (a kept ``checkpoints/step-<env steps>.pt``, or
+    ``latest.pt`` / ``previous.pt``): the trainer rebuilt from the checkpoint's saved config and state, its actor as
+    the policy, with the meta data a run's policy.pt has (``finished`` False, ``checkpoint`` the file's path). The
+    same weights as the policy.pt that ``--branch`` of the checkpoint at its own env steps writes. ``device``: the
+    torch device it is rebuilt on (cpu, cuda, cuda:N)."""
+    ck = read_branch_checkpoint(path, map_location=device, what="checkpoint")
+    data = {k: v for k, v in ck["config"].items() if k in TOP_KEYS}
+    if isinstance(data.get("env"), dict):  # rebuilt on ``device``, whichever device trained it
+        data["env"] = {**data["env"], "device": str(torch.device(device))}
+    tc = load_train_config(data=data)
+    if tc.algo not in RECURRENT_ALGOS:
+        raise ValueError(f"{path}: a {tc.algo} checkpoint; allowed: one of {', '.join(RECURRENT_ALGOS)}")
+    cfg, env_cfg, env, trainer = _recurrent_parts(tc)
+    try:
+        trainer.load_state_dict(ck["trainer"])
+    except (RuntimeError, KeyError, ValueError) as e:
+        raise RunDirError(f"{path} does not fit its own saved config ({str(e).splitlines()[0][:160]})") from None
+    from .algos.ppo import RecurrentPolicy
+
+    policy = RecurrentPolicy(trainer.net.to(device), deterministic=deterministic)
+    policy.meta = _policy_meta(tc, env, env_cfg, trainer.global_step, float(ck["wall_time_s"]), False,
+                               f"checkpoint at update {trainer.updates}")
+    policy.meta["checkpoint"] = str(Path(path).resolve())
+    return policy
 
 
 # ---------------------------------------------------------------------- recurrent PPO
@@ -378,11 +405,8 @@ class RecurrentSetup:
     checkpoint: Optional[Path] = None
 
 
-def prepare_recurrent(tc: TrainConfig, run_dir: Path, resume: bool = False, log=print,
-                      branch: Optional[Path] = None) -> RecurrentSetup:
-    """Build the env and trainer; on resume load the newest readable checkpoint (falling back to
-    ``previous.pt`` when ``latest.pt`` is damaged), with ``branch`` the checkpoint file a branch starts from, and
-    check it fits ``tc``. Writes nothing."""
+def _recurrent_parts(tc: TrainConfig) -> tuple:
+    """(PPO config, env config, vector env, trainer) of a recurrent run as ``tc`` starts it."""
     from .algos.beam_gradient import BeamGradient
     from .algos.ppo import RecurrentPPO
     from .envs.vector import SwarmVectorEnv
@@ -391,6 +415,22 @@ def prepare_recurrent(tc: TrainConfig, run_dir: Path, resume: bool = False, log=
     env_cfg = tc.env_config()
     env = SwarmVectorEnv(env_cfg, num_envs=cfg.num_envs, seed=tc.seed)
     trainer = (BeamGradient if tc.algo in MODEL_BASED_ALGOS else RecurrentPPO)(env, cfg, seed=tc.seed)
+    return cfg, env_cfg, env, trainer
+
+
+def _policy_meta(tc: TrainConfig, env, env_cfg, env_steps: int, wall_time_s: float, finished: bool,
+                 stop_reason: str) -> dict:
+    """The meta data saved with a recurrent run's policy (policy.pt) at ``env_steps``."""
+    return {"algo": tc.algo, "obs_dim": env.obs_dim, "env_steps": env_steps, "wall_time_s": wall_time_s,
+            "finished": finished, "stop_reason": stop_reason, "env": env_cfg.to_dict(), "seed": tc.seed}
+
+
+def prepare_recurrent(tc: TrainConfig, run_dir: Path, resume: bool = False, log=print,
+                      branch: Optional[Path] = None) -> RecurrentSetup:
+    """Build the env and trainer; on resume load the newest readable checkpoint (falling back to
+    ``previous.pt`` when ``latest.pt`` is damaged), with ``branch`` the checkpoint file a branch starts from, and
+    check it fits ``tc``. Writes nothing."""
+    cfg, env_cfg, env, trainer = _recurrent_parts(tc)
     setup = RecurrentSetup(cfg, env_cfg, env, trainer)
     if branch is not None:
         ck, path = read_branch_checkpoint(branch, map_location=env.device), Path(branch)
@@ -524,9 +564,8 @@ def train_recurrent(tc: TrainConfig, run_dir: Path, resume: bool = False, progre
     msg = STOP_MESSAGES[reason].format(cap=cfg.max_wall_time_s)
     if reason == "wall_time":
         msg += f" before the env-step budget ({snap.env_steps:,} of {cfg.total_env_steps:,} env steps)"
-    save_policy(trainer.net, policy_path, meta={"algo": tc.algo, "obs_dim": s.env.obs_dim, "env_steps": snap.env_steps,
-                                                "wall_time_s": snap.wall_time_s, "finished": finished,
-                                                "stop_reason": msg, "env": env_cfg.to_dict(), "seed": tc.seed})
+    save_policy(trainer.net, policy_path,
+                meta=_policy_meta(tc, s.env, env_cfg, snap.env_steps, snap.wall_time_s, finished, msg))
     wall = time.perf_counter() - start_time
     rate = (snap.env_steps - start_step) / max(wall, 1e-9)
     log(f"{tc.algo}: stopped: {msg}; {snap.env_steps:,} env steps, {snap.updates} update{'' if snap.updates == 1 else 's'}, "

@@ -134,3 +134,38 @@ def test_resume_refuses_a_held_key_before_validating_its_new_value(tmp_path, ref
 def test_checkpoint_keep_every_is_refused_for_sb3_runs():
     with pytest.raises(ValueError, match="checkpoint_keep_every keeps checkpoints of mappo.*a ppo run \\(SB3\\) keeps none"):
         load_train_config(data={"algo": "ppo", "env": {"preset": "paper-8"}, "checkpoint_keep_every": 1000})
+
+
+def test_a_checkpoint_evaluates_as_the_policy_at_that_point(tmp_path):
+    """``marl-vaa evaluate RUN/checkpoints/*.pt``: the run's policy at that point of training."""
+    from marl_vaa.evaluate import default_out, evaluate_policy, resolve_policy
+    from marl_vaa.algos.policies import load_policy
+
+    src = _run(tmp_path, "src")
+    final, last = load_policy(src), resolve_policy(str(src / "checkpoints" / "latest.pt"))
+    mid = resolve_policy(str(src / "checkpoints" / "step-000000040.pt"))
+    assert mid.meta["env_steps"] == 2 * STEPS and mid.meta["finished"] is False
+    assert mid.meta["checkpoint"].endswith("step-000000040.pt") and last.meta["env_steps"] == 4 * STEPS
+    assert mid.meta["env"] == final.meta["env"] and mid.meta["obs_dim"] == final.meta["obs_dim"]
+    from marl_vaa.config import EnvConfig
+
+    cfg = EnvConfig.from_dict(final.meta["env"])
+    a, b, c = (evaluate_policy(p, cfg, episodes=2, keep_steps=False)["summary"] for p in (final, last, mid))
+    assert all(a[k] == b[k] for k in ("D_dB", "M_dB", "reward"))  # latest.pt is the finished run's policy
+    assert a["D_dB"] != c["D_dB"]  # the policy two updates earlier acts otherwise
+    assert default_out(str(src / "checkpoints" / "step-000000040.pt")) == src / "eval-step-000000040"
+
+
+def test_marl_vaa_evaluate_takes_a_checkpoint(tmp_path, capsys, refuse):
+    from marl_vaa.evaluate import main as evaluate
+
+    src = _run(tmp_path, "src")
+    evaluate([str(src / "checkpoints" / "step-000000040.pt"), "--episodes", "2", "--no-progress"])
+    assert (src / "eval-step-000000040" / "summary.json").is_file() and not (src / "eval").exists()
+    assert "wrote" in capsys.readouterr().out
+    (tmp_path / "junk.pt").write_bytes(b"not a policy")
+    msg = refuse(evaluate, [str(tmp_path / "junk.pt"), "--episodes", "2", "--no-progress"])
+    assert "junk.pt is not a readable policy file" in msg
+    torch.save({"weights": torch.zeros(3)}, tmp_path / "other.pt")
+    msg = refuse(evaluate, [str(tmp_path / "other.pt"), "--episodes", "2", "--no-progress"])
+    assert "not a policy file" in msg
