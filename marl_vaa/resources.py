@@ -40,7 +40,8 @@ def find_config(path: str | Path, kind: str | None = None) -> Path:
     """A config or experiment file given by the user: ``path`` itself if it exists, else the bundled
     file of that name under ``configs/`` (so ``configs/experiments/quick.yaml`` and
     ``experiments/quick.yaml`` both work from any directory). FileNotFoundError names both places and the closest
-    bundled file of ``kind`` (``training``: configs/*.yaml, ``experiment``: configs/experiments/*.yaml, None: both)."""
+    bundled file of ``kind`` (``training``: configs/*.yaml, ``experiment``: configs/experiments/*.yaml, None: both),
+    or every bundled file of that kind when none is close."""
     p = Path(path)
     if p.is_file():
         return p
@@ -55,7 +56,8 @@ def find_config(path: str | Path, kind: str | None = None) -> Path:
         root = bundled_path(CONFIGS)
         names = {f.stem: f.relative_to(root) for g in CONFIG_KINDS[kind] for f in sorted(root.glob(g))}
         close = difflib.get_close_matches(Path(rel[-1]).stem, list(names), n=1, cutoff=0.6)
-        hint = f"; did you mean {CONFIGS}/{names[close[0]].as_posix()}?" if close else ""
+        hint = (f"; did you mean {CONFIGS}/{names[close[0]].as_posix()}?" if close else
+                f"; allowed: an existing file or a bundled one, {', '.join(sorted(n.as_posix() for n in names.values()))}")
         stem = Path(rel[-1]).stem
         if kind == "training" and preset_path(stem).is_file():  # an environment preset given as a training config
             hint = (f"; {stem} is an environment preset: a training config names an algorithm too, e.g. "

@@ -41,12 +41,17 @@ def test_find_config_prefers_the_given_path_then_the_bundled_file(tmp_path, monk
     with pytest.raises(FileNotFoundError) as e:
         find_config("mappo-paper8.yaml", "experiment")
     assert "did you mean" not in str(e.value)
+    # with nothing close, every bundled file of that kind is listed
+    assert "allowed: an existing file or a bundled one, experiments/comparison.yaml" in str(e.value)
+    assert "quick.yaml" in str(e.value) and "mappo-paper-8.yaml" not in str(e.value)
     with pytest.raises(FileNotFoundError, match=r"paper-8 is an environment preset: a training config names an "
                                                 r"algorithm too, e\.g\. configs/mappo-paper-8\.yaml"):
         find_config("paper-8.yaml", "training")
     with pytest.raises(FileNotFoundError) as e:
         find_config("zzz.yaml")
     assert "did you mean" not in str(e.value)
+    # kind None: both kinds are listed
+    assert "beamgrad-paper-16.yaml" in str(e.value) and "experiments/quick.yaml" in str(e.value)
 
 
 CHECK = """
