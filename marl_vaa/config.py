@@ -226,11 +226,12 @@ class EnvConfig:
     @classmethod
     def from_dict(cls, fields: dict) -> "EnvConfig":
         """A validated EnvConfig from plain data such as ``to_dict()`` wrote (a run's or policy file's ``env``)."""
-        return _build(merge_fields({}, fields, source="EnvConfig.from_dict"))
+        return _build(merge_fields({}, fields, source="the saved env config"))
 
-    def replace(self, **changes) -> "EnvConfig":
-        """A validated copy with ``changes`` (EnvConfig field names); ValueError names a bad field."""
-        return _build(merge_fields(self.to_dict(), changes, source="EnvConfig.replace"))
+    def replace(self, source: str = "the changed fields", /, **changes) -> "EnvConfig":
+        """A validated copy with ``changes`` (EnvConfig field names); ValueError names a bad field, and an unknown
+        one as in ``source`` (e.g. ``"--set"``, what the user typed them as)."""
+        return _build(merge_fields(self.to_dict(), changes, source=source))
 
     def for_evaluation(self, info_oracle: bool = True) -> "EnvConfig":
         """This scenario as every evaluation runs it: the continuous action mode (all evaluation

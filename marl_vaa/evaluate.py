@@ -91,7 +91,12 @@ def resolve_policy(spec: str | object, **kw):
                 return checkpoint_policy(p)
             except (ValueError, FileNotFoundError):
                 raise not_policy from None
-    return make_policy(str(spec), **kw)
+    try:
+        return make_policy(str(spec), **kw)
+    except ValueError as e:
+        if not str(e).startswith("unknown policy"):
+            raise
+        raise ValueError(f"{e}, or a recurrent run's training checkpoint (RUN_DIR/checkpoints/*.pt)") from None
 
 
 @torch.no_grad()
@@ -429,7 +434,7 @@ def main(argv=None) -> None:
         overrides = scenario_sets(a.set)
         if a.scenario is None:
             meta_env = getattr(policy, "meta", {}).get("env") if hasattr(policy, "meta") else None
-            cfg = EnvConfig.from_dict(meta_env).replace(**overrides) if meta_env else load_env_config("paper-8", **overrides)
+            cfg = (EnvConfig.from_dict(meta_env) if meta_env else load_env_config("paper-8")).replace("--set", **overrides)
         elif Path(a.scenario).exists() or a.scenario.endswith((".yaml", ".yml")) or "/" in a.scenario:
             try:
                 path = a.scenario if Path(a.scenario).exists() else find_config(a.scenario, "training")  # (or the bundled file)
@@ -438,9 +443,9 @@ def main(argv=None) -> None:
                                         f"{', '.join(preset_names())}, an existing env YAML file, a training config "
                                         "or a run directory)") from None
             cfg = training_scenario(path)
-            cfg = cfg.replace(**overrides) if cfg is not None else load_env_config(path=path, **overrides)
+            cfg = (cfg if cfg is not None else load_env_config(path=path)).replace("--set", **overrides)
         else:
-            cfg = load_env_config(a.scenario, **overrides)
+            cfg = load_env_config(a.scenario).replace("--set", **overrides)
         if a.retarget and policy_dims(policy) is not None:  # (hand-made policies act for any swarm size)
             from .algos.policies import retarget
 

@@ -39,9 +39,10 @@ CONFIG_KINDS = {"training": ("*.yaml",), "experiment": ("experiments/*.yaml",), 
 def find_config(path: str | Path, kind: str | None = None) -> Path:
     """A config or experiment file given by the user: ``path`` itself if it exists, else the bundled
     file of that name under ``configs/`` (so ``configs/experiments/quick.yaml`` and
-    ``experiments/quick.yaml`` both work from any directory). FileNotFoundError names both places and the closest
-    bundled file of ``kind`` (``training``: configs/*.yaml, ``experiment``: configs/experiments/*.yaml, None: both),
-    or every bundled file of that kind when none is close."""
+    ``experiments/quick.yaml`` both work from any directory; so do ``mappo-paper-8`` without ``.yaml`` and, for
+    ``kind`` experiment, ``quick``). FileNotFoundError names both places and the closest bundled file of ``kind``
+    (``training``: configs/*.yaml, ``experiment``: configs/experiments/*.yaml, None: both), or every bundled file
+    of that kind when none is close."""
     p = Path(path)
     if p.is_file():
         return p
@@ -50,6 +51,10 @@ def find_config(path: str | Path, kind: str | None = None) -> Path:
         cand = Path(str(resources.files("marl_vaa").joinpath(CONFIGS, *rel)))
         if cand.is_file():
             return cand
+        names = [cand] + ([cand.parent / "experiments" / cand.name] if kind == "experiment" and len(rel) == 1 else [])
+        for c in names:  # a bundled file by its name alone: mappo-paper-8, or quick for an experiment
+            if not c.suffix and c.with_suffix(".yaml").is_file():
+                return c.with_suffix(".yaml")
     bundled = f" (nor bundled as {CONFIGS}/{'/'.join(rel)})" if not p.is_absolute() and rel else ""
     hint = ""
     if rel:  # the bundled file whose name is closest, e.g. configs/experiments/quick.yaml for "quick"

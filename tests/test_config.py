@@ -200,8 +200,10 @@ def test_replace_is_a_validated_copy():
     assert (c.n_uavs, c.wind, c.x_range) == (10, "gust", (0.0, 60.0)) and base.n_uavs == 8
     assert base.replace() == base and base.replace() is not base
     assert c == load_env_config(base, n_uavs=10, wind="gust", x_range=(0, 60))  # the older spelling agrees
-    with pytest.raises(ValueError, match=r"unknown config key\(s\) \['nuavs'\] in EnvConfig.replace"):
+    with pytest.raises(ValueError, match=r"unknown config key\(s\) \['nuavs'\] in the changed fields"):
         base.replace(nuavs=3)
+    with pytest.raises(ValueError, match=r"unknown config key\(s\) \['nuavs'\] in --set"):  # named as typed
+        base.replace("--set", nuavs=3)
     with pytest.raises(ValueError, match="n_uavs must be an integer >= 2"):
         base.replace(n_uavs=1)
     assert EnvConfig.from_dict(c.to_dict()) == c

@@ -32,6 +32,9 @@ def test_find_config_prefers_the_given_path_then_the_bundled_file(tmp_path, monk
     assert find_config("configs/mappo-paper-8.yaml") == Path("configs/mappo-paper-8.yaml")
     with pytest.raises(FileNotFoundError, match="no config file at nope.yaml"):
         find_config("nope.yaml")
+    # a bundled file by its name alone (an experiment without its folder too)
+    assert find_config("mappo-paper-8", "training") == bundled_path("configs", "mappo-paper-8.yaml")
+    assert find_config("quick", "experiment") == bundled_path("configs", "experiments", "quick.yaml")
     # a bare or misspelt name is pointed at the closest bundled file
     with pytest.raises(FileNotFoundError, match=r"did you mean configs/experiments/quick\.yaml\?"):
         find_config("quick")

@@ -31,7 +31,7 @@ class VAACentralisedEnv(gym.Env):
         if config is None:
             config = load_env_config(preset, **overrides)
         elif overrides:
-            config = config.replace(**overrides)
+            config = config.replace("keyword overrides", **overrides)
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         self.config = config

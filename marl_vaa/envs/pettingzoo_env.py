@@ -132,7 +132,7 @@ def parallel_env(config: Optional[EnvConfig] = None, *, preset: Optional[str] = 
     if config is None:
         config = load_env_config(preset, path=config_path, **overrides)
     elif overrides:
-        config = config.replace(**overrides)
+        config = config.replace("keyword overrides", **overrides)
     return SwarmParallelEnv(config, render_mode=render_mode, seed=seed, num_threads=num_threads)
 
 

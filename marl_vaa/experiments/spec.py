@@ -446,7 +446,7 @@ class Experiment:
         env.update(dict(sc.overrides))
         if sc.preset not in self._presets:
             self._presets[sc.preset] = load_env_config(sc.preset)
-        return self._presets[sc.preset].replace(**env)
+        return self._presets[sc.preset].replace("the experiment's scenario", **env)
 
     def base_motion(self, preset: str) -> str:
         """The motion model of ``preset`` + train_env + eval.env (what a scenario with motion None flies)."""
