@@ -61,8 +61,10 @@ def find_config(path: str | Path, kind: str | None = None) -> Path:
         root = bundled_path(CONFIGS)
         names = {f.stem: f.relative_to(root) for g in CONFIG_KINDS[kind] for f in sorted(root.glob(g))}
         close = difflib.get_close_matches(Path(rel[-1]).stem, list(names), n=1, cutoff=0.6)
-        hint = (f"; did you mean {CONFIGS}/{names[close[0]].as_posix()}?" if close else
-                f"; allowed: an existing file or a bundled one, {', '.join(sorted(n.as_posix() for n in names.values()))}")
+        if close:
+            hint = f"; did you mean {CONFIGS}/{names[close[0]].as_posix()}?"
+        elif bundled:  # (a relative name, which may be a bundled one)
+            hint = f"; allowed: an existing file or a bundled one, {', '.join(sorted(n.as_posix() for n in names.values()))}"
         stem = Path(rel[-1]).stem
         if kind == "training" and preset_path(stem).is_file():  # an environment preset given as a training config
             hint = (f"; {stem} is an environment preset: a training config names an algorithm too, e.g. "
