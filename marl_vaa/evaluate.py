@@ -5,7 +5,8 @@
 RUN_DIR_OR_POLICY is a run directory (its ``policy.pt``), a policy file, a training checkpoint of a
 recurrent run (``RUN_DIR/checkpoints/step-<env steps>.pt`` kept with ``checkpoint_keep_every``, or
 ``latest.pt``: the policy at that point of training), or a non-learning policy name (static, phase_rule,
-oracle, gradient_oracle). Every policy sees exactly the same swarms,
+oracle, gradient_oracle). With ``--checkpoints`` a run directory's kept checkpoints are evaluated in turn: a
+held-out learning curve (:func:`evaluate_curve`). Every policy sees exactly the same swarms,
 winds and noise for a given seed: all episodes run in parallel on the batched core, and the
 core's random stream does not depend on the actions.
 
@@ -23,7 +24,7 @@ import json
 import math
 import time
 from pathlib import Path
-from typing import Optional, Sequence
+from typing import Callable, Optional, Sequence
 
 import numpy as np
 import torch
@@ -326,6 +327,7 @@ examples:
   marl-vaa evaluate runs/mappo-paper-8-s0 --scenario realistic-8 --set env.wind=dryden
   marl-vaa evaluate runs/mappo-paper-8-s0 --set wind_speed=12 --episodes 50 --out runs/mappo-paper-8-s0/eval-wind12
   marl-vaa evaluate runs/mappo-paper-8-s0/checkpoints/step-000200000.pt   (a kept checkpoint: writes RUN_DIR/eval-step-000200000)
+  marl-vaa evaluate runs/mappo-paper-8-s0 --checkpoints   (a held-out learning curve over its kept checkpoints)
   marl-vaa evaluate phase_rule --scenario paper-16
 
 Every policy sees the same swarms, winds and noise for a given --seed and --episodes: the episodes are
@@ -385,6 +387,88 @@ def default_out(policy: str) -> Path:
     return run / "eval" if run is not None else Path("out/eval") / p.stem
 
 
+# ---------------------------------------------------------------------- held-out learning curve
+# ``marl-vaa evaluate RUN_DIR --checkpoints`` runs each ``RUN_DIR/checkpoints/step-<env steps>.pt`` (kept with
+# ``checkpoint_keep_every``) and the run's final ``policy.pt`` on one set of held-out episodes (one oracle reference
+# solved for all of them), writes each evaluation to ``OUT/<checkpoint>/`` as ``marl-vaa evaluate`` would, and the
+# curve (one row per checkpoint: env steps, D, M, reward, recovery, each with its 95% CI) to ``OUT/curve.csv`` and
+# ``OUT/curve.json``. An evaluation already in its folder with the same scenario, episodes and seed is read back, not
+# run again, so an interrupted curve resumes where it stopped. progress.csv holds the curve on the training wind,
+# sampled by the trainer; this one is on held-out episodes.
+CURVE_KEYS = ("D_dB", "M_dB", "reward", "recovery_fraction", "off_fraction")
+
+
+def curve_points(run_dir: str | Path) -> list[Path]:
+    """The files of a run's held-out curve, oldest first: its kept checkpoints, then its policy.pt when there is
+    one (skipped by :func:`evaluate_curve` when it is at the last kept checkpoint's env steps). ValueError (one line) for a folder that is not a run or a run that keeps no checkpoints."""
+    from .train import kept_checkpoints
+
+    run = Path(run_dir)
+    if not (run / "config.yaml").is_file():
+        raise ValueError(f"--checkpoints {run}: not a run directory (no config.yaml); allowed: the folder of a "
+                         "recurrent run trained with checkpoint_keep_every")
+    kept = kept_checkpoints(run)
+    if not kept:
+        raise ValueError(f"--checkpoints {run}: the run keeps no checkpoints (checkpoints/step-*.pt); train it with "
+                         "--set checkpoint_keep_every=ENV_STEPS, or evaluate its policy.pt without --checkpoints")
+    return kept + ([run / "policy.pt"] if (run / "policy.pt").is_file() else [])
+
+
+def point_name(path: Path) -> str:
+    """The folder of one point's evaluation: the checkpoint's stem (step-000200000), or ``final`` for policy.pt."""
+    return "final" if path.name == "policy.pt" else path.stem
+
+
+def evaluate_curve(run_dir: str | Path, env_config: EnvConfig, out: str | Path, episodes: int = 20,
+                   seed: int = EVAL_SEED, overwrite: bool = False, progress: bool = False,
+                   load: Optional[Callable] = None, log=print) -> list[dict]:
+    """Evaluate every point of :func:`curve_points` on ``env_config`` (``episodes`` held-out episodes from
+    ``seed``); returns the curve's rows (``env_steps``, ``point``, ``finished`` and :data:`CURVE_KEYS` with
+    ``_ci95``) and writes them to ``out``/curve.csv and curve.json. ``load``: path -> policy (default
+    :func:`marl_vaa.evaluate.resolve_policy`). A folder of ``out`` holding an evaluation of something else is refused
+    before anything runs, unless ``overwrite``."""
+    load = load or resolve_policy
+    out = Path(out)
+    points = curve_points(run_dir)
+    policies, todo = [], []
+    for path in points:
+        pol = load(str(path))
+        steps = (getattr(pol, "meta", {}) or {}).get("env_steps")
+        if policies and path.name == "policy.pt" and steps == (policies[-1][1].meta or {}).get("env_steps"):
+            break  # the final policy is the last kept checkpoint's
+        check_fits(pol, env_config)
+        name, source = getattr(pol, "name", str(pol)), str(path.resolve())
+        other = other_evaluation(out / point_name(path), name, env_config, episodes, seed, source)
+        if other and not overwrite:
+            raise ValueError(f"{out / point_name(path)} already holds an evaluation of {other}; write the curve "
+                             "elsewhere with --out DIR, or replace it with --overwrite")
+        done = not other and (out / point_name(path) / "summary.json").is_file()
+        policies.append((path, pol, source))
+        todo.append(not done)
+    reference = reference_trace(env_config, episodes=episodes, seed=seed, progress=progress) if any(todo) else None
+    rows = []
+    for (path, pol, source), run_it in zip(policies, todo):
+        folder = out / point_name(path)
+        if run_it:
+            res = evaluate_policy(pol, env_config, episodes=episodes, seed=seed, reference=reference, progress=progress)
+            res["summary"]["policy_source"] = source
+            write_results(res, folder)
+            summary = res["summary"]
+        else:
+            summary = json.loads((folder / "summary.json").read_text())["summary"]
+        meta = getattr(pol, "meta", {}) or {}
+        row = {"env_steps": meta.get("env_steps"), "point": point_name(path), "finished": bool(meta.get("finished"))}
+        for k in CURVE_KEYS:
+            row[k], row[f"{k}_ci95"] = summary.get(k), summary.get(f"{k}_ci95")
+        rows.append(row)
+        log(f"{row['point']} ({row['env_steps']:,} env steps){'' if run_it else ' (read back)'}: D {row['D_dB']:.2f} "
+            f"+- {row['D_dB_ci95']:.2f} dB, M {row['M_dB']:.2f} dB, reward {row['reward']:.3f}")
+    write_csv(out / "curve.csv", rows)
+    write_json(out / "curve.json", {"run": str(Path(run_dir).resolve()), "episodes": episodes, "seed": seed,
+                                    "scenario": env_config.to_dict(), "curve": rows})
+    return rows
+
+
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(prog="marl-vaa evaluate", formatter_class=argparse.RawDescriptionHelpFormatter,
                                 description="Run a policy on held-out episodes and write per-episode and "
@@ -408,6 +492,11 @@ def main(argv=None) -> None:
                    help="run a MAPPO policy (one shared per-UAV actor) on the scenario's swarm size, e.g. a paper-8 "
                         "run with --set n_uavs=16 (its training scenario at 16 UAVs; --scenario paper-16 is the bare "
                         "preset: constant wind, drift) (default: the policy's own size only)")
+    p.add_argument("--checkpoints", action="store_true",
+                   help="a held-out learning curve: evaluate every kept checkpoint of the run directory "
+                        "(checkpoints/step-*.pt, kept with checkpoint_keep_every) and its policy.pt on the same "
+                        "episodes; writes OUT/<checkpoint>/ and OUT/curve.csv (default OUT: RUN_DIR/eval-checkpoints; "
+                        "evaluations already there are read back) (default: the policy alone)")
     p.add_argument("--overwrite", action="store_true",
                    help="replace an evaluation in --out of another scenario, episode count or seed (default: refuse; "
                         "the same evaluation again is rewritten with the same numbers)")
@@ -427,10 +516,15 @@ def main(argv=None) -> None:
         check_seed(a.seed, "--seed", none_ok=False)
     except ValueError as e:
         raise SystemExit(f"marl-vaa evaluate: {e}") from None
-    out = a.out if a.out is not None else default_out(a.policy)
+    out = a.out if a.out is not None else (Path(a.policy) / "eval-checkpoints" if a.checkpoints else default_out(a.policy))
     try:
         out = check_folder(out, "--out")
-        policy = resolve_policy(a.policy)
+        if a.checkpoints:
+            if a.retarget:
+                raise ValueError("--checkpoints with --retarget: allowed: one of them")
+            policy = resolve_policy(str(curve_points(a.policy)[-1]))  # (for the scenario it was trained on)
+        else:
+            policy = resolve_policy(a.policy)
         overrides = scenario_sets(a.set)
         if a.scenario is None:
             meta_env = getattr(policy, "meta", {}).get("env") if hasattr(policy, "meta") else None
@@ -452,6 +546,11 @@ def main(argv=None) -> None:
             policy = retarget(policy, cfg.n_uavs)
         if policy_dims(policy) is not None:  # a policy that cannot act here is named before the output folder
             check_fits(policy, cfg)
+        if a.checkpoints:
+            evaluate_curve(a.policy, cfg, out, episodes=a.episodes, seed=a.seed, overwrite=a.overwrite,
+                           progress=not a.no_progress)
+            print(f"held-out curve of {a.policy} on {scenario_text(cfg)}: wrote {out / 'curve.csv'}")
+            return
         source = policy_source(a.policy)
         other = other_evaluation(out, getattr(policy, "name", str(policy)), cfg, a.episodes, a.seed, source)
         if other and not a.overwrite:
@@ -461,6 +560,9 @@ def main(argv=None) -> None:
     except (ValueError, FileNotFoundError) as e:
         raise SystemExit(f"marl-vaa evaluate: {e}")
     except KeyboardInterrupt:
+        if a.checkpoints:
+            raise SystemExit(f"marl-vaa evaluate: interrupted; the checkpoints evaluated so far are in {out} and are "
+                             "read back when the same command runs again") from None
         raise SystemExit("marl-vaa evaluate: interrupted; nothing was written") from None
     res["summary"]["policy_source"] = source
     write_results(res, out)

@@ -169,3 +169,38 @@ def test_marl_vaa_evaluate_takes_a_checkpoint(tmp_path, capsys, refuse):
     torch.save({"weights": torch.zeros(3)}, tmp_path / "other.pt")
     msg = refuse(evaluate, [str(tmp_path / "other.pt"), "--episodes", "2", "--no-progress"])
     assert "not a policy file" in msg
+
+
+def test_a_held_out_curve_over_the_kept_checkpoints(tmp_path, refuse, monkeypatch):
+    """``marl-vaa evaluate RUN --checkpoints``: each kept checkpoint on the same episodes, read back on a rerun."""
+    import json
+
+    import marl_vaa.evaluate as curve
+    from marl_vaa.evaluate import evaluate_policy, main as evaluate, resolve_policy
+
+    src = _run(tmp_path, "src")
+    evaluate([str(src), "--checkpoints", "--episodes", "2", "--no-progress"])
+    out = src / "eval-checkpoints"
+    rows = json.loads((out / "curve.json").read_text())["curve"]
+    # the final policy is the last kept checkpoint's (80 env steps), so it is not a point of its own
+    assert [(r["point"], r["env_steps"]) for r in rows] == [("step-000000040", 40), ("step-000000080", 80)]
+    assert (out / "curve.csv").read_text().splitlines()[0].startswith("env_steps,point,finished,D_dB,D_dB_ci95")
+    from marl_vaa.config import EnvConfig
+
+    cfg = EnvConfig.from_dict(resolve_policy(str(src)).meta["env"])
+    alone = evaluate_policy(resolve_policy(str(src / "checkpoints" / "step-000000040.pt")), cfg, episodes=2,
+                            keep_steps=False)["summary"]
+    assert rows[0]["D_dB"] == pytest.approx(alone["D_dB"], abs=1e-9) and rows[0]["M_dB"] == alone["M_dB"]
+    # a rerun reads every point back (nothing is evaluated again)
+    monkeypatch.setattr(curve, "evaluate_policy", lambda *a, **k: (_ for _ in ()).throw(AssertionError("ran")))
+    monkeypatch.setattr(curve, "reference_trace", lambda *a, **k: (_ for _ in ()).throw(AssertionError("ran")))
+    evaluate([str(src), "--checkpoints", "--episodes", "2", "--no-progress"])
+    assert json.loads((out / "curve.json").read_text())["curve"] == rows
+    # another episode count is refused where an evaluation already is, before anything runs
+    msg = refuse(evaluate, [str(src), "--checkpoints", "--episodes", "3", "--no-progress"])
+    assert "already holds an evaluation of" in msg and "--overwrite" in msg
+    plain = _run(tmp_path, "plain", checkpoint_keep_every=None)
+    msg = refuse(evaluate, [str(plain), "--checkpoints", "--no-progress"])
+    assert "the run keeps no checkpoints" in msg and "checkpoint_keep_every" in msg
+    msg = refuse(evaluate, [str(tmp_path), "--checkpoints", "--out", str(tmp_path / "o"), "--no-progress"])
+    assert "not a run directory (no config.yaml)" in msg
