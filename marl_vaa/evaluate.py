@@ -419,14 +419,23 @@ def point_name(path: Path) -> str:
     return "final" if path.name == "policy.pt" else path.stem
 
 
+def _refined_count(summary_path: Path) -> Optional[int]:
+    """The refined-M episode count of the evaluation in ``summary_path`` (None when there is none)."""
+    try:
+        return int(json.loads(summary_path.read_text())["summary"]["refined_episodes"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
 def evaluate_curve(run_dir: str | Path, env_config: EnvConfig, out: str | Path, episodes: int = 20,
                    seed: int = EVAL_SEED, overwrite: bool = False, progress: bool = False,
-                   load: Optional[Callable] = None, log=print) -> list[dict]:
+                   load: Optional[Callable] = None, log=print, refined_episodes: Optional[int] = None) -> list[dict]:
     """Evaluate every point of :func:`curve_points` on ``env_config`` (``episodes`` held-out episodes from
     ``seed``); returns the curve's rows (``env_steps``, ``point``, ``finished`` and :data:`CURVE_KEYS` with
     ``_ci95``) and writes them to ``out``/curve.csv and curve.json. ``load``: path -> policy (default
     :func:`marl_vaa.evaluate.resolve_policy`). A folder of ``out`` holding an evaluation of something else is refused
-    before anything runs, unless ``overwrite``."""
+    before anything runs, unless ``overwrite``. ``refined_episodes``: as in :func:`evaluate_policy` (0: no refined
+    or held-out M, the costly part of a point); a point evaluated with another count is evaluated again."""
     load = load or resolve_policy
     out = Path(out)
     points = curve_points(run_dir)
@@ -442,7 +451,8 @@ def evaluate_curve(run_dir: str | Path, env_config: EnvConfig, out: str | Path, 
         if other and not overwrite:
             raise ValueError(f"{out / point_name(path)} already holds an evaluation of {other}; write the curve "
                              "elsewhere with --out DIR, or replace it with --overwrite")
-        done = not other and (out / point_name(path) / "summary.json").is_file()
+        done = not other and _refined_count(out / point_name(path) / "summary.json") == (
+            episodes if refined_episodes is None else min(int(refined_episodes), episodes))
         policies.append((path, pol, source))
         todo.append(not done)
     reference = reference_trace(env_config, episodes=episodes, seed=seed, progress=progress) if any(todo) else None
@@ -450,7 +460,8 @@ def evaluate_curve(run_dir: str | Path, env_config: EnvConfig, out: str | Path, 
     for (path, pol, source), run_it in zip(policies, todo):
         folder = out / point_name(path)
         if run_it:
-            res = evaluate_policy(pol, env_config, episodes=episodes, seed=seed, reference=reference, progress=progress)
+            res = evaluate_policy(pol, env_config, episodes=episodes, seed=seed, reference=reference, progress=progress,
+                                  refined_episodes=refined_episodes)
             res["summary"]["policy_source"] = source
             write_results(res, folder)
             summary = res["summary"]
@@ -492,6 +503,9 @@ def main(argv=None) -> None:
                    help="run a MAPPO policy (one shared per-UAV actor) on the scenario's swarm size, e.g. a paper-8 "
                         "run with --set n_uavs=16 (its training scenario at 16 UAVs; --scenario paper-16 is the bare "
                         "preset: constant wind, drift) (default: the policy's own size only)")
+    p.add_argument("--refined-episodes", type=int, default=None, metavar="K",
+                   help="measure M also with the refined and held-out searches on the first K episodes, at the last "
+                        "step (1-3 s per swarm; 0: none) (default: every episode)")
     p.add_argument("--checkpoints", action="store_true",
                    help="a held-out learning curve: evaluate every kept checkpoint of the run directory "
                         "(checkpoints/step-*.pt, kept with checkpoint_keep_every) and its policy.pt on the same "
@@ -511,6 +525,8 @@ def main(argv=None) -> None:
         raise SystemExit("marl-vaa evaluate: --episodes must be >= 1")
     if a.threads < 1:
         raise SystemExit(f"marl-vaa evaluate: --threads must be >= 1, got {a.threads}")
+    if a.refined_episodes is not None and a.refined_episodes < 0:
+        raise SystemExit(f"marl-vaa evaluate: --refined-episodes must be >= 0, got {a.refined_episodes}")
     torch.set_num_threads(a.threads)
     try:
         check_seed(a.seed, "--seed", none_ok=False)
@@ -548,7 +564,7 @@ def main(argv=None) -> None:
             check_fits(policy, cfg)
         if a.checkpoints:
             evaluate_curve(a.policy, cfg, out, episodes=a.episodes, seed=a.seed, overwrite=a.overwrite,
-                           progress=not a.no_progress)
+                           progress=not a.no_progress, refined_episodes=a.refined_episodes)
             print(f"held-out curve of {a.policy} on {scenario_text(cfg)}: wrote {out / 'curve.csv'}")
             return
         source = policy_source(a.policy)
@@ -556,7 +572,8 @@ def main(argv=None) -> None:
         if other and not a.overwrite:
             raise ValueError(f"--out {out} already holds an evaluation of {other}; write this one elsewhere with "
                              "--out DIR, or replace it with --overwrite")
-        res = evaluate_policy(policy, cfg, episodes=a.episodes, seed=a.seed, progress=not a.no_progress)
+        res = evaluate_policy(policy, cfg, episodes=a.episodes, seed=a.seed, progress=not a.no_progress,
+                              refined_episodes=a.refined_episodes)
     except (ValueError, FileNotFoundError) as e:
         raise SystemExit(f"marl-vaa evaluate: {e}")
     except KeyboardInterrupt:
@@ -568,9 +585,9 @@ def main(argv=None) -> None:
     write_results(res, out)
     s = res["summary"]
     ci = f" +- {s['D_dB_ci95']:.2f}" if s["episodes"] > 1 else ""  # (no interval from one episode)
+    refined = f" (refined {s['M_refined_dB']:.2f})" if s.get("refined_episodes") else ""
     print(f"{s['policy']} on {scenario_text(cfg)}, {s['episodes']} episode{'s' if s['episodes'] > 1 else ''} "
-          f"(seed {s['seed']}): D {s['D_dB']:.2f}{ci} dB, M {s['M_dB']:.2f} dB "
-          f"(refined {s.get('M_refined_dB', float('nan')):.2f}), reward {s['reward']:.3f}, "
+          f"(seed {s['seed']}): D {s['D_dB']:.2f}{ci} dB, M {s['M_dB']:.2f} dB{refined}, reward {s['reward']:.3f}, "
           f"recovery {s['recovery_fraction']:.2f}; wrote {out}")
     if s["off_fraction"] >= SILENT_FRACTION:
         print(f"warning: {s['policy']} switches off {s['off_fraction']:.0%} of the UAVs on average (weight < 0.01): "

@@ -204,3 +204,9 @@ def test_a_held_out_curve_over_the_kept_checkpoints(tmp_path, refuse, monkeypatc
     assert "the run keeps no checkpoints" in msg and "checkpoint_keep_every" in msg
     msg = refuse(evaluate, [str(tmp_path), "--checkpoints", "--out", str(tmp_path / "o"), "--no-progress"])
     assert "not a run directory (no config.yaml)" in msg
+    # without the refined M search the points are evaluated again, with the same D, M and reward
+    monkeypatch.undo()
+    evaluate([str(src), "--checkpoints", "--episodes", "2", "--refined-episodes", "0", "--no-progress"])
+    again = json.loads((out / "curve.json").read_text())["curve"]
+    assert [(r["D_dB"], r["M_dB"], r["reward"]) for r in again] == [(r["D_dB"], r["M_dB"], r["reward"]) for r in rows]
+    assert json.loads((out / "step-000000040" / "summary.json").read_text())["summary"]["refined_episodes"] == 0
