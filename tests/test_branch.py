@@ -210,3 +210,20 @@ def test_a_held_out_curve_over_the_kept_checkpoints(tmp_path, refuse, monkeypatc
     again = json.loads((out / "curve.json").read_text())["curve"]
     assert [(r["D_dB"], r["M_dB"], r["reward"]) for r in again] == [(r["D_dB"], r["M_dB"], r["reward"]) for r in rows]
     assert json.loads((out / "step-000000040" / "summary.json").read_text())["summary"]["refined_episodes"] == 0
+
+
+def test_heldout_curves_script_tables_the_seeds_of_one_recipe(tmp_path, capsys):
+    from train import heldout_curves
+
+    runs = [_run(tmp_path, f"s{s}", seed=s) for s in (0, 1)]
+    md = tmp_path / "curve.md"
+    heldout_curves.main([str(r) for r in runs] + ["--episodes", "2", "--refined-episodes", "0", "--no-progress",
+                                                  "--markdown", str(md)])
+    lines = md.read_text().splitlines()
+    rows = [ln for ln in lines if ln.startswith("| 40 ") or ln.startswith("| 80 ")]
+    assert len(rows) == 2 and all(" ± " in r for r in rows)  # two seeds: a mean and an interval per point
+    import json
+
+    d0 = json.loads((runs[0] / "eval-checkpoints" / "curve.json").read_text())["curve"][0]["D_dB"]
+    assert f"{d0:.2f} / " in rows[0]  # each run's D, in the order given
+    assert "python train/heldout_curves.py" in md.read_text()
