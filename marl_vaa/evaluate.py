@@ -400,7 +400,8 @@ CURVE_KEYS = ("D_dB", "M_dB", "reward", "recovery_fraction", "off_fraction")
 
 def curve_points(run_dir: str | Path) -> list[Path]:
     """The files of a run's held-out curve, oldest first: its kept checkpoints, then its policy.pt when there is
-    one (skipped by :func:`evaluate_curve` when it is at the last kept checkpoint's env steps). ValueError (one line) for a folder that is not a run or a run that keeps no checkpoints."""
+    one (skipped by :func:`evaluate_curve` when it is at the last kept checkpoint's env steps). ValueError (one
+    line) for a folder that is not a run or a run that keeps no checkpoints."""
     from .train import kept_checkpoints
 
     run = Path(run_dir)
@@ -435,7 +436,8 @@ def evaluate_curve(run_dir: str | Path, env_config: EnvConfig, out: str | Path, 
     ``_ci95``) and writes them to ``out``/curve.csv and curve.json. ``load``: path -> policy (default
     :func:`marl_vaa.evaluate.resolve_policy`). A folder of ``out`` holding an evaluation of something else is refused
     before anything runs, unless ``overwrite``. ``refined_episodes``: as in :func:`evaluate_policy` (0: no refined
-    or held-out M, the costly part of a point); a point evaluated with another count is evaluated again."""
+    or held-out M, the costly part of a point); a point evaluated with another count, or before its checkpoint
+    file was written (a run trained again in its folder), is evaluated again."""
     load = load or resolve_policy
     out = Path(out)
     points = curve_points(run_dir)
@@ -451,8 +453,10 @@ def evaluate_curve(run_dir: str | Path, env_config: EnvConfig, out: str | Path, 
         if other and not overwrite:
             raise ValueError(f"{out / point_name(path)} already holds an evaluation of {other}; write the curve "
                              "elsewhere with --out DIR, or replace it with --overwrite")
-        done = not other and _refined_count(out / point_name(path) / "summary.json") == (
-            episodes if refined_episodes is None else min(int(refined_episodes), episodes))
+        summary = out / point_name(path) / "summary.json"
+        done = (not other and _refined_count(summary) == (episodes if refined_episodes is None else
+                                                          min(int(refined_episodes), episodes))
+                and summary.stat().st_mtime >= path.stat().st_mtime)  # (not of an earlier run in this folder)
         policies.append((path, pol, source))
         todo.append(not done)
     reference = reference_trace(env_config, episodes=episodes, seed=seed, progress=progress) if any(todo) else None

@@ -227,3 +227,23 @@ def test_heldout_curves_script_tables_the_seeds_of_one_recipe(tmp_path, capsys):
     d0 = json.loads((runs[0] / "eval-checkpoints" / "curve.json").read_text())["curve"][0]["D_dB"]
     assert f"{d0:.2f} / " in rows[0]  # each run's D, in the order given
     assert "python train/heldout_curves.py" in md.read_text()
+
+
+def test_a_curve_point_is_evaluated_again_when_its_checkpoint_is_newer(tmp_path):
+    import json
+    import os
+
+    from marl_vaa.config import EnvConfig
+    from marl_vaa.evaluate import evaluate_curve, resolve_policy
+
+    src = _run(tmp_path, "src")
+    cfg = EnvConfig.from_dict(resolve_policy(str(src)).meta["env"])
+    logs = []
+    evaluate_curve(src, cfg, tmp_path / "c", episodes=2, refined_episodes=0, log=logs.append)
+    ck = src / "checkpoints" / "step-000000040.pt"
+    later = (tmp_path / "c" / "step-000000040" / "summary.json").stat().st_mtime + 10
+    os.utime(ck, (later, later))  # as if the run had been trained again after the curve
+    logs.clear()
+    evaluate_curve(src, cfg, tmp_path / "c", episodes=2, refined_episodes=0, log=logs.append)
+    assert "(read back)" not in logs[0] and "(read back)" in logs[1]
+    assert json.loads((tmp_path / "c" / "curve.json").read_text())["curve"][0]["env_steps"] == 40
