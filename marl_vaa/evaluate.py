@@ -73,7 +73,7 @@ def _t975(dof: int) -> float:
 def resolve_policy(spec: str | object, **kw):
     """A Policy from a run directory, a policy file, a recurrent run's training checkpoint (its policy at that
     point: :func:`marl_vaa.train.checkpoint_policy`), a non-learning name, or a Policy object."""
-    from .algos.policies import load_policy, make_policy
+    from .algos.policies import UnknownPolicyError, load_policy, make_policy
 
     if not isinstance(spec, (str, Path)):
         return spec
@@ -94,9 +94,7 @@ def resolve_policy(spec: str | object, **kw):
                 raise not_policy from None
     try:
         return make_policy(str(spec), **kw)
-    except ValueError as e:
-        if not str(e).startswith("unknown policy"):
-            raise
+    except UnknownPolicyError as e:
         raise ValueError(f"{e}, or a recurrent run's training checkpoint (RUN_DIR/checkpoints/*.pt)") from None
 
 

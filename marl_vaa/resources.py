@@ -51,8 +51,8 @@ def find_config(path: str | Path, kind: str | None = None) -> Path:
         cand = Path(str(resources.files("marl_vaa").joinpath(CONFIGS, *rel)))
         if cand.is_file():
             return cand
-        names = [cand] + ([cand.parent / "experiments" / cand.name] if kind == "experiment" and len(rel) == 1 else [])
-        for c in names:  # a bundled file by its name alone: mappo-paper-8, or quick for an experiment
+        bare = [cand] + ([cand.parent / "experiments" / cand.name] if kind == "experiment" and len(rel) == 1 else [])
+        for c in bare:  # a bundled file by its name alone: mappo-paper-8, or quick for an experiment
             if not c.suffix and c.with_suffix(".yaml").is_file():
                 return c.with_suffix(".yaml")
     bundled = f" (nor bundled as {CONFIGS}/{'/'.join(rel)})" if not p.is_absolute() and rel else ""

@@ -204,6 +204,10 @@ POLICY_NAMES = {"static": StaticPolicy, "phase_rule": PhaseRulePolicy, "oracle":
 # are added to this registry by the package (algos/__init__.py), which every import of this module runs first
 
 
+class UnknownPolicyError(ValueError):
+    """A policy given by a name that is no policy's and a path where there is no file."""
+
+
 def make_policy(name_or_path, **kw) -> Policy:
     """A reference policy by name (``static``, ``phase_rule``, ``oracle``, ``gradient_oracle``; ``kw``
     go to its constructor) or a saved policy file (``kw`` go to :func:`load_policy`)."""
@@ -211,7 +215,7 @@ def make_policy(name_or_path, **kw) -> Policy:
         return POLICY_NAMES[name_or_path](**kw)
     if isinstance(name_or_path, (str, os.PathLike)) and Path(name_or_path).is_file():
         return load_policy(name_or_path, **kw)
-    raise ValueError(f"unknown policy {str(name_or_path)!r} (not a name and no such file); allowed: "
+    raise UnknownPolicyError(f"unknown policy {str(name_or_path)!r} (not a name and no such file); allowed: "
                      f"{', '.join(POLICY_NAMES)}, a run directory holding policy.pt, or the path of a saved policy file (policy.pt)")
 
 
