@@ -362,3 +362,54 @@ def test_aux_regression_stops_after_aux_phasor_until(aux_net):
 def test_aux_phasor_until_refused_where_it_cannot_apply(kw, msg):
     with pytest.raises(ValueError, match=msg):
         PPOConfig(**kw).validate()
+
+
+def test_aux_phasor_pretrain_fits_the_predictor_alone_then_the_policy_learns():
+    """``aux_phasor_pretrain``: learning phases whose rollout ends within it move the predictor only (the policy,
+    the critic and the value normaliser stay exactly as they were, the fit is logged, no policy statistics);
+    after it, PPO updates the policy as usual. The budget counts the pretraining's env steps."""
+    env, ppo = _ppo(aux_phasor_net="predictor", actor_prior="prediction", aux_phasor_pretrain=64,
+                    aux_phasor_until=64)
+    net = ppo.net
+    snap = lambda m: [p.detach().clone() for p in m.parameters()]  # noqa: E731
+    moved = lambda a, b: any(not torch.equal(x, y) for x, y in zip(a, b))  # noqa: E731
+    pred0, pol0, crit0 = snap(net.actor.predictor), snap(net.actor.policy), snap(net.critic)
+    stats = [ppo.update() for _ in range(2)]  # 4 envs x 8 steps: 64 env steps, both within the pretraining
+    assert ppo.global_step == 64
+    assert moved(pred0, snap(net.actor.predictor))
+    assert not moved(pol0, snap(net.actor.policy)) and not moved(crit0, snap(net.critic))
+    assert float(ppo.value_norm.count) == 0.0  # no value target seen yet
+    assert all(math.isfinite(s["loss/aux_r2"]) and "loss/approx_kl" not in s for s in stats)
+    pred1, pol1 = snap(net.actor.predictor), snap(net.actor.policy)
+    after = ppo.update()  # past it: the policy learns against the (now frozen) predictor
+    assert "loss/approx_kl" in after and moved(pol1, snap(net.actor.policy))
+    assert not moved(pred1, snap(net.actor.predictor))
+
+
+def test_aux_phasor_pretrain_gives_many_small_steps_per_rollout():
+    """More pretraining minibatches: as many gradient steps per epoch, each on a share of the UAV rows."""
+    fits = {}
+    for mb in (1, 8):
+        _, ppo = _ppo(aux_phasor_net="predictor", aux_phasor_pretrain=320, aux_pretrain_minibatches=mb)
+        steps = []
+        orig = ppo.opt.step
+        ppo.opt.step = lambda *a, **k: (steps.append(1), orig(*a, **k))[1]
+        ppo.update()
+        fits[mb] = len(steps)
+    assert fits == {1: 4, 8: 32}  # epochs 4
+
+
+@pytest.mark.parametrize("kw, msg", [
+    (dict(aux_phasor_pretrain=100), "aux_phasor_pretrain fits a separate predictor before the policy learns: allowed "
+                                    "0, or an integer > 0 with aux_phasor_net: predictor, got 100 with aux_phasor_net head"),
+    (dict(aux_phasor_pretrain=-1), "aux_phasor_pretrain must be an integer >= 0, got -1"),
+    (dict(aux_phasor_net="predictor", aux_phasor_pretrain=400_000), r"aux_phasor_pretrain \(400000\) must be below "
+                                                                     r"total_env_steps \(400000\)"),
+    (dict(aux_phasor_net="predictor", aux_phasor_pretrain=1000, aux_phasor_until=500),
+     r"aux_phasor_until \(500\) stops the regression before aux_phasor_pretrain \(1000\) ends: allowed null or an "
+     r"integer >= 1000"),
+    (dict(aux_pretrain_minibatches=0), "aux_pretrain_minibatches must be an integer >= 1, got 0"),
+])
+def test_aux_phasor_pretrain_refused_where_it_cannot_apply(kw, msg):
+    with pytest.raises(ValueError, match=msg):
+        PPOConfig(aux_phasor=0.5, **kw).validate()

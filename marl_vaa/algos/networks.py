@@ -285,6 +285,13 @@ class PredictedActor(nn.Module):
         z, (ha, ca) = self.policy.trunk(torch.cat([x, pred.detach()], -1), (hc[0][..., k:], hc[1][..., k:]), starts)
         return z, (torch.cat([hp, ha], -1), torch.cat([cp, ca], -1)), pred
 
+    def predict(self, x: torch.Tensor, hc: tuple, starts: torch.Tensor) -> torch.Tensor:
+        """The predictor alone: x [T, M, in] with the (predictor | policy) state hc -> prediction [T, M, n_pred]."""
+        x = x if self.norm is None else self.norm(x)
+        k = self._split
+        pred, _ = self.predictor(x, (hc[0][..., :k], hc[1][..., :k]), starts)
+        return pred
+
     def prior_mean(self, pred: torch.Tensor) -> torch.Tensor:
         """[..., n_pred] prediction -> [..., 1] Beta mean m0 in (0, 1) whose weight (margin_weights) is
         min(1, max(0, Re)): m0 = (w + m) / (1 + 2 m) for the action margin m, kept 1e-3 inside (0, 1)."""

@@ -119,6 +119,13 @@ class PPOConfig:
     #: are frozen from then on (the actor, centred on it or reading it, then learns against a fixed filter) and a
     #: head's trunk is shaped by the policy and value losses alone; null: the regression runs throughout
     aux_phasor_until: Optional[int] = None
+    #: env steps at the start of training whose learning phases fit the predictor alone (aux_phasor_net:
+    #: predictor): ``epochs`` passes of its regression over each rollout in ``aux_pretrain_minibatches``
+    #: minibatches of UAV rows, no policy or value loss, so the policy starts learning against a filter already
+    #: fitted on that many env steps (counted in the budget); 0: the regression runs beside the policy from the start
+    aux_phasor_pretrain: int = 0
+    #: minibatches of UAV rows per pretraining epoch (more, smaller gradient steps on the same rollout)
+    aux_pretrain_minibatches: int = 8
     #: M's weight w in the training reward as [[env_steps, w], ...]: piecewise linear in env steps, constant before
     #: the first and after the last point (e.g. [[100000, 1.0], [200000, 0.0]]: shaped by M, then D alone);
     #: null: the env's ``sidelobe_weight`` throughout. Evaluation always scores w = 1.
@@ -183,6 +190,21 @@ class PPOConfig:
         if u is not None and (not isinstance(u, int) or isinstance(u, bool) or u < 0 or not self.aux_phasor):
             raise ValueError(f"aux_phasor_until stops the auxiliary regression after that many env steps: allowed "
                              f"null or an integer >= 0 with aux_phasor > 0, got {u!r} with aux_phasor {self.aux_phasor}")
+        for k in ("aux_phasor_pretrain", "aux_pretrain_minibatches"):
+            v = getattr(self, k)
+            if not isinstance(v, int) or isinstance(v, bool) or v < (k == "aux_pretrain_minibatches"):
+                raise ValueError(f"{k} must be an integer >= {int(k == 'aux_pretrain_minibatches')}, got {v!r}")
+        p = self.aux_phasor_pretrain
+        if p and self.aux_phasor_net != "predictor":
+            raise ValueError(f"aux_phasor_pretrain fits a separate predictor before the policy learns: allowed 0, or "
+                             f"an integer > 0 with aux_phasor_net: predictor, got {p} with aux_phasor_net "
+                             f"{self.aux_phasor_net}")
+        if p and p >= self.total_env_steps:
+            raise ValueError(f"aux_phasor_pretrain ({p}) must be below total_env_steps ({self.total_env_steps}): "
+                             f"the policy learns only after it")
+        if p and u is not None and u < p:
+            raise ValueError(f"aux_phasor_until ({u}) stops the regression before aux_phasor_pretrain ({p}) ends: "
+                             f"allowed null or an integer >= {p}")
         if self.sidelobe_weight_schedule is not None:
             check_schedule(self.sidelobe_weight_schedule, "sidelobe_weight_schedule")
         return self
@@ -271,6 +293,14 @@ def compute_gae(rewards, values, dones, next_value, gamma: float, lam: float):
         last = delta + gamma * lam * nonterminal * last
         adv[t] = last
     return adv, adv + values
+
+
+def bptt_chunks(x: torch.Tensor, chunk: int) -> torch.Tensor:
+    """Rollout storage [T, B, ...] -> [L, K*B, ...]: K = T / L chunks of L = ``chunk`` steps per env, chunk
+    (k, b) covering steps [k L, (k+1) L) of env b."""
+    T, B, L = x.shape[0], x.shape[1], chunk
+    K = T // L
+    return x.reshape(K, L, B, *x.shape[2:]).transpose(0, 1).reshape(L, K * B, *x.shape[2:])
 
 
 # ---------------------------------------------------------------------- the learner
@@ -391,8 +421,11 @@ class RecurrentPPO:
 
     # -------------------------------------------------------------- learning
     def learn(self, s: dict) -> dict:
-        """PPO epochs over BPTT chunks of the rollout. Returns loss statistics."""
+        """PPO epochs over BPTT chunks of the rollout (or, within ``aux_phasor_pretrain``, the predictor's
+        regression alone). Returns loss statistics."""
         cfg, net = self.cfg, self.net
+        if self.global_step <= cfg.aux_phasor_pretrain:
+            return self.fit_predictor(s)
         T, B, C = s["rewards"].shape
         R, A, L = net.rows, net.act_dim, cfg.bptt_chunk
         norm = self.value_norm
@@ -412,9 +445,7 @@ class RecurrentPPO:
 
         # chunk c covers steps [k L, (k+1) L) of env b; index chunks as (k, b)
         K = T // L
-
-        def chunks(x):  # [T, B, ...] -> [L, K*B, ...]
-            return x.reshape(K, L, B, *x.shape[2:]).transpose(0, 1).reshape(L, K * B, *x.shape[2:])
+        chunks = lambda x: bptt_chunks(x, L)  # noqa: E731  [T, B, ...] -> [L, K*B, ...]
 
         def rows_of(idx, n):  # chunk indices [mb] -> their n rows each in the flattened [K*B*n] order
             return (idx.unsqueeze(1) * n + torch.arange(n, device=self.device)).reshape(-1)
@@ -509,6 +540,34 @@ class RecurrentPPO:
         stats["approx_kl"] = final_kl if cfg.lr_schedule == "kl_adaptive" else float(
             torch.stack(log["approx_kl"][-cfg.minibatches:]).mean())
         return stats
+
+    def fit_predictor(self, s: dict) -> dict:
+        """``epochs`` passes of the predictor's regression alone over the rollout's BPTT chunks, split by UAV row
+        into ``aux_pretrain_minibatches`` (no policy or value loss: the pretraining phase of
+        ``aux_phasor_pretrain``). Returns the fit's statistics (``aux_loss``, ``aux_r2``)."""
+        cfg, net = self.cfg, self.net
+        L, R = cfg.bptt_chunk, net.rows
+        x = bptt_chunks(s["actor_in"], L)  # [L, K*B, R, in]
+        n = x.shape[1] * R
+        x = x.reshape(L, n, -1)
+        y = bptt_chunks(s["aux_target"], L).reshape(L, n, 2)
+        starts = bptt_chunks(s["starts"], L).repeat_interleave(R, dim=1)
+        h, c = (s[k].reshape(1, n, net.actor.state_size) for k in ("actor_h", "actor_c"))
+        aux_var = float(s["aux_target"].var(dim=(0, 1, 2)).sum().clamp_min(1e-12))
+        params = list(net.actor.predictor.parameters())
+        losses = []
+        for epoch in range(cfg.epochs):
+            for part in torch.randperm(n, device=self.device).chunk(cfg.aux_pretrain_minibatches):
+                pred = net.actor.predict(x[:, part], (h[:, part], c[:, part]), starts[:, part])
+                loss = (pred - y[:, part]).pow(2).sum(-1).mean()
+                self.opt.zero_grad(set_to_none=True)
+                loss.backward()  # only the predictor's parameters get a gradient: Adam steps no other
+                nn.utils.clip_grad_norm_(params, cfg.max_grad_norm, foreach=True)
+                self.opt.step()
+                losses.append(loss.detach())
+        net.update_input_norms(s["actor_in"], s["critic_in"])
+        last = torch.stack(losses[-cfg.aux_pretrain_minibatches:]).mean()  # the last epoch's fit
+        return {"aux_loss": float(last), "aux_r2": 1.0 - float(last) / aux_var}
 
     def _set_lr(self, lr: float) -> None:
         for g in self.opt.param_groups:
