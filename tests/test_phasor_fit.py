@@ -79,6 +79,21 @@ def test_window_and_steps_are_checked_before_any_rollout():
         phasor_fit.main(["--steps", "20"])
     with pytest.raises(SystemExit, match=r"phasor_fit.py: --chunk must be an integer >= 1, got 0"):
         phasor_fit.main(["--learn", "--chunk", "0"])
+    with pytest.raises(SystemExit, match=r"phasor_fit.py: --minibatches must be an integer >= 1, got 0"):
+        phasor_fit.main(["--learn", "--minibatches", "0"])
+
+
+def test_minibatches_reach_the_regression(capsys):
+    """--minibatches: the CLI's fit is learned_fit's with that many minibatches of UAV rows (another fit than
+    the default 4), and the printed line says so."""
+    args = ["--config", "configs/mappo-realistic-8.yaml", "--envs", "2", "--steps", str(phasor_fit.WARMUP + 10),
+            "--seed", "2", "--learn", "--hidden", "8", "--epochs", "2"]
+    kw = dict(envs=2, steps=phasor_fit.WARMUP + 10, seed=2, hidden=8, epochs=(2,))
+    r8 = phasor_fit.learned_fit("configs/mappo-realistic-8.yaml", minibatches=8, **kw)
+    assert r8 != phasor_fit.learned_fit("configs/mappo-realistic-8.yaml", **kw)
+    phasor_fit.main(args + ["--minibatches", "8"])
+    out = capsys.readouterr().out
+    assert "8 minibatches" in out and f"epoch 2: R^2 {r8[2]:.3f}" in out
 
 
 def test_the_windowed_network_learns_too():

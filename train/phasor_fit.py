@@ -3,6 +3,7 @@ the raw estimate and of the Kalman filter's expected phasor to the true one.
 
     python train/phasor_fit.py [--config configs/mappo-realistic-16.yaml] [--shared centroid|phasor]
                                [--frame swarm|estimate] [--envs 32] [--steps 400] [--seed 5] [--set KEY=VALUE]
+                               [--learn [--hidden 64] [--chunk 10] [--epochs 10,50,100] [--minibatches 4]]
 
 The target is what ``train.aux_phasor`` regresses: z_i = sum_k a_k exp(j delta_ik), UAV i's true phasor
 over the points where the step scores the beam (``SwarmCore.hold_phasor``; max(0, Re z_i) is
@@ -176,6 +177,8 @@ def main(argv=None) -> int:
     p.add_argument("--hidden", type=int, default=64, help="with --learn: the network's width")
     p.add_argument("--chunk", type=int, default=10, help="with --learn: BPTT steps per update")
     p.add_argument("--epochs", default="10,50,100", help="with --learn: the epochs after which the fit is reported")
+    p.add_argument("--minibatches", type=int, default=4,
+                   help="with --learn: minibatches of UAV rows per epoch (gradient steps per chunk and epoch)")
     p.add_argument("--window", type=int, default=0,
                    help="with --learn: K >= 2 reads the last K rows with an MLP in place of the LSTM (train.window)")
     a = p.parse_args(argv)
@@ -186,7 +189,7 @@ def main(argv=None) -> int:
             raise ValueError
     except ValueError:
         raise SystemExit(f"{p.prog}: --epochs must be comma-separated positive integers, got {a.epochs!r}") from None
-    for k in ("hidden", "chunk", "envs"):
+    for k in ("hidden", "chunk", "envs", "minibatches"):
         if getattr(a, k) < 1:
             raise SystemExit(f"{p.prog}: --{k} must be an integer >= 1, got {getattr(a, k)}")
     try:
@@ -194,7 +197,7 @@ def main(argv=None) -> int:
         d = rollout(a.config, a.envs, a.steps, a.seed, a.shared, a.frame, a.set)
         r = fits_of(d)
         learned = (learned_fit(a.config, a.envs, a.steps, a.seed, a.shared, a.frame, a.set, a.hidden, a.chunk, epochs,
-                               window=a.window, train=d)
+                               minibatches=a.minibatches, window=a.window, train=d)
                    if a.learn else None)
     except (ValueError, FileNotFoundError) as e:
         raise SystemExit(f"{p.prog}: {e}") from None
@@ -205,6 +208,7 @@ def main(argv=None) -> int:
                     for k in ("raw", "kalman")))
     if learned is not None:
         memory = f"window {a.window}" if a.window else f"LSTM, BPTT {a.chunk}"
+        memory += f", {a.minibatches} minibatches" if a.minibatches != 4 else ""
         print(f"learned (width {a.hidden}, {memory}, held-out swarms of seed {a.seed + 1}): "
               + "; ".join(f"epoch {e}: R^2 {learned[e]:.3f}" for e in epochs)
               + f"; the filter on the same swarms: R^2 {learned['kalman']:.3f}")
