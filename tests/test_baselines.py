@@ -15,6 +15,9 @@ pytestmark = pytest.mark.filterwarnings("ignore::UserWarning", "ignore::Deprecat
 FAST_GRAD = dict(iters=12)  # gradient_oracle kept short in tests
 
 
+#: a wall-time cap these smoke runs never reach, so each stops at its env-step budget on a busy machine too
+NO_CAP = 3600.0
+
 def _cfg(**kw):
     base = dict(motion="hold", wind="dryden", wind_params={"intensity": "moderate"}, max_cycles=20)
     base.update(kw)
@@ -230,7 +233,7 @@ def test_sb3_smoke_train_load_evaluate(tmp_path, algo):
     cfg = load_env_config("paper-8", motion="hold", wind="dryden", wind_params={"intensity": "moderate"},
                           max_cycles=16, info_oracle=False, reward="db")
     path = train_sb3(algo, cfg, num_envs=4, total_env_steps=256, seed=0, run_dir=tmp_path / algo,
-                     hyperparams=SMOKE_HP[algo], max_wall_time_s=60, tb_log=True)
+                     hyperparams=SMOKE_HP[algo], max_wall_time_s=NO_CAP, tb_log=True)
     assert path.name == "policy.pt" and (tmp_path / algo / f"sb3_{algo}.zip").is_file()
     assert any((tmp_path / algo / "tb").rglob("events.out.tfevents*"))
     assert not list((tmp_path / algo).glob("*.tmp"))
@@ -307,7 +310,7 @@ def test_sb3_training_without_tensorboard_leaves_nothing_in_the_temp_directory(t
     monkeypatch.delenv("SB3_LOGDIR", raising=False)
     cfg = load_env_config("paper-8", wind="dryden", max_cycles=16, info_oracle=False)
     train_sb3("sac", cfg, num_envs=2, total_env_steps=64, seed=0, run_dir=tmp_path / "run",
-              hyperparams=SMOKE_HP["sac"], max_wall_time_s=60, tb_log=False)
+              hyperparams=SMOKE_HP["sac"], max_wall_time_s=NO_CAP, tb_log=False)
     assert (tmp_path / "run" / "policy.pt").is_file()
     assert list(tmp.iterdir()) == []
 
@@ -317,7 +320,7 @@ def test_sb3_training_shows_a_progress_bar_over_its_env_step_budget(tmp_path, ca
 
     cfg = load_env_config("paper-8", wind="dryden", max_cycles=16, info_oracle=False)
     train_sb3("sac", cfg, num_envs=2, total_env_steps=64, seed=0, run_dir=tmp_path, hyperparams=SMOKE_HP["sac"],
-              max_wall_time_s=60, tb_log=False, progress=True)
+              max_wall_time_s=NO_CAP, tb_log=False, progress=True)
     err = capsys.readouterr().err
     assert "sac 8 UAVs" in err and "/64" in err and "env-step" in err
 
@@ -330,12 +333,12 @@ def test_sb3_ppo_progress_rows_carry_the_updates_entropy_and_kl(tmp_path):
     cfg = load_env_config("paper-8", motion="hold", wind="dryden", wind_params={"intensity": "moderate"},
                           max_cycles=16, info_oracle=False, reward="db")
     train_sb3("ppo", cfg, num_envs=4, total_env_steps=4096, seed=0, run_dir=tmp_path / "ppo",
-              hyperparams=SMOKE_HP["ppo"], max_wall_time_s=120, tb_log=False)
+              hyperparams=SMOKE_HP["ppo"], max_wall_time_s=NO_CAP, tb_log=False)
     rows = read_progress(tmp_path / "ppo")
     assert len(rows) == 2 and all(np.isfinite(r["entropy"]) and r["approx_kl"] >= 0 for r in rows)
     assert rows[0]["entropy"] != rows[1]["entropy"]  # each row reads the update before it, not a constant
     train_sb3("ddpg", cfg, num_envs=4, total_env_steps=2048, seed=0, run_dir=tmp_path / "ddpg",
-              hyperparams=SMOKE_HP["ddpg"], max_wall_time_s=120, tb_log=False)
+              hyperparams=SMOKE_HP["ddpg"], max_wall_time_s=NO_CAP, tb_log=False)
     assert not {"entropy", "approx_kl"} & set(read_progress(tmp_path / "ddpg")[0])
     # every row: the share of the UAVs its actions switched off in training
     assert all(0.0 <= r["off_fraction"] <= 1.0 for r in rows + read_progress(tmp_path / "ddpg"))
