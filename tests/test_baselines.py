@@ -13,10 +13,9 @@ torch.set_num_threads(1)  # tiny tensors: extra threads only fight over the shar
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning", "ignore::DeprecationWarning")
 
 FAST_GRAD = dict(iters=12)  # gradient_oracle kept short in tests
-
-
 #: a wall-time cap these smoke runs never reach, so each stops at its env-step budget on a busy machine too
 NO_CAP = 3600.0
+
 
 def _cfg(**kw):
     base = dict(motion="hold", wind="dryden", wind_params={"intensity": "moderate"}, max_cycles=20)
