@@ -413,3 +413,39 @@ def test_aux_phasor_pretrain_gives_many_small_steps_per_rollout():
 def test_aux_phasor_pretrain_refused_where_it_cannot_apply(kw, msg):
     with pytest.raises(ValueError, match=msg):
         PPOConfig(aux_phasor=0.5, **kw).validate()
+
+
+def test_a_predictor_without_the_weight_column_ignores_it_and_its_policy_file_keeps_that(tmp_path):
+    """``aux_predictor_input: no_weight``: the predictor reads the actor's row without the UAV's own weight (its
+    prediction does not change when only that column does, where the default predictor's does); the policy still
+    reads it, and a saved policy rebuilds the same predictor input."""
+    from marl_vaa.algos.ppo import predictor_drop
+
+    env, ppo = _ppo(aux_phasor_net="predictor", aux_predictor_input="no_weight")
+    names = env.core.feature_names()
+    w = names.index("weight")
+    assert predictor_drop(ppo.cfg, names) == (w,)
+    actor = ppo.net.actor
+    assert actor.predictor.in_dim == actor.in_dim - 1 and actor.policy.in_dim == actor.in_dim + 2
+    x = torch.randn(3, 5, actor.in_dim)
+    y = x.clone()
+    y[..., w] += 1.0
+    hc, st = actor.initial_state(5, "cpu"), torch.zeros(3, 5)
+    assert torch.equal(actor.predict(x, hc, st), actor.predict(y, hc, st))
+    _, plain = _ppo(aux_phasor_net="predictor")
+    assert not torch.equal(plain.net.actor.predict(x, hc, st), plain.net.actor.predict(y, hc, st))
+    ppo.update()
+    pol = load_policy(save_policy(ppo.net, tmp_path / "p.pt", meta={"obs_dim": env.obs_dim}))
+    assert pol.net.actor.predictor_drop == (w,) and "predictor_drop" not in plain.net.ctor_args()
+    assert torch.equal(pol.net.actor.predict(x, hc, st), actor.predict(x, hc, st))
+
+
+@pytest.mark.parametrize("kw, msg", [
+    (dict(aux_predictor_input="no_weight"), "aux_predictor_input 'no_weight' chooses a separate predictor's input: "
+                                            "allowed with aux_phasor_net: predictor, got aux_phasor_net head"),
+    (dict(aux_phasor_net="predictor", aux_predictor_input="weightless"), "unknown aux_predictor_input 'weightless'; "
+                                                                         "allowed: all, no_weight"),
+])
+def test_aux_predictor_input_refused_where_it_cannot_apply(kw, msg):
+    with pytest.raises(ValueError, match=msg):
+        PPOConfig(aux_phasor=0.5, **kw).validate()

@@ -256,15 +256,22 @@ class PredictedActor(nn.Module):
 
     def __init__(self, in_dim: int, out_dim: int, hidden: int, head_std: float, recurrent: bool = True,
                  input_norm: bool = False, window: int = 0, n_pred: int = 2, prior: bool = False,
-                 action_margin: float = 0.0):
+                 action_margin: float = 0.0, predictor_drop: tuple = ()):
         super().__init__()
+        if any(not 0 <= int(i) < in_dim for i in predictor_drop):
+            raise ValueError(f"predictor_drop names input columns: allowed indices 0..{in_dim - 1}, got "
+                             f"{list(predictor_drop)}")
+        #: the input columns the predictor reads (all but ``predictor_drop``); the policy reads every column
+        self.predictor_drop = tuple(sorted({int(i) for i in predictor_drop}))
+        keep = [i for i in range(in_dim) if i not in self.predictor_drop]
+        self.register_buffer("_keep", torch.tensor(keep, dtype=torch.long), persistent=False)
         if prior and out_dim != 2:
             raise ValueError(f"the prediction prior centres one weight per row: out_dim 2 (a Beta's two "
                              f"parameters), got {out_dim}")
         #: centre the Beta on the action whose weight (after ``action_margin``) is max(0, Re) of the prediction
         self.prior, self.action_margin = prior, float(action_margin)
         self.norm = InputNorm(in_dim) if input_norm else None  #: shared by predictor and policy
-        self.predictor = RecurrentNet(in_dim, n_pred, hidden, head_std=1.0, recurrent=recurrent, window=window)
+        self.predictor = RecurrentNet(len(keep), n_pred, hidden, head_std=1.0, recurrent=recurrent, window=window)
         self.policy = RecurrentNet(in_dim + n_pred, out_dim, hidden, head_std, recurrent=recurrent, window=window)
         self.in_dim, self.hidden, self.window = in_dim, hidden, window
         self.recurrent = self.policy.recurrent
@@ -281,7 +288,7 @@ class PredictedActor(nn.Module):
         """x [T, M, in] -> (policy features [T, M, hidden], new hc, prediction [T, M, n_pred])."""
         x = x if self.norm is None else self.norm(x)
         k = self._split
-        pred, (hp, cp) = self.predictor(x, (hc[0][..., :k], hc[1][..., :k]), starts)
+        pred, (hp, cp) = self.predictor(self._predictor_input(x), (hc[0][..., :k], hc[1][..., :k]), starts)
         z, (ha, ca) = self.policy.trunk(torch.cat([x, pred.detach()], -1), (hc[0][..., k:], hc[1][..., k:]), starts)
         return z, (torch.cat([hp, ha], -1), torch.cat([cp, ca], -1)), pred
 
@@ -289,8 +296,12 @@ class PredictedActor(nn.Module):
         """The predictor alone: x [T, M, in] with the (predictor | policy) state hc -> prediction [T, M, n_pred]."""
         x = x if self.norm is None else self.norm(x)
         k = self._split
-        pred, _ = self.predictor(x, (hc[0][..., :k], hc[1][..., :k]), starts)
+        pred, _ = self.predictor(self._predictor_input(x), (hc[0][..., :k], hc[1][..., :k]), starts)
         return pred
+
+    def _predictor_input(self, x: torch.Tensor) -> torch.Tensor:
+        """The (standardised) rows without the ``predictor_drop`` columns."""
+        return x.index_select(-1, self._keep) if self.predictor_drop else x
 
     def prior_mean(self, pred: torch.Tensor) -> torch.Tensor:
         """[..., n_pred] prediction -> [..., 1] Beta mean m0 in (0, 1) whose weight (margin_weights) is
@@ -393,7 +404,7 @@ class ActorCritic(nn.Module):
                  actor: str = "flat", critic: str = "centralised", recurrent: bool = True, pool: str = "mean",
                  wind_input: str = "observed", per_uav_dim: Optional[int] = None, obs_norm: bool = False,
                  window: int = 0, action_margin: float = 0.0, aux_phasor: bool = False, aux_net: str = "head",
-                 actor_prior: str = "none"):
+                 actor_prior: str = "none", predictor_drop: tuple = ()):
         super().__init__()
         if actor_prior not in ACTOR_PRIORS:
             raise ValueError(f"unknown actor_prior {actor_prior!r}; allowed: {', '.join(ACTOR_PRIORS)}")
@@ -428,7 +439,10 @@ class ActorCritic(nn.Module):
                 raise ValueError(f"{PREDICTOR_MESSAGE}, got ppo_la with actor: shared (use aux_phasor_net: head)")
             self.actor = PredictedActor(actor_in, 2 * self.act_dim, hidden, head_std=0.01, recurrent=recurrent,
                                         input_norm=obs_norm, window=window, prior=actor_prior == "prediction",
-                                        action_margin=action_margin)
+                                        action_margin=action_margin, predictor_drop=predictor_drop)
+        elif predictor_drop:
+            raise ValueError(f"predictor_drop leaves columns out of a separate predictor's input: allowed only with "
+                             f"aux_net: predictor, got aux_net {aux_net}")
         else:
             self.actor = RecurrentNet(actor_in, 2 * self.act_dim, hidden, head_std=0.01, recurrent=recurrent,
                                       encoder_factory=enc, input_norm=obs_norm, window=window)
@@ -453,7 +467,9 @@ class ActorCritic(nn.Module):
                 "recurrent": self.actor.recurrent, "pool": self.pool, "wind_input": self.wind_input,
                 "per_uav_dim": self.per_uav_dim, "obs_norm": self.obs_norm, "window": self.actor.window,
                 "action_margin": self.action_margin, "aux_phasor": self.has_aux, "aux_net": self.aux_net,
-                "actor_prior": self.actor_prior}
+                "actor_prior": self.actor_prior,
+                **({"predictor_drop": list(self.actor.predictor_drop)}
+                   if self.aux_net == "predictor" and self.actor.predictor_drop else {})}
 
     def actor_forward(self, x: torch.Tensor, hc: tuple, starts: torch.Tensor):
         """The actor over rows x [T, M, in]: (head output [T, M, 2A], new hc, the phasor prediction [T, M, 2]

@@ -57,11 +57,12 @@ from .networks import (ACTOR_PRIORS, ACTORS, AUX_NETS, AUX_ROWS_MESSAGE, CRITICS
                        PRIOR_MESSAGE, WIND_INPUTS, ActorCritic, RecurrentNet, beta_dist, beta_log_prob,
                        beta_log_prob_entropy, beta_params, beta_std, check_action_margin, check_window, per_uav_dim)
 
-__all__ = ["WIRINGS", "LR_SCHEDULES", "PPOConfig", "check_aux_frame", "check_schedule", "schedule_value", "RunningNorm",
+__all__ = ["WIRINGS", "LR_SCHEDULES", "PREDICTOR_INPUTS", "PPOConfig", "predictor_drop", "check_aux_frame", "check_schedule", "schedule_value", "RunningNorm",
            "compute_gae", "RecurrentPPO", "RecurrentPolicy", "ActorCritic", "RecurrentNet", "beta_dist"]  # the networks live in .networks, re-exported here
 
 WIRINGS = ("mappo", "ppo_la")  #: the recurrent algorithms (``train.RECURRENT_ALGOS`` reads this registry)
 LR_SCHEDULES = ("constant", "linear", "kl_adaptive")
+PREDICTOR_INPUTS = ("all", "no_weight")  #: what a separate predictor reads (``aux_predictor_input``)
 
 
 @dataclass
@@ -126,6 +127,10 @@ class PPOConfig:
     aux_phasor_pretrain: int = 0
     #: minibatches of UAV rows per pretraining epoch (more, smaller gradient steps on the same rollout)
     aux_pretrain_minibatches: int = 8
+    #: the predictor's input (aux_phasor_net: predictor): "all" (the actor's whole row) or "no_weight" (without the
+    #: UAV's own weight, the one column the policy sets: the target does not depend on it, and a frozen predictor
+    #: that reads it sees its input move whenever the policy does); the policy always reads every column
+    aux_predictor_input: str = "all"
     #: M's weight w in the training reward as [[env_steps, w], ...]: piecewise linear in env steps, constant before
     #: the first and after the last point (e.g. [[100000, 1.0], [200000, 0.0]]: shaped by M, then D alone);
     #: null: the env's ``sidelobe_weight`` throughout. Evaluation always scores w = 1.
@@ -205,9 +210,26 @@ class PPOConfig:
         if p and u is not None and u < p:
             raise ValueError(f"aux_phasor_until ({u}) stops the regression before aux_phasor_pretrain ({p}) ends: "
                              f"allowed null or an integer >= {p}")
+        if self.aux_predictor_input not in PREDICTOR_INPUTS:
+            raise ValueError(f"unknown aux_predictor_input {self.aux_predictor_input!r}; allowed: "
+                             f"{', '.join(PREDICTOR_INPUTS)}")
+        if self.aux_predictor_input != "all" and self.aux_phasor_net != "predictor":
+            raise ValueError(f"aux_predictor_input {self.aux_predictor_input!r} chooses a separate predictor's input: "
+                             f"allowed with aux_phasor_net: predictor, got aux_phasor_net {self.aux_phasor_net}")
         if self.sidelobe_weight_schedule is not None:
             check_schedule(self.sidelobe_weight_schedule, "sidelobe_weight_schedule")
         return self
+
+
+def predictor_drop(cfg: PPOConfig, feature_names: tuple) -> tuple:
+    """The actor-input columns a separate predictor leaves out under ``aux_predictor_input``: () or the index of
+    the UAV's own ``weight`` column among ``feature_names`` (the local observation's)."""
+    if cfg.aux_predictor_input == "all":
+        return ()
+    if "weight" not in feature_names:
+        raise ValueError(f"aux_predictor_input 'no_weight' leaves out the UAV's own weight, which this observation "
+                         f"lacks (columns: {', '.join(feature_names)}); allowed: all")
+    return (feature_names.index("weight"),)
 
 
 def check_aux_frame(cfg: PPOConfig, env_config) -> None:
@@ -316,7 +338,8 @@ class RecurrentPPO:
                                per_uav_dim=per_uav_dim(env.core.feature_names()),
                                obs_norm=cfg.obs_norm, window=cfg.window,
                                action_margin=cfg.action_margin, aux_phasor=cfg.aux_phasor > 0,
-                               aux_net=cfg.aux_phasor_net, actor_prior=cfg.actor_prior).to(self.device)
+                               aux_net=cfg.aux_phasor_net, actor_prior=cfg.actor_prior,
+                               predictor_drop=predictor_drop(cfg, env.core.feature_names())).to(self.device)
         check_aux_frame(cfg, env.core.config)
         self._record_target(env.core)
         self.per_uav_reward = env.core.config.agent_reward == "difference"  # learn each UAV's own reward
