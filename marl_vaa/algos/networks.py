@@ -288,20 +288,20 @@ class PredictedActor(nn.Module):
         """x [T, M, in] -> (policy features [T, M, hidden], new hc, prediction [T, M, n_pred])."""
         x = x if self.norm is None else self.norm(x)
         k = self._split
-        pred, (hp, cp) = self.predictor(self._predictor_input(x), (hc[0][..., :k], hc[1][..., :k]), starts)
+        pred, (hp, cp) = self._predict(x, hc, starts)
         z, (ha, ca) = self.policy.trunk(torch.cat([x, pred.detach()], -1), (hc[0][..., k:], hc[1][..., k:]), starts)
         return z, (torch.cat([hp, ha], -1), torch.cat([cp, ca], -1)), pred
 
     def predict(self, x: torch.Tensor, hc: tuple, starts: torch.Tensor) -> torch.Tensor:
         """The predictor alone: x [T, M, in] with the (predictor | policy) state hc -> prediction [T, M, n_pred]."""
-        x = x if self.norm is None else self.norm(x)
-        k = self._split
-        pred, _ = self.predictor(self._predictor_input(x), (hc[0][..., :k], hc[1][..., :k]), starts)
-        return pred
+        return self._predict(x if self.norm is None else self.norm(x), hc, starts)[0]
 
-    def _predictor_input(self, x: torch.Tensor) -> torch.Tensor:
-        """The (standardised) rows without the ``predictor_drop`` columns."""
-        return x.index_select(-1, self._keep) if self.predictor_drop else x
+    def _predict(self, x: torch.Tensor, hc: tuple, starts: torch.Tensor):
+        """The predictor over standardised rows x (without the ``predictor_drop`` columns) from its part of hc:
+        (prediction, its new (h, c))."""
+        x = x.index_select(-1, self._keep) if self.predictor_drop else x
+        k = self._split
+        return self.predictor(x, (hc[0][..., :k], hc[1][..., :k]), starts)
 
     def prior_mean(self, pred: torch.Tensor) -> torch.Tensor:
         """[..., n_pred] prediction -> [..., 1] Beta mean m0 in (0, 1) whose weight (margin_weights) is
