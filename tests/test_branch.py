@@ -74,6 +74,22 @@ def test_a_branch_changes_what_the_trainer_reads_each_update(tmp_path):
     assert len(_rows(new)) == 6 and saved["branched_from"]["update"] == 2
 
 
+def test_a_branch_ends_the_predictors_pretraining_early(tmp_path):
+    """``aux_phasor_pretrain`` is read at every update: a branch from a checkpoint inside the pretraining may end it
+    there, and the policy learns from the next update on (in its source run the predictor is still fitted alone)."""
+    pred = {**TINY_TRAIN["train"], "aux_phasor": 0.5, "aux_phasor_net": "predictor", "actor_prior": "prediction",
+            "aux_phasor_pretrain": 3 * STEPS}
+    src = _run(tmp_path, "src", train=pred)
+    new = tmp_path / "branch"
+    main(["--branch", str(src / "checkpoints" / "step-000000040.pt"), "--set", f"run_dir={new}",
+          "--set", f"train.aux_phasor_pretrain={2 * STEPS}", "--no-progress"])
+    rows, before = _rows(new), _rows(src)
+    assert rows[:2] == before[:2]
+    assert before[2]["approx_kl"] == "" and rows[2]["approx_kl"] != ""  # fitted alone there; the policy learns here
+    assert rows[3]["approx_kl"] != "" and before[3]["approx_kl"] != ""
+    assert yaml.safe_load((new / "config.yaml").read_text())["train"]["aux_phasor_pretrain"] == 2 * STEPS
+
+
 def test_branch_refusals_are_one_line(tmp_path, refuse):
     src = _run(tmp_path, "src")
     ck = str(src / "checkpoints" / "step-000000040.pt")
