@@ -90,6 +90,24 @@ def test_a_branch_ends_the_predictors_pretraining_early(tmp_path):
     assert yaml.safe_load((new / "config.yaml").read_text())["train"]["aux_phasor_pretrain"] == 2 * STEPS
 
 
+def test_a_branch_may_set_a_new_sidelobe_schedule(tmp_path):
+    """M's weight in the reward is set from ``sidelobe_weight_schedule`` at every update: a branch may give another
+    schedule, or none (then the env's own ``sidelobe_weight``)."""
+    src = _run(tmp_path, "src", train={**TINY_TRAIN["train"], "sidelobe_weight_schedule": [[0, 1.0], [20, 0.0]]})
+    ck = str(src / "checkpoints" / "step-000000040.pt")
+    main(["--branch", ck, "--set", f"run_dir={tmp_path / 'b'}", "--set",
+          "train.sidelobe_weight_schedule=[[40, 1.0], [80, 0.0]]", "--no-progress"])
+    rows, before = _rows(tmp_path / "b"), _rows(src)
+    assert rows[:2] == before[:2] and [r["sidelobe_weight"] for r in before[2:]] == ["0.0", "0.0"]
+    assert [float(r["sidelobe_weight"]) for r in rows[2:]] == [1.0, 0.5]  # at 40 and 60 env steps of the new one
+    main(["--branch", ck, "--set", f"run_dir={tmp_path / 'c'}", "--set", "train.sidelobe_weight_schedule=null",
+          "--no-progress"])
+    dropped = _rows(tmp_path / "c")
+    assert dropped[2]["sidelobe_weight"] == ""
+    # the env's own weight, 1: the update after the branch is rewarded as the first branch's (weight 1 there too)
+    assert dropped[2]["reward_mean"] == rows[2]["reward_mean"] != before[2]["reward_mean"]
+
+
 def test_branch_refusals_are_one_line(tmp_path, refuse):
     src = _run(tmp_path, "src")
     ck = str(src / "checkpoints" / "step-000000040.pt")

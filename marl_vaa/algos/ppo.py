@@ -645,8 +645,11 @@ class RecurrentPPO:
         self.net.load_state_dict(d["net"])
         self.opt.load_state_dict(d["opt"])
         self.value_norm.load_state_dict(d["value_norm"])
+        own_weight = self.env.core.config.sidelobe_weight  # the env config's M weight (the env built for this run)
         self.env = d["env"]
         self._record_target(self.env.core)  # the checkpoint's core may predate these settings
+        if self.cfg.sidelobe_weight_schedule is None:  # a branch that drops a schedule: the env's own weight again
+            self.env.set_sidelobe_weight(own_weight)
         for k in ("obs", "state", "starts", "actor_hc", "critic_hc", "global_step", "updates", "lr", "episode_returns"):
             setattr(self, k, d[k])
         restore_rng_state(d)
