@@ -261,6 +261,8 @@ def test_heldout_curves_script_tables_the_seeds_of_one_recipe(tmp_path, capsys):
     d0 = json.loads((runs[0] / "eval-checkpoints" / "curve.json").read_text())["curve"][0]["D_dB"]
     assert f"{d0:.2f} / " in rows[0]  # each run's D, in the order given
     assert "python train/heldout_curves.py" in md.read_text()
+    points = json.loads(md.with_suffix(".json").read_text())["runs"]  # each run's points, for ablation_summary --pair
+    assert list(points) == ["s0", "s1"] and points["s0"][0]["D_dB"] == d0 and points["s0"][0]["env_steps"] == 40
 
 
 def test_a_curve_point_is_evaluated_again_when_its_checkpoint_is_newer(tmp_path):

@@ -165,6 +165,26 @@ def test_ablation_summary_pair_gives_b_minus_a_by_seed_and_names_a_bad_spec(tmp_
         assert why in capsys.readouterr().err
 
 
+def test_ablation_summary_pairs_a_held_out_curve_point_by_seed(tmp_path, capsys):
+    from train import ablation_summary
+
+    (tmp_path / "a").mkdir()
+    (tmp_path / "a" / "results.json").write_text(json.dumps({"variants": {"x": {"seeds": {
+        str(s): {k: 1.0 for k in ablation_summary.PAIR_KEYS} for s in (0, 1)}}}}))
+    (tmp_path / "c").mkdir()
+    point = lambda steps, v: {"env_steps": steps, **{k: v for k in ablation_summary.PAIR_KEYS}}  # noqa: E731
+    (tmp_path / "c" / "heldout_curve.json").write_text(json.dumps({"runs": {
+        "mappo-realistic-8-s0": [point(100, 0.0), point(200, 1.5)], "mappo-realistic-8-s1": [point(200, 3.0)]}}))
+    text = ablation_summary.paired(tmp_path, "a:x", "c/heldout_curve.json@200")
+    line = next(x for x in text.splitlines() if x.startswith("| D_dB |"))
+    assert "+0.500 / +2.000" in line and text.endswith("seeds: 0, 1")
+    for spec, why in (("c/heldout_curve.json@150", "'mappo-realistic-8-s0' has no point there (its points: 100, 200)"),
+                      ("c/heldout_curve.json@x", "with an integer"), ("d/heldout_curve.json@200", "no curve file")):
+        with pytest.raises(SystemExit):
+            ablation_summary.main(["--root", str(tmp_path), "--pair", "a:x", spec])
+        assert why in capsys.readouterr().err
+
+
 def test_compare_extend_continues_finished_runs_as_if_trained_with_the_larger_budget(tmp_path):
     from marl_vaa.experiments import load_experiment
     from marl_vaa.experiments.runner import Runner

@@ -9,15 +9,19 @@ recipe ablations of docs/training.md: 400k env steps, seeds 0-2, the same 16 hel
 A row's difference is paired by training seed against the reference row of the same preset (same seeds,
 same episodes): mean and 95% CI (Student t) of the per-seed differences in dB; "-" where a preset has no run.
 ``--pair A B`` compares any two finished ablations instead: B minus A, paired by seed, for D, M, reward and
-recovery (A and B as ``FOLDER[/FILE]:VARIANT`` under ``--root``, FILE results.json unless given).
+recovery (A and B as ``FOLDER[/FILE]:VARIANT`` under ``--root``, FILE results.json unless given; or as
+``FOLDER/heldout_curve.json@ENV_STEPS``, the held-out points at those env steps of a recipe's kept checkpoints,
+written by ``train/heldout_curves.py --markdown``, each run's seed read from its name's ``-s<seed>`` ending).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 from pathlib import Path
+from typing import Callable
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
@@ -99,7 +103,8 @@ def _pair_file(root: Path, spec: str) -> tuple[Path, str]:
     """``FOLDER[/FILE]:VARIANT`` -> (results file, variant); ValueError naming what is wrong."""
     where, sep, variant = spec.rpartition(":")
     if not sep or not where or not variant:
-        raise ValueError(f"--pair {spec!r}: expected FOLDER[/FILE]:VARIANT, e.g. paper-8-shared-480k:ppo_la-shared")
+        raise ValueError(f"--pair {spec!r}: expected FOLDER[/FILE]:VARIANT, e.g. paper-8-shared-480k:ppo_la-shared, "
+                         f"or FOLDER/heldout_curve.json@ENV_STEPS")
     path = root / where
     path = path if path.suffix == ".json" else path / "results.json"
     if not path.is_file():
@@ -110,13 +115,43 @@ def _pair_file(root: Path, spec: str) -> tuple[Path, str]:
     return path, variant
 
 
+def curve_values(path: Path, env_steps: int, key: str) -> dict[str, float]:
+    """{seed: ``key``} at ``env_steps`` of a held-out curve file (train/heldout_curves.py); ValueError where a run's
+    name has no ``-s<seed>`` ending or its curve has no point there."""
+    out = {}
+    for name, points in json.loads(path.read_text())["runs"].items():
+        m = re.search(r"-s(\d+)$", name)
+        at = [p for p in points if int(p["env_steps"]) == env_steps]
+        if m is None or not at:
+            steps = ", ".join(str(p["env_steps"]) for p in points)
+            raise ValueError(f"--pair {path}@{env_steps}: run {name!r} " + (
+                "has no -s<seed> ending in its name" if m is None else f"has no point there (its points: {steps})"))
+        out[m.group(1)] = float(at[0][key])
+    return out
+
+
+def pair_values(root: Path, spec: str) -> Callable[[str], dict[str, float]]:
+    """The per-seed values (a function of the metric) of one ``--pair`` side; ValueError naming what is wrong."""
+    where, at, steps = spec.rpartition("@")
+    if at and where.endswith(".json") and ":" not in steps:
+        if not steps.isdigit():
+            raise ValueError(f"--pair {spec!r}: expected FOLDER/heldout_curve.json@ENV_STEPS with an integer")
+        if not (root / where).is_file():
+            raise ValueError(f"--pair {spec!r}: no curve file {root / where}")
+        curve_values(root / where, int(steps), "D_dB")  # the runs and the point exist
+        return lambda key: curve_values(root / where, int(steps), key)
+    path, variant = _pair_file(root, spec)
+    return lambda key: seed_values(path, variant, key)
+
+
 def paired(root: Path, a: str, b: str, keys=PAIR_KEYS) -> str:
     """Markdown table of B minus A, paired by training seed, for each of ``keys``: per-seed differences and their
-    mean and 95% CI (Student t); A and B as ``FOLDER[/FILE]:VARIANT`` under ``root``. ValueError without a common seed."""
-    (pa, va), (pb, vb) = _pair_file(root, a), _pair_file(root, b)
+    mean and 95% CI (Student t); A and B as ``FOLDER[/FILE]:VARIANT`` or ``FOLDER/heldout_curve.json@ENV_STEPS``
+    under ``root``. ValueError without a common seed."""
+    va, vb = pair_values(root, a), pair_values(root, b)
     lines = [f"{b} minus {a}, paired by seed", "", "| metric | A | B | B - A per seed | B - A |", "|---|---|---|---|---|"]
     for key in keys:
-        x, y = seed_values(pa, va, key), seed_values(pb, vb, key)
+        x, y = va(key), vb(key)
         common = sorted(set(x) & set(y), key=int)
         if not common:
             raise ValueError(f"--pair: {a} and {b} share no training seed")
@@ -134,7 +169,8 @@ def main(argv=None) -> None:
     p.add_argument("--root", type=Path, default=Path("docs/ablation"),
                    help="the folder of the ablation results (default: docs/ablation)")
     p.add_argument("--pair", nargs=2, metavar=("A", "B"), default=None,
-                   help="compare two ablations instead, B minus A paired by seed (each FOLDER[/FILE]:VARIANT)")
+                   help="compare two ablations instead, B minus A paired by seed (each FOLDER[/FILE]:VARIANT, or "
+                        "FOLDER/heldout_curve.json@ENV_STEPS)")
     a = p.parse_args(argv)
     if not a.root.is_dir():
         p.error(f"--root {a.root}: no such folder")

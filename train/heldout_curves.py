@@ -8,12 +8,15 @@ For each run directory (trained with ``checkpoint_keep_every``) this runs ``marl
 run's own scenario, seed 1000003, written to ``RUN/eval-checkpoints``; points already there are read back), then
 writes one table: per env-step count, the mean ± 95% CI over the runs of the per-run held-out means of D (dB), M (dB),
 the reward and the recovery fraction, with each run's D. The runs should be seeds of one config: their checkpoints
-are matched by env steps.
+are matched by env steps. With ``--markdown FILE`` each run's points are also written to FILE with the suffix .json
+(``{"runs": {run name: [point, ...]}}``), which ``train/ablation_summary.py --pair FOLDER/FILE.json@ENV_STEPS`` pairs
+by seed with any other ablation.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from pathlib import Path
 
@@ -51,13 +54,24 @@ def curve_table(curves: dict[str, list[dict]]) -> str:
     return "\n".join(lines)
 
 
+#: what the curve's JSON keeps of each point
+POINT_KEYS = ("env_steps", "D_dB", "M_dB", "reward", "recovery_fraction")
+
+
+def curve_json(curves: dict[str, list[dict]]) -> str:
+    """``{"runs": {run name: [{env_steps, D_dB (dB), M_dB (dB), reward, recovery_fraction}, ...]}}`` as text."""
+    return json.dumps({"runs": {n: [{k: r[k] for k in POINT_KEYS} for r in c] for n, c in curves.items()}},
+                      indent=1) + "\n"
+
+
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("runs", nargs="+", type=Path, help="run directories trained with checkpoint_keep_every")
     p.add_argument("--episodes", type=int, default=16, help="held-out episodes per point (default: 16)")
     p.add_argument("--refined-episodes", type=int, default=None,
                    help="episodes of the refined M search per point (default: all; 0: none)")
-    p.add_argument("--markdown", type=Path, default=None, help="also write the table here (default: print only)")
+    p.add_argument("--markdown", type=Path, default=None,
+                   help="also write the table here, and each run's points beside it as .json (default: print only)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars (default: progress bars)")
     a = p.parse_args(argv)
     torch.set_num_threads(1)
@@ -74,7 +88,8 @@ def main(argv=None) -> None:
     if a.markdown is not None:
         a.markdown.parent.mkdir(parents=True, exist_ok=True)
         atomic_write_text(a.markdown, head + table + "\n")
-        print(f"wrote {a.markdown}")
+        atomic_write_text(a.markdown.with_suffix(".json"), curve_json(curves))
+        print(f"wrote {a.markdown} and {a.markdown.with_suffix('.json')}")
 
 
 if __name__ == "__main__":
