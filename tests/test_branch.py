@@ -88,6 +88,11 @@ def test_a_branch_ends_the_predictors_pretraining_early(tmp_path):
     assert before[2]["approx_kl"] == "" and rows[2]["approx_kl"] != ""  # fitted alone there; the policy learns here
     assert rows[3]["approx_kl"] != "" and before[3]["approx_kl"] != ""
     assert yaml.safe_load((new / "config.yaml").read_text())["train"]["aux_phasor_pretrain"] == 2 * STEPS
+    # up to the branch the two settings did the same, so the branch is the run trained with the new one throughout
+    fresh = _run(tmp_path, "fresh", train={**pred, "aux_phasor_pretrain": 2 * STEPS})
+    assert _rows(fresh) == rows
+    a, b = _net(fresh), _net(new)
+    assert all(torch.equal(a[k], b[k]) for k in a)
 
 
 def test_a_branch_may_set_a_new_sidelobe_schedule(tmp_path):
