@@ -115,8 +115,8 @@ def _pair_file(root: Path, spec: str) -> tuple[Path, str]:
     return path, variant
 
 
-def curve_values(path: Path, env_steps: int, key: str) -> dict[str, float]:
-    """{seed: ``key``} at ``env_steps`` of a held-out curve file (train/heldout_curves.py); ValueError where a run's
+def curve_points(path: Path, env_steps: int) -> dict[str, dict]:
+    """{seed: point} at ``env_steps`` of a held-out curve file (train/heldout_curves.py); ValueError where a run's
     name has no ``-s<seed>`` ending or its curve has no point there."""
     out = {}
     for name, points in json.loads(path.read_text())["runs"].items():
@@ -126,7 +126,7 @@ def curve_values(path: Path, env_steps: int, key: str) -> dict[str, float]:
             steps = ", ".join(str(p["env_steps"]) for p in points)
             raise ValueError(f"--pair {path}@{env_steps}: run {name!r} " + (
                 "has no -s<seed> ending in its name" if m is None else f"has no point there (its points: {steps})"))
-        out[m.group(1)] = float(at[0][key])
+        out[m.group(1)] = at[0]
     return out
 
 
@@ -138,8 +138,8 @@ def pair_values(root: Path, spec: str) -> Callable[[str], dict[str, float]]:
             raise ValueError(f"--pair {spec!r}: expected FOLDER/heldout_curve.json@ENV_STEPS with an integer")
         if not (root / where).is_file():
             raise ValueError(f"--pair {spec!r}: no curve file {root / where}")
-        curve_values(root / where, int(steps), "D_dB")  # the runs and the point exist
-        return lambda key: curve_values(root / where, int(steps), key)
+        points = curve_points(root / where, int(steps))
+        return lambda key: {s: float(p[key]) for s, p in points.items()}
     path, variant = _pair_file(root, spec)
     return lambda key: seed_values(path, variant, key)
 
