@@ -399,6 +399,28 @@ def test_aux_phasor_pretrain_gives_many_small_steps_per_rollout():
     assert fits == {1: 4, 8: 32}  # epochs 4
 
 
+def test_sidelobe_schedule_counted_from_the_policys_start():
+    """``sidelobe_schedule_from: policy``: the schedule's env steps count from the end of ``aux_phasor_pretrain``
+    (the weight holds its first value through the pretraining), so the recipe's schedule shifted by the pretraining
+    is the same run as the schedule given in env steps from the start."""
+    shifted = dict(aux_phasor_net="predictor", actor_prior="prediction", aux_phasor_pretrain=64, aux_phasor_until=64)
+    runs = dict(a=dict(sidelobe_weight_schedule=[[0, 1.0], [64, 0.0]], sidelobe_schedule_from="policy"),
+                b=dict(sidelobe_weight_schedule=[[64, 1.0], [128, 0.0]]),
+                c=dict(sidelobe_weight_schedule=[[0, 1.0], [64, 0.0]]))  # c: counted from the start
+    rows, cfgs = {}, {}
+    for k, kw in runs.items():  # one after the other: each trainer seeds torch's global generator
+        _, ppo = _ppo(**shifted, **kw)
+        rows[k] = [{m: v for m, v in ppo.update().items() if not math.isnan(v)} for _ in range(5)]
+        cfgs[k] = ppo.cfg
+    # set before each update's rollout, at 0, 32, ..., 128 env steps
+    assert [r["sidelobe_weight"] for r in rows["a"]] == [1.0, 1.0, 1.0, 0.5, 0.0]
+    assert rows["a"] == rows["b"]
+    assert [r["sidelobe_weight"] for r in rows["c"]] == [1.0, 0.5, 0.0, 0.0, 0.0]
+    assert cfgs["a"].sidelobe_weight_at(96) == 0.5 and PPOConfig().sidelobe_weight_at(10) is None
+    with pytest.raises(ValueError, match="unknown sidelobe_schedule_from 'pretrain'; allowed: start, policy"):
+        PPOConfig(sidelobe_schedule_from="pretrain").validate()
+
+
 @pytest.mark.parametrize("kw, msg", [
     (dict(aux_phasor_pretrain=100), "aux_phasor_pretrain fits a separate predictor before the policy learns: allowed "
                                     "0, or an integer > 0 with aux_phasor_net: predictor, got 100 with aux_phasor_net head"),

@@ -113,6 +113,21 @@ def test_a_branch_may_set_a_new_sidelobe_schedule(tmp_path):
     assert dropped[2]["reward_mean"] == rows[2]["reward_mean"] != before[2]["reward_mean"]
 
 
+def test_a_branch_may_count_the_schedule_from_the_policys_start(tmp_path):
+    """``sidelobe_schedule_from`` is read at every update: a run whose pretraining has passed its schedule may be
+    branched with the schedule counted from the end of the pretraining instead."""
+    pred = {**TINY_TRAIN["train"], "aux_phasor": 0.5, "aux_phasor_net": "predictor", "actor_prior": "prediction",
+            "aux_phasor_pretrain": 2 * STEPS, "sidelobe_weight_schedule": [[0, 1.0], [STEPS, 0.0]]}
+    src = _run(tmp_path, "src", train=pred)
+    new = tmp_path / "branch"
+    main(["--branch", str(src / "checkpoints" / "step-000000040.pt"), "--set", f"run_dir={new}",
+          "--set", "train.sidelobe_schedule_from=policy", "--no-progress"])
+    rows, before = _rows(new), _rows(src)
+    assert rows[:2] == before[:2]
+    assert [float(r["sidelobe_weight"]) for r in before] == [1.0, 0.0, 0.0, 0.0]
+    assert [float(r["sidelobe_weight"]) for r in rows[2:]] == [1.0, 0.0]  # 0 and 20 env steps into the policy's
+
+
 def test_branch_refusals_are_one_line(tmp_path, refuse):
     src = _run(tmp_path, "src")
     ck = str(src / "checkpoints" / "step-000000040.pt")

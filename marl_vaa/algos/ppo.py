@@ -57,7 +57,7 @@ from .networks import (ACTOR_PRIORS, ACTORS, AUX_NETS, AUX_ROWS_MESSAGE, CRITICS
                        PRIOR_MESSAGE, WIND_INPUTS, ActorCritic, RecurrentNet, beta_dist, beta_log_prob,
                        beta_log_prob_entropy, beta_params, beta_std, check_action_margin, check_window, per_uav_dim)
 
-__all__ = ["WIRINGS", "LR_SCHEDULES", "PREDICTOR_INPUTS", "PPOConfig", "predictor_drop", "check_aux_frame",
+__all__ = ["WIRINGS", "LR_SCHEDULES", "PREDICTOR_INPUTS", "SCHEDULE_ORIGINS", "PPOConfig", "predictor_drop", "check_aux_frame",
            "check_schedule", "schedule_value", "RunningNorm", "bptt_chunks", "compute_gae", "RecurrentPPO",
            "RecurrentPolicy",
            "ActorCritic", "RecurrentNet", "beta_dist"]  # the networks live in .networks, re-exported here
@@ -65,6 +65,7 @@ __all__ = ["WIRINGS", "LR_SCHEDULES", "PREDICTOR_INPUTS", "PPOConfig", "predicto
 WIRINGS = ("mappo", "ppo_la")  #: the recurrent algorithms (``train.RECURRENT_ALGOS`` reads this registry)
 LR_SCHEDULES = ("constant", "linear", "kl_adaptive")
 PREDICTOR_INPUTS = ("all", "no_weight")  #: what a separate predictor reads (``aux_predictor_input``)
+SCHEDULE_ORIGINS = ("start", "policy")  #: where ``sidelobe_weight_schedule`` counts env steps from
 
 
 @dataclass
@@ -137,6 +138,10 @@ class PPOConfig:
     #: the first and after the last point (e.g. [[100000, 1.0], [200000, 0.0]]: shaped by M, then D alone);
     #: null: the env's ``sidelobe_weight`` throughout. Evaluation always scores w = 1.
     sidelobe_weight_schedule: Optional[list] = None
+    #: where that schedule's env steps count from: "start" (of training) or "policy" (the end of
+    #: ``aux_phasor_pretrain``, where the policy starts learning; the weight holds its first value until then), so
+    #: one schedule shapes the policy alike with or without a pretraining phase
+    sidelobe_schedule_from: str = "start"
 
     def validate(self) -> "PPOConfig":
         """Raise ValueError naming the bad hyperparameter and its allowed range."""
@@ -220,7 +225,18 @@ class PPOConfig:
                              f"allowed with aux_phasor_net: predictor, got aux_phasor_net {self.aux_phasor_net}")
         if self.sidelobe_weight_schedule is not None:
             check_schedule(self.sidelobe_weight_schedule, "sidelobe_weight_schedule")
+        if self.sidelobe_schedule_from not in SCHEDULE_ORIGINS:
+            raise ValueError(f"unknown sidelobe_schedule_from {self.sidelobe_schedule_from!r}; allowed: "
+                             f"{', '.join(SCHEDULE_ORIGINS)}")
         return self
+
+    def sidelobe_weight_at(self, env_steps: int) -> Optional[float]:
+        """M's weight in the training reward (linear) after ``env_steps`` of training under
+        ``sidelobe_weight_schedule`` counted from ``sidelobe_schedule_from``; None without a schedule."""
+        if self.sidelobe_weight_schedule is None:
+            return None
+        origin = self.aux_phasor_pretrain if self.sidelobe_schedule_from == "policy" else 0
+        return schedule_value(self.sidelobe_weight_schedule, env_steps - origin)
 
 
 def predictor_drop(cfg: PPOConfig, feature_names: tuple) -> tuple:
@@ -606,7 +622,7 @@ class RecurrentPPO:
             self.lr = cfg.lr * max(frac, 0.0)
             self._set_lr(self.lr)
         if cfg.sidelobe_weight_schedule is not None:
-            self.env.set_sidelobe_weight(schedule_value(cfg.sidelobe_weight_schedule, self.global_step))
+            self.env.set_sidelobe_weight(cfg.sidelobe_weight_at(self.global_step))
         storage, stats = self.rollout()
         losses = self.learn(storage)
         self.updates += 1
