@@ -57,9 +57,10 @@ from .networks import (ACTOR_PRIORS, ACTORS, AUX_NETS, AUX_ROWS_MESSAGE, CRITICS
                        PRIOR_MESSAGE, WIND_INPUTS, ActorCritic, RecurrentNet, beta_dist, beta_log_prob,
                        beta_log_prob_entropy, beta_params, beta_std, check_action_margin, check_window, per_uav_dim)
 
+# the networks live in .networks, re-exported here
 __all__ = ["WIRINGS", "LR_SCHEDULES", "PREDICTOR_INPUTS", "SCHEDULE_ORIGINS", "PPOConfig", "predictor_drop",
            "check_aux_frame", "check_schedule", "schedule_value", "RunningNorm", "bptt_chunks", "compute_gae",
-           "RecurrentPPO", "RecurrentPolicy", "ActorCritic", "RecurrentNet", "beta_dist"]  # the networks live in .networks, re-exported here
+           "RecurrentPPO", "RecurrentPolicy", "ActorCritic", "RecurrentNet", "beta_dist"]
 
 WIRINGS = ("mappo", "ppo_la")  #: the recurrent algorithms (``train.RECURRENT_ALGOS`` reads this registry)
 LR_SCHEDULES = ("constant", "linear", "kl_adaptive")
