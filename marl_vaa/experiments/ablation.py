@@ -117,6 +117,11 @@ VARIANTS: dict[str, Variant] = {v.name: v for v in (
                                          "train.sidelobe_weight_schedule=[[100000, 1.0], [200000, 0.0]]"),
             "filtering, learnt apart: mappo-aux with the phasor regression in a separate recurrent predictor whose "
             "prediction the actor reads, no policy gradient reaching it"),
+    Variant("mappo-prior", "mappo", ("train.aux_phasor=0.5", "train.aux_phasor_net=predictor",
+                                     "train.actor_prior=prediction",
+                                     "train.sidelobe_weight_schedule=[[100000, 1.0], [200000, 0.0]]"),
+            "filtering, learnt apart, acted on as kalman_rule does: mappo-predictor with the actor's Beta centred on "
+            "the predictor's weight max(0, Re) (an untrained actor is that rule), corrected by the policy gradient"),
     Variant("mappo-phasor-predictor", "mappo", ("env.shared=phasor", "env.phase_frame=both", "train.aux_phasor=0.5",
                                                 "train.aux_phasor_frame=estimate", "train.aux_phasor_net=predictor",
                                                 "train.sidelobe_weight_schedule=[[100000, 1.0], [200000, 0.0]]"),
