@@ -534,7 +534,9 @@ def train_recurrent(tc: TrainConfig, run_dir: Path, resume: bool = False, progre
                 writer.add_scalar("charts/sidelobe_weight", st["sidelobe_weight"], step)
             if "off_fraction" in st:
                 writer.add_scalar("policy/off_fraction", st["off_fraction"], step)
-                if st["off_fraction"] >= SILENT_FRACTION and not warned_silent:
+                # within aux_phasor_pretrain the actor is the rule on a predictor still being fitted: not yet a policy
+                if (st["off_fraction"] >= SILENT_FRACTION and not warned_silent
+                        and trainer.global_step > cfg.aux_phasor_pretrain):
                     warned_silent = True
                     log(silence_warning(tc.algo, trainer.updates, step, st["off_fraction"]))
             for k, v in st.items():

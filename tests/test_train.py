@@ -133,6 +133,21 @@ def test_a_policy_that_switches_the_swarm_off_is_logged_and_warned_once(tmp_path
     res = evaluate_policy(load_policy(policy), tc.env_config(), episodes=2, keep_steps=False)
     assert res["summary"]["off_fraction"] == 1.0 and res["summary"]["D_dB"] < -29
 
+    # with the predictor fitted alone for the first 40 env steps (two updates), the actor there is the rule on a
+    # predictor still being fitted: the warning waits for the policy's first update of its own
+    pre = _cfg(tmp_path, "pre", train={**TINY["train"], "action_margin": 0.1, "lr": 1e-9, "aux_phasor": 0.5,
+                                       "aux_phasor_net": "predictor", "aux_phasor_pretrain": 40})
+    lines.clear()
+    setup = prepare_recurrent(pre, tmp_path / "pre", log=lines.append)
+    head = setup.trainer.net.actor.policy.head
+    with torch.no_grad():
+        head.weight.zero_()
+        head.bias.copy_(torch.tensor([-20.0, 50.0]))
+    train_recurrent(pre, tmp_path / "pre", progress=False, setup=setup, log=lines.append)
+    assert all(r["off_fraction"] == 1.0 for r in read_progress(tmp_path / "pre"))
+    warned = [s for s in lines if "switches off 100% of the UAVs" in s]
+    assert len(warned) == 1 and "at update 3 (60 env steps)" in warned[0], lines
+
     fresh = _cfg(tmp_path, "fresh")  # an untrained policy (Beta mean ~0.5) switches nobody off, and says nothing
     lines.clear()
     train_recurrent(fresh, tmp_path / "fresh", progress=False, log=lines.append)
