@@ -1,8 +1,9 @@
 """Run artefacts on disk: atomic writes (normal file permissions), checkpoints that keep the previous
-good copy, the code version, YAML/JSON/CSV results and the progress-file reader."""
+good copy, the code version, YAML/JSON/CSV results, the progress-file reader and a lock for shared results."""
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
 import json
@@ -10,7 +11,12 @@ import os
 import subprocess
 import tempfile
 from pathlib import Path
-from typing import Any, Optional
+from typing import Any, Iterator, Optional
+
+try:
+    import fcntl
+except ImportError:  # not POSIX: no inter-process lock (one process per output folder there)
+    fcntl = None
 
 import torch
 import yaml
@@ -18,7 +24,7 @@ import yaml
 __all__ = ["run_folder", "atomic_write_bytes", "atomic_write_text", "atomic_torch_save", "torch_load", "DamagedFileError",
            "load_torch_file", "write_checkpoint", "read_checkpoint", "write_yaml", "write_json", "write_csv",
            "read_progress", "code_version", "note_code_version", "rng_state", "restore_rng_state", "RUN_ARTEFACTS",
-           "check_folder", "run_meta"]
+           "check_folder", "run_meta", "exclusive"]
 
 #: what a training run writes into its run directory (removed by ``--overwrite``, nothing else is)
 RUN_ARTEFACTS = ("config.yaml", "code_version.txt", "progress.csv", "policy.pt", "checkpoints", "tb", "eval",
@@ -54,6 +60,24 @@ def atomic_write_bytes(path: str | Path, data: bytes, keep_previous: Optional[st
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+
+
+@contextlib.contextmanager
+def exclusive(path: str | Path) -> Iterator[None]:
+    """Hold an exclusive lock named after ``path`` (the file ``<path>.lock``, left in place) while the block runs, so
+    processes that share an output folder compute and write one result in turn: the second waits, then finds the
+    first one's file. A no-op where ``fcntl`` is missing (not POSIX)."""
+    if fcntl is None:
+        yield
+        return
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path.with_name(path.name + ".lock"), "a") as f:
+        fcntl.flock(f.fileno(), fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(f.fileno(), fcntl.LOCK_UN)
 
 
 def run_folder(path: str | Path) -> Optional[Path]:

@@ -404,6 +404,44 @@ def test_ablation_evaluation_cache_predates_later_env_fields():
     assert not _same_key(older, changed) and not _same_key({**key, "episodes": 5}, key) and not _same_key(None, key)
 
 
+def _slow_counted_evaluate(policy, env_config, episodes, **kw):
+    """A stand-in evaluation that takes 0.3 s and appends one line per call to $COUNT_FILE."""
+    import os
+    import time
+
+    with open(os.environ["COUNT_FILE"], "a") as f:
+        f.write("call\n")
+    time.sleep(0.3)
+    return {"summary": {"D_dB": 1.0, "M_dB": 2.0, "reward": -1.0}}
+
+
+def _cached_in_child(path, queue):
+    from marl_vaa.config import EnvConfig
+    from marl_vaa.experiments.ablation import _evaluate_cached
+
+    queue.put(_evaluate_cached("phase_rule", "phase_rule", EnvConfig(), 2, path, lambda s: None, _slow_counted_evaluate))
+
+
+def test_processes_sharing_an_ablation_folder_evaluate_a_reference_once(tmp_path, monkeypatch):
+    """Per-seed ablation processes started together on one --out: the reference's evaluation is computed by one of
+    them while the others wait on its lock, then read its cached result (without the lock each would evaluate)."""
+    import multiprocessing as mp
+
+    monkeypatch.setenv("COUNT_FILE", str(tmp_path / "count.txt"))
+    ctx = mp.get_context("fork")
+    queue = ctx.Queue()
+    procs = [ctx.Process(target=_cached_in_child, args=(tmp_path / "evals" / "phase_rule-paper-8.json", queue))
+             for _ in range(3)]
+    for p in procs:
+        p.start()
+    got = [queue.get(timeout=60) for _ in procs]
+    for p in procs:
+        p.join(timeout=60)
+    assert all(p.exitcode == 0 for p in procs)
+    assert got == [{"D_dB": 1.0, "M_dB": 2.0, "reward": -1.0}] * 3
+    assert (tmp_path / "count.txt").read_text().splitlines() == ["call"]
+
+
 def test_ablation_cli_errors_are_one_line(capsys):
     from marl_vaa.experiments import ablation
 

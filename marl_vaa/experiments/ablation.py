@@ -32,7 +32,7 @@ from typing import Callable, Optional
 from ..config import EnvConfig
 from ..evaluate import EVAL_SEED, evaluate_policy, mean_ci, resolve_policy
 from ..physics.beam import OFF_WEIGHT, SILENT_FRACTION
-from ..runio import atomic_write_text, read_progress, write_json
+from ..runio import atomic_write_text, exclusive, read_progress, write_json
 from ..train import literal_run_dir, load_train_config, read_config_dir, train
 from .runs import Trainer, plan_run, run_meta
 
@@ -214,14 +214,15 @@ def _same_key(cached: Optional[dict], key: dict) -> bool:
 def _evaluate_cached(name: str, policy_spec, env_cfg, episodes: int, path: Path, log, evaluate) -> dict:
     key = {"policy": str(policy_spec), "episodes": episodes, "seed": EVAL_SEED, "env": env_cfg.to_dict(),
            "env_steps": run_meta(Path(policy_spec).parent).get("env_steps") if str(policy_spec).endswith(".pt") else None}
-    if path.is_file():
-        cached = json.loads(path.read_text())
-        if _same_key(cached.get("key"), json.loads(json.dumps(key, default=str))):
-            return cached["summary"]
-    t0 = time.perf_counter()
-    summary = evaluate(resolve_policy(str(policy_spec)), env_config=env_cfg, episodes=episodes,
-                       refined_episodes=0, keep_steps=False)["summary"]
-    write_json(path, {"key": key, "summary": summary})
+    with exclusive(path):  # per-seed processes sharing ``out`` evaluate a reference once, the others wait for it
+        if path.is_file():
+            cached = json.loads(path.read_text())
+            if _same_key(cached.get("key"), json.loads(json.dumps(key, default=str))):
+                return cached["summary"]
+        t0 = time.perf_counter()
+        summary = evaluate(resolve_policy(str(policy_spec)), env_config=env_cfg, episodes=episodes,
+                           refined_episodes=0, keep_steps=False)["summary"]
+        write_json(path, {"key": key, "summary": summary})
     log(f"[eval] {name}: D {summary['D_dB']:.2f} dB, M {summary['M_dB']:.2f} dB, reward {summary['reward']:.3f} "
         f"({time.perf_counter() - t0:.0f} s)")
     return summary
