@@ -246,3 +246,46 @@ def test_predictor_rule_acts_on_the_predictors_real_part_and_refuses_a_policy_wi
     with pytest.raises(SystemExit, match="head: the policy has no separate predictor .*allowed: policies trained with "
                                          "train.aux_phasor_net: predictor"):
         predictor_rule.main([str(tmp_path / "head"), "--episodes", "1"])
+
+
+def test_all_off_steps_counts_the_steps_a_rule_switches_everyone_off_and_scores_it_floored(tmp_path, capsys):
+    """D is scale-invariant: weights of 1e-5 give the D of weights of 1, while exact zeros are floored at -30 dB; the
+    wrapper counts the steps at which every weight is 0 and raises the weights to the floor; bad input is one line."""
+    import marl_vaa
+    from marl_vaa.config import load_env_config
+    from marl_vaa.physics.beam import D_FLOOR
+    from train import all_off_steps
+
+    cfg = load_env_config("paper-8", max_cycles=3, sampler_params={"n_points": 256, "antipodal": True})
+    env = marl_vaa.SwarmVectorEnv(cfg, num_envs=2, seed=5)
+    env.reset(seed=5)
+    ones = torch.ones(2, 8, dtype=env.core.dtype)
+    d1, dt, d0 = (env.core.instant_beam(w).D_lin for w in (ones, 1e-5 * ones, 0 * ones))
+    assert torch.allclose(d1, dt, rtol=1e-4) and torch.all(d0 <= D_FLOOR)
+
+    class Off:  # every UAV off at the first step of each episode, all on after it
+        name = "off"
+
+        def act(self, obs, state, core, starts):
+            return torch.ones(obs.shape[0], 8) * (1 - starts.unsqueeze(-1))
+
+    wrapped = all_off_steps.Floored(Off(), 1e-5)
+    obs, state, _ = env.reset(seed=5)
+    for t in range(3):
+        w = wrapped.act(obs, state, env.core, torch.full((2,), float(t == 0)))
+        obs, state, *_ = env.step(w)
+    assert (wrapped.all_off, wrapped.steps) == (2, 6) and float(w.min()) == 1.0
+    assert float(all_off_steps.Floored(Off(), 1e-5).act(obs, state, env.core, torch.ones(2)).max()) == pytest.approx(1e-5)
+
+    recurrent_ppo.main(["--algo", "mappo", "--preset", "paper-8", "--run-dir", str(tmp_path / "run"), "--no-progress"]
+                       + TINY)
+    all_off_steps.main(["--scenario", str(tmp_path / "run"), "--policies", "phase_rule," + str(tmp_path / "run"),
+                        "--episodes", "1"])
+    rows = capsys.readouterr().out.strip().splitlines()[-2:]
+    for row, name in zip(rows, ("phase_rule", str(tmp_path / "run"))):
+        cells = row.split("|")
+        assert len(cells) == 10 and cells[1].strip() == name and all(math.isfinite(float(c)) for c in cells[2:9])
+    with pytest.raises(SystemExit, match="--floor must be in \\(0, 0.01\\)"):
+        all_off_steps.main(["--scenario", str(tmp_path / "run"), "--policies", "phase_rule", "--floor", "0.5"])
+    with pytest.raises(SystemExit, match="a folder without config.yaml"):
+        all_off_steps.main(["--scenario", str(tmp_path), "--policies", "phase_rule"])
