@@ -25,6 +25,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from marl_vaa.evaluate import EVAL_SEED, evaluate_policy, resolve_policy, training_scenario  # noqa: E402
+from marl_vaa.physics.beam import OFF_WEIGHT  # noqa: E402
 from predictor_rule import PredictionRule  # noqa: E402
 
 
@@ -67,8 +68,9 @@ def main(argv=None) -> None:
     torch.set_num_threads(1)
     if a.episodes < 1:
         raise SystemExit(f"{p.prog}: --episodes must be >= 1, got {a.episodes}")
-    if not 0.0 < a.floor < 0.01:
-        raise SystemExit(f"{p.prog}: --floor must be in (0, 0.01) (under the weight that counts as off), got {a.floor}")
+    if not 0.0 < a.floor < OFF_WEIGHT:
+        raise SystemExit(f"{p.prog}: --floor must be in (0, {OFF_WEIGHT:g}) (under the weight that counts as off), "
+                         f"got {a.floor}")
     try:
         cfg = training_scenario(a.scenario)
     except (FileNotFoundError, ValueError) as e:
@@ -82,12 +84,13 @@ def main(argv=None) -> None:
           "| reward floored |")
     print("|---|---|---|---|---|---|---|---|")
     for spec in specs:
+        try:
+            base = _policy(spec)
+        except (ValueError, FileNotFoundError) as e:
+            raise SystemExit(f"{p.prog}: {spec}: {e}") from None
         cells = []
         for floor in (0.0, a.floor):
-            try:
-                pol = Floored(_policy(spec), floor)
-            except (ValueError, FileNotFoundError) as e:
-                raise SystemExit(f"{p.prog}: {spec}: {e}") from None
+            pol = Floored(base, floor)  # evaluate_policy resets the policy's state before each run
             s = evaluate_policy(pol, cfg, episodes=a.episodes, seed=EVAL_SEED, refined_episodes=0, keep_steps=False)["summary"]
             cells.append(f"{s['D_dB']:.3f} | {s['M_dB']:.2f} | {s['reward']:.3f}")
             if floor == 0.0:
