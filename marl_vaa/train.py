@@ -230,11 +230,13 @@ RESUME_CHANGEABLE = ("train.total_env_steps", "train.max_wall_time_s", "checkpoi
                      "torch_threads", "run_dir")
 #: what ``--branch`` may change besides: settings the trainer reads afresh at every update (M's weight is set from
 #: the schedule at each update, and from the env's own ``sidelobe_weight`` without one; the env, the networks'
-#: shapes and the optimiser's learning rate are held by the checkpoint)
+#: shapes and the optimiser's learning rate are held by the checkpoint), and the centred Beta's concentration
+#: factor, which no parameter holds
 BRANCH_CHANGEABLE = RESUME_CHANGEABLE[:-1] + tuple(
     f"train.{k}" for k in ("aux_phasor_until", "aux_phasor_pretrain", "aux_pretrain_minibatches",
-                           "sidelobe_weight_schedule", "sidelobe_schedule_from", "ent_coef", "vf_coef", "clip_coef",
-                           "value_clip", "max_grad_norm", "target_kl", "epochs", "minibatches", "gamma", "gae_lambda")) + ("run_dir",)
+                           "sidelobe_weight_schedule", "sidelobe_schedule_from", "prior_concentration", "ent_coef",
+                           "vf_coef", "clip_coef", "value_clip", "max_grad_norm", "target_kl", "epochs", "minibatches",
+                           "gamma", "gae_lambda")) + ("run_dir",)
 #: torch threads per training process when the config sets none: at the quickstart's sizes one thread
 #: is faster than two on a 2-core machine (docs/reliability.md), and several workers never oversubscribe
 DEFAULT_TORCH_THREADS = 1

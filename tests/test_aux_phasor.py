@@ -262,6 +262,34 @@ def test_the_prediction_prior_starts_the_actor_at_the_rule_on_its_prediction():
         PPOConfig(actor_prior="rule").validate()
 
 
+def test_prior_concentration_narrows_the_untrained_actor_around_the_same_rule():
+    """``prior_concentration`` c: the same Beta mean (the rule's weight) with alpha + beta about c times larger, so the
+    weight's std about 1/sqrt(c) of the default's; a policy file keeps c, and c != 1 without the prior is refused."""
+    from marl_vaa.algos.networks import ActorCritic, beta_params, beta_std
+
+    def build(c):
+        torch.manual_seed(0)
+        return ActorCritic("mappo", 4, 6, 30, 8, per_uav_dim=3, aux_phasor=True, aux_net="predictor",
+                           actor_prior="prediction", action_margin=0.1, prior_concentration=c)
+
+    x, starts = torch.randn(5, 4, 6), torch.ones(5, 4)
+    with torch.no_grad():
+        (a1, b1), (a16, b16) = (beta_params(net.actor_forward(x, net.actor.initial_state(4, "cpu"), starts)[0])
+                                for net in (build(1.0), build(16.0)))
+    assert torch.allclose(a16 / (a16 + b16), a1 / (a1 + b1), atol=1e-6)  # centred on the same weight
+    ratio = beta_std(a16, b16) / beta_std(a1, b1)
+    assert ((ratio > 0.2) & (ratio < 0.3)).all()  # about 1/4
+    args = build(16.0).ctor_args()
+    assert args["prior_concentration"] == 16.0 and "prior_concentration" not in build(1.0).ctor_args()
+    assert ActorCritic(**args).actor.concentration == 16.0
+    with pytest.raises(ValueError, match="prior_concentration scales the Beta centred on the predictor's weight: "
+                                         "allowed other than 1 with actor_prior: prediction, got actor_prior none"):
+        PPOConfig(prior_concentration=4.0).validate()
+    with pytest.raises(ValueError, match=r"prior_concentration must be a number in \[1, 1000\]"):
+        PPOConfig(aux_phasor=0.5, aux_phasor_net="predictor", actor_prior="prediction",
+                  prior_concentration=0.5).validate()
+
+
 def test_a_prior_learner_trains_and_starts_at_its_rule():
     env, ppo = _ppo(aux_phasor_net="predictor", actor_prior="prediction", action_margin=0.1)
     obs, state, _ = env.reset(seed=4)

@@ -30,7 +30,9 @@ memory of the same kind and width over the same input, whose (Re, Im) prediction
 policy's gradient stops at the prediction, so the policy's features and the phasor's fit do not compete.
 ``actor_prior: prediction`` (with the predictor) centres the actor's Beta on the prediction's own weight,
 max(0, Re) of the predicted phasor (the form of the rules and of the clairvoyant weight): the head's outputs move
-the mean's logit away from it and set the concentration, so an untrained actor acts as that rule.
+the mean's logit away from it and set the concentration, so an untrained actor acts as that rule;
+``prior_concentration`` c >= 1 multiplies that concentration, so the untrained actor's weights spread about
+1/sqrt(c) as widely around the rule's (c = 1: the default spread, a weight std of about 0.12).
 
 Layouts used (:mod:`marl_vaa.core`): a local observation row is ``[per-UAV features (P) | wind
 estimate (3) | agent id (N, optional)]``; the global state is ``[N x P per-UAV features | wind
@@ -66,9 +68,12 @@ PREDICTOR_MESSAGE = ("aux_phasor_net 'predictor' is trained by the auxiliary los
                      "with wiring mappo and aux_phasor > 0")
 PRIOR_MESSAGE = ("actor_prior 'prediction' centres the actor on the predictor's weight: allowed with aux_phasor_net: "
                  "predictor")
+#: where a concentration factor applies (the config check and the network say the same)
+CONCENTRATION_MESSAGE = ("prior_concentration scales the Beta centred on the predictor's weight: allowed other than 1 "
+                         "with actor_prior: prediction")
 
-__all__ = ["ACTORS", "ACTOR_PRIORS", "AUX_NETS", "PREDICTOR_MESSAGE", "PRIOR_MESSAGE",
-           "CRITICS", "POOLS", "WIND_INPUTS", "check_action_margin", "check_window", "InputNorm",
+__all__ = ["ACTORS", "ACTOR_PRIORS", "AUX_NETS", "CONCENTRATION_MESSAGE", "PREDICTOR_MESSAGE", "PRIOR_MESSAGE",
+           "CRITICS", "POOLS", "WIND_INPUTS", "check_action_margin", "check_prior_concentration", "check_window", "InputNorm",
            "PredictedActor", "RecurrentNet", "SwarmEncoder", "ActorCritic", "beta_dist", "beta_params", "beta_log_prob",
            "beta_log_prob_entropy", "beta_std", "margin_weights", "per_uav_dim"]
 
@@ -90,6 +95,13 @@ def check_action_margin(margin) -> None:
     """Raise ValueError unless ``margin`` (of :meth:`ActorCritic.to_weights`, in weight units) is in [0, 0.5]."""
     if not (isinstance(margin, (int, float)) and not isinstance(margin, bool) and 0.0 <= margin <= 0.5):
         raise ValueError(f"action_margin must be a number in [0, 0.5] (0: weight = the Beta action), got {margin!r}")
+
+
+def check_prior_concentration(c) -> None:
+    """Raise ValueError unless ``c`` (the factor on the centred Beta's concentration, no unit) is in [1, 1000]."""
+    if not (isinstance(c, (int, float)) and not isinstance(c, bool) and 1.0 <= c <= 1000.0):
+        raise ValueError(f"prior_concentration must be a number in [1, 1000] (1: the untrained actor's default "
+                         f"spread), got {c!r}")
 
 
 def margin_weights(action: torch.Tensor, margin: float) -> torch.Tensor:
@@ -256,8 +268,9 @@ class PredictedActor(nn.Module):
 
     def __init__(self, in_dim: int, out_dim: int, hidden: int, head_std: float, recurrent: bool = True,
                  input_norm: bool = False, window: int = 0, n_pred: int = 2, prior: bool = False,
-                 action_margin: float = 0.0, predictor_drop: tuple = ()):
+                 action_margin: float = 0.0, predictor_drop: tuple = (), concentration: float = 1.0):
         super().__init__()
+        check_prior_concentration(concentration)
         if any(not 0 <= int(i) < in_dim for i in predictor_drop):
             raise ValueError(f"predictor_drop names input columns: allowed indices 0..{in_dim - 1}, got "
                              f"{list(predictor_drop)}")
@@ -270,6 +283,7 @@ class PredictedActor(nn.Module):
                              f"parameters), got {out_dim}")
         #: centre the Beta on the action whose weight (after ``action_margin``) is max(0, Re) of the prediction
         self.prior, self.action_margin = prior, float(action_margin)
+        self.concentration = float(concentration)  #: factor c on the centred Beta's concentration k
         self.norm = InputNorm(in_dim) if input_norm else None  #: shared by predictor and policy
         self.predictor = RecurrentNet(len(keep), n_pred, hidden, head_std=1.0, recurrent=recurrent, window=window)
         self.policy = RecurrentNet(in_dim + n_pred, out_dim, hidden, head_std, recurrent=recurrent, window=window)
@@ -312,11 +326,11 @@ class PredictedActor(nn.Module):
 
     def _centred(self, out: torch.Tensor, pred: torch.Tensor) -> torch.Tensor:
         """The head's (u, v) -> the head output whose :func:`beta_params` are alpha = k mu, beta = k (1 - mu),
-        mu = sigmoid(logit(m0) + u) and k = (1 + softplus(v)) / min(mu, 1 - mu) (so alpha, beta > 1 and the mean
-        is mu: m0 where u = 0)."""
+        mu = sigmoid(logit(m0) + u) and k = c (1 + softplus(v)) / min(mu, 1 - mu) for the ``concentration`` c (so
+        alpha, beta > 1 and the mean is mu: m0 where u = 0)."""
         u, v = out[..., :1], out[..., 1:]
         mu = torch.sigmoid(torch.logit(self.prior_mean(pred.detach())) + u)
-        k = (1.0 + F.softplus(v)) / torch.minimum(mu, 1.0 - mu)
+        k = self.concentration * (1.0 + F.softplus(v)) / torch.minimum(mu, 1.0 - mu)
         a, b = (k * mu - 1.0).clamp_min(1e-6), (k * (1.0 - mu) - 1.0).clamp_min(1e-6)
         return torch.cat([a + torch.log(-torch.expm1(-a)), b + torch.log(-torch.expm1(-b))], -1)  # softplus^-1
 
@@ -404,8 +418,11 @@ class ActorCritic(nn.Module):
                  actor: str = "flat", critic: str = "centralised", recurrent: bool = True, pool: str = "mean",
                  wind_input: str = "observed", per_uav_dim: Optional[int] = None, obs_norm: bool = False,
                  window: int = 0, action_margin: float = 0.0, aux_phasor: bool = False, aux_net: str = "head",
-                 actor_prior: str = "none", predictor_drop: tuple = ()):
+                 actor_prior: str = "none", predictor_drop: tuple = (), prior_concentration: float = 1.0):
         super().__init__()
+        check_prior_concentration(prior_concentration)
+        if prior_concentration != 1.0 and actor_prior != "prediction":
+            raise ValueError(f"{CONCENTRATION_MESSAGE}, got actor_prior {actor_prior}")
         if actor_prior not in ACTOR_PRIORS:
             raise ValueError(f"unknown actor_prior {actor_prior!r}; allowed: {', '.join(ACTOR_PRIORS)}")
         if actor_prior == "prediction" and aux_net != "predictor":
@@ -439,7 +456,8 @@ class ActorCritic(nn.Module):
                 raise ValueError(f"{PREDICTOR_MESSAGE}, got ppo_la with actor: shared (use aux_phasor_net: head)")
             self.actor = PredictedActor(actor_in, 2 * self.act_dim, hidden, head_std=0.01, recurrent=recurrent,
                                         input_norm=obs_norm, window=window, prior=actor_prior == "prediction",
-                                        action_margin=action_margin, predictor_drop=predictor_drop)
+                                        action_margin=action_margin, predictor_drop=predictor_drop,
+                                        concentration=prior_concentration)
         elif predictor_drop:
             raise ValueError(f"predictor_drop leaves columns out of a separate predictor's input: allowed only with "
                              f"aux_net: predictor, got aux_net {aux_net}")
@@ -469,7 +487,9 @@ class ActorCritic(nn.Module):
                 "action_margin": self.action_margin, "aux_phasor": self.has_aux, "aux_net": self.aux_net,
                 "actor_prior": self.actor_prior,
                 **({"predictor_drop": list(self.actor.predictor_drop)}
-                   if self.aux_net == "predictor" and self.actor.predictor_drop else {})}
+                   if self.aux_net == "predictor" and self.actor.predictor_drop else {}),
+                **({"prior_concentration": self.actor.concentration}
+                   if self.aux_net == "predictor" and self.actor.concentration != 1.0 else {})}
 
     def actor_forward(self, x: torch.Tensor, hc: tuple, starts: torch.Tensor):
         """The actor over rows x [T, M, in]: (head output [T, M, 2A], new hc, the phasor prediction [T, M, 2]

@@ -53,9 +53,10 @@ import torch.nn.functional as F
 from ..artifacts import restore_rng_state, rng_state
 from ..core import HOLD_PHASOR_FRAMES
 from ..physics.beam import off_fraction, recovery_fraction
-from .networks import (ACTOR_PRIORS, ACTORS, AUX_NETS, AUX_ROWS_MESSAGE, CRITICS, POOLS, PREDICTOR_MESSAGE,
-                       PRIOR_MESSAGE, WIND_INPUTS, ActorCritic, RecurrentNet, beta_dist, beta_log_prob,
-                       beta_log_prob_entropy, beta_params, beta_std, check_action_margin, check_window, per_uav_dim)
+from .networks import (ACTOR_PRIORS, ACTORS, AUX_NETS, AUX_ROWS_MESSAGE, CONCENTRATION_MESSAGE, CRITICS, POOLS,
+                       PREDICTOR_MESSAGE, PRIOR_MESSAGE, WIND_INPUTS, ActorCritic, RecurrentNet, beta_dist,
+                       beta_log_prob, beta_log_prob_entropy, beta_params, beta_std, check_action_margin,
+                       check_prior_concentration, check_window, per_uav_dim)
 
 # the networks live in .networks, re-exported here
 __all__ = ["WIRINGS", "LR_SCHEDULES", "PREDICTOR_INPUTS", "SCHEDULE_ORIGINS", "PPOConfig", "predictor_drop",
@@ -119,6 +120,10 @@ class PPOConfig:
     #: with aux_phasor_net: predictor, "prediction" centres the actor's Beta on the predictor's weight max(0, Re z_hat)
     #: (an untrained actor acts as that rule; the head moves the mean's logit away from it); "none": the head alone
     actor_prior: str = "none"
+    #: with actor_prior: prediction, a factor c >= 1 on the centred Beta's concentration: the untrained actor's
+    #: weights spread about 1/sqrt(c) as widely around the rule's weight (1: a weight std of about 0.12), so the
+    #: policy's gradient starts at a sharp copy of the rule instead of spending its first updates on narrowing it
+    prior_concentration: float = 1.0
     #: env steps after which the auxiliary regression stops: its loss leaves the update, so a predictor's parameters
     #: are frozen from then on (the actor, centred on it or reading it, then learns against a fixed filter) and a
     #: head's trunk is shaped by the policy and value losses alone; null: the regression runs throughout
@@ -198,6 +203,9 @@ class PPOConfig:
             raise ValueError(f"{PREDICTOR_MESSAGE}, got wiring {self.wiring} with aux_phasor {self.aux_phasor}")
         if self.actor_prior == "prediction" and self.aux_phasor_net != "predictor":
             raise ValueError(f"{PRIOR_MESSAGE}, got aux_phasor_net {self.aux_phasor_net}")
+        check_prior_concentration(self.prior_concentration)
+        if self.prior_concentration != 1.0 and self.actor_prior != "prediction":
+            raise ValueError(f"{CONCENTRATION_MESSAGE}, got actor_prior {self.actor_prior}")
         u = self.aux_phasor_until
         if u is not None and (not isinstance(u, int) or isinstance(u, bool) or u < 0 or not self.aux_phasor):
             raise ValueError(f"aux_phasor_until stops the auxiliary regression after that many env steps: allowed "
@@ -357,6 +365,7 @@ class RecurrentPPO:
                                obs_norm=cfg.obs_norm, window=cfg.window,
                                action_margin=cfg.action_margin, aux_phasor=cfg.aux_phasor > 0,
                                aux_net=cfg.aux_phasor_net, actor_prior=cfg.actor_prior,
+                               prior_concentration=cfg.prior_concentration,
                                predictor_drop=predictor_drop(cfg, env.core.feature_names())).to(self.device)
         check_aux_frame(cfg, env.core.config)
         self._record_target(env.core)
