@@ -289,3 +289,28 @@ def test_all_off_steps_counts_the_steps_a_rule_switches_everyone_off_and_scores_
         all_off_steps.main(["--scenario", str(tmp_path / "run"), "--policies", "phase_rule", "--floor", "0.5"])
     with pytest.raises(SystemExit, match="a folder without config.yaml"):
         all_off_steps.main(["--scenario", str(tmp_path), "--policies", "phase_rule"])
+
+
+def test_sampled_policy_scores_the_mean_and_the_samples_and_sharpens_a_centred_actor(tmp_path, capsys):
+    """One row per concentration factor: the same mean columns, the samples' Beta std about 1/sqrt(c) as wide, the
+    same numbers for the same seed; --concentration without the prior is refused in one line."""
+    from train import sampled_policy
+
+    prior = ["--set", "train.aux_phasor=0.5", "--set", "train.aux_phasor_net=predictor",
+             "--set", "train.actor_prior=prediction", "--set", "train.action_margin=0.1"]
+    recurrent_ppo.main(["--algo", "mappo", "--preset", "paper-8", "--run-dir", str(tmp_path / "prior"),
+                        "--no-progress"] + prior + TINY)
+    args = [str(tmp_path / "prior"), "--episodes", "1", "--concentration", "16"]
+    sampled_policy.main(args)
+    rows = [r.split("|") for r in capsys.readouterr().out.strip().splitlines()[-2:]]
+    assert [float(r[2]) for r in rows] == [1.0, 16.0]
+    assert rows[0][3:6] == rows[1][3:6] and all(math.isfinite(float(c)) for r in rows for c in r[3:10])
+    assert 0.15 < float(rows[1][9]) / float(rows[0][9]) < 0.4  # about 1/4
+    sampled_policy.main(args)
+    assert [r.split("|") for r in capsys.readouterr().out.strip().splitlines()[-2:]] == rows  # seeded samples
+    recurrent_ppo.main(["--algo", "mappo", "--preset", "paper-8", "--run-dir", str(tmp_path / "plain"),
+                        "--no-progress"] + TINY)
+    with pytest.raises(SystemExit, match="plain: --concentration applies to an actor centred on its predictor"):
+        sampled_policy.main([str(tmp_path / "plain"), "--concentration", "4"])
+    with pytest.raises(SystemExit, match="no such file or folder"):
+        sampled_policy.main([str(tmp_path / "missing")])

@@ -694,6 +694,7 @@ class RecurrentPolicy:
         self.decentralised = net.wiring == "mappo"
         self.deterministic = deterministic
         self.hc = None
+        self.last_dist = None  #: the Beta of the last step's actions, [B, R, A] (for diagnostics)
 
     def reset(self, n_envs: int, device="cpu") -> None:
         self.hc = self.net.actor.initial_state(n_envs * self.net.rows, device)
@@ -712,6 +713,6 @@ class RecurrentPolicy:
         """Weights [B, N] from local observations [B, N, D] / global state [B, S]."""
         x, st, B, R = self.step_rows(obs, state, starts)
         out, self.hc = self.net.actor(x, self.hc, st)
-        dist = beta_dist(out[0].view(B, R, -1))
+        self.last_dist = dist = beta_dist(out[0].view(B, R, -1))
         a = dist.mean if self.deterministic else dist.sample()
         return self.net.to_weights(a)
