@@ -32,7 +32,7 @@ policy's gradient stops at the prediction, so the policy's features and the phas
 max(0, Re) of the predicted phasor (the form of the rules and of the clairvoyant weight): the head's outputs move
 the mean's logit away from it and set the concentration, so an untrained actor acts as that rule;
 ``prior_concentration`` c >= 1 multiplies that concentration, so the untrained actor's weights spread about
-1/sqrt(c) as widely around the rule's (c = 1: the default spread, a weight std of about 0.12).
+1/sqrt(c) as widely around the rule's (c = 1: the default spread, a Beta std of about 0.11).
 
 Layouts used (:mod:`marl_vaa.core`): a local observation row is ``[per-UAV features (P) | wind
 estimate (3) | agent id (N, optional)]``; the global state is ``[N x P per-UAV features | wind
@@ -73,9 +73,9 @@ CONCENTRATION_MESSAGE = ("prior_concentration scales the Beta centred on the pre
                          "with actor_prior: prediction")
 
 __all__ = ["ACTORS", "ACTOR_PRIORS", "AUX_NETS", "CONCENTRATION_MESSAGE", "PREDICTOR_MESSAGE", "PRIOR_MESSAGE",
-           "CRITICS", "POOLS", "WIND_INPUTS", "check_action_margin", "check_prior_concentration", "check_window", "InputNorm",
-           "PredictedActor", "RecurrentNet", "SwarmEncoder", "ActorCritic", "beta_dist", "beta_params", "beta_log_prob",
-           "beta_log_prob_entropy", "beta_std", "margin_weights", "per_uav_dim"]
+           "CRITICS", "POOLS", "WIND_INPUTS", "check_action_margin", "check_prior_concentration", "check_window",
+           "InputNorm", "PredictedActor", "RecurrentNet", "SwarmEncoder", "ActorCritic", "beta_dist", "beta_params",
+           "beta_log_prob", "beta_log_prob_entropy", "beta_std", "margin_weights", "per_uav_dim"]
 
 
 def per_uav_dim(feature_names: tuple[str, ...]) -> int:

@@ -121,8 +121,8 @@ class PPOConfig:
     #: (an untrained actor acts as that rule; the head moves the mean's logit away from it); "none": the head alone
     actor_prior: str = "none"
     #: with actor_prior: prediction, a factor c >= 1 on the centred Beta's concentration: the untrained actor's
-    #: weights spread about 1/sqrt(c) as widely around the rule's weight (1: a weight std of about 0.12), so the
-    #: policy's gradient starts at a sharp copy of the rule instead of spending its first updates on narrowing it
+    #: weights spread about 1/sqrt(c) as widely around the rule's weight (1: a Beta std of about 0.11), so the
+    #: policy starts at a sharp copy of the rule (and each update, bounded by the clip, moves its mean less far)
     prior_concentration: float = 1.0
     #: env steps after which the auxiliary regression stops: its loss leaves the update, so a predictor's parameters
     #: are frozen from then on (the actor, centred on it or reading it, then learns against a fixed filter) and a
