@@ -70,9 +70,10 @@ def _t975(dof: int) -> float:
     return table[dof - 1]
 
 
-def resolve_policy(spec: str | object, **kw):
+def resolve_policy(spec: str | object, deterministic: bool = True, **kw):
     """A Policy from a run directory, a policy file, a recurrent run's training checkpoint (its policy at that
-    point: :func:`marl_vaa.train.checkpoint_policy`), a non-learning name, or a Policy object."""
+    point: :func:`marl_vaa.train.checkpoint_policy`), a non-learning name, or a Policy object. ``deterministic``
+    False: a learned policy samples its actions instead of acting at their mean (Beta mean / SB3 ``deterministic``)."""
     from .algos.policies import UnknownPolicyError, load_policy, make_policy
 
     if not isinstance(spec, (str, Path)):
@@ -81,15 +82,15 @@ def resolve_policy(spec: str | object, **kw):
     if p.is_dir():
         if not (p / "policy.pt").exists():
             raise FileNotFoundError(f"{p} has no policy.pt (is the training finished?)")
-        return load_policy(p / "policy.pt")
+        return load_policy(p / "policy.pt", deterministic=deterministic)
     if p.suffix == ".pt" or p.exists():
         try:
-            return load_policy(p)
+            return load_policy(p, deterministic=deterministic)
         except ValueError as not_policy:  # (a damaged or foreign file, or a training checkpoint)
             from .train import checkpoint_policy
 
             try:
-                return checkpoint_policy(p)
+                return checkpoint_policy(p, deterministic=deterministic)
             except (ValueError, FileNotFoundError):
                 raise not_policy from None
     try:

@@ -305,6 +305,7 @@ def test_sampled_policy_scores_the_mean_and_the_samples_and_sharpens_a_centred_a
     rows = [r.split("|") for r in capsys.readouterr().out.strip().splitlines()[-2:]]
     assert [float(r[2]) for r in rows] == [1.0, 16.0]
     assert rows[0][3:6] == rows[1][3:6] and all(math.isfinite(float(c)) for r in rows for c in r[3:10])
+    assert rows[0][6] != rows[0][3]  # the samples are not the mean
     assert 0.15 < float(rows[1][9]) / float(rows[0][9]) < 0.4  # about 1/4
     sampled_policy.main(args)
     assert [r.split("|") for r in capsys.readouterr().out.strip().splitlines()[-2:]] == rows  # seeded samples

@@ -24,29 +24,20 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from marl_vaa.algos.networks import check_prior_concentration  # noqa: E402
-from marl_vaa.algos.policies import load_policy  # noqa: E402
 from marl_vaa.algos.ppo import RecurrentPolicy  # noqa: E402
 from marl_vaa.config import EnvConfig  # noqa: E402
-from marl_vaa.evaluate import EVAL_SEED, evaluate_policy  # noqa: E402
-from marl_vaa.train import checkpoint_policy  # noqa: E402
+from marl_vaa.evaluate import EVAL_SEED, evaluate_policy, resolve_policy  # noqa: E402
 
 
 def load(spec: str, deterministic: bool) -> RecurrentPolicy:
     """The recurrent policy of a run directory, policy file or training checkpoint, acting at its Beta mean
-    (``deterministic``) or sampling; ValueError (one line) for anything else."""
-    path = Path(spec)
-    if not path.exists():
-        raise FileNotFoundError(f"no such file or folder (allowed: a recurrent run's directory, policy file or "
-                                f"training checkpoint)")
-    try:
-        pol = load_policy(path, deterministic=deterministic)
-    except ValueError as not_policy:  # a training checkpoint, or a file that is neither
-        try:
-            pol = checkpoint_policy(path, deterministic=deterministic)
-        except (ValueError, FileNotFoundError):
-            raise not_policy from None
+    (``deterministic``) or sampling; ValueError / FileNotFoundError (one line) for anything else."""
+    if not Path(spec).exists():
+        raise FileNotFoundError("no such file or folder (allowed: a recurrent run's directory, policy file or "
+                                "training checkpoint)")
+    pol = resolve_policy(spec, deterministic=deterministic)
     if not isinstance(pol, RecurrentPolicy):
-        raise ValueError(f"{spec}: a {type(pol).__name__}; allowed: a recurrent run's policy (mappo, ppo_la)")
+        raise ValueError(f"a {type(pol).__name__}; allowed: a recurrent run's policy (mappo, ppo_la)")
     return pol
 
 
