@@ -24,25 +24,20 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from marl_vaa.algos.policies import WrappedPolicy  # noqa: E402
 from marl_vaa.evaluate import EVAL_SEED, evaluate_policy, resolve_policy, training_scenario  # noqa: E402
 from marl_vaa.physics.beam import OFF_WEIGHT  # noqa: E402
 from predictor_rule import PredictionRule  # noqa: E402
 
 
-class Floored:
+class Floored(WrappedPolicy):
     """A policy whose weights [B, N] are raised to at least ``floor``; counts the steps at which every weight of the
     wrapped policy is 0 (``all_off`` of ``steps``)."""
 
     def __init__(self, policy, floor: float):
-        self.policy, self.floor = policy, float(floor)
-        self.name = getattr(policy, "name", str(policy))
-        self.decentralised = bool(getattr(policy, "decentralised", False))
-        self.meta = getattr(policy, "meta", None)
+        super().__init__(policy)
+        self.floor = float(floor)
         self.all_off, self.steps = 0, 0
-
-    def reset(self, n_envs: int, device="cpu") -> None:
-        if hasattr(self.policy, "reset"):
-            self.policy.reset(n_envs, device=device)
 
     @torch.no_grad()
     def act(self, obs: torch.Tensor, state: torch.Tensor, core, starts: torch.Tensor) -> torch.Tensor:

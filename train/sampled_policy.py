@@ -24,6 +24,7 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from marl_vaa.algos.networks import check_prior_concentration  # noqa: E402
+from marl_vaa.algos.policies import WrappedPolicy  # noqa: E402
 from marl_vaa.algos.ppo import RecurrentPolicy  # noqa: E402
 from marl_vaa.config import EnvConfig  # noqa: E402
 from marl_vaa.evaluate import EVAL_SEED, evaluate_policy, resolve_policy  # noqa: E402
@@ -41,17 +42,13 @@ def load(spec: str, deterministic: bool) -> RecurrentPolicy:
     return pol
 
 
-class StdMeter:
+class StdMeter(WrappedPolicy):
     """Wraps a sampling policy: records the mean std of its Beta over the steps (in action units, before the action
     margin's stretch of (1 + 2m))."""
 
     def __init__(self, policy: RecurrentPolicy):
-        self.policy, self.std_sum, self.n = policy, 0.0, 0
-        self.name, self.meta = policy.name, policy.meta
-        self.decentralised = getattr(policy, "decentralised", False)
-
-    def reset(self, n_envs: int, device="cpu") -> None:
-        self.policy.reset(n_envs, device=device)
+        super().__init__(policy)
+        self.std_sum, self.n = 0.0, 0
 
     def act(self, obs, state, core, starts):
         w = self.policy.act(obs, state, core, starts)

@@ -43,7 +43,7 @@ from ..core import beam_reward
 from ..runio import atomic_write_bytes
 from .ppo import ActorCritic, RecurrentPolicy
 
-__all__ = ["Policy", "StaticPolicy", "PhaseRulePolicy", "OraclePolicy", "GradientOraclePolicy", "POLICY_NAMES",
+__all__ = ["Policy", "WrappedPolicy", "StaticPolicy", "PhaseRulePolicy", "OraclePolicy", "GradientOraclePolicy", "POLICY_NAMES",
            "make_policy", "save_policy", "load_policy", "retarget", "POLICY_KINDS", "POLICY_LOADERS",
            "load_recurrent_ppo", "ParallelActor", "policy_dims", "check_policy_fits"]
 
@@ -67,6 +67,25 @@ class Policy:
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}(name={self.name!r}, decentralised={self.decentralised})"
+
+
+class WrappedPolicy(Policy):
+    """A policy acting through another, ``policy``: its name, ``decentralised``, ``meta`` and ``reset`` are the wrapped
+    one's; a subclass alters or measures the weights [B, N] of ``policy.act`` in its own ``act``."""
+
+    def __init__(self, policy):
+        self.policy = policy
+        self.name = getattr(policy, "name", str(policy))
+        self.decentralised = bool(getattr(policy, "decentralised", False))
+        self.meta = getattr(policy, "meta", None)
+        self.deterministic = bool(getattr(policy, "deterministic", True))
+
+    def reset(self, n_envs: int, device="cpu") -> None:
+        if hasattr(self.policy, "reset"):
+            self.policy.reset(n_envs, device=device)
+
+    def act(self, obs: torch.Tensor, state: torch.Tensor, core, starts: torch.Tensor) -> torch.Tensor:
+        return self.policy.act(obs, state, core, starts)
 
 
 # ---------------------------------------------------------------------- reference policies
